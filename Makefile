@@ -1,0 +1,98 @@
+# sfm-ekf - build, test, benchmark, demo.
+#   make          build everything into build/
+#   make test     install missing dependencies, build, run every test
+#   make bench    benchmarks (medians and ratios)
+#   make demo     the user's first command
+#   make results  reproduce the paper's figures into docs/RESULTS.md
+
+CC      ?= gcc
+CXX     ?= g++
+BUILD   := build
+WARN    := -Wall -Wextra -Wshadow -Wconversion -Werror -Wvla
+OPT     ?= -O2
+CSTD    := -std=c11
+# The core: C11, no OS headers, no heap, no VLAs.
+CFLAGS_CORE := $(CSTD) $(OPT) $(WARN) -Iinclude -ffp-contract=off
+# Platform and tools may use POSIX.
+CFLAGS_PLAT := $(CSTD) $(OPT) $(WARN) -Iinclude -Itools -D_POSIX_C_SOURCE=200809L -ffp-contract=off
+CXXFLAGS := -std=c++17 $(OPT) -Wall -Wextra -Iinclude -isystem /usr/include/eigen3 -ffp-contract=off
+LDLIBS  := -lm
+
+CORE_SRC := $(wildcard src/*.c)
+CORE_OBJ := $(patsubst src/%.c,$(BUILD)/core/%.o,$(CORE_SRC))
+PLAT_SRC := platform/camera_yaml.c platform/tracks_csv.c
+PLAT_OBJ := $(patsubst platform/%.c,$(BUILD)/plat/%.o,$(PLAT_SRC))
+LIB      := $(BUILD)/libsfm.a
+PLIB     := $(BUILD)/libsfmplat.a
+
+UNIT_C   := $(wildcard tests/unit/test_*.c)
+UNIT_BIN := $(patsubst tests/unit/%.c,$(BUILD)/tests/%,$(UNIT_C))
+ORACLE_OBJ := $(BUILD)/oracle/sfm_oracle.o
+
+VENV := $(BUILD)/venv
+PY   := $(VENV)/bin/python
+
+.PHONY: all deps test bench demo results clean venv
+all: $(LIB) $(PLIB) $(BUILD)/sfm-sim $(BUILD)/sfm $(UNIT_BIN) $(BUILD)/tests/test_oracle $(BUILD)/tests/test_oracle_selfcheck $(BUILD)/bench_ekf
+
+deps:
+	@sh tools/install-deps.sh
+
+$(BUILD)/core/%.o: src/%.c $(wildcard include/*.h src/*.h)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_CORE) -c $< -o $@
+$(BUILD)/plat/%.o: platform/%.c $(wildcard include/*.h)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_PLAT) -c $< -o $@
+$(BUILD)/tools/%.o: tools/%.c $(wildcard include/*.h tools/*.h)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_PLAT) -c $< -o $@
+$(LIB): $(CORE_OBJ)
+	@mkdir -p $(dir $@)
+	ar rcs $@ $^
+$(PLIB): $(PLAT_OBJ)
+	ar rcs $@ $^
+
+$(BUILD)/sfm-sim: $(BUILD)/tools/sfm_sim_main.o $(BUILD)/tools/sim.o $(PLIB) $(LIB)
+	$(CC) $^ -lyaml $(LDLIBS) -o $@
+$(BUILD)/sfm: $(BUILD)/plat/sfm_main.o $(PLIB) $(LIB)
+	$(CC) $^ -lyaml $(LDLIBS) -o $@
+$(BUILD)/plat/sfm_main.o: platform/sfm_main.c $(wildcard include/*.h)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_PLAT) -c $< -o $@
+
+$(BUILD)/tests/%: tests/unit/%.c $(BUILD)/tools/sim.o $(PLIB) $(LIB) tests/unit/check.h
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_PLAT) -Itests/unit $< $(BUILD)/tools/sim.o $(PLIB) $(LIB) -lyaml -ldl $(LDLIBS) -o $@
+
+$(BUILD)/oracle/%.o: tests/oracle/%.cpp tests/oracle/sfm_oracle.h tests/oracle/sfm_oracle_model.hpp
+	@mkdir -p $(dir $@)
+	$(CXX) $(CXXFLAGS) -c $< -o $@
+$(BUILD)/tests/test_oracle_selfcheck: $(BUILD)/oracle/test_oracle_selfcheck.o $(ORACLE_OBJ)
+	$(CXX) $^ -o $@
+$(BUILD)/tests/test_oracle: tests/oracle/test_oracle.cpp $(ORACLE_OBJ) $(LIB)
+	$(CXX) $(CXXFLAGS) -Itests/oracle $< $(ORACLE_OBJ) $(LIB) -o $@
+$(BUILD)/bench_ekf: tests/bench/bench_ekf.cpp $(ORACLE_OBJ) $(LIB)
+	$(CXX) $(CXXFLAGS) -Itests/oracle $< $(ORACLE_OBJ) $(LIB) -o $@
+
+test: deps all
+	@sh tests/run.sh $(BUILD)
+
+bench: deps all
+	$(BUILD)/bench_ekf
+
+venv: $(VENV)/.ok
+$(VENV)/.ok: tools/requirements.txt
+	@sh tools/install-deps.sh
+	python3 -m venv $(VENV)
+	$(VENV)/bin/pip install -q -r tools/requirements.txt
+	touch $@
+
+results: deps all venv
+	$(PY) tools/results.py --sim $(BUILD)/sfm-sim --out docs
+
+demo: deps all venv
+	@sh tools/demo.sh $(BUILD)
+
+clean:
+	rm -rf $(BUILD)

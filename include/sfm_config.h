@@ -1,0 +1,41 @@
+/* sfm_config.h - every compile-time limit of sfm-ekf lives here (Lua/stb style).
+ *
+ * The estimator, the front end and the runtime size all their arrays from these
+ * numbers; nothing in src/ allocates. Change a limit here and rebuild.
+ */
+#ifndef SFM_CONFIG_H
+#define SFM_CONFIG_H
+
+/* ---- main filter (paper, model (2)) ---------------------------------- */
+/* Features held in the main filter at once (N in the paper). */
+#ifndef SFM_MAX_FEATURES
+#define SFM_MAX_FEATURES 64
+#endif
+/* New-feature subfilters (model (3)) running at once. */
+#ifndef SFM_MAX_SUBFILTERS
+#define SFM_MAX_SUBFILTERS 64
+#endif
+/* Motion block: T(3) Omega(3) V(3) omega(3) and the optional focal state. */
+#define SFM_MOTION_DIM 12
+#define SFM_FOCAL_DIM 1
+/* Largest state: motion, focal, and 3 states per feature (y0 x,y and rho).
+ * The minimal realization uses 3N+5 of them (features 1-3 have no y0 state,
+ * feature 1 no rho); the spare rows keep the layout simple after switches. */
+#define SFM_STATE_MAX (SFM_MOTION_DIM + SFM_FOCAL_DIM + 3 * SFM_MAX_FEATURES)
+/* Largest measurement vector: two normalized coordinates per feature. */
+#define SFM_MEAS_MAX (2 * SFM_MAX_FEATURES)
+/* Measurements one frame may carry (tracked plus new candidates). */
+#define SFM_MAX_FRAME_MEAS (SFM_MAX_FEATURES + SFM_MAX_SUBFILTERS + 64)
+/* Bounded store of last estimates of lost features (section 3.1). Oldest
+ * entries are overwritten first. */
+#define SFM_MAX_STORE 512
+/* Frames buffered during the transient for the ambiguity check (must
+ * exceed the transient length, 30 frames by default). */
+#define SFM_INIT_FRAMES 64
+/* Frames of innovation statistics kept for divergence detection. */
+#define SFM_NIS_WINDOW 30
+
+/* ---- simulator ------------------------------------------------------- */
+#define SFM_SIM_MAX_POINTS 4096
+
+#endif /* SFM_CONFIG_H */

@@ -1,0 +1,223 @@
+/* sfm_ekf.h - the minimal-realization structure-from-motion filter of
+ * Chiuso, Favaro, Jin and Soatto, "Structure from Motion Causally Integrated
+ * Over Time", IEEE PAMI 24(4), 2002 ("the paper"), model (2), with the
+ * subfilters of model (3) and the reference switching of section 3.2.
+ *
+ * State vector xi (flat, row-major covariance with a fixed leading dimension
+ * SFM_STATE_MAX so that removing a feature never re-lays memory):
+ *
+ *   index        symbol   frame / unit
+ *   0..2         T        world->camera translation: X_cam = R X_w + T, in
+ *                         units of the reference depth (metres when the
+ *                         reference depth is given in metres)
+ *   3..5         Omega    exponential coordinates of R (world->camera), rad
+ *   6..8         V        translational velocity, reference units per frame
+ *   9..11        omega    rotational velocity, rad per frame (left-applied:
+ *                         R(t+1) = exp(omega^) R(t))
+ *   12           kappa    focal scale f / f_nominal (only with estimate_focal)
+ *   then per feature, in the order they were inserted:
+ *                y0 (2)   normalized direction of the point in the world frame
+ *                         (the camera at the first frame): X_w = rho [y0; 1]
+ *                rho (1)  depth of the point in the world frame (X_w,z)
+ *   The gauge (paper, Proposition 4 and Remark 1): features 1-3 have no y0
+ *   state and feature 1 no rho, so the dimension is 3N+5 (3N+6 with focal).
+ *
+ * Measurements are normalized image coordinates z = ((u-cx)/f0, (v-cy)/f0)
+ * (undistorted), so h_i = kappa * pi(exp(Omega^) rho_i [y0_i;1] + T).
+ * The time step is one frame: velocities are per frame.
+ */
+#ifndef SFM_EKF_H
+#define SFM_EKF_H
+
+#include <stdint.h>
+
+#include "sfm_config.h"
+#include "sfm_status.h"
+
+/* One measured feature in one frame. */
+typedef struct {
+    uint32_t id;   /* stable track id */
+    double x, y;   /* normalized image coordinates (undistorted), nominal focal */
+    double var;    /* isotropic measurement variance, normalized units^2; <= 0: default */
+} sfm_meas_t;
+
+typedef struct {
+    /* Measurement noise (paper 3.3: "diagonal and equal to 0.5 pixel std"),
+     * in normalized units: sigma_px / f. */
+    double meas_var;
+    /* Sigma_w diagonal (paper 3.4). All in state units squared per frame. */
+    double q_T, q_Omega;   /* 1e-8 in the paper */
+    double q_V, q_omega;   /* sigma_v */
+    double q_rho;          /* sigma_rho */
+    double q_y0;           /* y0 random walk */
+    double q_kappa;        /* focal random walk (section 2.2) */
+    /* P0 (paper 3.3): y0 blocks get meas_var, rho gets M, V and omega W. */
+    double p0_rho, p0_V, p0_omega, p0_kappa;
+    /* P0 of T and Omega: 0 in the paper (the world is the first camera);
+     * > 0 lets the three reference directions alone fix the rotation. */
+    double p0_T, p0_Omega;
+    double rho_init;       /* initial depth of all points, reference units */
+    double ref_depth;      /* depth of reference feature 1 (fixes the scale) */
+    int estimate_focal;    /* add kappa to the state */
+    double kappa_init;     /* initial focal scale (1: trust the nominal focal) */
+    int subminimal;        /* section 2.3: y0 fixed to first measurement */
+    int transient_frames;  /* no new features before this (paper: 30) */
+    /* At the end of the transient, also run the depth-mirrored structure on
+     * the buffered frames and keep the better (see ekf_necker_check). */
+    int necker_check;
+    int necker_frames;     /* frames after the start when it is decided */
+    int min_features;      /* fewer visible than this: diverged (paper: N >= 5) */
+    int min_init_features; /* features needed to start */
+    /* Innovation gate: per-feature Mahalanobis distance, chi-square 2 dof. */
+    double gate_chi2;      /* 0 disables; 13.82 = 99.9 % */
+    int gate_max_misses;   /* consecutive gated frames before a feature is dropped */
+    /* Divergence: mean normalized innovation squared per dof over the window. */
+    double nis_diverge;    /* e.g. 25: sustained NIS 25x its expectation */
+    /* Subfilters (model (3)). */
+    int sub_min_frames;    /* probation: minimum updates before insertion */
+    int sub_max_frames;    /* dropped if not converged by then */
+    double sub_insert_ratio; /* insert when var(rho_tau) <= ratio * median var(rho) main */
+    double sub_min_parallax; /* rad, for the two-view triangulation */
+    int max_features;      /* <= SFM_MAX_FEATURES */
+    int max_subfilters;    /* <= SFM_MAX_SUBFILTERS */
+    int iekf_iters;        /* 1: EKF (the paper); > 1: iterated EKF update */
+    int joseph;            /* 1: Joseph form (9); 0: P - B B^T (same in exact arithmetic) */
+} sfm_ekf_params_t;
+
+/* Roles of a feature in the gauge (paper Remark 1, section 3.2). */
+#define SFM_ROLE_DIR 1u    /* its direction y0 is fixed */
+#define SFM_ROLE_DEPTH 2u  /* its depth rho is fixed (scale) */
+
+typedef struct {
+    uint32_t id;
+    int iy, ir;           /* state indices of y0 (2) and rho, -1 when fixed */
+    double y0[2];         /* fixed y0 when iy < 0 (world, normalized) */
+    double rho;           /* fixed rho when ir < 0 (world depth, ref units) */
+    unsigned roles;       /* SFM_ROLE_* it holds */
+    int frozen;           /* states kept but saturated (rows of P, Sigma_w zero) */
+    double frozen_var[3]; /* variances it had when frozen (for switch-back) */
+    int misses;           /* consecutive gated frames */
+    int age;              /* frames in the main filter */
+    int meas;             /* index into this frame's measurements, -1 if unseen */
+} sfm_feature_t;
+
+typedef struct {
+    uint32_t id;
+    int state;            /* 0 free, 1 waiting for parallax, 2 filtering */
+    int frames;           /* frames since it started */
+    int updates;          /* updates since triangulation */
+    int meas;             /* this frame's measurement index, -1 if unseen */
+    double s[3];          /* y_tau (x, y) normalized in camera tau, rho_tau depth in camera tau */
+    double P[9];          /* covariance of s */
+    double R_tau[9];      /* world->camera rotation at tau */
+    double T_tau[3];      /* world->camera translation at tau, ref units */
+    double Pm_tau[36];    /* covariance of [T; Omega] at tau */
+    double kappa_tau;
+} sfm_subfilter_t;
+
+typedef struct {
+    uint32_t id;
+    int valid;
+    unsigned roles;       /* roles it held when lost (for switch-back) */
+    double X[3];          /* last estimate, world frame, ref units */
+    double y0[2], rho;
+    double rho_var;       /* variance of rho when lost (0 when it was fixed) */
+    int gated;            /* removed by the innovation gate, not by occlusion */
+    int frame;            /* frame it was lost */
+} sfm_stored_t;
+
+typedef struct {
+    uint64_t frames;
+    uint32_t resets;        /* re-initializations after divergence */
+    uint32_t switches;      /* reference switches (3.2) */
+    uint32_t switch_backs;  /* former reference seen again */
+    uint32_t inserted;      /* features inserted from subfilters */
+    uint32_t removed;       /* features removed (lost, gated, behind camera) */
+    uint32_t gated;         /* feature measurements rejected by the gate */
+    uint32_t necker_flips;  /* transients where the mirrored structure won */
+    double nis;             /* last frame's NIS per degree of freedom */
+    double nis_mean;        /* mean over SFM_NIS_WINDOW frames */
+    int quality;            /* 0..100 */
+    int n_features, n_subfilters, n_measured;
+    int initialized;
+    int last_reset_frame;
+} sfm_ekf_stats_t;
+
+typedef struct {
+    sfm_ekf_params_t p;
+    int n;                       /* state dimension in use */
+    int i_kappa;                 /* index of kappa or -1 */
+    double x[SFM_STATE_MAX];
+    double P[SFM_STATE_MAX * SFM_STATE_MAX];
+    double q[SFM_STATE_MAX];     /* diagonal of Sigma_w */
+    int nf;
+    sfm_feature_t f[SFM_MAX_FEATURES];
+    sfm_subfilter_t sub[SFM_MAX_SUBFILTERS];
+    sfm_stored_t store[SFM_MAX_STORE];
+    int store_next;
+    uint32_t orig_ref[3];        /* ids of the initial references 1..3 */
+    /* World frame of the current filter relative to the output world frame
+     * (identity until the first reset): X_out = scale R_o X_filter + p_o. */
+    double R_o[9], p_o[3], s_o;
+    double last_Rwc[9], last_pwc[3]; /* last emitted pose (output frame) */
+    double t_last;               /* timestamp of the last frame, s */
+    double nis_hist[SFM_NIS_WINDOW];
+    int nis_count;
+    sfm_ekf_stats_t st;
+    /* Scratch for the update, sized at compile time. */
+    int hcol[SFM_MAX_FEATURES][10];
+    double hval[SFM_MEAS_MAX][10];
+    int hnz[SFM_MAX_FEATURES];
+    double r[SFM_MEAS_MAX];
+    double G[SFM_STATE_MAX * SFM_MEAS_MAX];   /* P H^T, n x m */
+    double K[SFM_STATE_MAX * SFM_MEAS_MAX];   /* gain L, n x m */
+    double Q[SFM_STATE_MAX * SFM_MEAS_MAX];   /* G - L Lambda, n x m */
+    double S[SFM_MEAS_MAX * SFM_MEAS_MAX];    /* Lambda and its Cholesky C */
+    double U[SFM_MEAS_MAX * SFM_MEAS_MAX];    /* C^T, row-major, for the back substitution */
+    double W[SFM_STATE_MAX * SFM_STATE_MAX];  /* SPD test scratch */
+    int meas_used[SFM_MAX_FRAME_MEAS];
+    /* The transient's measurements, for the ambiguity check. */
+    sfm_meas_t buf_m[SFM_INIT_FRAMES][SFM_MAX_FRAME_MEAS];
+    int buf_n[SFM_INIT_FRAMES];
+    int buf_count, buf_frame0;
+    double buf_nis;
+} sfm_ekf_t;
+
+void sfm_ekf_default_params(sfm_ekf_params_t *p);
+sfm_status_t sfm_ekf_init(sfm_ekf_t *e, const sfm_ekf_params_t *p);
+/* Process one frame: prediction (8), occlusions (3.1), switching (3.2),
+ * update (9)-(11), subfilters (12)-(13), insertion (4), health.
+ * t_s must increase strictly. m: the frame's measurements (nm of them); the
+ * first measurement in the first frame becomes reference feature 1. */
+sfm_status_t sfm_ekf_process(sfm_ekf_t *e, double t_s, const sfm_meas_t *m, int nm);
+
+/* Pieces, exposed for tests and the oracle comparison. */
+void sfm_ekf_predict(sfm_ekf_t *e);                         /* (8) */
+/* Update with the features whose .meas index into m is >= 0. */
+sfm_status_t sfm_ekf_update(sfm_ekf_t *e, const sfm_meas_t *m);   /* (9)-(11) */
+/* Dynamics f and its Jacobian F over the 12 (or 13) motion states only
+ * (F is the identity elsewhere). Fm is 12x12 row-major. */
+void sfm_ekf_motion_f(const double xm[12], double xm_next[12], double Fm[144]);
+/* Measurement of feature k at the current state, and the nonzero Jacobian
+ * entries: cols[10], vals[2][10]; returns the count (<= 10). */
+int sfm_ekf_measure(const sfm_ekf_t *e, int k, double h[2], int cols[10], double vals[2][10]);
+void sfm_ekf_feature_y0rho(const sfm_ekf_t *e, int k, double y0[2], double *rho);
+/* Remove feature k (3.1): its states and rows/columns of P go away, its last
+ * estimate goes to the store, a lost reference is switched (3.2). */
+void sfm_ekf_remove_feature(sfm_ekf_t *e, int k);
+/* Make feature j the holder of the given roles: rows and columns of P and
+ * Sigma_w for the corresponding states are zeroed (3.2). */
+void sfm_ekf_make_reference(sfm_ekf_t *e, int j, unsigned roles);
+
+/* Outputs, in the output world frame (camera at the first frame, or the
+ * continued frame after a reset). R_wc camera->world, p_wc camera centre. */
+void sfm_ekf_pose(const sfm_ekf_t *e, double R_wc[9], double p_wc[3]);
+/* Point of feature k in the output world frame. */
+void sfm_ekf_point(const sfm_ekf_t *e, int k, double X[3]);
+/* Covariance of [p_wc; theta] (6x6, world frame, small-angle rotation of
+ * R_wc about world axes), from P. */
+void sfm_ekf_pose_cov(const sfm_ekf_t *e, double C[36]);
+const sfm_ekf_stats_t *sfm_ekf_stats(const sfm_ekf_t *e);
+int sfm_ekf_find(const sfm_ekf_t *e, uint32_t id);
+
+#endif

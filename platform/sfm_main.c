@@ -1,0 +1,604 @@
+/* sfm_main.c - the `sfm` command-line program: a dispatcher over subcommands.
+ *
+ *   sfm tracks TRACKS.csv --camera CAM.yaml --trajectory OUT.tum [options]
+ *       run the filter on pixel feature tracks, write the camera trajectory
+ *       (TUM format), optionally the final points and a JSON summary.
+ *
+ * To add a subcommand: write `static int cmd_NAME(int argc, char **argv)`
+ * (argv[0] is the subcommand name; it handles --help itself and returns the
+ * exit status) and add it to g_cmds[].
+ *
+ * Exit statuses: 0 ok, 1 other failure, 2 usage error, 3 input error,
+ * 4 output error.
+ */
+#include <errno.h>
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+#include "sfm_camera.h"
+#include "sfm_camera_yaml.h"
+#include "sfm_config.h"
+#include "sfm_ekf.h"
+#include "sfm_status.h"
+#include "sfm_tracks_csv.h"
+
+#define EXIT_OK 0
+#define EXIT_OTHER 1
+#define EXIT_USAGE 2
+#define EXIT_INPUT 3
+#define EXIT_OUTPUT 4
+
+/* Observations one frame of the tracks file may hold. The filter takes at
+ * most SFM_MAX_FRAME_MEAS of them per frame; see select_meas(). */
+#define SFM_MAIN_MAX_OBS 4096
+/* Frames whose processing time is kept for the median. */
+#define SFM_MAIN_MAX_TIMED 1000000
+
+#define ERR_LEN (SFM_TRACKS_PATH_MAX + 512)
+
+typedef int (*sfm_cmd_fn)(int argc, char **argv);
+
+typedef struct {
+    const char *name;
+    sfm_cmd_fn fn;
+    const char *summary;
+} sfm_cmd_t;
+
+static int cmd_tracks(int argc, char **argv);
+
+static const sfm_cmd_t g_cmds[] = {
+    { "tracks", cmd_tracks, "run the filter on a pixel tracks CSV, write the trajectory" },
+};
+#define N_CMDS ((int)(sizeof g_cmds / sizeof g_cmds[0]))
+
+/* Large state lives in static storage (the filter is about 2 MB). */
+static sfm_ekf_t g_ekf;
+static sfm_track_obs_t g_obs[SFM_MAIN_MAX_OBS];
+static sfm_meas_t g_meas[SFM_MAIN_MAX_OBS];
+static unsigned char g_keep[SFM_MAIN_MAX_OBS];
+static float g_ms[SFM_MAIN_MAX_TIMED];
+
+/* ---- top level ------------------------------------------------------------ */
+
+static void main_usage(FILE *out)
+{
+    fprintf(out,
+            "usage: sfm COMMAND [ARGS...]\n"
+            "       sfm COMMAND --help\n"
+            "\n"
+            "Structure from motion causally integrated over time (Chiuso, Favaro,\n"
+            "Jin, Soatto, PAMI 2002).\n"
+            "\n"
+            "commands:\n");
+    for (int i = 0; i < N_CMDS; ++i) {
+        fprintf(out, "  %-10s %s\n", g_cmds[i].name, g_cmds[i].summary);
+    }
+    fprintf(out,
+            "\n"
+            "exit status: 0 ok, 1 other failure, 2 usage error, 3 input error,\n"
+            "4 output error\n");
+}
+
+int main(int argc, char **argv)
+{
+    const char *name;
+
+    if (argc < 2) {
+        main_usage(stderr);
+        return EXIT_USAGE;
+    }
+    name = argv[1];
+    if (strcmp(name, "--help") == 0 || strcmp(name, "-h") == 0) {
+        main_usage(stdout);
+        return EXIT_OK;
+    }
+    if (strcmp(name, "help") == 0) {
+        if (argc == 2) {
+            main_usage(stdout);
+            return EXIT_OK;
+        }
+        for (int i = 0; i < N_CMDS; ++i) {
+            if (strcmp(argv[2], g_cmds[i].name) == 0) {
+                char help[] = "--help";
+                char *hv[3];
+                hv[0] = argv[2];
+                hv[1] = help;
+                hv[2] = NULL;
+                return g_cmds[i].fn(2, hv);
+            }
+        }
+        fprintf(stderr, "sfm: unknown command '%s'\n", argv[2]);
+        main_usage(stderr);
+        return EXIT_USAGE;
+    }
+    for (int i = 0; i < N_CMDS; ++i) {
+        if (strcmp(name, g_cmds[i].name) == 0) {
+            return g_cmds[i].fn(argc - 1, argv + 1);
+        }
+    }
+    fprintf(stderr, "sfm: unknown command '%s'\n", name);
+    main_usage(stderr);
+    return EXIT_USAGE;
+}
+
+/* ---- helpers -------------------------------------------------------------- */
+
+/* Strictly positive finite number, the whole string. */
+static int parse_pos(const char *s, double *out)
+{
+    char *end = NULL;
+    double v;
+
+    if (s == NULL || s[0] == '\0') {
+        return 0;
+    }
+    errno = 0;
+    v = strtod(s, &end);
+    if (end == s || *end != '\0' || !isfinite(v) || !(v > 0.0)) {
+        return 0;
+    }
+    *out = v;
+    return 1;
+}
+
+static FILE *open_out(const char *path)
+{
+    if (strcmp(path, "-") == 0) {
+        return stdout;
+    }
+    return fopen(path, "w");
+}
+
+/* Flush and close; returns 0 when every write succeeded. */
+static int close_out(FILE *f)
+{
+    int bad = ferror(f) != 0;
+
+    if (f == stdout) {
+        bad |= fflush(f) != 0;
+    } else {
+        bad |= fclose(f) != 0;
+    }
+    return bad ? -1 : 0;
+}
+
+/* Camera->world rotation (row-major) to a unit quaternion (x, y, z, w),
+ * w >= 0, by Shepperd's method: the largest of 4w^2, 4x^2, 4y^2, 4z^2 picks
+ * the branch, so the square root is never taken of a small number. */
+static void rot_to_quat(const double R[9], double q[4])
+{
+    double tr = R[0] + R[4] + R[8];
+    double x, y, z, w, s, n;
+
+    if (tr >= R[0] && tr >= R[4] && tr >= R[8]) {
+        w = 0.5 * sqrt(1.0 + tr);
+        s = 0.25 / w;
+        x = (R[7] - R[5]) * s;
+        y = (R[2] - R[6]) * s;
+        z = (R[3] - R[1]) * s;
+    } else if (R[0] >= R[4] && R[0] >= R[8]) {
+        x = 0.5 * sqrt(1.0 + R[0] - R[4] - R[8]);
+        s = 0.25 / x;
+        w = (R[7] - R[5]) * s;
+        y = (R[1] + R[3]) * s;
+        z = (R[2] + R[6]) * s;
+    } else if (R[4] >= R[8]) {
+        y = 0.5 * sqrt(1.0 - R[0] + R[4] - R[8]);
+        s = 0.25 / y;
+        w = (R[2] - R[6]) * s;
+        x = (R[1] + R[3]) * s;
+        z = (R[5] + R[7]) * s;
+    } else {
+        z = 0.5 * sqrt(1.0 - R[0] - R[4] + R[8]);
+        s = 0.25 / z;
+        w = (R[3] - R[1]) * s;
+        x = (R[2] + R[6]) * s;
+        y = (R[5] + R[7]) * s;
+    }
+    n = sqrt(x * x + y * y + z * z + w * w);
+    if (!(n > 0.0) || !isfinite(n)) {
+        x = y = z = 0.0;
+        w = 1.0;
+        n = 1.0;
+    }
+    if (w < 0.0) {
+        n = -n;
+    }
+    /* + 0.0 turns a negative zero into +0 so the output text is canonical. */
+    q[0] = x / n + 0.0;
+    q[1] = y / n + 0.0;
+    q[2] = z / n + 0.0;
+    q[3] = w / n + 0.0;
+}
+
+static double now_ms(void)
+{
+    struct timespec ts;
+
+    if (clock_gettime(CLOCK_MONOTONIC, &ts) != 0) {
+        return 0.0;
+    }
+    return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec * 1e-6;
+}
+
+static int cmp_float(const void *a, const void *b)
+{
+    float x = *(const float *)a, y = *(const float *)b;
+    return (x > y) - (x < y);
+}
+
+static double median_ms(float *v, size_t n)
+{
+    if (n == 0) {
+        return 0.0;
+    }
+    qsort(v, n, sizeof v[0], cmp_float);
+    if (n % 2 == 1) {
+        return (double)v[n / 2];
+    }
+    return 0.5 * ((double)v[n / 2 - 1] + (double)v[n / 2]);
+}
+
+/* Keep at most SFM_MAX_FRAME_MEAS of the nm measurements, in file order:
+ * first those of features in the main filter, then those of running
+ * subfilters, then new candidates. Returns the new count. */
+static int select_meas(const sfm_ekf_t *e, sfm_meas_t *m, int nm)
+{
+    int left = SFM_MAX_FRAME_MEAS;
+    int n = 0;
+
+    if (nm <= SFM_MAX_FRAME_MEAS) {
+        return nm;
+    }
+    for (int i = 0; i < nm; ++i) {
+        int pri = 2;
+        if (sfm_ekf_find(e, m[i].id) >= 0) {
+            pri = 0;
+        } else {
+            for (int j = 0; j < SFM_MAX_SUBFILTERS; ++j) {
+                if (e->sub[j].state != 0 && e->sub[j].id == m[i].id) {
+                    pri = 1;
+                    break;
+                }
+            }
+        }
+        g_keep[i] = (unsigned char)pri;
+    }
+    for (unsigned char pri = 0; pri <= 2; ++pri) {
+        for (int i = 0; i < nm; ++i) {
+            if (g_keep[i] == pri) {
+                g_keep[i] = left > 0 ? 10 : 11;
+                left -= left > 0;
+            }
+        }
+    }
+    for (int i = 0; i < nm; ++i) {
+        if (g_keep[i] == 10) {
+            m[n++] = m[i];
+        }
+    }
+    return n;
+}
+
+/* ---- sfm tracks ----------------------------------------------------------- */
+
+static void tracks_usage(FILE *out)
+{
+    fprintf(out,
+            "usage: sfm tracks TRACKS.csv --camera CAM.yaml --trajectory OUT.tum [options]\n"
+            "\n"
+            "Run the filter on pixel feature tracks (CSV header frame,t,id,u,v; one row\n"
+            "per visible feature per frame) and write one camera-to-world pose per frame.\n"
+            "\n"
+            "  --camera CAM.yaml       camera calibration (ROS camera_info or EuRoC\n"
+            "                          sensor.yaml), required\n"
+            "  --trajectory OUT.tum    poses 't tx ty tz qx qy qz qw', one line per frame,\n"
+            "                          required ('-': standard output)\n"
+            "  --points OUT.csv        final points 'id,x,y,z' of the features in the filter\n"
+            "  --summary-json S.json   summary: frames, features_final, resets, switches,\n"
+            "                          inserted, quality_final, ms_per_frame_median\n"
+            "  --sigma-px SIGMA        measurement noise standard deviation, pixels\n"
+            "                          (default 0.5)\n"
+            "  --focal-var-px SIGMA    estimate the focal length too, with a prior standard\n"
+            "                          deviation of SIGMA pixels around the calibrated fx\n"
+            "  -h, --help              this text\n"
+            "\n"
+            "Options also take the form --name=value. Positions and points are in units of\n"
+            "the reference depth (the scale is not observable).\n"
+            "\n"
+            "exit status: 0 ok, 1 other failure, 2 usage error, 3 input error,\n"
+            "4 output error\n");
+}
+
+static int tracks_usage_error(const char *fmt, const char *arg)
+{
+    fprintf(stderr, "sfm tracks: ");
+    fprintf(stderr, fmt, arg);
+    fprintf(stderr, "\n");
+    tracks_usage(stderr);
+    return EXIT_USAGE;
+}
+
+static int cmd_tracks(int argc, char **argv)
+{
+    const char *tracks_path = NULL, *cam_path = NULL, *traj_path = NULL;
+    const char *points_path = NULL, *summary_path = NULL;
+    double sigma_px = 0.5, focal_sigma_px = 0.0;
+    int only_pos = 0;
+    char err[ERR_LEN];
+    sfm_camera_t cam;
+    sfm_ekf_params_t par;
+    sfm_tracks_reader_t rd;
+    sfm_status_t st;
+    FILE *traj, *points_f = NULL, *summary_f = NULL;
+    unsigned long nframes = 0, n_obs_total = 0, n_dropped = 0, n_truncated = 0;
+    size_t n_timed = 0;
+    int rc = EXIT_OK;
+
+    /* -- arguments -- */
+    for (int i = 1; i < argc; ++i) {
+        const char *a = argv[i];
+        char name[64];
+        const char *val = NULL;
+        const char *eq;
+
+        if (only_pos || a[0] != '-' || strcmp(a, "-") == 0) {
+            if (tracks_path != NULL) {
+                return tracks_usage_error("unexpected argument '%s'", a);
+            }
+            tracks_path = a;
+            continue;
+        }
+        if (strcmp(a, "--") == 0) {
+            only_pos = 1;
+            continue;
+        }
+        if (strcmp(a, "-h") == 0 || strcmp(a, "--help") == 0) {
+            tracks_usage(stdout);
+            return EXIT_OK;
+        }
+        if (a[1] != '-') {
+            return tracks_usage_error("unknown option '%s'", a);
+        }
+        eq = strchr(a, '=');
+        if (eq != NULL) {
+            size_t len = (size_t)(eq - a);
+            if (len >= sizeof name) {
+                return tracks_usage_error("unknown option '%s'", a);
+            }
+            memcpy(name, a, len);
+            name[len] = '\0';
+            val = eq + 1;
+        } else {
+            size_t len = strlen(a);
+            if (len >= sizeof name) {
+                return tracks_usage_error("unknown option '%s'", a);
+            }
+            memcpy(name, a, len + 1);
+        }
+        if (strcmp(name, "--camera") != 0 && strcmp(name, "--trajectory") != 0 &&
+            strcmp(name, "--points") != 0 && strcmp(name, "--summary-json") != 0 &&
+            strcmp(name, "--sigma-px") != 0 && strcmp(name, "--focal-var-px") != 0) {
+            return tracks_usage_error("unknown option '%s'", a);
+        }
+        if (val == NULL) {
+            if (i + 1 >= argc) {
+                return tracks_usage_error("option '%s' needs a value", name);
+            }
+            val = argv[++i];
+        }
+        if (val[0] == '\0') {
+            return tracks_usage_error("option '%s' needs a non-empty value", name);
+        }
+        if (strcmp(name, "--camera") == 0) {
+            cam_path = val;
+        } else if (strcmp(name, "--trajectory") == 0) {
+            traj_path = val;
+        } else if (strcmp(name, "--points") == 0) {
+            points_path = val;
+        } else if (strcmp(name, "--summary-json") == 0) {
+            summary_path = val;
+        } else if (strcmp(name, "--sigma-px") == 0) {
+            if (!parse_pos(val, &sigma_px)) {
+                return tracks_usage_error("--sigma-px: expected a positive number, got '%s'", val);
+            }
+        } else {
+            if (!parse_pos(val, &focal_sigma_px)) {
+                return tracks_usage_error("--focal-var-px: expected a positive number, got '%s'",
+                                          val);
+            }
+        }
+    }
+    if (tracks_path == NULL) {
+        return tracks_usage_error("%s", "missing TRACKS.csv");
+    }
+    if (cam_path == NULL) {
+        return tracks_usage_error("%s", "missing --camera CAM.yaml");
+    }
+    if (traj_path == NULL) {
+        return tracks_usage_error("%s", "missing --trajectory OUT.tum");
+    }
+
+    /* -- inputs -- */
+    st = sfm_camera_yaml_load(cam_path, &cam, err, sizeof err);
+    if (st != SFM_OK) {
+        fprintf(stderr, "sfm: %s\n", err[0] != '\0' ? err : sfm_status_str(st));
+        return EXIT_INPUT;
+    }
+    sfm_ekf_default_params(&par);
+    par.meas_var = (sigma_px / cam.fx) * (sigma_px / cam.fx);
+    if (focal_sigma_px > 0.0) {
+        par.estimate_focal = 1;
+        par.p0_kappa = (focal_sigma_px / cam.fx) * (focal_sigma_px / cam.fx);
+    }
+    st = sfm_ekf_init(&g_ekf, &par);
+    if (st != SFM_OK) {
+        fprintf(stderr, "sfm: cannot initialise the filter: %s\n", sfm_status_str(st));
+        return EXIT_OTHER;
+    }
+    st = sfm_tracks_open(&rd, tracks_path, err, sizeof err);
+    if (st != SFM_OK) {
+        fprintf(stderr, "sfm: %s\n", err[0] != '\0' ? err : sfm_status_str(st));
+        return EXIT_INPUT;
+    }
+    /* Outputs are opened before the (possibly long) run so that an
+     * unwritable path fails at once; points and summary are written at the
+     * end. */
+    traj = open_out(traj_path);
+    if (traj == NULL) {
+        fprintf(stderr, "sfm: cannot write '%s': %s\n", traj_path, strerror(errno));
+        sfm_tracks_close(&rd);
+        return EXIT_OUTPUT;
+    }
+    if (points_path != NULL) {
+        points_f = open_out(points_path);
+        if (points_f == NULL) {
+            fprintf(stderr, "sfm: cannot write '%s': %s\n", points_path, strerror(errno));
+            rc = EXIT_OUTPUT;
+        }
+    }
+    if (rc == EXIT_OK && summary_path != NULL) {
+        summary_f = open_out(summary_path);
+        if (summary_f == NULL) {
+            fprintf(stderr, "sfm: cannot write '%s': %s\n", summary_path, strerror(errno));
+            rc = EXIT_OUTPUT;
+        }
+    }
+    if (rc != EXIT_OK) {
+        if (points_f != NULL) {
+            (void)close_out(points_f);
+        }
+        (void)close_out(traj);
+        sfm_tracks_close(&rd);
+        return rc;
+    }
+
+    /* -- frames -- */
+    for (;;) {
+        int frame = -1, n = 0, eof = 0, nm = 0;
+        double t = 0.0, R[9], p[3], q[4], t0, t1;
+
+        st = sfm_tracks_next_frame(&rd, &frame, &t, g_obs, SFM_MAIN_MAX_OBS, &n, &eof, err,
+                                   sizeof err);
+        if (st != SFM_OK) {
+            fprintf(stderr, "sfm: %s\n", err[0] != '\0' ? err : sfm_status_str(st));
+            rc = EXIT_INPUT;
+            break;
+        }
+        if (eof) {
+            break;
+        }
+        n_obs_total += (unsigned long)n;
+        for (int i = 0; i < n; ++i) {
+            double x, y;
+            if (sfm_camera_undistort(&cam, g_obs[i].u, g_obs[i].v, &x, &y) != SFM_OK ||
+                !isfinite(x) || !isfinite(y)) {
+                n_dropped++;
+                continue;
+            }
+            g_meas[nm].id = g_obs[i].id;
+            g_meas[nm].x = x;
+            g_meas[nm].y = y;
+            g_meas[nm].var = par.meas_var;
+            nm++;
+        }
+        {
+            int kept = select_meas(&g_ekf, g_meas, nm);
+            n_truncated += (unsigned long)(nm - kept);
+            nm = kept;
+        }
+
+        t0 = now_ms();
+        st = sfm_ekf_process(&g_ekf, t, g_meas, nm);
+        t1 = now_ms();
+        if (st != SFM_OK) {
+            fprintf(stderr, "sfm: frame %d: %s\n", frame, sfm_status_str(st));
+            rc = EXIT_INPUT;
+            break;
+        }
+        if (n_timed < SFM_MAIN_MAX_TIMED) {
+            g_ms[n_timed++] = (float)(t1 - t0);
+        }
+        nframes++;
+
+        sfm_ekf_pose(&g_ekf, R, p);
+        rot_to_quat(R, q);
+        if (fprintf(traj, "%.9f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", t, p[0] + 0.0, p[1] + 0.0,
+                    p[2] + 0.0, q[0], q[1], q[2], q[3]) < 0) {
+            fprintf(stderr, "sfm: cannot write '%s': %s\n", traj_path, strerror(errno));
+            rc = EXIT_OUTPUT;
+            break;
+        }
+    }
+    sfm_tracks_close(&rd);
+    if (close_out(traj) != 0 && rc == EXIT_OK) {
+        fprintf(stderr, "sfm: cannot write '%s': %s\n", traj_path, strerror(errno));
+        rc = EXIT_OUTPUT;
+    }
+    if (n_dropped > 0) {
+        fprintf(stderr, "sfm: %lu of %lu observations dropped: undistortion failed\n", n_dropped,
+                n_obs_total);
+    }
+    if (n_truncated > 0) {
+        fprintf(stderr,
+                "sfm: %lu observations dropped: more than %d in a frame (the filter's limit)\n",
+                n_truncated, SFM_MAX_FRAME_MEAS);
+    }
+    if (rc != EXIT_OK) {
+        if (points_f != NULL) {
+            (void)close_out(points_f);
+        }
+        if (summary_f != NULL) {
+            (void)close_out(summary_f);
+        }
+        return rc;
+    }
+
+    /* -- final outputs -- */
+    if (points_f != NULL) {
+        FILE *f = points_f;
+        int bad = 0;
+        points_f = NULL;
+        bad |= fprintf(f, "id,x,y,z\n") < 0;
+        for (int k = 0; k < g_ekf.nf && !bad; ++k) {
+            double X[3];
+            sfm_ekf_point(&g_ekf, k, X);
+            bad |= fprintf(f, "%lu,%.9f,%.9f,%.9f\n", (unsigned long)g_ekf.f[k].id, X[0] + 0.0,
+                           X[1] + 0.0, X[2] + 0.0) < 0;
+        }
+        if (close_out(f) != 0 || bad) {
+            fprintf(stderr, "sfm: cannot write '%s': %s\n", points_path, strerror(errno));
+            if (summary_f != NULL) {
+                (void)close_out(summary_f);
+            }
+            return EXIT_OUTPUT;
+        }
+    }
+    if (summary_f != NULL) {
+        const sfm_ekf_stats_t *s = sfm_ekf_stats(&g_ekf);
+        FILE *f = summary_f;
+        int bad;
+        summary_f = NULL;
+        bad = fprintf(f,
+                      "{\n"
+                      "  \"frames\": %lu,\n"
+                      "  \"features_final\": %d,\n"
+                      "  \"resets\": %lu,\n"
+                      "  \"switches\": %lu,\n"
+                      "  \"inserted\": %lu,\n"
+                      "  \"quality_final\": %d,\n"
+                      "  \"ms_per_frame_median\": %.6f\n"
+                      "}\n",
+                      nframes, s->n_features, (unsigned long)s->resets, (unsigned long)s->switches,
+                      (unsigned long)s->inserted, s->quality, median_ms(g_ms, n_timed)) < 0;
+        if (close_out(f) != 0 || bad) {
+            fprintf(stderr, "sfm: cannot write '%s': %s\n", summary_path, strerror(errno));
+            return EXIT_OUTPUT;
+        }
+    }
+    return EXIT_OK;
+}

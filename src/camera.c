@@ -1,0 +1,215 @@
+/* camera.c - pinhole camera with plumb_bob (radial-tangential) distortion.
+ *
+ * Model (OpenCV / ROS camera_info "plumb_bob"), normalized (x, y) -> pixel:
+ *   r2     = x^2 + y^2
+ *   radial = 1 + k1 r2 + k2 r2^2 + k3 r2^3
+ *   xd     = x radial + 2 p1 x y + p2 (r2 + 2 x^2)
+ *   yd     = y radial + p1 (r2 + 2 y^2) + 2 p2 x y
+ *   u = fx xd + cx,  v = fy yd + cy
+ *
+ * The inverse has no closed form; sfm_camera_undistort runs a bounded,
+ * damped Newton (Gauss-Newton on a square system) iteration on the pixel
+ * residual with the analytic 2x2 Jacobian.
+ *
+ * Core rules: no heap, no VLAs, no recursion, every loop bounded.
+ */
+#include <math.h>
+#include <stddef.h>
+
+#include "sfm_camera.h"
+
+/* Iteration limits for sfm_camera_undistort. */
+#define CAM_UNDIST_MAX_ITERS 20
+#define CAM_UNDIST_MAX_HALVINGS 8
+/* Converged when the pixel residual (Euclidean norm) is below this. */
+#define CAM_UNDIST_TOL_PX 1e-9
+/* Normalized coordinates beyond this magnitude (about 89.99 degrees off the
+ * optical axis) are treated as divergence. */
+#define CAM_UNDIST_MAX_NORM 1e4
+
+/* Distortion of a normalized point; also the Jacobian d(xd,yd)/d(x,y) when
+ * j is non-NULL (row-major j[0]=dxd/dx j[1]=dxd/dy j[2]=dyd/dx j[3]=dyd/dy)
+ * and the radial factor when rad_out is non-NULL. */
+static void cam_distort(const sfm_camera_t *c, double x, double y,
+                        double *xd, double *yd, double j[4], double *rad_out)
+{
+    const double x2 = x * x;
+    const double y2 = y * y;
+    const double xy = x * y;
+    const double r2 = x2 + y2;
+    const double radial = 1.0 + r2 * (c->k1 + r2 * (c->k2 + r2 * c->k3));
+
+    *xd = x * radial + 2.0 * c->p1 * xy + c->p2 * (r2 + 2.0 * x2);
+    *yd = y * radial + c->p1 * (r2 + 2.0 * y2) + 2.0 * c->p2 * xy;
+
+    if (j != NULL) {
+        /* d radial / d r2 */
+        const double drad = c->k1 + r2 * (2.0 * c->k2 + 3.0 * r2 * c->k3);
+        j[0] = radial + 2.0 * x2 * drad + 2.0 * c->p1 * y + 6.0 * c->p2 * x;
+        j[1] = 2.0 * xy * drad + 2.0 * c->p1 * x + 2.0 * c->p2 * y;
+        j[2] = 2.0 * xy * drad + 2.0 * c->p1 * x + 2.0 * c->p2 * y;
+        j[3] = radial + 2.0 * y2 * drad + 6.0 * c->p1 * y + 2.0 * c->p2 * x;
+    }
+    if (rad_out != NULL) {
+        *rad_out = radial;
+    }
+}
+
+void sfm_camera_project(const sfm_camera_t *c, double x, double y, double *u, double *v)
+{
+    double xd;
+    double yd;
+
+    if (c == NULL || u == NULL || v == NULL) {
+        return;
+    }
+    cam_distort(c, x, y, &xd, &yd, NULL, NULL);
+    *u = c->fx * xd + c->cx;
+    *v = c->fy * yd + c->cy;
+}
+
+/* Pixel residual of the normalized point (x, y) against (u, v). */
+static double cam_residual(const sfm_camera_t *c, double x, double y,
+                           double u, double v, double *ru, double *rv, double j[4])
+{
+    double xd;
+    double yd;
+
+    cam_distort(c, x, y, &xd, &yd, j, NULL);
+    *ru = c->fx * xd + c->cx - u;
+    *rv = c->fy * yd + c->cy - v;
+    return sqrt((*ru) * (*ru) + (*rv) * (*rv));
+}
+
+/* Newton step for the pixel residual (ru, rv) with the normalized Jacobian j:
+ * solves diag(fx, fy) * j * (dx, dy) = -(ru, rv). Returns 0 when singular. */
+static int cam_newton_step(const sfm_camera_t *c, const double j[4], double ru, double rv,
+                           double *dx, double *dy)
+{
+    const double a = c->fx * j[0];
+    const double b = c->fx * j[1];
+    const double cc = c->fy * j[2];
+    const double d = c->fy * j[3];
+    const double det = a * d - b * cc;
+
+    if (!isfinite(det) || det == 0.0) {
+        return 0;
+    }
+    *dx = -(d * ru - b * rv) / det;
+    *dy = -(a * rv - cc * ru) / det;
+    return isfinite(*dx) && isfinite(*dy);
+}
+
+/* Returns SFM_OK and writes *x, *y only on success. On any error the outputs
+ * are left untouched.
+ *   SFM_E_ARG      a NULL pointer, or fx / fy not finite and positive
+ *   SFM_E_NUMERIC  (u, v) or a camera parameter not finite, a singular
+ *                  Jacobian, no convergence to 1e-9 px within 20 steps, or a
+ *                  solution on the far side of the distortion fold (radial
+ *                  factor <= 0 or Jacobian determinant <= 0: the polynomial
+ *                  model has turned back on itself, far outside the image).
+ * Method: start from the pinhole inverse, take at most 20 Newton steps (each
+ * with at most 8 step halvings when the residual does not decrease); once the
+ * residual is below 1e-9 px one more Newton step is tried and kept if it
+ * lowers the residual further, so results are typically at rounding level. */
+sfm_status_t sfm_camera_undistort(const sfm_camera_t *c, double u, double v, double *x, double *y)
+{
+    double px;
+    double py;
+    double ru;
+    double rv;
+    double res;
+    double j[4];
+    double dx;
+    double dy;
+    int it;
+
+    if (c == NULL || x == NULL || y == NULL) {
+        return SFM_E_ARG;
+    }
+    if (!(isfinite(c->fx) && isfinite(c->fy) && c->fx > 0.0 && c->fy > 0.0)) {
+        return SFM_E_ARG;
+    }
+    if (!(isfinite(u) && isfinite(v) && isfinite(c->cx) && isfinite(c->cy) &&
+          isfinite(c->k1) && isfinite(c->k2) && isfinite(c->k3) &&
+          isfinite(c->p1) && isfinite(c->p2))) {
+        return SFM_E_NUMERIC;
+    }
+
+    /* Initial guess: the undistorted pinhole inverse. */
+    px = (u - c->cx) / c->fx;
+    py = (v - c->cy) / c->fy;
+    res = cam_residual(c, px, py, u, v, &ru, &rv, j);
+
+    for (it = 0; it <= CAM_UNDIST_MAX_ITERS; ++it) {
+        double step;
+        int h;
+
+        if (!isfinite(res)) {
+            return SFM_E_NUMERIC;
+        }
+        if (res < CAM_UNDIST_TOL_PX) {
+            double xd;
+            double yd;
+            double radial;
+            double jj[4];
+
+            /* Polishing step, kept only if it helps. */
+            if (cam_newton_step(c, j, ru, rv, &dx, &dy)) {
+                double nru;
+                double nrv;
+                double nres = cam_residual(c, px + dx, py + dy, u, v, &nru, &nrv, jj);
+
+                if (isfinite(nres) && nres < res) {
+                    px += dx;
+                    py += dy;
+                }
+            }
+            /* Reject a solution beyond the fold of the distortion polynomial. */
+            cam_distort(c, px, py, &xd, &yd, jj, &radial);
+            if (!(radial > 0.0) || !(jj[0] * jj[3] - jj[1] * jj[2] > 0.0)) {
+                return SFM_E_NUMERIC;
+            }
+            *x = px;
+            *y = py;
+            return SFM_OK;
+        }
+        if (it == CAM_UNDIST_MAX_ITERS) {
+            break;
+        }
+        if (!cam_newton_step(c, j, ru, rv, &dx, &dy)) {
+            return SFM_E_NUMERIC;
+        }
+
+        /* Bounded backtracking: accept the first step that reduces the
+         * residual; after the last halving take that step anyway (a NaN
+         * residual then ends the iteration above). */
+        step = 1.0;
+        for (h = 0; h <= CAM_UNDIST_MAX_HALVINGS; ++h) {
+            double nx = px + step * dx;
+            double ny = py + step * dy;
+            double nru;
+            double nrv;
+            double nj[4];
+            double nres = cam_residual(c, nx, ny, u, v, &nru, &nrv, nj);
+
+            if ((isfinite(nres) && nres < res) || h == CAM_UNDIST_MAX_HALVINGS) {
+                px = nx;
+                py = ny;
+                ru = nru;
+                rv = nrv;
+                res = nres;
+                j[0] = nj[0];
+                j[1] = nj[1];
+                j[2] = nj[2];
+                j[3] = nj[3];
+                break;
+            }
+            step *= 0.5;
+        }
+        if (!(fabs(px) < CAM_UNDIST_MAX_NORM && fabs(py) < CAM_UNDIST_MAX_NORM)) {
+            return SFM_E_NUMERIC;
+        }
+    }
+    return SFM_E_NUMERIC;
+}

@@ -1,0 +1,1044 @@
+/* ekf.c - main filter of the paper: model (2), prediction (8), Joseph update
+ * (9), gain (10), linearization (11), occlusions (3.1), reference switching
+ * (3.2), initialization and transient (3.3), plus divergence handling.
+ * Subfilters (model (3)) live in subfilter.c. */
+#include "sfm_ekf.h"
+
+#include <math.h>
+#include <string.h>
+
+#include "sfm_linalg.h"
+#include "sfm_so3.h"
+#include "ekf_internal.h"
+
+#define LD SFM_STATE_MAX
+#define PIX(e, i, j) ((e)->P[(long)(i) * LD + (j)])
+
+void sfm_ekf_default_params(sfm_ekf_params_t *p)
+{
+    memset(p, 0, sizeof *p);
+    p->meas_var = (0.5 / 500.0) * (0.5 / 500.0);
+    p->q_T = 1e-8;            /* paper 3.4 */
+    p->q_Omega = 1e-8;
+    p->q_V = 1e-6;
+    p->q_omega = 1e-6;
+    p->q_rho = 1e-8;
+    p->q_y0 = 1e-10;
+    p->q_kappa = 1e-10;
+    p->p0_rho = 0.1;
+    /* The camera is assumed to start nearly still (sigma 1 mm and 1 mrad per
+     * frame): a large W lets the rotation-translation ambiguity of a narrow
+     * field of view absorb the first frames' noise (see docs/RESULTS.md). */
+    p->p0_V = 1e-6;
+    p->p0_omega = 1e-6;
+    p->p0_kappa = 0.09;       /* (30 % of the focal)^2 */
+    p->rho_init = 1.0;        /* paper 3.3: rho_0 = 1 */
+    p->ref_depth = 1.0;
+    p->estimate_focal = 0;
+    p->kappa_init = 1.0;
+    p->subminimal = 0;
+    p->transient_frames = 30; /* paper 3.3: one second of video */
+    p->necker_check = 1;
+    p->necker_frames = 60;
+    p->min_features = 5;      /* Proposition 5 needs N >= 5 */
+    p->min_init_features = 8;
+    p->gate_chi2 = 13.82;     /* chi-square, 2 dof, 99.9 % */
+    p->gate_max_misses = 3;
+    p->nis_diverge = 25.0;
+    p->sub_min_frames = 10;
+    p->sub_max_frames = 120;
+    p->sub_insert_ratio = 2.0;
+    p->sub_min_parallax = 0.02;
+    p->max_features = SFM_MAX_FEATURES;
+    p->max_subfilters = SFM_MAX_SUBFILTERS;
+    p->joseph = 1;
+    p->iekf_iters = 1;
+}
+
+static int params_valid(const sfm_ekf_params_t *p)
+{
+    return p->meas_var > 0.0 && p->q_T >= 0.0 && p->q_Omega >= 0.0 && p->q_V >= 0.0 &&
+           p->q_omega >= 0.0 && p->q_rho >= 0.0 && p->q_y0 >= 0.0 && p->q_kappa >= 0.0 &&
+           p->p0_rho > 0.0 && p->p0_T >= 0.0 && p->p0_Omega >= 0.0 && p->p0_V >= 0.0 && p->p0_omega >= 0.0 && p->p0_kappa >= 0.0 &&
+           p->rho_init > 0.0 && p->ref_depth > 0.0 && p->kappa_init > 0.0 &&
+           p->transient_frames >= 0 && (!p->necker_check || (p->necker_frames >= 2 && p->necker_frames < SFM_INIT_FRAMES)) && p->min_features >= 3 &&
+           p->min_init_features >= p->min_features && p->min_init_features <= SFM_MAX_FEATURES &&
+           p->gate_chi2 >= 0.0 && p->gate_max_misses >= 1 && p->nis_diverge > 1.0 &&
+           p->sub_min_frames >= 1 && p->sub_max_frames > p->sub_min_frames &&
+           p->sub_insert_ratio > 0.0 && p->sub_min_parallax >= 0.0 &&
+           p->max_features >= p->min_init_features && p->max_features <= SFM_MAX_FEATURES &&
+           p->max_subfilters >= 0 && p->max_subfilters <= SFM_MAX_SUBFILTERS;
+}
+
+static void ekf_clear_filter(sfm_ekf_t *e)
+{
+    e->n = SFM_MOTION_DIM;
+    e->i_kappa = -1;
+    e->nf = 0;
+    memset(e->x, 0, sizeof e->x);
+    memset(e->P, 0, sizeof e->P);
+    memset(e->q, 0, sizeof e->q);
+    memset(e->sub, 0, sizeof e->sub);
+    e->nis_count = 0;
+    e->st.initialized = 0;
+}
+
+sfm_status_t sfm_ekf_init(sfm_ekf_t *e, const sfm_ekf_params_t *p)
+{
+    if (!e || !p || !params_valid(p))
+        return SFM_E_ARG;
+    memset(e, 0, sizeof *e);
+    e->p = *p;
+    ekf_clear_filter(e);
+    e->R_o[0] = e->R_o[4] = e->R_o[8] = 1.0;
+    e->s_o = 1.0;
+    e->last_Rwc[0] = e->last_Rwc[4] = e->last_Rwc[8] = 1.0;
+    e->t_last = -INFINITY;
+    return SFM_OK;
+}
+
+/* ---- model (2): dynamics and its linearization (11) ------------------- */
+
+void sfm_ekf_motion_f(const double xm[12], double xn[12], double Fm[144])
+{
+    const double *T = xm, *Om = xm + 3, *V = xm + 6, *w = xm + 9;
+    double Rw[9], RO[9], RR[9], c[3], RwT[3];
+    sfm_so3_exp(w, Rw);
+    sfm_so3_exp(Om, RO);
+    sfm_mat3_mul(Rw, RO, RR);
+    sfm_so3_log(RR, c);
+    sfm_mat3_vec(Rw, T, RwT);
+    /* T(t+1) = exp(w^) T + V;  Omega(t+1) = Log(exp(w^) exp(Omega^)) */
+    for (int i = 0; i < 3; i++) {
+        xn[i] = RwT[i] + V[i];
+        xn[3 + i] = c[i];
+        xn[6 + i] = V[i];
+        xn[9 + i] = w[i];
+    }
+    if (!Fm)
+        return;
+    memset(Fm, 0, 144 * sizeof(double));
+    double Jlw[9], A[9], H[9], Jri_c[9], Jr_O[9], Jli_c[9], B[9], mc[3], mO[3];
+    sfm_so3_jl(w, Jlw);
+    /* d(exp(w^)T)/dw = -(exp(w^)T)^ J_l(w) */
+    sfm_so3_hat(RwT, H);
+    sfm_mat3_mul(H, Jlw, A);
+    /* dLog(exp(a)exp(b))/db = J_r^-1(c) J_r(b), /da = J_l^-1(c) J_l(a);
+     * J_r(x) = J_l(-x). */
+    mc[0] = -c[0]; mc[1] = -c[1]; mc[2] = -c[2];
+    mO[0] = -Om[0]; mO[1] = -Om[1]; mO[2] = -Om[2];
+    sfm_so3_jl_inv(mc, Jri_c);
+    sfm_so3_jl(mO, Jr_O);
+    sfm_so3_jl_inv(c, Jli_c);
+    double DO[9], Dw[9];
+    sfm_mat3_mul(Jri_c, Jr_O, DO);
+    sfm_mat3_mul(Jli_c, Jlw, Dw);
+    (void)B;
+    for (int i = 0; i < 3; i++) {
+        for (int j = 0; j < 3; j++) {
+            Fm[i * 12 + j] = Rw[i * 3 + j];           /* dT+/dT */
+            Fm[i * 12 + 9 + j] = -A[i * 3 + j];       /* dT+/dw */
+            Fm[(3 + i) * 12 + 3 + j] = DO[i * 3 + j]; /* dOmega+/dOmega */
+            Fm[(3 + i) * 12 + 9 + j] = Dw[i * 3 + j]; /* dOmega+/dw */
+        }
+        Fm[i * 12 + 6 + i] = 1.0;                      /* dT+/dV */
+        Fm[(6 + i) * 12 + 6 + i] = 1.0;
+        Fm[(9 + i) * 12 + 9 + i] = 1.0;
+    }
+}
+
+/* (8) prediction. F is the identity outside the motion block, so F P F^T
+ * only touches the 6 rows and columns of T and Omega: O(n) instead of O(n^3). */
+void sfm_ekf_predict(sfm_ekf_t *e)
+{
+    const int n = e->n;
+    double xn[12], Fm[144];
+    sfm_ekf_motion_f(e->x, xn, Fm);
+    memcpy(e->x, xn, sizeof xn);
+
+    static const int NM = 12;
+    double rows[12][SFM_STATE_MAX];
+    /* A = F P: rows 0..5 become combinations of rows 0..11. */
+    for (int i = 0; i < NM; i++)
+        memcpy(rows[i], &PIX(e, i, 0), (size_t)n * sizeof(double));
+    for (int i = 0; i < 6; i++) {
+        double *out = &PIX(e, i, 0);
+        for (int j = 0; j < n; j++) {
+            double s = 0.0;
+            for (int k = 0; k < NM; k++)
+                s += Fm[i * 12 + k] * rows[k][j];
+            out[j] = s;
+        }
+    }
+    /* (F P) F^T: columns 0..5; for rows >= 6 this equals the transpose of
+     * what the first pass wrote, so copy it to keep P exactly symmetric. */
+    for (int i = 0; i < 6; i++) {
+        double a[12];
+        for (int k = 0; k < NM; k++)
+            a[k] = PIX(e, i, k);
+        for (int j = 0; j < 6; j++) {
+            double s = 0.0;
+            for (int k = 0; k < NM; k++)
+                s += a[k] * Fm[j * 12 + k];
+            rows[0][j] = s;
+        }
+        for (int j = 0; j < 6; j++)
+            PIX(e, i, j) = rows[0][j];
+    }
+    for (int i = 0; i < 6; i++)
+        for (int j = i + 1; j < 6; j++) {
+            double s = 0.5 * (PIX(e, i, j) + PIX(e, j, i));
+            PIX(e, i, j) = s;
+            PIX(e, j, i) = s;
+        }
+    for (int i = 6; i < n; i++)
+        for (int j = 0; j < 6; j++)
+            PIX(e, i, j) = PIX(e, j, i);
+    /* + Sigma_w */
+    for (int i = 0; i < n; i++)
+        PIX(e, i, i) += e->q[i];
+}
+
+/* ---- measurement model and its linearization (11) --------------------- */
+
+void sfm_ekf_feature_y0rho(const sfm_ekf_t *e, int k, double y0[2], double *rho)
+{
+    const sfm_feature_t *f = &e->f[k];
+    if (f->iy >= 0) { y0[0] = e->x[f->iy]; y0[1] = e->x[f->iy + 1]; }
+    else { y0[0] = f->y0[0]; y0[1] = f->y0[1]; }
+    *rho = f->ir >= 0 ? e->x[f->ir] : f->rho;
+}
+
+int sfm_ekf_measure(const sfm_ekf_t *e, int k, double h[2], int cols[10], double vals[2][10])
+{
+    const sfm_feature_t *f = &e->f[k];
+    double y0[2], rho;
+    sfm_ekf_feature_y0rho(e, k, y0, &rho);
+    double R[9], Y[3] = { rho * y0[0], rho * y0[1], rho }, RY[3], X[3];
+    sfm_so3_exp(e->x + 3, R);
+    sfm_mat3_vec(R, Y, RY);
+    for (int i = 0; i < 3; i++)
+        X[i] = RY[i] + e->x[i];
+    /* pi is undefined behind the camera (Definition 4 requires rho > 0). */
+    if (!(X[2] > 1e-6) || !isfinite(X[0]) || !isfinite(X[1]))
+        return -1;
+    double kap = e->i_kappa >= 0 ? e->x[e->i_kappa] : 1.0;
+    double iz = 1.0 / X[2];
+    double pi0 = X[0] * iz, pi1 = X[1] * iz;
+    h[0] = kap * pi0;
+    h[1] = kap * pi1;
+    if (!cols)
+        return 0;
+    /* D = kappa dpi/dX */
+    double D[6] = { kap * iz, 0.0, -kap * iz * pi0, 0.0, kap * iz, -kap * iz * pi1 };
+    double Hh[9], Jl[9], dXdO[9];
+    sfm_so3_hat(RY, Hh);
+    sfm_so3_jl(e->x + 3, Jl);
+    sfm_mat3_mul(Hh, Jl, dXdO);            /* dX/dOmega = -(R Y)^ J_l(Omega) */
+    int nz = 0;
+    for (int j = 0; j < 3; j++, nz++) {    /* dX/dT = I */
+        cols[nz] = j;
+        vals[0][nz] = D[j];
+        vals[1][nz] = D[3 + j];
+    }
+    for (int j = 0; j < 3; j++, nz++) {
+        cols[nz] = 3 + j;
+        vals[0][nz] = -(D[0] * dXdO[j] + D[1] * dXdO[3 + j] + D[2] * dXdO[6 + j]);
+        vals[1][nz] = -(D[3] * dXdO[j] + D[4] * dXdO[3 + j] + D[5] * dXdO[6 + j]);
+    }
+    if (e->i_kappa >= 0) {
+        cols[nz] = e->i_kappa;
+        vals[0][nz] = pi0;
+        vals[1][nz] = pi1;
+        nz++;
+    }
+    if (f->iy >= 0) {                       /* dX/dy0 = rho R[:, 0:2] */
+        for (int j = 0; j < 2; j++, nz++) {
+            cols[nz] = f->iy + j;
+            vals[0][nz] = rho * (D[0] * R[j] + D[1] * R[3 + j] + D[2] * R[6 + j]);
+            vals[1][nz] = rho * (D[3] * R[j] + D[4] * R[3 + j] + D[5] * R[6 + j]);
+        }
+    }
+    if (f->ir >= 0) {                       /* dX/drho = R [y0; 1] */
+        double u[3] = { y0[0], y0[1], 1.0 }, Ru[3];
+        sfm_mat3_vec(R, u, Ru);
+        cols[nz] = f->ir;
+        vals[0][nz] = D[0] * Ru[0] + D[1] * Ru[1] + D[2] * Ru[2];
+        vals[1][nz] = D[3] * Ru[0] + D[4] * Ru[1] + D[5] * Ru[2];
+        nz++;
+    }
+    return nz;
+}
+
+static double meas_var(const sfm_ekf_t *e, const sfm_meas_t *m)
+{
+    return m->var > 0.0 ? m->var : e->p.meas_var;
+}
+
+/* (9)-(11): batch update with every feature whose .meas >= 0. Each
+ * feature's two rows of H touch only its own states, T, Omega (and kappa),
+ * so P H^T and H P H^T cost O(n m) and O(m^2) instead of O(n^2 m). */
+sfm_status_t sfm_ekf_update(sfm_ekf_t *e, const sfm_meas_t *m)
+{
+    const int n = e->n;
+    int acc[SFM_MAX_FEATURES];
+    int na = 0;
+    double nis_sum = 0.0;
+    for (int k = 0; k < e->nf; k++) {
+        sfm_feature_t *f = &e->f[k];
+        if (f->meas < 0)
+            continue;
+        double h[2];
+        int nz = sfm_ekf_measure(e, k, h, e->hcol[na], &e->hval[2 * na]);
+        if (nz < 0) {
+            f->meas = -2;                   /* behind the camera: drop it */
+            continue;
+        }
+        e->hnz[na] = nz;
+        const sfm_meas_t *mm = &m[f->meas];
+        double r0 = mm->x - h[0], r1 = mm->y - h[1];
+        double rv = meas_var(e, mm);
+        /* Innovation gate on the feature's own 2x2 innovation covariance. */
+        const int *c = e->hcol[na];
+        const double *a0 = e->hval[2 * na], *a1 = e->hval[2 * na + 1];
+        double s00 = rv, s01 = 0.0, s11 = rv;
+        for (int u = 0; u < nz; u++) {
+            double p0 = 0.0, p1 = 0.0;
+            for (int v = 0; v < nz; v++) {
+                double pv = PIX(e, c[u], c[v]);
+                p0 += pv * a0[v];
+                p1 += pv * a1[v];
+            }
+            s00 += a0[u] * p0;
+            s01 += a0[u] * p1;
+            s11 += a1[u] * p1;
+        }
+        double det = s00 * s11 - s01 * s01;
+        double d2 = det > 0.0 ? (s11 * r0 * r0 - 2.0 * s01 * r0 * r1 + s00 * r1 * r1) / det : INFINITY;
+        /* No gate during the transient: the linearization is still poor and
+         * the gate would throw away the information the filter needs. A
+         * reference is never dropped by the gate (that would move the gauge
+         * to a stand-in that has not converged); it only skips the frame. */
+        int transient = (int)e->st.frames - e->st.last_reset_frame <= e->p.transient_frames;
+        if (e->p.gate_chi2 > 0.0 && !transient && !(d2 <= e->p.gate_chi2)) {
+            e->st.gated++;
+            if (++f->misses >= e->p.gate_max_misses && !f->roles)
+                f->meas = -2;
+            continue;
+        }
+        f->misses = 0;
+        e->r[2 * na] = r0;
+        e->r[2 * na + 1] = r1;
+        acc[na++] = k;
+    }
+    e->st.n_measured = na;
+    if (na == 0) {
+        e->st.nis = 0.0;
+        return SFM_OK;
+    }
+    const int mdim = 2 * na;
+    double xpred[SFM_STATE_MAX];
+    double *Lam = e->W;     /* Lambda kept for the Joseph form */
+    memcpy(xpred, e->x, (size_t)n * sizeof(double));
+    int iters = e->p.iekf_iters > 1 ? e->p.iekf_iters : 1;
+    for (int it = 0; it < iters; it++) {
+        if (it > 0) {
+            /* Iterated EKF: relinearize h at the last iterate x_i and use
+             * y - h(x_i) - H(x_i) (x(t+1|t) - x_i) as the innovation. */
+            double xi[SFM_STATE_MAX];
+            memcpy(xi, e->x, (size_t)n * sizeof(double));
+            for (int a = 0; a < na; a++) {
+                double h[2];
+                int cols[10];
+                double vals[2][10];
+                int nz = sfm_ekf_measure(e, acc[a], h, cols, vals);
+                if (nz < 0)
+                    continue;                /* keep the previous linearization */
+                const sfm_meas_t *mm = &m[e->f[acc[a]].meas];
+                double r0 = mm->x - h[0], r1 = mm->y - h[1];
+                for (int t = 0; t < nz; t++) {
+                    double d = xpred[cols[t]] - xi[cols[t]];
+                    r0 -= vals[0][t] * d;
+                    r1 -= vals[1][t] * d;
+                    e->hcol[a][t] = cols[t];
+                    e->hval[2 * a][t] = vals[0][t];
+                    e->hval[2 * a + 1][t] = vals[1][t];
+                }
+                e->hnz[a] = nz;
+                e->r[2 * a] = r0;
+                e->r[2 * a + 1] = r1;
+            }
+            memcpy(e->x, xpred, (size_t)n * sizeof(double));
+        }
+        /* G = P H^T (n x m, row stride mdim) */
+        for (int i = 0; i < n; i++) {
+            const double *Pi = &PIX(e, i, 0);
+            double *Gi = e->G + (long)i * mdim;
+            for (int a = 0; a < na; a++) {
+                const int *c = e->hcol[a];
+                const double *a0 = e->hval[2 * a], *a1 = e->hval[2 * a + 1];
+                double g0 = 0.0, g1 = 0.0;
+                for (int z = 0; z < e->hnz[a]; z++) {
+                    g0 += Pi[c[z]] * a0[z];
+                    g1 += Pi[c[z]] * a1[z];
+                }
+                Gi[2 * a] = g0;
+                Gi[2 * a + 1] = g1;
+            }
+        }
+        /* (10) Lambda = H P H^T + Sigma_n, upper triangle then mirrored. */
+        double *S = e->S;
+        for (int r = 0; r < mdim; r++) {
+            const int a = r / 2;
+            const int *c = e->hcol[a];
+            const double *hr = e->hval[r];
+            for (int s = r; s < mdim; s++) {
+                double v = 0.0;
+                for (int z = 0; z < e->hnz[a]; z++)
+                    v += hr[z] * e->G[(long)c[z] * mdim + s];
+                S[(long)r * mdim + s] = v;
+            }
+            S[(long)r * mdim + r] += meas_var(e, &m[e->f[acc[a]].meas]);
+        }
+        for (int r = 0; r < mdim; r++)
+            for (int s = 0; s < r; s++)
+                S[(long)r * mdim + s] = S[(long)s * mdim + r];
+        if (e->p.joseph)
+            memcpy(Lam, S, (size_t)mdim * (size_t)mdim * sizeof(double));
+        if (sfm_chol(S, mdim, mdim) != SFM_OK)
+            return SFM_E_NUMERIC;
+        /* Normalized innovation squared, for the tuning test (3.4) and health. */
+        double w[SFM_MEAS_MAX];
+        memcpy(w, e->r, (size_t)mdim * sizeof(double));
+        sfm_trsv_lower(S, mdim, mdim, w);
+        if (it == 0) {
+            nis_sum = sfm_dot(w, w, mdim);
+            e->st.nis = nis_sum / mdim;
+        }
+        /* (10) L = P H^T Lambda^-1: row i of L solves Lambda l = (row i of G). */
+        double *U = e->U;
+        for (int r = 0; r < mdim; r++)
+            for (int c = r; c < mdim; c++)
+                U[(long)r * mdim + c] = S[(long)c * mdim + r];
+        for (int i = 0; i < n; i++) {
+            double *Ki = e->K + (long)i * mdim;
+            memcpy(Ki, e->G + (long)i * mdim, (size_t)mdim * sizeof(double));
+            sfm_trsv_lower(S, mdim, mdim, Ki);
+            sfm_trsv_upper(U, mdim, mdim, Ki);
+        }
+        /* (9) state update with the innovation y - h(xi(t+1|t)) */
+        for (int i = 0; i < n; i++)
+            e->x[i] += sfm_dot(e->K + (long)i * mdim, e->r, mdim);
+    }
+
+    /* (9) Joseph update P = Gamma P Gamma^T + L Sigma_n L^T, Gamma = I - L H.
+     * Expanded with G = P H^T: P - L G^T - G L^T + L Lambda L^T
+     *   = P - L G^T - Q L^T,  Q = G - L Lambda,
+     * identical for any gain L, and cheap because H is never formed. The
+     * result is symmetric by construction; the upper triangle is computed
+     * and mirrored. With joseph = 0, Q is taken as 0 (optimal gain). */
+    if (e->p.joseph) {
+        for (int i = 0; i < n; i++) {
+            const double *Ki = e->K + (long)i * mdim;
+            double *Qi = e->Q + (long)i * mdim;
+            for (int r = 0; r < mdim; r++)
+                Qi[r] = e->G[(long)i * mdim + r] - sfm_dot(Lam + (long)r * mdim, Ki, mdim);
+        }
+    }
+    for (int i = 0; i < n; i++) {
+        const double *Ki = e->K + (long)i * mdim;
+        const double *Qi = e->Q + (long)i * mdim;
+        for (int j = i; j < n; j++) {
+            double d = sfm_dot(Ki, e->G + (long)j * mdim, mdim);
+            if (e->p.joseph)
+                d += sfm_dot(Qi, e->K + (long)j * mdim, mdim);
+            double v = PIX(e, i, j) - d;
+            PIX(e, i, j) = v;
+            PIX(e, j, i) = v;
+        }
+    }
+    return SFM_OK;
+}
+
+/* ---- occlusions (3.1) and reference switching (3.2) ------------------- */
+
+static void zero_state_cov(sfm_ekf_t *e, int i)
+{
+    for (int j = 0; j < e->n; j++) {
+        PIX(e, i, j) = 0.0;
+        PIX(e, j, i) = 0.0;
+    }
+    e->q[i] = 0.0;
+}
+
+void sfm_ekf_make_reference(sfm_ekf_t *e, int j, unsigned roles)
+{
+    sfm_feature_t *f = &e->f[j];
+    if ((roles & SFM_ROLE_DIR) && f->iy >= 0) {
+        f->frozen_var[0] = PIX(e, f->iy, f->iy);
+        f->frozen_var[1] = PIX(e, f->iy + 1, f->iy + 1);
+        zero_state_cov(e, f->iy);
+        zero_state_cov(e, f->iy + 1);
+    }
+    if ((roles & SFM_ROLE_DEPTH) && f->ir >= 0) {
+        f->frozen_var[2] = PIX(e, f->ir, f->ir);
+        zero_state_cov(e, f->ir);
+    }
+    f->roles |= roles;
+    f->frozen = 1;
+}
+
+/* A former reference is back: the stand-in gets its states released with the
+ * variances they had when frozen (correlations lost: a conservative choice). */
+void ekf_release_reference(sfm_ekf_t *e, int j, unsigned roles)
+{
+    sfm_feature_t *f = &e->f[j];
+    if ((roles & SFM_ROLE_DIR) && f->iy >= 0 && e->q[f->iy] == 0.0) {
+        PIX(e, f->iy, f->iy) = f->frozen_var[0];
+        PIX(e, f->iy + 1, f->iy + 1) = f->frozen_var[1];
+        e->q[f->iy] = e->q[f->iy + 1] = e->p.q_y0;
+    }
+    if ((roles & SFM_ROLE_DEPTH) && f->ir >= 0 && e->q[f->ir] == 0.0) {
+        PIX(e, f->ir, f->ir) = f->frozen_var[2];
+        e->q[f->ir] = e->p.q_rho;
+    }
+    f->roles &= ~roles;
+    if (!f->roles)
+        f->frozen = 0;
+}
+
+static void feature_world(const sfm_ekf_t *e, int k, double X[3])
+{
+    double y0[2], rho;
+    sfm_ekf_feature_y0rho(e, k, y0, &rho);
+    X[0] = rho * y0[0];
+    X[1] = rho * y0[1];
+    X[2] = rho;
+}
+
+static double ref_variance(const sfm_ekf_t *e, int j, unsigned roles)
+{
+    const sfm_feature_t *f = &e->f[j];
+    double v = 0.0;
+    if ((roles & SFM_ROLE_DIR) && f->iy >= 0)
+        v += PIX(e, f->iy, f->iy) + PIX(e, f->iy + 1, f->iy + 1);
+    if ((roles & SFM_ROLE_DEPTH) && f->ir >= 0)
+        v += PIX(e, f->ir, f->ir);
+    return v;
+}
+
+void sfm_ekf_remove_feature(sfm_ekf_t *e, int k)
+{
+    sfm_feature_t *f = &e->f[k];
+    sfm_stored_t *s = &e->store[e->store_next];
+    e->store_next = (e->store_next + 1) % SFM_MAX_STORE;
+    s->id = f->id;
+    s->valid = 1;
+    s->roles = f->roles;
+    s->frame = (int)e->st.frames;
+    feature_world(e, k, s->X);
+    sfm_ekf_feature_y0rho(e, k, s->y0, &s->rho);
+    s->rho_var = f->ir >= 0 ? (e->q[f->ir] > 0.0 ? PIX(e, f->ir, f->ir) : f->frozen_var[2]) : 0.0;
+    s->gated = f->meas == -2;
+    unsigned roles = f->roles;
+    /* (3.2) pick the stand-in before the states go: the visible feature
+     * with the lowest variance of the states it will freeze. */
+    if (roles) {
+        int best = -1, best_vis = 0;
+        double bv = INFINITY;
+        for (int j = 0; j < e->nf; j++) {
+            if (j == k || e->f[j].roles)
+                continue;
+            int vis = e->f[j].meas >= 0;
+            double v = ref_variance(e, j, roles);
+            if ((vis && !best_vis) || (vis == best_vis && v < bv)) {
+                best = j; bv = v; best_vis = vis;
+            }
+        }
+        if (best >= 0) {
+            sfm_ekf_make_reference(e, best, roles);
+            e->st.switches++;
+        }
+    }
+    /* Remove the states: compact x, P, q (rows and columns). */
+    int drop[3], nd = 0;
+    if (f->iy >= 0) { drop[nd++] = f->iy; drop[nd++] = f->iy + 1; }
+    if (f->ir >= 0) drop[nd++] = f->ir;
+    if (nd) {
+        int map[SFM_STATE_MAX];
+        int nn = 0;
+        for (int i = 0; i < e->n; i++) {
+            int d = 0;
+            for (int t = 0; t < nd; t++) d |= (drop[t] == i);
+            map[i] = d ? -1 : nn++;
+        }
+        for (int i = 0; i < e->n; i++) {
+            if (map[i] < 0) continue;
+            e->x[map[i]] = e->x[i];
+            e->q[map[i]] = e->q[i];
+            for (int j = 0; j < e->n; j++)
+                if (map[j] >= 0)
+                    PIX(e, map[i], map[j]) = PIX(e, i, j);
+        }
+        for (int i = nn; i < e->n; i++) {
+            e->x[i] = 0.0; e->q[i] = 0.0;
+            for (int j = 0; j < e->n; j++) { PIX(e, i, j) = 0.0; PIX(e, j, i) = 0.0; }
+        }
+        for (int j = 0; j < e->nf; j++) {
+            if (e->f[j].iy >= 0) e->f[j].iy = map[e->f[j].iy];
+            if (e->f[j].ir >= 0) e->f[j].ir = map[e->f[j].ir];
+        }
+        if (e->i_kappa >= 0) e->i_kappa = map[e->i_kappa];
+        e->n = nn;
+    }
+    for (int j = k; j + 1 < e->nf; j++)
+        e->f[j] = e->f[j + 1];
+    e->nf--;
+    e->st.removed++;
+}
+
+int sfm_ekf_find(const sfm_ekf_t *e, uint32_t id)
+{
+    for (int k = 0; k < e->nf; k++)
+        if (e->f[k].id == id)
+            return k;
+    return -1;
+}
+
+int ekf_add_feature(sfm_ekf_t *e, uint32_t id, const double y0[2], const double y0var[3],
+                    double rho, double rhovar, int fix_y0, int fix_rho, unsigned roles)
+{
+    if (e->nf >= e->p.max_features)
+        return -1;
+    sfm_feature_t *f = &e->f[e->nf];
+    memset(f, 0, sizeof *f);
+    f->id = id;
+    f->roles = roles;
+    f->meas = -1;
+    f->y0[0] = y0[0]; f->y0[1] = y0[1]; f->rho = rho;
+    f->iy = f->ir = -1;
+    int n = e->n;
+    if (!fix_y0) {
+        f->iy = n;
+        e->x[n] = y0[0]; e->x[n + 1] = y0[1];
+        for (int j = 0; j < n + 2; j++) {
+            PIX(e, n, j) = PIX(e, j, n) = 0.0;
+            PIX(e, n + 1, j) = PIX(e, j, n + 1) = 0.0;
+        }
+        PIX(e, n, n) = y0var[0];
+        PIX(e, n, n + 1) = PIX(e, n + 1, n) = y0var[1];
+        PIX(e, n + 1, n + 1) = y0var[2];
+        e->q[n] = e->q[n + 1] = e->p.q_y0;
+        n += 2;
+    }
+    if (!fix_rho) {
+        f->ir = n;
+        e->x[n] = rho;
+        for (int j = 0; j <= n; j++)
+            PIX(e, n, j) = PIX(e, j, n) = 0.0;
+        PIX(e, n, n) = rhovar;
+        e->q[n] = e->p.q_rho;
+        n++;
+    }
+    e->n = n;
+    e->nf++;
+    return e->nf - 1;
+}
+
+/* ---- initialization (3.3), eq. (7) ------------------------------------- */
+
+static double tri_area(const sfm_meas_t *a, const sfm_meas_t *b, const sfm_meas_t *c)
+{
+    return fabs((b->x - a->x) * (c->y - a->y) - (b->y - a->y) * (c->x - a->x));
+}
+
+static sfm_status_t ekf_start(sfm_ekf_t *e, const sfm_meas_t *m, int nm, const double *rho0)
+{
+    ekf_clear_filter(e);
+    const sfm_ekf_params_t *p = &e->p;
+    int nuse = nm < p->max_features ? nm : p->max_features;
+    /* Reference 1 is the first measurement (the caller's choice: the scale
+     * point in the simulator, the strongest corner in the front end);
+     * references 2 and 3 span the widest triangle with it, since the gauge
+     * needs three noncollinear directions (Proposition 4). */
+    int r2 = -1, r3 = -1;
+    double best = -1.0;
+    for (int i = 1; i < nuse; i++) {
+        double dx = m[i].x - m[0].x, dy = m[i].y - m[0].y, d = dx * dx + dy * dy;
+        if (d > best) { best = d; r2 = i; }
+    }
+    best = -1.0;
+    for (int i = 1; i < nuse; i++) {
+        if (i == r2) continue;
+        double a = tri_area(&m[0], &m[r2], &m[i]);
+        if (a > best) { best = a; r3 = i; }
+    }
+    if (r2 < 0 || r3 < 0 || best < 1e-6)
+        return SFM_E_STATE;
+    if (p->estimate_focal) {
+        e->i_kappa = SFM_MOTION_DIM;
+        e->x[e->i_kappa] = p->kappa_init;
+        PIX(e, e->i_kappa, e->i_kappa) = p->p0_kappa;
+        e->q[e->i_kappa] = p->q_kappa;
+        e->n = SFM_MOTION_DIM + 1;
+    }
+    /* P0: T, Omega zero (the world frame is the first camera), V, omega W. */
+    for (int i = 0; i < 3; i++) {
+        PIX(e, i, i) = p->p0_T;
+        PIX(e, 3 + i, 3 + i) = p->p0_Omega;
+        PIX(e, 6 + i, 6 + i) = p->p0_V;
+        PIX(e, 9 + i, 9 + i) = p->p0_omega;
+        e->q[i] = p->q_T;
+        e->q[3 + i] = p->q_Omega;
+        e->q[6 + i] = p->q_V;
+        e->q[9 + i] = p->q_omega;
+    }
+    int order[SFM_MAX_FEATURES];
+    int no = 0;
+    order[no++] = 0; order[no++] = r2; order[no++] = r3;
+    for (int i = 1; i < nuse; i++)
+        if (i != r2 && i != r3) order[no++] = i;
+    for (int t = 0; t < no; t++) {
+        const sfm_meas_t *mm = &m[order[t]];
+        double v = meas_var(e, mm) / (p->kappa_init * p->kappa_init);
+        double y0[2] = { mm->x / p->kappa_init, mm->y / p->kappa_init };
+        double yv[3] = { v, 0.0, v };
+        unsigned roles = t == 0 ? (SFM_ROLE_DIR | SFM_ROLE_DEPTH) : t < 3 ? SFM_ROLE_DIR : 0u;
+        int fix_y0 = t < 3 || p->subminimal;
+        int fix_rho = t == 0;
+        double rho = t == 0 ? p->ref_depth : rho0 ? rho0[order[t]] : p->rho_init;
+        ekf_add_feature(e, mm->id, y0, yv, rho, p->p0_rho, fix_y0, fix_rho, roles);
+        if (t < 3)
+            e->orig_ref[t] = mm->id;
+    }
+    e->st.initialized = 1;
+    e->st.last_reset_frame = (int)e->st.frames;
+    return SFM_OK;
+}
+
+/* ---- outputs ------------------------------------------------------------ */
+
+static void filter_pose(const sfm_ekf_t *e, double Rwc[9], double pwc[3])
+{
+    double R[9];
+    sfm_so3_exp(e->x + 3, R);
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            Rwc[i * 3 + j] = R[j * 3 + i];
+    sfm_mat3_tvec(R, e->x, pwc);
+    pwc[0] = -pwc[0]; pwc[1] = -pwc[1]; pwc[2] = -pwc[2];
+}
+
+void sfm_ekf_pose(const sfm_ekf_t *e, double R_wc[9], double p_wc[3])
+{
+    if (!e->st.initialized) {
+        memcpy(R_wc, e->last_Rwc, sizeof e->last_Rwc);
+        memcpy(p_wc, e->last_pwc, sizeof e->last_pwc);
+        return;
+    }
+    double Rf[9], pf[3], t[3];
+    filter_pose(e, Rf, pf);
+    sfm_mat3_mul(e->R_o, Rf, R_wc);
+    sfm_mat3_vec(e->R_o, pf, t);
+    for (int i = 0; i < 3; i++)
+        p_wc[i] = e->s_o * t[i] + e->p_o[i];
+}
+
+void sfm_ekf_point(const sfm_ekf_t *e, int k, double X[3])
+{
+    double Xf[3], t[3];
+    feature_world(e, k, Xf);
+    sfm_mat3_vec(e->R_o, Xf, t);
+    for (int i = 0; i < 3; i++)
+        X[i] = e->s_o * t[i] + e->p_o[i];
+}
+
+void sfm_ekf_pose_cov(const sfm_ekf_t *e, double C[36])
+{
+    /* p = -R^T T: dp/dT = -R^T, dp/dOmega = R^T T^ J_l(Omega);
+     * R_wc = R^T: its world-frame perturbation theta = -R^T J_l(Omega) dOmega. */
+    double R[9], Jl[9], Th[9], A[9], J[36];
+    memset(J, 0, sizeof J);
+    sfm_so3_exp(e->x + 3, R);
+    sfm_so3_jl(e->x + 3, Jl);
+    sfm_so3_hat(e->x, Th);
+    sfm_mat3_mul(Th, Jl, A);
+    double RtA[9], RtJ[9], Ro[9];
+    sfm_mat3_mul_tn(R, A, RtA);
+    sfm_mat3_mul_tn(R, Jl, RtJ);
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) {
+            J[i * 6 + j] = -R[j * 3 + i];
+            J[i * 6 + 3 + j] = RtA[i * 3 + j];
+            J[(3 + i) * 6 + 3 + j] = -RtJ[i * 3 + j];
+        }
+    /* rotate into the output frame: p by s_o R_o, theta by R_o */
+    double M[36];
+    for (int i = 0; i < 6; i++)
+        for (int j = 0; j < 6; j++) {
+            double s = 0.0;
+            int bi = i / 3, ii = i % 3;
+            for (int k = 0; k < 3; k++)
+                s += e->R_o[ii * 3 + k] * J[(bi * 3 + k) * 6 + j];
+            M[i * 6 + j] = (bi == 0 ? e->s_o : 1.0) * s;
+        }
+    (void)Ro;
+    for (int i = 0; i < 6; i++)
+        for (int j = 0; j < 6; j++) {
+            double s = 0.0;
+            for (int a = 0; a < 6; a++)
+                for (int b = 0; b < 6; b++)
+                    s += M[i * 6 + a] * PIX(e, a, b) * M[j * 6 + b];
+            C[i * 6 + j] = s;
+        }
+}
+
+const sfm_ekf_stats_t *sfm_ekf_stats(const sfm_ekf_t *e)
+{
+    return &e->st;
+}
+
+/* ---- health: divergence detection and quality ---------------------------- */
+
+static int state_healthy(sfm_ekf_t *e)
+{
+    for (int i = 0; i < e->n; i++) {
+        if (!isfinite(e->x[i]) || !isfinite(PIX(e, i, i)) || PIX(e, i, i) < 0.0)
+            return 0;
+    }
+    /* Full positive-definiteness check on the free states every second;
+     * frozen (reference) rows are exactly zero by design and skipped. */
+    if (e->st.frames % 30 == 0) {
+        int idx[SFM_STATE_MAX], k = 0;
+        for (int i = 0; i < e->n; i++)
+            if (PIX(e, i, i) > 0.0) idx[k++] = i;
+        for (int a = 0; a < k; a++)
+            for (int b = 0; b < k; b++)
+                e->W[(long)a * k + b] = PIX(e, idx[a], idx[b]);
+        for (int a = 0; a < k; a++)
+            for (int b = 0; b < a; b++)
+                if (e->W[(long)a * k + b] != e->W[(long)b * k + a])
+                    return 0;
+        if (sfm_chol(e->W, k, k) != SFM_OK)
+            return 0;
+    }
+    return 1;
+}
+
+static void update_quality(sfm_ekf_t *e)
+{
+    sfm_ekf_stats_t *s = &e->st;
+    if (!s->initialized) { s->quality = 0; return; }
+    double qf = s->n_measured / 20.0;
+    if (qf > 1.0) qf = 1.0;
+    double qn = s->nis_mean <= 1.5 ? 1.0 : 1.5 / s->nis_mean;
+    double age = (double)((int)s->frames - s->last_reset_frame);
+    double qt = e->p.transient_frames > 0 ? age / e->p.transient_frames : 1.0;
+    if (qt > 1.0) qt = 1.0;
+    double q = 100.0 * qf * qn * qt;
+    s->quality = (int)(q + 0.5);
+    if (s->quality < 0) s->quality = 0;
+    if (s->quality > 100) s->quality = 100;
+}
+
+static void ekf_reset(sfm_ekf_t *e)
+{
+    /* Re-initialize, keeping the output frame continuous: the new filter's
+     * world is the camera at the last good pose. Scale restarts from the
+     * reference depth (a monocular filter cannot carry it over a
+     * divergence); the reset counter tells the consumer. */
+    memcpy(e->R_o, e->last_Rwc, sizeof e->R_o);
+    memcpy(e->p_o, e->last_pwc, sizeof e->p_o);
+    e->s_o = 1.0;
+    ekf_clear_filter(e);
+    e->st.resets++;
+}
+
+/* ---- the per-frame pipeline ---------------------------------------------- */
+
+/* One frame of the filter, after the input has been validated. */
+static void ekf_frame(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
+{
+    e->st.frames++;
+    for (int i = 0; i < nm; i++)
+        e->meas_used[i] = 0;
+
+    if (!e->st.initialized) {
+        if (nm >= e->p.min_init_features)
+            (void)ekf_start(e, m, nm, NULL);
+        e->st.n_features = e->nf;
+        e->st.n_measured = e->nf;
+        update_quality(e);
+        sfm_ekf_pose(e, e->last_Rwc, e->last_pwc);
+        return;
+    }
+
+    sfm_ekf_predict(e);                                     /* (8) */
+
+    /* Associate by id; features not seen are occluded (3.1). */
+    for (int k = 0; k < e->nf; k++) {
+        e->f[k].meas = -1;
+        for (int i = 0; i < nm; i++)
+            if (m[i].id == e->f[k].id && !e->meas_used[i]) {
+                e->f[k].meas = i;
+                e->meas_used[i] = 1;
+                break;
+            }
+    }
+    for (int k = e->nf - 1; k >= 0; k--)
+        if (e->f[k].meas < 0)
+            sfm_ekf_remove_feature(e, k);
+
+    int diverged = 0;
+    if (sfm_ekf_update(e, m) != SFM_OK)                     /* (9)-(11) */
+        diverged = 1;
+    /* Features the update found behind the camera or gated too often. */
+    for (int k = e->nf - 1; k >= 0; k--)
+        if (e->f[k].meas == -2)
+            sfm_ekf_remove_feature(e, k);
+    for (int k = 0; k < e->nf; k++)
+        e->f[k].age++;
+
+    /* Keep Omega in the principal ball: Log(exp(.)) is the identity there. */
+    if (sfm_vec3_norm(e->x + 3) > 3.14159265358979) {
+        double R[9];
+        sfm_so3_exp(e->x + 3, R);
+        sfm_so3_log(R, e->x + 3);
+    }
+
+    if (!diverged) {
+        int age = (int)e->st.frames - e->st.last_reset_frame;
+        ekf_subfilters_step(e, m, nm, age > e->p.transient_frames);   /* (12)-(13), (4) */
+        e->nis_hist[e->nis_count % SFM_NIS_WINDOW] = e->st.nis;
+        e->nis_count++;
+        int w = e->nis_count < SFM_NIS_WINDOW ? e->nis_count : SFM_NIS_WINDOW;
+        double s = 0.0;
+        for (int i = 0; i < w; i++) s += e->nis_hist[i];
+        e->st.nis_mean = s / w;
+        if (!state_healthy(e))
+            diverged = 1;
+        else if (e->st.n_measured < e->p.min_features)
+            diverged = 1;
+        else if (age > e->p.transient_frames && e->nis_count >= SFM_NIS_WINDOW &&
+                 e->st.nis_mean > e->p.nis_diverge)
+            diverged = 1;
+    }
+    if (diverged) {
+        ekf_reset(e);
+        if (nm >= e->p.min_init_features)
+            (void)ekf_start(e, m, nm, NULL);
+    } else {
+        sfm_ekf_pose(e, e->last_Rwc, e->last_pwc);
+    }
+    int ns = 0;
+    for (int i = 0; i < SFM_MAX_SUBFILTERS; i++) ns += e->sub[i].state != 0;
+    e->st.n_subfilters = ns;
+    e->st.n_features = e->nf;
+    update_quality(e);
+}
+
+/* Total NIS since the start, for comparing two hypotheses on the same frames. */
+static double ekf_replay(sfm_ekf_t *e, const double *rho0)
+{
+    double total = 0.0;
+    e->st.frames = (uint64_t)e->buf_frame0;
+    ekf_clear_filter(e);
+    e->st.frames++;
+    if (ekf_start(e, e->buf_m[0], e->buf_n[0], rho0) != SFM_OK)
+        return INFINITY;
+    for (int k = 1; k < e->buf_count; k++) {
+        uint32_t resets = e->st.resets;
+        ekf_frame(e, e->buf_m[k], e->buf_n[k]);
+        if (e->st.resets != resets)
+            return INFINITY;
+        total += e->st.nis * 2.0 * e->st.n_measured;
+    }
+    return total;
+}
+
+/* Two-fold ambiguity check at the end of the transient. With a narrow field
+ * of view, perspective is weak and the mirror image of the structure in
+ * depth, seen rotating the other way, explains the first frames almost as
+ * well (the Necker reversal; the paper's "local minima" of 4.1 and [6],
+ * [25]). The linearized filter cannot move from one branch to the other, so
+ * both are run on the buffered transient and the one with the smaller
+ * total normalized innovation is kept. Deterministic: the losing branch is
+ * simply replayed again if it was the first one. */
+static void ekf_necker_check(sfm_ekf_t *e)
+{
+    double nis_a = e->buf_nis;
+    double rho_flip[SFM_MAX_FEATURES], mean = 0.0;
+    int n = 0;
+    for (int k = 0; k < e->nf; k++) {
+        double y0[2], rho;
+        sfm_ekf_feature_y0rho(e, k, y0, &rho);
+        mean += rho;
+        n++;
+    }
+    if (n == 0)
+        return;
+    mean /= n;
+    /* depth of each initial feature (by its position in frame 0) mirrored */
+    const sfm_meas_t *m0 = e->buf_m[0];
+    for (int i = 0; i < e->buf_n[0] && i < SFM_MAX_FEATURES; i++) {
+        int k = sfm_ekf_find(e, m0[i].id);
+        double rho = e->p.rho_init;
+        if (k >= 0) {
+            double y0[2];
+            sfm_ekf_feature_y0rho(e, k, y0, &rho);
+        }
+        double r = 2.0 * mean - rho;
+        rho_flip[i] = r > 0.2 * mean ? r : 0.2 * mean;
+    }
+    sfm_ekf_stats_t keep = e->st;
+    double nis_b = ekf_replay(e, rho_flip);
+    if (!(nis_b < nis_a))
+        (void)ekf_replay(e, NULL);
+    else
+        keep.necker_flips++;
+    /* keep the counters of the whole run, take the filter's current figures */
+    keep.nis = e->st.nis;
+    keep.nis_mean = e->st.nis_mean;
+    keep.n_features = e->st.n_features;
+    keep.n_subfilters = e->st.n_subfilters;
+    keep.n_measured = e->st.n_measured;
+    keep.quality = e->st.quality;
+    keep.initialized = e->st.initialized;
+    keep.last_reset_frame = e->st.last_reset_frame;
+    e->st = keep;
+}
+
+sfm_status_t sfm_ekf_process(sfm_ekf_t *e, double t_s, const sfm_meas_t *m, int nm)
+{
+    if (!e || (nm > 0 && !m) || nm < 0 || nm > SFM_MAX_FRAME_MEAS || !isfinite(t_s))
+        return SFM_E_ARG;
+    if (!(t_s > e->t_last))
+        return SFM_E_TIME;
+    for (int i = 0; i < nm; i++)
+        if (!isfinite(m[i].x) || !isfinite(m[i].y) || !isfinite(m[i].var))
+            return SFM_E_ARG;
+    e->t_last = t_s;
+    int was_init = e->st.initialized;
+    uint32_t resets = e->st.resets;
+    ekf_frame(e, m, nm);
+    if (!e->p.necker_check)
+        return SFM_OK;
+    /* Buffer the transient's measurements for the ambiguity check. */
+    if (e->st.initialized && (!was_init || e->st.resets != resets)) {
+        e->buf_count = 0;
+        e->buf_nis = 0.0;
+        e->buf_frame0 = (int)e->st.frames - 1;
+    }
+    if (e->st.initialized && e->buf_count >= 0 && e->buf_count < SFM_INIT_FRAMES) {
+        memcpy(e->buf_m[e->buf_count], m, (size_t)nm * sizeof *m);
+        e->buf_n[e->buf_count] = nm;
+        if (e->buf_count > 0)
+            e->buf_nis += e->st.nis * 2.0 * e->st.n_measured;
+        e->buf_count++;
+        if (e->buf_count == e->p.necker_frames + 1) {
+            ekf_necker_check(e);
+            e->buf_count = -1;          /* done until the next start */
+        }
+    }
+    return SFM_OK;
+}

@@ -1,0 +1,25 @@
+#!/bin/sh
+# Runs every test binary, prints each one's result and a closing line
+# "N passed, N failed" over all checks. Exit 1 if any check or binary failed.
+B=${1:-build}
+pass=0; fail=0; bad=""
+for t in "$B"/tests/test_*; do
+    [ -x "$t" ] || continue
+    name=$(basename "$t")
+    out=$("$t" 2>&1); rc=$?
+    line=$(printf '%s\n' "$out" | grep -E '^[a-z_]+: [0-9]+ passed, [0-9]+ failed' | tail -n 1)
+    if [ -z "$line" ]; then
+        printf '%s\n' "$out" | tail -n 20
+        echo "$name: crashed or printed no summary (exit $rc)"
+        fail=$((fail + 1)); bad="$bad $name"; continue
+    fi
+    p=$(echo "$line" | sed -E 's/.*: ([0-9]+) passed, ([0-9]+) failed.*/\1/')
+    f=$(echo "$line" | sed -E 's/.*: ([0-9]+) passed, ([0-9]+) failed.*/\2/')
+    if [ "$rc" -ne 0 ] && [ "$f" -eq 0 ]; then f=1; fi
+    [ "$f" -ne 0 ] && { printf '%s\n' "$out" | grep -E 'FAIL|error' | head -n 20; bad="$bad $name"; }
+    printf '%s\n' "$out" | grep -vE 'FAIL' | tail -n 3
+    pass=$((pass + p)); fail=$((fail + f))
+done
+[ -n "$bad" ] && echo "failing:$bad"
+echo "$pass passed, $fail failed"
+[ "$fail" -eq 0 ]

@@ -1,0 +1,233 @@
+/* test_ekf.c - the filter's structural properties: zero gain on reference
+ * states (3.2), symmetric positive-definite P through removal and insertion
+ * (3.1), reference switching and switch-back, bad input, divergence handling,
+ * determinism. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "check.h"
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+#include "sfm_ekf.h"
+#include "sfm_linalg.h"
+#include "sfm_so3.h"
+#include "sim.h"
+
+#define LDP SFM_STATE_MAX
+static sfm_ekf_t E;
+static double W[SFM_STATE_MAX * SFM_STATE_MAX];
+
+/* A small deterministic scene: points 1 m ahead, sideways camera motion. */
+typedef struct { double X[3]; } pt_t;
+static pt_t pts[64];
+static unsigned lcg = 1;
+static double ur(void) { lcg = lcg * 1103515245u + 12345u; return ((lcg >> 8) & 0xffffff) / 16777216.0 - 0.5; }
+static double gauss(void) { double s = 0; for (int i = 0; i < 12; i++) s += ur(); return s; }
+
+static void make_scene(int n)
+{
+    lcg = 1;
+    pts[0].X[0] = 0.05; pts[0].X[1] = -0.03; pts[0].X[2] = 1.0;
+    for (int i = 1; i < n; i++) {
+        pts[i].X[0] = 0.45 * ur(); pts[i].X[1] = 0.45 * ur(); pts[i].X[2] = 1.0 + 0.45 * ur();
+    }
+}
+
+static int project(int t, const int *alive, int n, sfm_meas_t *m, double noise)
+{
+    double c = 0.15 * (1.0 - cos(2.0 * M_PI * t / 200.0)), k = 0;
+    (void)k;
+    int nm = 0;
+    for (int i = 0; i < n; i++) {
+        if (alive && !alive[i]) continue;
+        double X = pts[i].X[0] - c, Y = pts[i].X[1], Z = pts[i].X[2];
+        m[nm].id = (uint32_t)i;
+        m[nm].x = X / Z + noise * gauss();
+        m[nm].y = Y / Z + noise * gauss();
+        m[nm].var = 0.0;
+        nm++;
+    }
+    return nm;
+}
+
+/* P restricted to its free (non-zero-diagonal) states is symmetric PD. */
+static int p_spd(const sfm_ekf_t *e)
+{
+    int idx[SFM_STATE_MAX], k = 0;
+    for (int i = 0; i < e->n; i++)
+        if (e->P[(long)i * LDP + i] != 0.0) idx[k++] = i;
+    for (int a = 0; a < k; a++)
+        for (int b = 0; b < k; b++) {
+            double v = e->P[(long)idx[a] * LDP + idx[b]];
+            if (v != e->P[(long)idx[b] * LDP + idx[a]] || !isfinite(v)) return 0;
+            W[(long)a * k + b] = v;
+        }
+    return sfm_chol(W, k, k) == SFM_OK;
+}
+
+static void test_zero_gain(void)
+{
+    sfm_ekf_params_t p;
+    sfm_ekf_default_params(&p);
+    sfm_ekf_init(&E, &p);
+    make_scene(30);
+    sfm_meas_t m[64];
+    int nm = project(0, NULL, 30, m, 0.0);
+    sfm_ekf_process(&E, 0.0, m, nm);
+    /* past the transient and the ambiguity check (which replays from the start) */
+    for (int t = 1; t < 70; t++) {
+        nm = project(t, NULL, 30, m, 1e-3);
+        sfm_ekf_process(&E, t / 30.0, m, nm);
+    }
+    /* make feature 5 a reference by hand, as (3.2) does on a switch */
+    int j = 5;
+    sfm_ekf_make_reference(&E, j, SFM_ROLE_DIR | SFM_ROLE_DEPTH);
+    int iy = E.f[j].iy, ir = E.f[j].ir;
+    CHECK(iy >= 0 && ir >= 0, "feature 5 should have states");
+    double y0 = E.x[iy], y1 = E.x[iy + 1], r = E.x[ir];
+    for (int t = 70; t < 110; t++) {
+        nm = project(t, NULL, 30, m, 1e-3);
+        sfm_ekf_process(&E, t / 30.0, m, nm);
+        int n = E.n, mdim = 2 * E.st.n_measured;
+        int zero = 1;
+        for (int c = 0; c < mdim; c++)
+            zero &= E.K[(long)iy * mdim + c] == 0.0 && E.K[(long)(iy + 1) * mdim + c] == 0.0 &&
+                    E.K[(long)ir * mdim + c] == 0.0;
+        CHECK(zero, "gain of reference states is not exactly zero at frame %d", t);
+        int rowzero = 1;
+        for (int c = 0; c < n; c++)
+            rowzero &= E.P[(long)ir * LDP + c] == 0.0 && E.P[(long)c * LDP + ir] == 0.0 &&
+                       E.P[(long)iy * LDP + c] == 0.0;
+        CHECK(rowzero, "P rows of reference states not zero at frame %d", t);
+    }
+    CHECK(E.x[iy] == y0 && E.x[iy + 1] == y1 && E.x[ir] == r, "reference states moved: eq. (5) violated");
+}
+
+static void test_switch_and_spd(void)
+{
+    sfm_ekf_params_t p;
+    sfm_ekf_default_params(&p);
+    p.meas_var = 1e-6;
+    sfm_ekf_init(&E, &p);
+    make_scene(40);
+    int alive[64];
+    for (int i = 0; i < 40; i++) alive[i] = 1;
+    sfm_meas_t m[64];
+    int spd_ok = 1, sym_ok = 1, finite_ok = 1;
+    uint32_t ref0 = 0;
+    for (int t = 0; t < 300; t++) {
+        if (t == 60) alive[0] = 0;                 /* the depth reference leaves */
+        if (t == 120) alive[0] = 1;                /* and comes back */
+        if (t > 40 && t % 7 == 0) alive[(t / 7) % 39 + 1] = 0;   /* lifetimes */
+        if (t > 40 && t % 7 == 3) alive[((t - 3) / 7) % 39 + 1] = 1;
+        int nm = project(t, alive, 40, m, 1e-3);
+        CHECK(sfm_ekf_process(&E, t / 30.0, m, nm) == SFM_OK, "process failed at %d", t);
+        if (t == 0) ref0 = E.f[0].id;
+        if (!p_spd(&E)) spd_ok = 0;
+        for (int i = 0; i < E.n; i++)
+            for (int k = 0; k < E.n; k++)
+                if (E.P[(long)i * LDP + k] != E.P[(long)k * LDP + i]) sym_ok = 0;
+        double R[9], pw[3];
+        sfm_ekf_pose(&E, R, pw);
+        for (int i = 0; i < 3; i++) finite_ok &= isfinite(pw[i]) != 0;
+        if (t == 61) {
+            CHECK(E.st.switches >= 1, "no switch after the reference was lost");
+            int holder = -1;
+            for (int k = 0; k < E.nf; k++) if (E.f[k].roles & SFM_ROLE_DEPTH) holder = k;
+            CHECK(holder >= 0 && E.f[holder].id != ref0, "no stand-in holds the scale");
+        }
+        if (t == 122) {
+            CHECK(E.st.switch_backs >= 1, "no switch-back when the former reference returned");
+            int k0 = sfm_ekf_find(&E, ref0);
+            CHECK(k0 >= 0 && (E.f[k0].roles & SFM_ROLE_DEPTH), "former reference does not hold the scale again");
+            int holders = 0;
+            for (int k = 0; k < E.nf; k++) holders += (E.f[k].roles & SFM_ROLE_DEPTH) != 0;
+            CHECK(holders == 1, "%d features hold the scale", holders);
+        }
+    }
+    CHECK(spd_ok, "P lost positive definiteness through removal/insertion");
+    CHECK(sym_ok, "P not exactly symmetric");
+    CHECK(finite_ok, "non-finite pose");
+    CHECK(E.st.inserted > 0, "no feature was inserted from a subfilter");
+    CHECK(E.st.removed > 0, "no feature was removed");
+    CHECK(E.st.resets == 0, "unexpected reset");
+}
+
+static void test_bad_input(void)
+{
+    sfm_ekf_params_t p;
+    sfm_ekf_default_params(&p);
+    p.meas_var = -1.0;
+    CHECK(sfm_ekf_init(&E, &p) == SFM_E_ARG, "negative variance accepted");
+    sfm_ekf_default_params(&p);
+    p.max_features = SFM_MAX_FEATURES + 1;
+    CHECK(sfm_ekf_init(&E, &p) == SFM_E_ARG, "too many features accepted");
+    CHECK(sfm_ekf_init(NULL, &p) == SFM_E_ARG, "NULL accepted");
+    sfm_ekf_default_params(&p);
+    sfm_ekf_init(&E, &p);
+    make_scene(20);
+    sfm_meas_t m[64];
+    int nm = project(0, NULL, 20, m, 0.0);
+    CHECK(sfm_ekf_process(&E, 1.0, m, nm) == SFM_OK, "first frame");
+    CHECK(sfm_ekf_process(&E, 1.0, m, nm) == SFM_E_TIME, "repeated timestamp accepted");
+    CHECK(sfm_ekf_process(&E, 0.5, m, nm) == SFM_E_TIME, "timestamp going back accepted");
+    m[3].x = NAN;
+    CHECK(sfm_ekf_process(&E, 2.0, m, nm) == SFM_E_ARG, "NaN measurement accepted");
+    CHECK(sfm_ekf_process(&E, NAN, m, nm) == SFM_E_ARG, "NaN time accepted");
+    CHECK(sfm_ekf_process(&E, 3.0, m, -1) == SFM_E_ARG, "negative count accepted");
+    CHECK(sfm_ekf_process(&E, 3.0, m, SFM_MAX_FRAME_MEAS + 1) == SFM_E_ARG, "too many measurements accepted");
+}
+
+static void test_divergence(void)
+{
+    sfm_ekf_params_t p;
+    sfm_ekf_default_params(&p);
+    sfm_ekf_init(&E, &p);
+    make_scene(30);
+    sfm_meas_t m[64];
+    int nan_seen = 0;
+    for (int t = 0; t < 200; t++) {
+        int nm = project(t, NULL, 30, m, 1e-3);
+        if (t >= 100 && t < 140)            /* the tracker goes mad */
+            for (int i = 0; i < nm; i++) { m[i].x = 0.5 * ur(); m[i].y = 0.5 * ur(); }
+        if (t == 150) E.x[0] = NAN;          /* corrupt state */
+        sfm_ekf_process(&E, t / 30.0, m, nm);
+        double R[9], pw[3];
+        sfm_ekf_pose(&E, R, pw);
+        for (int i = 0; i < 3; i++) if (!isfinite(pw[i])) nan_seen = 1;
+        for (int i = 0; i < 9; i++) if (!isfinite(R[i])) nan_seen = 1;
+        CHECK(E.st.quality >= 0 && E.st.quality <= 100, "quality out of range");
+    }
+    CHECK(!nan_seen, "a non-finite pose was emitted");
+    CHECK(E.st.resets >= 2, "divergence not detected: %u resets", E.st.resets);
+    CHECK(E.st.initialized, "not re-initialized after divergence");
+}
+
+static void test_determinism(void)
+{
+    sim_config_t c;
+    sim_default_config(&c);
+    c.motion = SIM_GENERAL; c.frames = 300; c.trials = 1; c.insert_rate = 10;
+    char err[256];
+    static char buf1[1 << 20], buf2[1 << 20];
+    for (int r = 0; r < 2; r++) {
+        FILE *f = fmemopen(r ? buf2 : buf1, sizeof buf1, "w");
+        c.csv = f;
+        sim_result_t res;
+        CHECK(sim_run(&c, &res, err, sizeof err) == 0, "sim failed: %s", err);
+        fclose(f);
+    }
+    CHECK(strlen(buf1) > 1000 && strcmp(buf1, buf2) == 0, "two runs of the same input differ");
+}
+
+int main(void)
+{
+    test_zero_gain();
+    test_switch_and_spd();
+    test_bad_input();
+    test_divergence();
+    test_determinism();
+    return CHECK_DONE("test_ekf");
+}

@@ -1,0 +1,16 @@
+#!/bin/sh
+# Installs what sfm-ekf needs on Debian / Ubuntu / Raspberry Pi OS, only when
+# missing. Run as root or with sudo available. Idempotent.
+set -e
+PKGS="build-essential g++ pkg-config libyaml-dev libpng-dev libeigen3-dev python3 python3-venv"
+missing=""
+for p in $PKGS; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"
+done
+if [ -n "$missing" ]; then
+    echo "install-deps: installing:$missing"
+    SUDO=""
+    [ "$(id -u)" -ne 0 ] && SUDO=sudo
+    $SUDO apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends $missing
+fi
