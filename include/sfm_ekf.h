@@ -91,7 +91,11 @@ typedef struct {
 typedef struct {
     uint32_t id;
     int iy, ir;           /* state indices of y0 (2) and rho, -1 when fixed */
-    double y0[2];         /* fixed y0 when iy < 0 (world, normalized) */
+    double y0[2];         /* fixed y0 when iy < 0 (world, normalized), or the
+                             first image point z0 when y0_img (then y0 = z0 / kappa) */
+    int y0_img;           /* fixed direction held as an image point: with the focal
+                             state, a direction fixed in normalized units would pin
+                             kappa to its initial value (the gauge must not fix f) */
     double rho;           /* fixed rho when ir < 0 (world depth, ref units) */
     unsigned roles;       /* SFM_ROLE_* it holds */
     int frozen;           /* states kept but saturated (rows of P, Sigma_w zero) */
@@ -141,7 +145,18 @@ typedef struct {
     int n_features, n_subfilters, n_measured;
     int initialized;
     int last_reset_frame;
+    int reset_reason;       /* SFM_RESET_* of the last reset */
 } sfm_ekf_stats_t;
+
+/* Why the filter re-initialized (sfm_ekf_stats_t.reset_reason). */
+enum {
+    SFM_RESET_NONE = 0,
+    SFM_RESET_NUMERIC,      /* innovation covariance not positive definite */
+    SFM_RESET_UNHEALTHY,    /* non-finite state, or P not symmetric positive definite */
+    SFM_RESET_FEW_FEATURES, /* fewer than min_features measured */
+    SFM_RESET_INNOVATION    /* sustained normalized innovation far above 1 */
+};
+const char *sfm_ekf_reset_reason_str(int reason);
 
 typedef struct {
     sfm_ekf_params_t p;

@@ -20,8 +20,8 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
     p->meas_var = (0.5 / 500.0) * (0.5 / 500.0);
     p->q_T = 1e-8;            /* paper 3.4 */
     p->q_Omega = 1e-8;
-    p->q_V = 1e-6;
-    p->q_omega = 1e-6;
+    p->q_V = 1e-7;
+    p->q_omega = 1e-7;
     p->q_rho = 1e-8;
     p->q_y0 = 1e-10;
     p->q_kappa = 1e-10;
@@ -30,7 +30,14 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
      * frame): a large W lets the rotation-translation ambiguity of a narrow
      * field of view absorb the first frames' noise (see docs/RESULTS.md). */
     p->p0_V = 1e-6;
-    p->p0_omega = 1e-6;
+    p->p0_omega = 1e-8;
+    /* Deviation from the paper's P0 = 0 for T and Omega: with the three
+     * reference directions and one depth fixed (the gauge), T(0) and
+     * Omega(0) are determined by the data; fixing them too adds six
+     * constraints and biases the filter by the noise of the fixed
+     * directions. p0_T = p0_Omega = 0 gives the paper's choice. */
+    p->p0_T = 1e-2;
+    p->p0_Omega = 1e-2;
     p->p0_kappa = 0.09;       /* (30 % of the focal)^2 */
     p->rho_init = 1.0;        /* paper 3.3: rho_0 = 1 */
     p->ref_depth = 1.0;
@@ -205,7 +212,10 @@ void sfm_ekf_feature_y0rho(const sfm_ekf_t *e, int k, double y0[2], double *rho)
 {
     const sfm_feature_t *f = &e->f[k];
     if (f->iy >= 0) { y0[0] = e->x[f->iy]; y0[1] = e->x[f->iy + 1]; }
-    else { y0[0] = f->y0[0]; y0[1] = f->y0[1]; }
+    else if (f->y0_img && e->i_kappa >= 0) {
+        y0[0] = f->y0[0] / e->x[e->i_kappa];
+        y0[1] = f->y0[1] / e->x[e->i_kappa];
+    } else { y0[0] = f->y0[0]; y0[1] = f->y0[1]; }
     *rho = f->ir >= 0 ? e->x[f->ir] : f->rho;
 }
 
@@ -250,6 +260,14 @@ int sfm_ekf_measure(const sfm_ekf_t *e, int k, double h[2], int cols[10], double
         cols[nz] = e->i_kappa;
         vals[0][nz] = pi0;
         vals[1][nz] = pi1;
+        if (f->iy < 0 && f->y0_img) {
+            /* y0 = z0 / kappa: dX/dkappa = -rho R[:, 0:2] y0 / kappa */
+            double d[3];
+            for (int i = 0; i < 3; i++)
+                d[i] = -rho * (R[i * 3] * y0[0] + R[i * 3 + 1] * y0[1]) / kap;
+            vals[0][nz] += D[0] * d[0] + D[1] * d[1] + D[2] * d[2];
+            vals[1][nz] += D[3] * d[0] + D[4] * d[1] + D[5] * d[2];
+        }
         nz++;
     }
     if (f->iy >= 0) {                       /* dX/dy0 = rho R[:, 0:2] */
@@ -707,9 +725,34 @@ static sfm_status_t ekf_start(sfm_ekf_t *e, const sfm_meas_t *m, int nm, const d
         int fix_y0 = t < 3 || p->subminimal;
         int fix_rho = t == 0;
         double rho = t == 0 ? p->ref_depth : rho0 ? rho0[order[t]] : p->rho_init;
-        ekf_add_feature(e, mm->id, y0, yv, rho, p->p0_rho, fix_y0, fix_rho, roles);
+        int k = ekf_add_feature(e, mm->id, y0, yv, rho, p->p0_rho, fix_y0, fix_rho, roles);
+        if (k >= 0 && fix_y0 && p->estimate_focal) {
+            e->f[k].y0_img = 1;
+            e->f[k].y0[0] = mm->x;
+            e->f[k].y0[1] = mm->y;
+        }
         if (t < 3)
             e->orig_ref[t] = mm->id;
+    }
+    if (p->estimate_focal) {
+        /* y0 = z0 / kappa: the initial y0 share kappa's uncertainty, so they
+         * are correlated with it and with each other (first-order, Gauss'
+         * formula); without this the first frame would pin kappa. */
+        int ik = e->i_kappa, idx[SFM_STATE_MAX], ni = 0;
+        double g[SFM_STATE_MAX];
+        for (int k = 0; k < e->nf; k++)
+            if (e->f[k].iy >= 0) {
+                for (int c = 0; c < 2; c++) {
+                    idx[ni] = e->f[k].iy + c;
+                    g[ni] = -e->x[e->f[k].iy + c] / p->kappa_init;
+                    ni++;
+                }
+            }
+        for (int a = 0; a < ni; a++) {
+            PIX(e, idx[a], ik) = PIX(e, ik, idx[a]) = g[a] * p->p0_kappa;
+            for (int b = 0; b < ni; b++)
+                PIX(e, idx[a], idx[b]) += g[a] * g[b] * p->p0_kappa;
+        }
     }
     e->st.initialized = 1;
     e->st.last_reset_frame = (int)e->st.frames;
@@ -791,6 +834,18 @@ void sfm_ekf_pose_cov(const sfm_ekf_t *e, double C[36])
                     s += M[i * 6 + a] * PIX(e, a, b) * M[j * 6 + b];
             C[i * 6 + j] = s;
         }
+}
+
+const char *sfm_ekf_reset_reason_str(int reason)
+{
+    switch (reason) {
+    case SFM_RESET_NONE: return "none";
+    case SFM_RESET_NUMERIC: return "innovation covariance not positive definite";
+    case SFM_RESET_UNHEALTHY: return "non-finite state or covariance not positive definite";
+    case SFM_RESET_FEW_FEATURES: return "too few features";
+    case SFM_RESET_INNOVATION: return "normalized innovation far above its expectation";
+    }
+    return "unknown";
 }
 
 const sfm_ekf_stats_t *sfm_ekf_stats(const sfm_ekf_t *e)
@@ -891,7 +946,7 @@ static void ekf_frame(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
 
     int diverged = 0;
     if (sfm_ekf_update(e, m) != SFM_OK)                     /* (9)-(11) */
-        diverged = 1;
+        diverged = SFM_RESET_NUMERIC;
     /* Features the update found behind the camera or gated too often. */
     for (int k = e->nf - 1; k >= 0; k--)
         if (e->f[k].meas == -2)
@@ -916,15 +971,16 @@ static void ekf_frame(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
         for (int i = 0; i < w; i++) s += e->nis_hist[i];
         e->st.nis_mean = s / w;
         if (!state_healthy(e))
-            diverged = 1;
+            diverged = SFM_RESET_UNHEALTHY;
         else if (e->st.n_measured < e->p.min_features)
-            diverged = 1;
+            diverged = SFM_RESET_FEW_FEATURES;
         else if (age > e->p.transient_frames && e->nis_count >= SFM_NIS_WINDOW &&
                  e->st.nis_mean > e->p.nis_diverge)
-            diverged = 1;
+            diverged = SFM_RESET_INNOVATION;
     }
     if (diverged) {
         ekf_reset(e);
+        e->st.reset_reason = diverged;
         if (nm >= e->p.min_init_features)
             (void)ekf_start(e, m, nm, NULL);
     } else {

@@ -11,7 +11,7 @@ static void usage(FILE *o)
     fprintf(o,
         "usage: sfm-sim --motion forward|sideways|fixating|general [--frames 800] [--points 40]\n"
         "               [--trials 10] [--noise-px 0.5] [--focal-px 500] [--seed 1]\n"
-        "               [--switch-every K] [--switch-back-at FRAME] [--insert-rate R]\n"
+        "               [--switch-every K] [--switch-start F] [--switch-back-at FRAME] [--insert-rate R]\n"
         "               [--subminimal] [--estimate-focal] [--focal-error 0.2]\n"
         "               [--amplitude-m 0.15] [--amplitude-rad 0.35] [--period 200]\n"
         "               [--csv OUT.csv] [--write-tracks T.csv --write-camera C.yaml --write-truth G.tum]\n"
@@ -63,6 +63,7 @@ int main(int argc, char **argv)
         else if (!strcmp(a, "--focal-px")) { NEEDV(); if (!num(a, v, 1, 1e5, &d)) return 2; c.focal_px = d; }
         else if (!strcmp(a, "--seed")) { NEEDV(); if (!num(a, v, 0, 1e15, &d)) return 2; c.seed = (uint64_t)d; }
         else if (!strcmp(a, "--switch-every")) { NEEDV(); if (!num(a, v, 0, 1e6, &d)) return 2; c.switch_every = (int)d; }
+        else if (!strcmp(a, "--switch-start")) { NEEDV(); if (!num(a, v, 0, 1e6, &d)) return 2; c.switch_start = (int)d; }
         else if (!strcmp(a, "--switch-back-at")) { NEEDV(); if (!num(a, v, 0, 1e6, &d)) return 2; c.switch_back_at = (int)d; }
         else if (!strcmp(a, "--insert-rate")) { NEEDV(); if (!num(a, v, 0, 1e6, &d)) return 2; c.insert_rate = d; }
         else if (!strcmp(a, "--focal-error")) { NEEDV(); if (!num(a, v, -0.5, 0.5, &d)) return 2; c.focal_error = d; }
@@ -94,10 +95,11 @@ int main(int argc, char **argv)
     if (json) {
         printf("{\"motion\": \"%s\", \"frames\": %d, \"trials\": %d, \"points\": %d, \"noise_px\": %g, "
                "\"subminimal\": %s, \"structure_error_mm_mean\": %.6g, \"structure_error_mm_std\": %.6g, "
+               "\"structure_error_mm_median_trial\": %.6g, \"structure_error_mm_worst_trial\": %.6g, "
                "\"translation_error_m\": %.6g, \"rotation_error_rad\": %.6g, \"rotation_error_frobenius\": %.6g, "
                "\"translation_error_final_m\": %.6g, \"rotation_error_final_rad\": %.6g, ",
                sim_motion_name(c.motion), r.frames, r.trials, c.points, c.noise_px, c.subminimal ? "true" : "false",
-               r.structure_error_mm_mean, r.structure_error_mm_std, r.translation_error_m,
+               r.structure_error_mm_mean, r.structure_error_mm_std, r.structure_error_mm_median_trial, r.structure_error_mm_worst_trial, r.translation_error_m,
                r.rotation_error_rad, r.rotation_error_frob, r.translation_error_final_m, r.rotation_error_final_rad);
         if (c.estimate_focal) printf("\"focal_error_pct\": %.6g, ", r.focal_error_pct);
         printf("\"resets\": %d, \"switches\": %d, \"switch_backs\": %d, \"inserted\": %d, \"features_mean\": %.3f, "

@@ -12,8 +12,9 @@
  *             three, incommensurate periods
  * The camera starts at rest and is back at its start after every period, so
  * the repositioning error of Fig. 3 is the pose error at t = k P.
- * Defaults: A = 0.25 m forward (the nearest points come to 0.25 m), 0.15 m
- * sideways and general, Theta = 0.35 rad, P = 200 frames.
+ * Defaults: A = 0.25 m forward and sideways (peak displacement 2A = 0.5 m;
+ * forward, the nearest points come to 0.25 m), 0.15 m for general,
+ * Theta = 0.35 rad (peak 0.7 rad), P = 200 frames.
  */
 #include "sim.h"
 
@@ -69,7 +70,7 @@ void sim_default_config(sim_config_t *c)
     c->noise_px = 0.5;
     c->focal_px = 500.0;
     c->seed = 1;
-    c->amplitude_m = 0;      /* 0: per-motion default (forward 0.25, others 0.15) */
+    c->amplitude_m = 0;      /* 0: per-motion default (0.25 m, general 0.15 m) */
     c->amplitude_rad = 0.35;
     c->period = 200;
 }
@@ -79,7 +80,7 @@ static void true_motion(const sim_config_t *c, int t, double R[9], double T[3])
 {
     double ph = 2.0 * PI * t / c->period, s = 1.0 - cos(ph);
     double w[3] = { 0, 0, 0 }, cc[3] = { 0, 0, 0 };
-    double A = c->amplitude_m > 0 ? c->amplitude_m : c->motion == SIM_FORWARD ? 0.25 : 0.15;
+    double A = c->amplitude_m > 0 ? c->amplitude_m : c->motion == SIM_GENERAL ? 0.15 : 0.25;
     switch (c->motion) {
     case SIM_FORWARD: cc[2] = A * s; break;
     case SIM_SIDEWAYS: cc[0] = A * s; break;
@@ -178,6 +179,8 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
     int ntimes = 0;
     double f_nom = c->focal_px * (1.0 + c->focal_error);
     double w_sum = 0, w_sq = 0; long w_n = 0;
+    double trial_err[1000]; int n_trial_err = 0;
+    double tw_sum = 0; long tw_n = 0;
     double te_sum = 0, re_sum = 0, rf_sum = 0; int te_n = 0;
     double tef_sum = 0, ref_sum = 0, fe_sum = 0, feat_sum = 0; long feat_n = 0;
     FILE *tracks = NULL, *truth = NULL;
@@ -244,7 +247,8 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                 }
             }
             /* Forced reference switch (Fig. 1 (d)): the depth reference dies. */
-            if (c->switch_every > 0 && t > 0 && t % c->switch_every == 0 && ekf.st.initialized) {
+            if (c->switch_every > 0 && t > c->switch_start && (t - c->switch_start) % c->switch_every == 0 &&
+                ekf.st.initialized) {
                 for (int k = 0; k < ekf.nf; k++)
                     if (ekf.f[k].roles & SFM_ROLE_DEPTH) {
                         uint32_t id = ekf.f[k].id;
@@ -324,7 +328,7 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                             dt[k] = pts[ia].X[k] - pts[ib].X[k];
                         }
                         double eabs = fabs(sfm_vec3_norm(de) - sfm_vec3_norm(dt)) * 1000.0;
-                        if (in_window) { w_sum += eabs; w_sq += eabs * eabs; w_n++; }
+                        if (in_window) { w_sum += eabs; w_sq += eabs * eabs; w_n++; tw_sum += eabs; tw_n++; }
                         s += eabs; n++;
                     }
                 }
@@ -344,6 +348,8 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                         ekf.nf, ekf.st.n_subfilters, ekf.st.resets, ekf.st.switches, ekf.st.nis,
                         ekf.st.quality);
         }
+        if (n_trial_err < 1000) trial_err[n_trial_err++] = tw_n ? tw_sum / (double)tw_n : NAN;
+        tw_sum = 0; tw_n = 0;
         if (tracks) { fclose(tracks); tracks = NULL; }
         if (truth) { fclose(truth); truth = NULL; }
         res->resets += (int)ekf.st.resets;
@@ -375,6 +381,9 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
     res->translation_error_final_m = tef_sum / c->trials;
     res->rotation_error_final_rad = ref_sum / c->trials;
     res->focal_error_pct = c->estimate_focal ? fe_sum / c->trials : NAN;
+    qsort(trial_err, (size_t)n_trial_err, sizeof(double), cmp_double);
+    res->structure_error_mm_median_trial = n_trial_err ? (n_trial_err % 2 ? trial_err[n_trial_err / 2] : 0.5 * (trial_err[n_trial_err / 2 - 1] + trial_err[n_trial_err / 2])) : NAN;
+    res->structure_error_mm_worst_trial = n_trial_err ? trial_err[n_trial_err - 1] : NAN;
     res->features_mean = feat_n ? feat_sum / (double)feat_n : 0;
     qsort(times, (size_t)ntimes, sizeof(double), cmp_double);
     res->ms_per_frame_median = ntimes ? times[ntimes / 2] : 0;

@@ -15,6 +15,7 @@ typedef struct {
     double noise_px, focal_px;
     uint64_t seed;
     int switch_every;      /* 0: off; else kill the depth reference every K frames */
+    int switch_start;      /* first frame after which switches are forced */
     double insert_rate;    /* 0: off; else mean frames between insertions (Poisson) */
     int subminimal, estimate_focal;
     double focal_error;    /* nominal focal = focal_px * (1 + focal_error) */
@@ -31,6 +32,7 @@ typedef struct {
 
 typedef struct {
     double structure_error_mm_mean, structure_error_mm_std;
+    double structure_error_mm_median_trial, structure_error_mm_worst_trial; /* per-trial means */
     double translation_error_m, rotation_error_rad, rotation_error_frob;
     double translation_error_final_m, rotation_error_final_rad;
     double focal_error_pct;   /* |f_est - f_true| / f_true * 100, final frame */

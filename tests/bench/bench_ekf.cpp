@@ -76,6 +76,7 @@ int main(int argc, char **argv)
             sfm_oracle_feat_t &o = of[static_cast<size_t>(k)];
             o.iy = E0.f[k].iy; o.ir = E0.f[k].ir;
             o.y0[0] = E0.f[k].y0[0]; o.y0[1] = E0.f[k].y0[1]; o.rho = E0.f[k].rho;
+            o.y0_img = E0.f[k].y0_img;
             o.z[0] = m[static_cast<size_t>(k)].x; o.z[1] = m[static_cast<size_t>(k)].y;
             o.R[0] = p.meas_var; o.R[1] = o.R[2] = 0.0; o.R[3] = p.meas_var;
         }

@@ -17,6 +17,7 @@ typedef struct {
     double rho;      /* fixed rho (used only when ir < 0) */
     double z[2];     /* measurement at this step, normalized coordinates */
     double R[4];     /* 2x2 measurement covariance, row-major */
+    int y0_img;      /* fixed y0 is an image point z0: y0 = z0 / kappa (with estimate_focal) */
 } sfm_oracle_feat_t;
 
 /* One step: prediction (8) then Joseph update (9) with gain (10), linearization (11).

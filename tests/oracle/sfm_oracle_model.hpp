@@ -103,8 +103,10 @@ template <class S> VecX<S> h(const VecX<S> &x, int estimate_focal, int nf, const
     const Mat3<S> R = expSO3(Om);
     const S kappa = estimate_focal ? x(12) : S(1.0);
     for (int i = 0; i < nf; ++i) {
-        const S y1 = ft[i].iy >= 0 ? x(ft[i].iy) : S(ft[i].y0[0]);
-        const S y2 = ft[i].iy >= 0 ? x(ft[i].iy + 1) : S(ft[i].y0[1]);
+        // y0_img: the fixed direction is an image point, y0 = z0 / kappa
+        const S scale = (ft[i].iy < 0 && ft[i].y0_img && estimate_focal) ? S(1.0) / kappa : S(1.0);
+        const S y1 = ft[i].iy >= 0 ? x(ft[i].iy) : S(ft[i].y0[0]) * scale;
+        const S y2 = ft[i].iy >= 0 ? x(ft[i].iy + 1) : S(ft[i].y0[1]) * scale;
         const S rho = ft[i].ir >= 0 ? x(ft[i].ir) : S(ft[i].rho);
         const Vec3<S> Y(rho * y1, rho * y2, rho);
         const Vec3<S> X = R * Y + T;

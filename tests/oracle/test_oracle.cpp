@@ -84,6 +84,7 @@ int main()
             sfm_oracle_feat_t &o = of[static_cast<size_t>(nmeas++)];
             o.iy = E.f[k].iy; o.ir = E.f[k].ir;
             o.y0[0] = E.f[k].y0[0]; o.y0[1] = E.f[k].y0[1]; o.rho = E.f[k].rho;
+            o.y0_img = E.f[k].y0_img;
             o.z[0] = mm.x; o.z[1] = mm.y;
             double v = mm.var > 0.0 ? mm.var : p.meas_var;
             o.R[0] = v; o.R[1] = 0.0; o.R[2] = 0.0; o.R[3] = v;
