@@ -10,9 +10,12 @@ CXX     ?= g++
 BUILD   := build
 WARN    := -Wall -Wextra -Wshadow -Wconversion -Werror -Wvla
 OPT     ?= -O2
+# The core is built with -O3 so that its axpy kernels vectorize (no -ffast-math:
+# no reassociation, results stay bit-reproducible).
+OPT_CORE ?= -O3
 CSTD    := -std=c11
 # The core: C11, no OS headers, no heap, no VLAs.
-CFLAGS_CORE := $(CSTD) $(OPT) $(WARN) -Iinclude -ffp-contract=off
+CFLAGS_CORE := $(CSTD) $(OPT_CORE) $(WARN) -Iinclude -ffp-contract=off
 # Platform and tools may use POSIX.
 CFLAGS_PLAT := $(CSTD) $(OPT) $(WARN) -Iinclude -Itools -D_POSIX_C_SOURCE=200809L -ffp-contract=off
 CXXFLAGS := -std=c++17 $(OPT) -Wall -Wextra -Iinclude -isystem /usr/include/eigen3 -ffp-contract=off

@@ -80,7 +80,6 @@ typedef struct {
     double sub_min_parallax; /* rad, for the two-view triangulation */
     int max_features;      /* <= SFM_MAX_FEATURES */
     int max_subfilters;    /* <= SFM_MAX_SUBFILTERS */
-    int iekf_iters;        /* 1: EKF (the paper); > 1: iterated EKF update */
     int joseph;            /* 1: Joseph form (9); 0: P - B B^T (same in exact arithmetic) */
 } sfm_ekf_params_t;
 
@@ -184,11 +183,10 @@ typedef struct {
     double hval[SFM_MEAS_MAX][10];
     int hnz[SFM_MAX_FEATURES];
     double r[SFM_MEAS_MAX];
-    double G[SFM_STATE_MAX * SFM_MEAS_MAX];   /* P H^T, n x m */
-    double K[SFM_STATE_MAX * SFM_MEAS_MAX];   /* gain L, n x m */
-    double Q[SFM_STATE_MAX * SFM_MEAS_MAX];   /* G - L Lambda, n x m */
-    double S[SFM_MEAS_MAX * SFM_MEAS_MAX];    /* Lambda and its Cholesky C */
-    double U[SFM_MEAS_MAX * SFM_MEAS_MAX];    /* C^T, row-major, for the back substitution */
+    double G[2 * SFM_STATE_MAX];              /* H P of one feature, 2 x n */
+    double K[2 * SFM_STATE_MAX];              /* its gain L^T, 2 x n */
+    double Q[2 * SFM_STATE_MAX];              /* (G - L Lambda)^T, 2 x n */
+    double gain_max[SFM_STATE_MAX];           /* max |L| per state in the last update */
     double W[SFM_STATE_MAX * SFM_STATE_MAX];  /* SPD test scratch */
     int meas_used[SFM_MAX_FRAME_MEAS];
     /* The transient's measurements, for the ambiguity check. */

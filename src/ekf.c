@@ -59,7 +59,6 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
     p->max_features = SFM_MAX_FEATURES;
     p->max_subfilters = SFM_MAX_SUBFILTERS;
     p->joseph = 1;
-    p->iekf_iters = 1;
 }
 
 static int params_valid(const sfm_ekf_params_t *p)
@@ -288,6 +287,30 @@ int sfm_ekf_measure(const sfm_ekf_t *e, int k, double h[2], int cols[10], double
     return nz;
 }
 
+/* y += a x over n contiguous doubles */
+static void axpy(double *restrict y, double a, const double *restrict x, int n)
+{
+    for (int i = 0; i < n; i++)
+        y[i] += a * x[i];
+}
+
+/* y += a x + b z: two updates in one pass over y (half the memory traffic) */
+static void axpy2(double *restrict y, double a, const double *restrict x, double b,
+                  const double *restrict z, int n)
+{
+    for (int i = 0; i < n; i++)
+        y[i] += a * x[i] + b * z[i];
+}
+
+/* y += a x + b z + c u + d w: the rank-4 row update of the Joseph form */
+static void axpy4(double *restrict y, double a, const double *restrict x, double b,
+                  const double *restrict z, double c, const double *restrict u, double d,
+                  const double *restrict w, int n)
+{
+    for (int i = 0; i < n; i++)
+        y[i] += (a * x[i] + b * z[i]) + (c * u[i] + d * w[i]);
+}
+
 static double meas_var(const sfm_ekf_t *e, const sfm_meas_t *m)
 {
     return m->var > 0.0 ? m->var : e->p.meas_var;
@@ -301,7 +324,6 @@ sfm_status_t sfm_ekf_update(sfm_ekf_t *e, const sfm_meas_t *m)
     const int n = e->n;
     int acc[SFM_MAX_FEATURES];
     int na = 0;
-    double nis_sum = 0.0;
     for (int k = 0; k < e->nf; k++) {
         sfm_feature_t *f = &e->f[k];
         if (f->meas < 0)
@@ -350,131 +372,93 @@ sfm_status_t sfm_ekf_update(sfm_ekf_t *e, const sfm_meas_t *m)
         acc[na++] = k;
     }
     e->st.n_measured = na;
-    if (na == 0) {
-        e->st.nis = 0.0;
+    e->st.nis = 0.0;
+    memset(e->gain_max, 0, (size_t)n * sizeof(double));
+    if (na == 0)
         return SFM_OK;
-    }
-    const int mdim = 2 * na;
+    /* Sigma_n is block diagonal (paper 3.3: tracking errors independent per
+     * point), so the batch update (9)-(10) over all features equals the
+     * sequence of per-feature updates with H linearized once at
+     * xi(t+1|t) (11). Each step inverts a 2x2 Lambda instead of a 2N x 2N
+     * one: O(n^2) per feature instead of O(n m^2 + n^2 m) for the batch. */
     double xpred[SFM_STATE_MAX];
-    double *Lam = e->W;     /* Lambda kept for the Joseph form */
     memcpy(xpred, e->x, (size_t)n * sizeof(double));
-    int iters = e->p.iekf_iters > 1 ? e->p.iekf_iters : 1;
-    for (int it = 0; it < iters; it++) {
-        if (it > 0) {
-            /* Iterated EKF: relinearize h at the last iterate x_i and use
-             * y - h(x_i) - H(x_i) (x(t+1|t) - x_i) as the innovation. */
-            double xi[SFM_STATE_MAX];
-            memcpy(xi, e->x, (size_t)n * sizeof(double));
-            for (int a = 0; a < na; a++) {
-                double h[2];
-                int cols[10];
-                double vals[2][10];
-                int nz = sfm_ekf_measure(e, acc[a], h, cols, vals);
-                if (nz < 0)
-                    continue;                /* keep the previous linearization */
-                const sfm_meas_t *mm = &m[e->f[acc[a]].meas];
-                double r0 = mm->x - h[0], r1 = mm->y - h[1];
-                for (int t = 0; t < nz; t++) {
-                    double d = xpred[cols[t]] - xi[cols[t]];
-                    r0 -= vals[0][t] * d;
-                    r1 -= vals[1][t] * d;
-                    e->hcol[a][t] = cols[t];
-                    e->hval[2 * a][t] = vals[0][t];
-                    e->hval[2 * a + 1][t] = vals[1][t];
-                }
-                e->hnz[a] = nz;
-                e->r[2 * a] = r0;
-                e->r[2 * a + 1] = r1;
+    double *g0 = e->G, *g1 = e->G + SFM_STATE_MAX;     /* rows of G^T = H P */
+    double *k0 = e->K, *k1 = e->K + SFM_STATE_MAX;     /* rows of L^T */
+    double *q0 = e->Q, *q1 = e->Q + SFM_STATE_MAX;     /* rows of (G - L Lambda)^T */
+    double nis_sum = 0.0;
+    for (int a = 0; a < na; a++) {
+        const int *c = e->hcol[a];
+        const double *h0 = e->hval[2 * a], *h1 = e->hval[2 * a + 1];
+        const int nz = e->hnz[a];
+        /* G^T = H P from the upper triangle (the only one kept current
+         * between features; mirrored at the end). */
+        memset(g0, 0, (size_t)n * sizeof(double));
+        memset(g1, 0, (size_t)n * sizeof(double));
+        for (int z = 0; z < nz; z++) {
+            const int cz = c[z];
+            const double *Pc = &PIX(e, cz, 0);
+            for (int j = 0; j < cz; j++) {
+                double v = PIX(e, j, cz);
+                g0[j] += h0[z] * v;
+                g1[j] += h1[z] * v;
             }
-            memcpy(e->x, xpred, (size_t)n * sizeof(double));
+            axpy(g0 + cz, h0[z], Pc + cz, n - cz);
+            axpy(g1 + cz, h1[z], Pc + cz, n - cz);
         }
-        /* G = P H^T (n x m, row stride mdim) */
-        for (int i = 0; i < n; i++) {
-            const double *Pi = &PIX(e, i, 0);
-            double *Gi = e->G + (long)i * mdim;
-            for (int a = 0; a < na; a++) {
-                const int *c = e->hcol[a];
-                const double *a0 = e->hval[2 * a], *a1 = e->hval[2 * a + 1];
-                double g0 = 0.0, g1 = 0.0;
-                for (int z = 0; z < e->hnz[a]; z++) {
-                    g0 += Pi[c[z]] * a0[z];
-                    g1 += Pi[c[z]] * a1[z];
-                }
-                Gi[2 * a] = g0;
-                Gi[2 * a + 1] = g1;
-            }
+        /* (10) Lambda = H P H^T + Sigma_n (2x2) */
+        double rv = meas_var(e, &m[e->f[acc[a]].meas]);
+        double l00 = rv, l01 = 0.0, l11 = rv;
+        for (int z = 0; z < nz; z++) {
+            l00 += h0[z] * g0[c[z]];
+            l01 += h0[z] * g1[c[z]];
+            l11 += h1[z] * g1[c[z]];
         }
-        /* (10) Lambda = H P H^T + Sigma_n, upper triangle then mirrored. */
-        double *S = e->S;
-        for (int r = 0; r < mdim; r++) {
-            const int a = r / 2;
-            const int *c = e->hcol[a];
-            const double *hr = e->hval[r];
-            for (int s = r; s < mdim; s++) {
-                double v = 0.0;
-                for (int z = 0; z < e->hnz[a]; z++)
-                    v += hr[z] * e->G[(long)c[z] * mdim + s];
-                S[(long)r * mdim + s] = v;
-            }
-            S[(long)r * mdim + r] += meas_var(e, &m[e->f[acc[a]].meas]);
-        }
-        for (int r = 0; r < mdim; r++)
-            for (int s = 0; s < r; s++)
-                S[(long)r * mdim + s] = S[(long)s * mdim + r];
-        if (e->p.joseph)
-            memcpy(Lam, S, (size_t)mdim * (size_t)mdim * sizeof(double));
-        if (sfm_chol(S, mdim, mdim) != SFM_OK)
+        double det = l00 * l11 - l01 * l01;
+        if (!(l00 > 0.0) || !(det > 0.0) || !isfinite(det))
             return SFM_E_NUMERIC;
-        /* Normalized innovation squared, for the tuning test (3.4) and health. */
-        double w[SFM_MEAS_MAX];
-        memcpy(w, e->r, (size_t)mdim * sizeof(double));
-        sfm_trsv_lower(S, mdim, mdim, w);
-        if (it == 0) {
-            nis_sum = sfm_dot(w, w, mdim);
-            e->st.nis = nis_sum / mdim;
+        double i00 = l11 / det, i01 = -l01 / det, i11 = l00 / det;
+        /* innovation of this feature at the current iterate: the residual at
+         * xi(t+1|t) minus H (x - xi(t+1|t)), H linearized at the prior */
+        double r0 = e->r[2 * a], r1 = e->r[2 * a + 1];
+        for (int z = 0; z < nz; z++) {
+            double d = e->x[c[z]] - xpred[c[z]];
+            r0 -= h0[z] * d;
+            r1 -= h1[z] * d;
         }
-        /* (10) L = P H^T Lambda^-1: row i of L solves Lambda l = (row i of G). */
-        double *U = e->U;
-        for (int r = 0; r < mdim; r++)
-            for (int c = r; c < mdim; c++)
-                U[(long)r * mdim + c] = S[(long)c * mdim + r];
+        nis_sum += r0 * (i00 * r0 + i01 * r1) + r1 * (i01 * r0 + i11 * r1);
+        /* (10) L = P H^T Lambda^-1 */
         for (int i = 0; i < n; i++) {
-            double *Ki = e->K + (long)i * mdim;
-            memcpy(Ki, e->G + (long)i * mdim, (size_t)mdim * sizeof(double));
-            sfm_trsv_lower(S, mdim, mdim, Ki);
-            sfm_trsv_upper(U, mdim, mdim, Ki);
+            k0[i] = g0[i] * i00 + g1[i] * i01;
+            k1[i] = g0[i] * i01 + g1[i] * i11;
         }
-        /* (9) state update with the innovation y - h(xi(t+1|t)) */
-        for (int i = 0; i < n; i++)
-            e->x[i] += sfm_dot(e->K + (long)i * mdim, e->r, mdim);
-    }
-
-    /* (9) Joseph update P = Gamma P Gamma^T + L Sigma_n L^T, Gamma = I - L H.
-     * Expanded with G = P H^T: P - L G^T - G L^T + L Lambda L^T
-     *   = P - L G^T - Q L^T,  Q = G - L Lambda,
-     * identical for any gain L, and cheap because H is never formed. The
-     * result is symmetric by construction; the upper triangle is computed
-     * and mirrored. With joseph = 0, Q is taken as 0 (optimal gain). */
-    if (e->p.joseph) {
+        /* (9) state update */
         for (int i = 0; i < n; i++) {
-            const double *Ki = e->K + (long)i * mdim;
-            double *Qi = e->Q + (long)i * mdim;
-            for (int r = 0; r < mdim; r++)
-                Qi[r] = e->G[(long)i * mdim + r] - sfm_dot(Lam + (long)r * mdim, Ki, mdim);
+            e->x[i] += k0[i] * r0 + k1[i] * r1;
+            double gm = fabs(k0[i]) + fabs(k1[i]);
+            if (gm > e->gain_max[i]) e->gain_max[i] = gm;
         }
-    }
-    for (int i = 0; i < n; i++) {
-        const double *Ki = e->K + (long)i * mdim;
-        const double *Qi = e->Q + (long)i * mdim;
-        for (int j = i; j < n; j++) {
-            double d = sfm_dot(Ki, e->G + (long)j * mdim, mdim);
+        /* (9) Joseph update P = Gamma P Gamma^T + L Sigma_n L^T, Gamma = I - L H.
+         * With G = P H^T: P - L G^T - G L^T + L Lambda L^T = P - L G^T - Q L^T,
+         * Q = G - L Lambda: identical for any gain L, and H is never formed.
+         * joseph = 0 drops Q (the optimal-gain form P - L H P). */
+        if (e->p.joseph)
+            for (int i = 0; i < n; i++) {
+                q0[i] = g0[i] - (k0[i] * l00 + k1[i] * l01);
+                q1[i] = g1[i] - (k0[i] * l01 + k1[i] * l11);
+            }
+        for (int i = 0; i < n; i++) {
+            double *Pi = &PIX(e, i, 0);
             if (e->p.joseph)
-                d += sfm_dot(Qi, e->K + (long)j * mdim, mdim);
-            double v = PIX(e, i, j) - d;
-            PIX(e, i, j) = v;
-            PIX(e, j, i) = v;
+                axpy4(Pi + i, -k0[i], g0 + i, -k1[i], g1 + i, -q0[i], k0 + i, -q1[i], k1 + i, n - i);
+            else
+                axpy2(Pi + i, -k0[i], g0 + i, -k1[i], g1 + i, n - i);
         }
     }
+    e->st.nis = nis_sum / (2.0 * na);
+    for (int i = 0; i < n; i++)
+        for (int j = i + 1; j < n; j++)
+            PIX(e, j, i) = PIX(e, i, j);
     return SFM_OK;
 }
 
