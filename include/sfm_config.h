@@ -18,10 +18,13 @@
 /* Motion block: T(3) Omega(3) V(3) omega(3) and the optional focal state. */
 #define SFM_MOTION_DIM 12
 #define SFM_FOCAL_DIM 1
+/* Copy of T, Omega at the first frame, kept only to express the output in
+ * the first camera's frame (never measured, no effect on the estimate). */
+#define SFM_CLONE_DIM 6
 /* Largest state: motion, focal, and 3 states per feature (y0 x,y and rho).
  * The minimal realization uses 3N+5 of them (features 1-3 have no y0 state,
  * feature 1 no rho); the spare rows keep the layout simple after switches. */
-#define SFM_STATE_MAX (SFM_MOTION_DIM + SFM_FOCAL_DIM + 3 * SFM_MAX_FEATURES)
+#define SFM_STATE_MAX (SFM_MOTION_DIM + SFM_FOCAL_DIM + SFM_CLONE_DIM + 3 * SFM_MAX_FEATURES)
 /* Largest measurement vector: two normalized coordinates per feature. */
 #define SFM_MEAS_MAX (2 * SFM_MAX_FEATURES)
 /* Measurements one frame may carry (tracked plus new candidates). */

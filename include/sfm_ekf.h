@@ -15,12 +15,18 @@
  *   9..11        omega    rotational velocity, rad per frame (left-applied:
  *                         R(t+1) = exp(omega^) R(t))
  *   12           kappa    focal scale f / f_nominal (only with estimate_focal)
+ *   next 6       T0, Omega0  a copy of T, Omega at the first frame (constant,
+ *                         never measured: it leaves every other estimate
+ *                         unchanged and lets the output be expressed in the
+ *                         first camera's frame although the gauge is fixed by
+ *                         the reference points, not by P0 of T and Omega)
  *   then per feature, in the order they were inserted:
  *                y0 (2)   normalized direction of the point in the world frame
  *                         (the camera at the first frame): X_w = rho [y0; 1]
  *                rho (1)  depth of the point in the world frame (X_w,z)
  *   The gauge (paper, Proposition 4 and Remark 1): features 1-3 have no y0
- *   state and feature 1 no rho, so the dimension is 3N+5 (3N+6 with focal).
+ *   state and feature 1 no rho, so the filter's dimension is 3N+5 (3N+6 with
+ *   focal), plus the 6 output-frame copies.
  *
  * Measurements are normalized image coordinates z = ((u-cx)/f0, (v-cy)/f0)
  * (undistorted), so h_i = kappa * pi(exp(Omega^) rho_i [y0_i;1] + T).
@@ -161,6 +167,7 @@ typedef struct {
     sfm_ekf_params_t p;
     int n;                       /* state dimension in use */
     int i_kappa;                 /* index of kappa or -1 */
+    int i_clone;                 /* index of T0 (Omega0 follows) or -1 */
     double x[SFM_STATE_MAX];
     double P[SFM_STATE_MAX * SFM_STATE_MAX];
     double q[SFM_STATE_MAX];     /* diagonal of Sigma_w */

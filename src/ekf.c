@@ -80,6 +80,7 @@ static void ekf_clear_filter(sfm_ekf_t *e)
 {
     e->n = SFM_MOTION_DIM;
     e->i_kappa = -1;
+    e->i_clone = -1;
     e->nf = 0;
     memset(e->x, 0, sizeof e->x);
     memset(e->P, 0, sizeof e->P);
@@ -591,6 +592,7 @@ void sfm_ekf_remove_feature(sfm_ekf_t *e, int k)
             if (e->f[j].ir >= 0) e->f[j].ir = map[e->f[j].ir];
         }
         if (e->i_kappa >= 0) e->i_kappa = map[e->i_kappa];
+        if (e->i_clone >= 0) e->i_clone = map[e->i_clone];
         e->n = nn;
     }
     for (int j = k; j + 1 < e->nf; j++)
@@ -695,6 +697,18 @@ static sfm_status_t ekf_start(sfm_ekf_t *e, const sfm_meas_t *m, int nm, const d
         e->q[6 + i] = p->q_V;
         e->q[9 + i] = p->q_omega;
     }
+    /* Output-frame copy of T(0), Omega(0): fully correlated with them. */
+    e->i_clone = e->n;
+    for (int a = 0; a < 6; a++) {
+        e->x[e->i_clone + a] = e->x[a];
+        for (int b = 0; b < 6; b++) {
+            double v = PIX(e, a, b);
+            PIX(e, e->i_clone + a, e->i_clone + b) = v;
+            PIX(e, e->i_clone + a, b) = v;
+            PIX(e, a, e->i_clone + b) = v;
+        }
+    }
+    e->n += 6;
     int order[SFM_MAX_FEATURES];
     int no = 0;
     order[no++] = 0; order[no++] = r2; order[no++] = r3;
@@ -745,15 +759,23 @@ static sfm_status_t ekf_start(sfm_ekf_t *e, const sfm_meas_t *m, int nm, const d
 
 /* ---- outputs ------------------------------------------------------------ */
 
+/* Pose of the current camera in the first camera's frame, from the state x:
+ * X_c0 = R0 X_w + T0 and X_ct = R X_w + T give R_wc = R0 R^T and
+ * p_wc = T0 - R0 R^T T. */
+static void pose_of(const double *x, int i_clone, double Rwc[9], double pwc[3])
+{
+    double R[9], R0[9], t[3];
+    sfm_so3_exp(x + 3, R);
+    sfm_so3_exp(x + i_clone + 3, R0);
+    sfm_mat3_mul_nt(R0, R, Rwc);
+    sfm_mat3_vec(Rwc, x, t);
+    for (int i = 0; i < 3; i++)
+        pwc[i] = x[i_clone + i] - t[i];
+}
+
 static void filter_pose(const sfm_ekf_t *e, double Rwc[9], double pwc[3])
 {
-    double R[9];
-    sfm_so3_exp(e->x + 3, R);
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++)
-            Rwc[i * 3 + j] = R[j * 3 + i];
-    sfm_mat3_tvec(R, e->x, pwc);
-    pwc[0] = -pwc[0]; pwc[1] = -pwc[1]; pwc[2] = -pwc[2];
+    pose_of(e->x, e->i_clone, Rwc, pwc);
 }
 
 void sfm_ekf_pose(const sfm_ekf_t *e, double R_wc[9], double p_wc[3])
@@ -773,49 +795,62 @@ void sfm_ekf_pose(const sfm_ekf_t *e, double R_wc[9], double p_wc[3])
 
 void sfm_ekf_point(const sfm_ekf_t *e, int k, double X[3])
 {
-    double Xf[3], t[3];
+    double Xf[3], t[3], R0[9], Xc[3];
     feature_world(e, k, Xf);
-    sfm_mat3_vec(e->R_o, Xf, t);
+    sfm_so3_exp(e->x + e->i_clone + 3, R0);
+    sfm_mat3_vec(R0, Xf, Xc);
+    for (int i = 0; i < 3; i++)
+        Xc[i] += e->x[e->i_clone + i];
+    sfm_mat3_vec(e->R_o, Xc, t);
     for (int i = 0; i < 3; i++)
         X[i] = e->s_o * t[i] + e->p_o[i];
 }
 
 void sfm_ekf_pose_cov(const sfm_ekf_t *e, double C[36])
 {
-    /* p = -R^T T: dp/dT = -R^T, dp/dOmega = R^T T^ J_l(Omega);
-     * R_wc = R^T: its world-frame perturbation theta = -R^T J_l(Omega) dOmega. */
-    double R[9], Jl[9], Th[9], A[9], J[36];
-    memset(J, 0, sizeof J);
-    sfm_so3_exp(e->x + 3, R);
-    sfm_so3_jl(e->x + 3, Jl);
-    sfm_so3_hat(e->x, Th);
-    sfm_mat3_mul(Th, Jl, A);
-    double RtA[9], RtJ[9], Ro[9];
-    sfm_mat3_mul_tn(R, A, RtA);
-    sfm_mat3_mul_tn(R, Jl, RtJ);
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++) {
-            J[i * 6 + j] = -R[j * 3 + i];
-            J[i * 6 + 3 + j] = RtA[i * 3 + j];
-            J[(3 + i) * 6 + 3 + j] = -RtJ[i * 3 + j];
+    /* Covariance of [p_wc; theta] (theta: small rotation of R_wc about the
+     * output frame's axes) by first-order propagation of P over the 12
+     * states the pose depends on (T, Omega and their first-frame copies);
+     * the Jacobian by central differences, which is exact enough here and
+     * cannot drift from the pose formula. */
+    if (!e->st.initialized) {
+        memset(C, 0, 36 * sizeof(double));
+        return;
+    }
+    int idx[12];
+    for (int i = 0; i < 6; i++) { idx[i] = i; idx[6 + i] = e->i_clone + i; }
+    double J[6][12], x[SFM_STATE_MAX], R0[9], p0[3];
+    memcpy(x, e->x, (size_t)e->n * sizeof(double));
+    pose_of(x, e->i_clone, R0, p0);
+    const double h = 1e-7;
+    for (int c = 0; c < 12; c++) {
+        double Rp[9], pp[3], Rm[9], pm[3], keep = x[idx[c]];
+        x[idx[c]] = keep + h; pose_of(x, e->i_clone, Rp, pp);
+        x[idx[c]] = keep - h; pose_of(x, e->i_clone, Rm, pm);
+        x[idx[c]] = keep;
+        double dR[9], w[3];
+        sfm_mat3_mul_nt(Rp, Rm, dR);          /* exp(2h theta'^) */
+        sfm_so3_log(dR, w);
+        for (int i = 0; i < 3; i++) {
+            J[i][c] = (pp[i] - pm[i]) / (2 * h);
+            J[3 + i][c] = w[i] / (2 * h);
         }
-    /* rotate into the output frame: p by s_o R_o, theta by R_o */
-    double M[36];
+    }
+    double M[6][12];
     for (int i = 0; i < 6; i++)
-        for (int j = 0; j < 6; j++) {
+        for (int c = 0; c < 12; c++) {
             double s = 0.0;
             int bi = i / 3, ii = i % 3;
             for (int k = 0; k < 3; k++)
-                s += e->R_o[ii * 3 + k] * J[(bi * 3 + k) * 6 + j];
-            M[i * 6 + j] = (bi == 0 ? e->s_o : 1.0) * s;
+                s += e->R_o[ii * 3 + k] * J[bi * 3 + k][c];
+            M[i][c] = (bi == 0 ? e->s_o : 1.0) * s;
         }
-    (void)Ro;
     for (int i = 0; i < 6; i++)
         for (int j = 0; j < 6; j++) {
             double s = 0.0;
-            for (int a = 0; a < 6; a++)
-                for (int b = 0; b < 6; b++)
-                    s += M[i * 6 + a] * PIX(e, a, b) * M[j * 6 + b];
+            for (int a = 0; a < 12; a++)
+                for (int b = 0; b < 12; b++)
+                    s += M[i][a] * PIX(e, idx[a], idx[b]) * M[j][b];
             C[i * 6 + j] = s;
         }
 }

@@ -1,0 +1,98 @@
+/* test_replay.c - end to end: `sfm tracks` on a committed simulated sequence
+ * (tests/data/replay: general motion, 30 points, Poisson insertions), its
+ * trajectory compared with the committed expected file (tolerance 1e-6 m and
+ * 1e-6 in quaternion components, for libm and compiler differences; any
+ * change to the estimator shows up far above that), its error against the
+ * ground truth bounded, and bad input rejected with a clear message. */
+#include <libgen.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "check.h"
+
+#define DATA "tests/data/replay"
+#define MAXF 4096
+
+static int load_tum(const char *path, double (*rows)[8], int max)
+{
+    FILE *f = fopen(path, "r");
+    if (!f) return -1;
+    int n = 0;
+    while (n < max && fscanf(f, "%lf %lf %lf %lf %lf %lf %lf %lf", &rows[n][0], &rows[n][1], &rows[n][2],
+                             &rows[n][3], &rows[n][4], &rows[n][5], &rows[n][6], &rows[n][7]) == 8)
+        n++;
+    fclose(f);
+    return n;
+}
+
+static int run(const char *cmd, char *out, size_t outlen)
+{
+    char full[2048];
+    snprintf(full, sizeof full, "%s 2>&1", cmd);
+    FILE *p = popen(full, "r");
+    if (!p) return -1;
+    size_t n = fread(out, 1, outlen - 1, p);
+    out[n] = 0;
+    int st = pclose(p);
+    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+}
+
+static double est[MAXF][8], exp_[MAXF][8], gt[MAXF][8];
+
+int main(int argc, char **argv)
+{
+    (void)argc;
+    char self[1024], sfm[1200], cmd[4096], out[8192], tmp[] = "/tmp/sfm_replay_XXXXXX";
+    snprintf(self, sizeof self, "%s", argv[0]);
+    snprintf(sfm, sizeof sfm, "%s/../sfm", dirname(self));
+    CHECK(access(sfm, X_OK) == 0, "no sfm binary at %s", sfm);
+    CHECK(mkdtemp(tmp) != NULL, "mkdtemp");
+
+    snprintf(cmd, sizeof cmd, "%s tracks " DATA "/tracks.csv --camera " DATA "/camera.yaml --trajectory %s/out.tum "
+             "--points %s/points.csv --summary-json %s/s.json", sfm, tmp, tmp, tmp);
+    int rc = run(cmd, out, sizeof out);
+    CHECK(rc == 0, "sfm tracks failed (%d): %s", rc, out);
+    char path[1200];
+    snprintf(path, sizeof path, "%s/out.tum", tmp);
+    int n = load_tum(path, est, MAXF);
+    int ne = load_tum(DATA "/expected.tum", exp_, MAXF);
+    int ng = load_tum(DATA "/groundtruth.tum", gt, MAXF);
+    CHECK(n == 150 && ne == 150 && ng == 150, "pose counts %d %d %d (150 frames)", n, ne, ng);
+    double dmax = 0.0, se = 0.0;
+    for (int i = 0; i < n && i < ne && i < ng; i++) {
+        for (int k = 0; k < 8; k++) dmax = fmax(dmax, fabs(est[i][k] - exp_[i][k]));
+        double d2 = 0.0;
+        for (int k = 1; k < 4; k++) d2 += (est[i][k] - gt[i][k]) * (est[i][k] - gt[i][k]);
+        se += d2;
+        double qn = 0.0;
+        for (int k = 4; k < 8; k++) qn += est[i][k] * est[i][k];
+        CHECK(fabs(qn - 1.0) < 1e-8, "quaternion not unit at frame %d", i);
+    }
+    double rmse = n ? sqrt(se / n) : INFINITY;
+    printf("test_replay: max difference from expected.tum %.3g, position RMSE vs ground truth %.4f m\n", dmax, rmse);
+    CHECK(dmax < 1e-6, "trajectory differs from tests/data/replay/expected.tum by %.3g", dmax);
+    CHECK(rmse < 0.06, "position RMSE %.4f m against ground truth", rmse);
+
+    /* bad input: each a clear message and exit status 3 (2 for usage) */
+    snprintf(cmd, sizeof cmd, "%s tracks " DATA "/tracks.csv --camera %s/missing.yaml --trajectory %s/o.tum", sfm, tmp, tmp);
+    rc = run(cmd, out, sizeof out);
+    CHECK(rc == 3 && strstr(out, "missing.yaml"), "missing camera: rc %d, '%s'", rc, out);
+    /* a file cut in the middle of a row */
+    snprintf(cmd, sizeof cmd, "(head -n 100 " DATA "/tracks.csv; printf '3,0.1,7') > %s/trunc.csv && %s tracks %s/trunc.csv --camera "
+             DATA "/camera.yaml --trajectory %s/o.tum", tmp, sfm, tmp, tmp);
+    rc = run(cmd, out, sizeof out);
+    CHECK(rc == 3 && strstr(out, "trunc.csv:"), "truncated tracks: rc %d, '%s'", rc, out);
+    snprintf(cmd, sizeof cmd, "(head -n 200 " DATA "/tracks.csv; echo '1,0.0,999,10,10') > %s/time.csv && %s tracks "
+             "%s/time.csv --camera " DATA "/camera.yaml --trajectory %s/o.tum", tmp, sfm, tmp, tmp);
+    rc = run(cmd, out, sizeof out);
+    CHECK(rc == 3, "non-monotonic time/frame accepted: rc %d, '%s'", rc, out);
+    snprintf(cmd, sizeof cmd, "%s tracks --bogus", sfm);
+    rc = run(cmd, out, sizeof out);
+    CHECK(rc == 2, "unknown option: rc %d", rc);
+    snprintf(cmd, sizeof cmd, "rm -rf %s", tmp);
+    CHECK(system(cmd) == 0, "cleanup");
+    return CHECK_DONE("test_replay");
+}

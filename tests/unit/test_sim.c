@@ -1,0 +1,68 @@
+/* test_sim.c - the paper's simulated experiments (section 4) with asserted
+ * bounds. The bounds are what this filter achieves with margin, not the
+ * paper's figures where we fall short of them: docs/RESULTS.md compares the
+ * two. All runs are deterministic (fixed seeds). */
+#include <math.h>
+#include <string.h>
+
+#include "check.h"
+#include "sim.h"
+
+static sim_result_t run(sim_motion_t motion, int frames, int trials, const char *extra)
+{
+    sim_config_t c;
+    sim_default_config(&c);
+    c.motion = motion;
+    c.frames = frames;
+    c.trials = trials;
+    if (extra && !strcmp(extra, "subminimal")) c.subminimal = 1;
+    if (extra && !strcmp(extra, "insert")) c.insert_rate = 10;
+    if (extra && !strcmp(extra, "subminimal+insert")) { c.subminimal = 1; c.insert_rate = 10; }
+    if (extra && !strcmp(extra, "switch")) { c.switch_every = 10; c.switch_start = 60; }
+    if (extra && !strcmp(extra, "focal")) { c.estimate_focal = 1; c.focal_error = 0.2; }
+    sim_result_t r;
+    char err[256];
+    int rc = sim_run(&c, &r, err, sizeof err);
+    CHECK(rc == 0, "sim failed: %s", err);
+    return r;
+}
+
+int main(void)
+{
+    /* Fig. 1 (a)-(c): 10 trials of 800 frames, 40 points, 0.5 px. Median over
+     * trials of the per-trial mean structure error (last 400 frames). */
+    const sim_motion_t mo[3] = { SIM_FORWARD, SIM_SIDEWAYS, SIM_FIXATING };
+    const double median_bound[3] = { 4.0, 2.5, 1.5 };      /* mm */
+    for (int i = 0; i < 3; i++) {
+        sim_result_t r = run(mo[i], 800, 10, NULL);
+        printf("test_sim: %s: structure error median trial %.3f mm, mean %.3f mm, worst trial %.3f mm, "
+               "repositioning %.4f m %.4f rad, resets %d\n", sim_motion_name(mo[i]),
+               r.structure_error_mm_median_trial, r.structure_error_mm_mean, r.structure_error_mm_worst_trial,
+               r.translation_error_m, r.rotation_error_rad, r.resets);
+        CHECK(r.structure_error_mm_median_trial < median_bound[i], "%s: median structure error %.3f mm >= %.1f",
+              sim_motion_name(mo[i]), r.structure_error_mm_median_trial, median_bound[i]);
+        /* Fig. 3: repositioning error after each cycle, paper about 2 cm / 0.03 rad */
+        CHECK(r.translation_error_m < 0.02, "%s: repositioning %.4f m", sim_motion_name(mo[i]), r.translation_error_m);
+        CHECK(r.rotation_error_rad < 0.03, "%s: repositioning %.4f rad", sim_motion_name(mo[i]), r.rotation_error_rad);
+        CHECK(r.resets == 0, "%s: %d resets", sim_motion_name(mo[i]), r.resets);
+    }
+    /* Fig. 1 (d): 20 forced switches of the scale reference in 200 frames
+     * after a 60-frame start; paper about 1 cm drift. */
+    sim_result_t d = run(SIM_SIDEWAYS, 260, 10, "switch");
+    printf("test_sim: 20 switches: structure error %.3f mm (median trial %.3f), switches %d\n",
+           d.structure_error_mm_mean, d.structure_error_mm_median_trial, d.switches);
+    CHECK(d.switches >= 190, "only %d switches in 10 trials", d.switches);
+    CHECK(d.structure_error_mm_median_trial < 10.0, "drift after 20 switches %.3f mm", d.structure_error_mm_median_trial);
+    /* Fig. 2: general motion with Poisson insertions (mean 10 frames), minimal
+     * against subminimal. Over 2000 frames the subminimal model's biases
+     * accumulate; at 800 frames the two are still alike (see RESULTS.md). */
+    sim_result_t a = run(SIM_GENERAL, 2000, 6, "insert");
+    sim_result_t b = run(SIM_GENERAL, 2000, 6, "subminimal+insert");
+    printf("test_sim: Fig. 2 minimal: structure %.3f mm, translation %.4f m; subminimal: %.3f mm, %.4f m; "
+           "inserted %d / %d\n", a.structure_error_mm_mean, a.translation_error_final_m,
+           b.structure_error_mm_mean, b.translation_error_final_m, a.inserted, b.inserted);
+    CHECK(a.inserted > 100 && b.inserted > 100, "too few insertions");
+    CHECK(b.structure_error_mm_mean > 1.5 * a.structure_error_mm_mean, "subminimal not worse in structure");
+    CHECK(b.translation_error_final_m > a.translation_error_final_m, "subminimal not worse in translation");
+    return CHECK_DONE("test_sim");
+}
