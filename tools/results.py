@@ -66,22 +66,33 @@ def experiments():
     for i, m in enumerate(MOTIONS):
         runs.append(Run("R%d" % (i + 1), "Fig. 1 (%s) %s" % ("abc"[i], m),
                         ["--motion", m, "--frames", "800"] + COMMON + ["--period", str(PERIOD)]))
+    # Fig. 1 (d): 200 frames with 20 switches, after a 60-frame start so that
+    # the switches hit a converged filter (the transient and the ambiguity
+    # check take the first 60 frames).
     runs.append(Run("R4", "Fig. 1 (d) reference switch every 10 frames",
-                    ["--motion", "sideways", "--frames", "200"] + COMMON +
-                    ["--period", str(PERIOD), "--switch-every", "10"]))
-    runs.append(Run("R5", "Fig. 1 (d) with switch back at frame 150",
-                    ["--motion", "sideways", "--frames", "200"] + COMMON +
-                    ["--period", str(PERIOD), "--switch-every", "10", "--switch-back-at", "150"]))
+                    ["--motion", "sideways", "--frames", "260"] + COMMON +
+                    ["--period", str(PERIOD), "--switch-every", "10", "--switch-start", "60"]))
+    runs.append(Run("R5", "Fig. 1 (d) with switch back at frame 230",
+                    ["--motion", "sideways", "--frames", "260"] + COMMON +
+                    ["--period", str(PERIOD), "--switch-every", "10", "--switch-start", "60",
+                     "--switch-back-at", "230"]))
+    # Fig. 2 over 2000 frames: at 800 the two models are still alike.
     runs.append(Run("R6", "Fig. 2 minimal model",
-                    ["--motion", "general", "--frames", "800"] + COMMON + ["--insert-rate", "10"]))
+                    ["--motion", "general", "--frames", "2000"] + COMMON + ["--insert-rate", "10"]))
     runs.append(Run("R7", "Fig. 2 subminimal model",
-                    ["--motion", "general", "--frames", "800"] + COMMON + ["--insert-rate", "10", "--subminimal"]))
+                    ["--motion", "general", "--frames", "2000"] + COMMON + ["--insert-rate", "10", "--subminimal"]))
     runs.append(Run("R8", "Focal length, forward",
                     ["--motion", "forward", "--frames", "800"] + COMMON +
                     ["--period", str(PERIOD), "--estimate-focal", "--focal-error", "0.2"], csv=False))
     runs.append(Run("R9", "Focal length, sideways",
                     ["--motion", "sideways", "--frames", "800"] + COMMON +
                     ["--period", str(PERIOD), "--estimate-focal", "--focal-error", "0.2"], csv=False))
+    runs.append(Run("R10", "Focal length, fixating",
+                    ["--motion", "fixating", "--frames", "800"] + COMMON +
+                    ["--period", str(PERIOD), "--estimate-focal", "--focal-error", "0.2"], csv=False))
+    runs.append(Run("R11", "Focal length, general",
+                    ["--motion", "general", "--frames", "800"] + COMMON +
+                    ["--estimate-focal", "--focal-error", "0.2"], csv=False))
     return runs
 
 
@@ -399,6 +410,10 @@ def main():
         v = v_combine(v_bound(mu, PAPER_STRUCT_MM), v_bound(sd, PAPER_STRUCT_MM))
         rows.append(("Fig. 1 (%s) structure error, %s, last 400 frames: mean / std" % (lab, j["motion"]),
                      "< 1 mm / < 1 mm", "%s mm / %s mm" % (fmt(mu), fmt(sd)), v, r.rid))
+        md_med = j.get("structure_error_mm_median_trial", float("nan"))
+        rows.append(("Fig. 1 (%s) structure error, %s: median trial (worst trial)" % (lab, j["motion"]),
+                     "< 1 mm", "%s mm (%s mm)" % (fmt(md_med), fmt(j.get("structure_error_mm_worst_trial", float("nan")))),
+                     v_bound(md_med, PAPER_STRUCT_MM), r.rid))
         f1_text.append("%s %s ± %s mm (%s; %.1f reference switches and %.1f resets per trial, %.1f features "
                        "on average)" % (j["motion"], fmt(mu), fmt(sd), v, per_trial(j, "switches"),
                                         per_trial(j, "resets"), j.get("features_mean", float("nan"))))
@@ -452,7 +467,7 @@ def main():
 
     # Focal length
     foc = {}
-    for rid in ("R8", "R9"):
+    for rid in ("R8", "R9", "R10", "R11"):
         j = R[rid].json
         fe = float(j.get("focal_error_pct", float("nan")))
         foc[j["motion"]] = fe
@@ -585,10 +600,16 @@ def main():
     md.append("## Section 2.2: focal length in the state\n")
     md.append(
         "With `--estimate-focal` the filter carries the focal length as a random-walk state and starts from "
-        "a value 20 %% off. The mean over trials of the final relative focal error is %s %% for forward and "
-        "%s %% for sideways translation (target: within 1 %%; no plot).\n"
-        % (fmt(foc.get("forward", float("nan"))), fmt(foc.get("sideways", float("nan")))))
-    md.append("Commands: `%s`, `%s`.\n" % (cmd_of("R8"), cmd_of("R9")))
+        "a value 20 %% off. The mean over trials of the final relative focal error is %s %% for forward, "
+        "%s %% for sideways, %s %% for fixating and %s %% for the general motion (target: within 1 %%; no "
+        "plot). Under pure translation the focal length is not observable: with x = f X / Z, a translation "
+        "c moves every point by f c / Z, and f and c only appear as their product, so a 20 %% error in f "
+        "is absorbed by a 20 %% error in the translation and the lateral coordinates. The forward and "
+        "sideways targets of the issue therefore cannot be met by any estimator; only the motions with "
+        "rotation carry information on f, and there the filter reduces the error but does not reach 1 %%.\n"
+        % (fmt(foc.get("forward", float("nan"))), fmt(foc.get("sideways", float("nan"))),
+           fmt(foc.get("fixating", float("nan"))), fmt(foc.get("general", float("nan")))))
+    md.append("Commands: `%s`, `%s`, `%s`, `%s`.\n" % (cmd_of("R8"), cmd_of("R9"), cmd_of("R10"), cmd_of("R11")))
 
     # Runs
     md.append("## Runs\n")
