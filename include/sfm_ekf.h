@@ -71,6 +71,10 @@ typedef struct {
     /* At the end of the transient, also run the depth-mirrored structure on
      * the buffered frames and keep the better (see ekf_necker_check). */
     int necker_check;
+    /* Gauge: 1 (the paper) fixes the directions of features 1-3 and the depth
+     * of feature 1; 0 fixes the first camera (T0 = Omega0 = 0, P0 zero) and
+     * the depth of feature 1 only, so no noisy direction is frozen. */
+    int fix_ref_directions;
     int necker_frames;     /* frames after the start when it is decided */
     int min_features;      /* fewer visible than this: diverged (paper: N >= 5) */
     int min_init_features; /* features needed to start */

@@ -46,6 +46,7 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
     p->subminimal = 0;
     p->transient_frames = 30; /* paper 3.3: one second of video */
     p->necker_check = 1;
+    p->fix_ref_directions = 1;
     p->necker_frames = 60;
     p->min_features = 5;      /* Proposition 5 needs N >= 5 */
     p->min_init_features = 8;
@@ -688,8 +689,8 @@ static sfm_status_t ekf_start(sfm_ekf_t *e, const sfm_meas_t *m, int nm, const d
     }
     /* P0: T, Omega zero (the world frame is the first camera), V, omega W. */
     for (int i = 0; i < 3; i++) {
-        PIX(e, i, i) = p->p0_T;
-        PIX(e, 3 + i, 3 + i) = p->p0_Omega;
+        PIX(e, i, i) = p->fix_ref_directions ? p->p0_T : 0.0;
+        PIX(e, 3 + i, 3 + i) = p->fix_ref_directions ? p->p0_Omega : 0.0;
         PIX(e, 6 + i, 6 + i) = p->p0_V;
         PIX(e, 9 + i, 9 + i) = p->p0_omega;
         e->q[i] = p->q_T;
@@ -719,8 +720,9 @@ static sfm_status_t ekf_start(sfm_ekf_t *e, const sfm_meas_t *m, int nm, const d
         double v = meas_var(e, mm) / (p->kappa_init * p->kappa_init);
         double y0[2] = { mm->x / p->kappa_init, mm->y / p->kappa_init };
         double yv[3] = { v, 0.0, v };
-        unsigned roles = t == 0 ? (SFM_ROLE_DIR | SFM_ROLE_DEPTH) : t < 3 ? SFM_ROLE_DIR : 0u;
-        int fix_y0 = t < 3 || p->subminimal;
+        unsigned roles = !p->fix_ref_directions ? (t == 0 ? SFM_ROLE_DEPTH : 0u)
+                         : t == 0 ? (SFM_ROLE_DIR | SFM_ROLE_DEPTH) : t < 3 ? SFM_ROLE_DIR : 0u;
+        int fix_y0 = (p->fix_ref_directions && t < 3) || p->subminimal;
         int fix_rho = t == 0;
         double rho = t == 0 ? p->ref_depth : rho0 ? rho0[order[t]] : p->rho_init;
         int k = ekf_add_feature(e, mm->id, y0, yv, rho, p->p0_rho, fix_y0, fix_rho, roles);

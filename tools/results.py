@@ -66,6 +66,12 @@ def experiments():
     for i, m in enumerate(MOTIONS):
         runs.append(Run("R%d" % (i + 1), "Fig. 1 (%s) %s" % ("abc"[i], m),
                         ["--motion", m, "--frames", "800"] + COMMON + ["--period", str(PERIOD)]))
+    # The same with the alternative gauge (first camera fixed, only the scale
+    # reference's depth fixed: no noisy direction frozen).
+    for i, m in enumerate(MOTIONS):
+        runs.append(Run("G%d" % (i + 1), "Fig. 1 (%s) %s, first-camera gauge" % ("abc"[i], m),
+                        ["--motion", m, "--frames", "800"] + COMMON +
+                        ["--period", str(PERIOD), "--param", "fix_ref_directions=0"], csv=False))
     # Fig. 1 (d): 200 frames with 20 switches, after a 60-frame start so that
     # the switches hit a converged filter (the transient and the ambiguity
     # check take the first 60 frames).
@@ -417,6 +423,15 @@ def main():
         f1_text.append("%s %s ± %s mm (%s; %.1f reference switches and %.1f resets per trial, %.1f features "
                        "on average)" % (j["motion"], fmt(mu), fmt(sd), v, per_trial(j, "switches"),
                                         per_trial(j, "resets"), j.get("features_mean", float("nan"))))
+
+    for rid, lab in (("G1", "a"), ("G2", "b"), ("G3", "c")):
+        j = R[rid].json
+        md_med = j.get("structure_error_mm_median_trial", float("nan"))
+        rows.append(("Fig. 1 (%s) structure error, %s, first-camera gauge (option): mean / median trial (worst)"
+                     % (lab, j["motion"]), "< 1 mm",
+                     "%s mm / %s mm (%s mm)" % (fmt(j["structure_error_mm_mean"]), fmt(md_med),
+                                               fmt(j.get("structure_error_mm_worst_trial", float("nan")))),
+                     v_bound(md_med, PAPER_STRUCT_MM), rid))
 
     # Fig. 1 (d)
     drift = {}

@@ -125,7 +125,7 @@ int sim_set_param(void *pv, const char *kv)
 #define I(f) if (!strcmp(name, #f)) { p->f = (int)v; return 1; }
     D(q_T) D(q_Omega) D(q_V) D(q_omega) D(q_rho) D(q_y0) D(q_kappa) D(p0_rho) D(p0_V) D(p0_omega)
     D(p0_kappa) D(p0_T) D(p0_Omega) D(rho_init) D(gate_chi2) D(nis_diverge) D(sub_insert_ratio) D(sub_min_parallax)
-    I(transient_frames) I(sub_min_frames) I(sub_max_frames) I(joseph) I(necker_check) I(necker_frames) I(gate_max_misses)
+    I(transient_frames) I(sub_min_frames) I(sub_max_frames) I(joseph) I(necker_check) I(fix_ref_directions) I(necker_frames) I(gate_max_misses)
 #undef D
 #undef I
     return 0;

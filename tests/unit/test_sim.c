@@ -20,6 +20,7 @@ static sim_result_t run(sim_motion_t motion, int frames, int trials, const char 
     if (extra && !strcmp(extra, "subminimal+insert")) { c.subminimal = 1; c.insert_rate = 10; }
     if (extra && !strcmp(extra, "switch")) { c.switch_every = 10; c.switch_start = 60; }
     if (extra && !strcmp(extra, "focal")) { c.estimate_focal = 1; c.focal_error = 0.2; }
+    if (extra && !strcmp(extra, "camgauge")) { c.params[0] = "fix_ref_directions=0"; c.nparams = 1; }
     sim_result_t r;
     char err[256];
     int rc = sim_run(&c, &r, err, sizeof err);
@@ -45,6 +46,18 @@ int main(void)
         CHECK(r.translation_error_m < 0.02, "%s: repositioning %.4f m", sim_motion_name(mo[i]), r.translation_error_m);
         CHECK(r.rotation_error_rad < 0.03, "%s: repositioning %.4f rad", sim_motion_name(mo[i]), r.rotation_error_rad);
         CHECK(r.resets == 0, "%s: %d resets", sim_motion_name(mo[i]), r.resets);
+    }
+    /* The alternative gauge (first camera and one depth fixed, no noisy
+     * direction frozen): better for forward motion, where a frozen noisy
+     * direction near the focus of expansion biases the scale. */
+    const double cam_bound[3] = { 1.0, 2.0, 1.5 };
+    for (int i = 0; i < 3; i++) {
+        sim_result_t r = run(mo[i], 800, 10, "camgauge");
+        printf("test_sim: %s, first-camera gauge: median trial %.3f mm, mean %.3f mm, worst %.3f mm\n",
+               sim_motion_name(mo[i]), r.structure_error_mm_median_trial, r.structure_error_mm_mean,
+               r.structure_error_mm_worst_trial);
+        CHECK(r.structure_error_mm_median_trial < cam_bound[i], "%s, first-camera gauge: median %.3f mm >= %.1f mm",
+              sim_motion_name(mo[i]), r.structure_error_mm_median_trial, cam_bound[i]);
     }
     /* Fig. 1 (d): 20 forced switches of the scale reference in 200 frames
      * after a 60-frame start; paper about 1 cm drift. */
