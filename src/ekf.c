@@ -31,11 +31,14 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
      * field of view absorb the first frames' noise (see docs/RESULTS.md). */
     p->p0_V = 1e-6;
     p->p0_omega = 1e-8;
-    /* Deviation from the paper's P0 = 0 for T and Omega: with the three
-     * reference directions and one depth fixed (the gauge), T(0) and
-     * Omega(0) are determined by the data; fixing them too adds six
-     * constraints and biases the filter by the noise of the fixed
-     * directions. p0_T = p0_Omega = 0 gives the paper's choice. */
+    /* Deviation from the paper's P0 = 0 for T and Omega (3.3), on measured
+     * evidence (docs/RESULTS.md has both): with the three reference
+     * directions and one depth fixed (the gauge of Proposition 4), T(0) and
+     * Omega(0) are determined by the data; fixing them as well constrains 13
+     * coordinates of a 7-dimensional gauge, and the noise of the frozen
+     * directions then biases the filter (4x the scale drift of Fig. 1 (d),
+     * more divergent trials). p0_T = p0_Omega = 0 gives the paper's choice.
+     * The output is still in the first camera's frame (the T0, Omega0 copy). */
     p->p0_T = 1e-2;
     p->p0_Omega = 1e-2;
     p->p0_kappa = 0.09;       /* (30 % of the focal)^2 */

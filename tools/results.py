@@ -66,6 +66,15 @@ def experiments():
     for i, m in enumerate(MOTIONS):
         runs.append(Run("R%d" % (i + 1), "Fig. 1 (%s) %s" % ("abc"[i], m),
                         ["--motion", m, "--frames", "800"] + COMMON + ["--period", str(PERIOD)]))
+    # The same with the paper's P0 = 0 for T and Omega.
+    for i, m in enumerate(MOTIONS):
+        runs.append(Run("P%d" % (i + 1), "Fig. 1 (%s) %s, paper's P0 (T, Omega zero)" % ("abc"[i], m),
+                        ["--motion", m, "--frames", "800"] + COMMON +
+                        ["--period", str(PERIOD), "--param", "p0_T=0", "--param", "p0_Omega=0"], csv=False))
+    runs.append(Run("P4", "Fig. 1 (d) with the paper's P0",
+                    ["--motion", "sideways", "--frames", "260"] + COMMON +
+                    ["--period", str(PERIOD), "--switch-every", "10", "--switch-start", "60",
+                     "--param", "p0_T=0", "--param", "p0_Omega=0"], csv=False))
     # The same with the alternative gauge (first camera fixed, only the scale
     # reference's depth fixed: no noisy direction frozen).
     for i, m in enumerate(MOTIONS):
@@ -424,6 +433,19 @@ def main():
                        "on average)" % (j["motion"], fmt(mu), fmt(sd), v, per_trial(j, "switches"),
                                         per_trial(j, "resets"), j.get("features_mean", float("nan"))))
 
+    for rid, lab in (("P1", "a"), ("P2", "b"), ("P3", "c")):
+        j = R[rid].json
+        md_med = j.get("structure_error_mm_median_trial", float("nan"))
+        rows.append(("Fig. 1 (%s) structure error, %s, paper's P0 = 0 for T, Omega: mean / median trial (worst)"
+                     % (lab, j["motion"]), "< 1 mm",
+                     "%s mm / %s mm (%s mm)" % (fmt(j["structure_error_mm_mean"]), fmt(md_med),
+                                               fmt(j.get("structure_error_mm_worst_trial", float("nan")))),
+                     v_bound(md_med, PAPER_STRUCT_MM), rid))
+    jp4 = R["P4"].json
+    rows.append(("Fig. 1 (d) structure error (last 130 frames), paper's P0: mean / median trial",
+                 "about 1 cm after 20 switches",
+                 "%s mm / %s mm" % (fmt(jp4["structure_error_mm_mean"]), fmt(jp4.get("structure_error_mm_median_trial", float("nan")))),
+                 v_approx(jp4["structure_error_mm_mean"], PAPER_DRIFT_MM), "P4"))
     for rid, lab in (("G1", "a"), ("G2", "b"), ("G3", "c")):
         j = R[rid].json
         md_med = j.get("structure_error_mm_median_trial", float("nan"))
