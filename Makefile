@@ -18,7 +18,7 @@ CSTD    := -std=c11
 CFLAGS_CORE := $(CSTD) $(OPT_CORE) $(WARN) -Iinclude -ffp-contract=off
 # Platform and tools may use POSIX.
 CFLAGS_PLAT := $(CSTD) $(OPT) $(WARN) -Iinclude -Itools -D_POSIX_C_SOURCE=200809L -ffp-contract=off
-CXXFLAGS := -std=c++17 $(OPT) -Wall -Wextra -Iinclude -isystem /usr/include/eigen3 -ffp-contract=off
+CXXFLAGS := -std=c++17 $(OPT_CORE) -Wall -Wextra -Iinclude -isystem /usr/include/eigen3 -ffp-contract=off
 LDLIBS  := -lm
 
 CORE_SRC := $(wildcard src/*.c)
