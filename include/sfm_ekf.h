@@ -71,9 +71,15 @@ typedef struct {
     /* At the end of the transient, also run the depth-mirrored structure on
      * the buffered frames and keep the better (see ekf_necker_check). */
     int necker_check;
-    /* Gauge: 1 (the paper) fixes the directions of features 1-3 and the depth
-     * of feature 1; 0 fixes the first camera (T0 = Omega0 = 0, P0 zero) and
-     * the depth of feature 1 only, so no noisy direction is frozen. */
+    /* Gauge. Always: the depth of reference feature 1 (the scale).
+     * SFM_GAUGE_DEFERRED (default): during the transient and the ambiguity
+     *   window the first camera is fixed (T0 = Omega0 = 0, P0 zero, as in
+     *   3.3) and every y0 is estimated; then the directions of three
+     *   references are frozen at their estimates, and from there on the
+     *   state is the minimal realization (2) of dimension 3N+5.
+     * SFM_GAUGE_FIRST_MEASUREMENT: features 1-3 frozen at their first,
+     *   noisy measurements from frame 0 (the paper read literally).
+     * SFM_GAUGE_FIRST_CAMERA: never freeze a direction. */
     int fix_ref_directions;
     int necker_frames;     /* frames after the start when it is decided */
     int min_features;      /* fewer visible than this: diverged (paper: N >= 5) */
@@ -92,6 +98,9 @@ typedef struct {
     int max_subfilters;    /* <= SFM_MAX_SUBFILTERS */
     int joseph;            /* 1: Joseph form (9); 0: P - B B^T (same in exact arithmetic) */
 } sfm_ekf_params_t;
+
+/* Gauge choices (sfm_ekf_params_t.fix_ref_directions). */
+enum { SFM_GAUGE_FIRST_CAMERA = 0, SFM_GAUGE_FIRST_MEASUREMENT = 1, SFM_GAUGE_DEFERRED = 2 };
 
 /* Roles of a feature in the gauge (paper Remark 1, section 3.2). */
 #define SFM_ROLE_DIR 1u    /* its direction y0 is fixed */
@@ -204,6 +213,7 @@ typedef struct {
     sfm_meas_t buf_m[SFM_INIT_FRAMES][SFM_MAX_FRAME_MEAS];
     int buf_n[SFM_INIT_FRAMES];
     int buf_count, buf_frame0;
+    int dirs_fixed;              /* deferred gauge: directions frozen */
     double buf_nis;
 } sfm_ekf_t;
 

@@ -31,16 +31,13 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
      * field of view absorb the first frames' noise (see docs/RESULTS.md). */
     p->p0_V = 1e-6;
     p->p0_omega = 1e-8;
-    /* Deviation from the paper's P0 = 0 for T and Omega (3.3), on measured
-     * evidence (docs/RESULTS.md has both): with the three reference
-     * directions and one depth fixed (the gauge of Proposition 4), T(0) and
-     * Omega(0) are determined by the data; fixing them as well constrains 13
-     * coordinates of a 7-dimensional gauge, and the noise of the frozen
-     * directions then biases the filter (4x the scale drift of Fig. 1 (d),
-     * more divergent trials). p0_T = p0_Omega = 0 gives the paper's choice.
-     * The output is still in the first camera's frame (the T0, Omega0 copy). */
-    p->p0_T = 1e-2;
-    p->p0_Omega = 1e-2;
+    /* P0 of T and Omega (3.3: zero, the world is the first camera). Used as
+     * given only with SFM_GAUGE_FIRST_MEASUREMENT, where a positive value
+     * leaves T(0), Omega(0) to the data instead of over-constraining the
+     * gauge with both the camera and three noisy directions; the other
+     * gauges fix the first camera. */
+    p->p0_T = 0.0;
+    p->p0_Omega = 0.0;
     p->p0_kappa = 0.09;       /* (30 % of the focal)^2 */
     p->rho_init = 1.0;        /* paper 3.3: rho_0 = 1 */
     p->ref_depth = 1.0;
@@ -49,7 +46,7 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
     p->subminimal = 0;
     p->transient_frames = 30; /* paper 3.3: one second of video */
     p->necker_check = 1;
-    p->fix_ref_directions = 1;
+    p->fix_ref_directions = SFM_GAUGE_DEFERRED;
     p->necker_frames = 60;
     p->min_features = 5;      /* Proposition 5 needs N >= 5 */
     p->min_init_features = 8;
@@ -71,7 +68,7 @@ static int params_valid(const sfm_ekf_params_t *p)
            p->q_omega >= 0.0 && p->q_rho >= 0.0 && p->q_y0 >= 0.0 && p->q_kappa >= 0.0 &&
            p->p0_rho > 0.0 && p->p0_T >= 0.0 && p->p0_Omega >= 0.0 && p->p0_V >= 0.0 && p->p0_omega >= 0.0 && p->p0_kappa >= 0.0 &&
            p->rho_init > 0.0 && p->ref_depth > 0.0 && p->kappa_init > 0.0 &&
-           p->transient_frames >= 0 && (!p->necker_check || (p->necker_frames >= 2 && p->necker_frames < SFM_INIT_FRAMES)) && p->min_features >= 3 &&
+           p->fix_ref_directions >= 0 && p->fix_ref_directions <= 2 && p->transient_frames >= 0 && (!p->necker_check || (p->necker_frames >= 2 && p->necker_frames < SFM_INIT_FRAMES)) && p->min_features >= 3 &&
            p->min_init_features >= p->min_features && p->min_init_features <= SFM_MAX_FEATURES &&
            p->gate_chi2 >= 0.0 && p->gate_max_misses >= 1 && p->nis_diverge > 1.0 &&
            p->sub_min_frames >= 1 && p->sub_max_frames > p->sub_min_frames &&
@@ -91,6 +88,7 @@ static void ekf_clear_filter(sfm_ekf_t *e)
     memset(e->q, 0, sizeof e->q);
     memset(e->sub, 0, sizeof e->sub);
     e->nis_count = 0;
+    e->dirs_fixed = 0;
     e->st.initialized = 0;
 }
 
@@ -534,6 +532,40 @@ static double ref_variance(const sfm_ekf_t *e, int j, unsigned roles)
     return v;
 }
 
+/* Remove nd states (their rows and columns of P, their Sigma_w) and renumber
+ * the rest; a feature index that pointed at a removed state becomes -1. */
+static void ekf_drop_states(sfm_ekf_t *e, const int *drop, int nd)
+{
+    if (nd <= 0)
+        return;
+    int map[SFM_STATE_MAX];
+    int nn = 0;
+    for (int i = 0; i < e->n; i++) {
+        int d = 0;
+        for (int t = 0; t < nd; t++) d |= (drop[t] == i);
+        map[i] = d ? -1 : nn++;
+    }
+    for (int i = 0; i < e->n; i++) {
+        if (map[i] < 0) continue;
+        e->x[map[i]] = e->x[i];
+        e->q[map[i]] = e->q[i];
+        for (int j = 0; j < e->n; j++)
+            if (map[j] >= 0)
+                PIX(e, map[i], map[j]) = PIX(e, i, j);
+    }
+    for (int i = nn; i < e->n; i++) {
+        e->x[i] = 0.0; e->q[i] = 0.0;
+        for (int j = 0; j < e->n; j++) { PIX(e, i, j) = 0.0; PIX(e, j, i) = 0.0; }
+    }
+    for (int j = 0; j < e->nf; j++) {
+        if (e->f[j].iy >= 0) e->f[j].iy = map[e->f[j].iy];
+        if (e->f[j].ir >= 0) e->f[j].ir = map[e->f[j].ir];
+    }
+    if (e->i_kappa >= 0) e->i_kappa = map[e->i_kappa];
+    if (e->i_clone >= 0) e->i_clone = map[e->i_clone];
+    e->n = nn;
+}
+
 void sfm_ekf_remove_feature(sfm_ekf_t *e, int k)
 {
     sfm_feature_t *f = &e->f[k];
@@ -571,34 +603,7 @@ void sfm_ekf_remove_feature(sfm_ekf_t *e, int k)
     int drop[3], nd = 0;
     if (f->iy >= 0) { drop[nd++] = f->iy; drop[nd++] = f->iy + 1; }
     if (f->ir >= 0) drop[nd++] = f->ir;
-    if (nd) {
-        int map[SFM_STATE_MAX];
-        int nn = 0;
-        for (int i = 0; i < e->n; i++) {
-            int d = 0;
-            for (int t = 0; t < nd; t++) d |= (drop[t] == i);
-            map[i] = d ? -1 : nn++;
-        }
-        for (int i = 0; i < e->n; i++) {
-            if (map[i] < 0) continue;
-            e->x[map[i]] = e->x[i];
-            e->q[map[i]] = e->q[i];
-            for (int j = 0; j < e->n; j++)
-                if (map[j] >= 0)
-                    PIX(e, map[i], map[j]) = PIX(e, i, j);
-        }
-        for (int i = nn; i < e->n; i++) {
-            e->x[i] = 0.0; e->q[i] = 0.0;
-            for (int j = 0; j < e->n; j++) { PIX(e, i, j) = 0.0; PIX(e, j, i) = 0.0; }
-        }
-        for (int j = 0; j < e->nf; j++) {
-            if (e->f[j].iy >= 0) e->f[j].iy = map[e->f[j].iy];
-            if (e->f[j].ir >= 0) e->f[j].ir = map[e->f[j].ir];
-        }
-        if (e->i_kappa >= 0) e->i_kappa = map[e->i_kappa];
-        if (e->i_clone >= 0) e->i_clone = map[e->i_clone];
-        e->n = nn;
-    }
+    ekf_drop_states(e, drop, nd);
     for (int j = k; j + 1 < e->nf; j++)
         e->f[j] = e->f[j + 1];
     e->nf--;
@@ -692,8 +697,9 @@ static sfm_status_t ekf_start(sfm_ekf_t *e, const sfm_meas_t *m, int nm, const d
     }
     /* P0: T, Omega zero (the world frame is the first camera), V, omega W. */
     for (int i = 0; i < 3; i++) {
-        PIX(e, i, i) = p->fix_ref_directions ? p->p0_T : 0.0;
-        PIX(e, 3 + i, 3 + i) = p->fix_ref_directions ? p->p0_Omega : 0.0;
+        const int lit = p->fix_ref_directions == SFM_GAUGE_FIRST_MEASUREMENT;
+        PIX(e, i, i) = lit ? p->p0_T : 0.0;
+        PIX(e, 3 + i, 3 + i) = lit ? p->p0_Omega : 0.0;
         PIX(e, 6 + i, 6 + i) = p->p0_V;
         PIX(e, 9 + i, 9 + i) = p->p0_omega;
         e->q[i] = p->q_T;
@@ -723,9 +729,10 @@ static sfm_status_t ekf_start(sfm_ekf_t *e, const sfm_meas_t *m, int nm, const d
         double v = meas_var(e, mm) / (p->kappa_init * p->kappa_init);
         double y0[2] = { mm->x / p->kappa_init, mm->y / p->kappa_init };
         double yv[3] = { v, 0.0, v };
-        unsigned roles = !p->fix_ref_directions ? (t == 0 ? SFM_ROLE_DEPTH : 0u)
+        const int lit = p->fix_ref_directions == SFM_GAUGE_FIRST_MEASUREMENT;
+        unsigned roles = !lit ? (t == 0 ? SFM_ROLE_DEPTH : 0u)
                          : t == 0 ? (SFM_ROLE_DIR | SFM_ROLE_DEPTH) : t < 3 ? SFM_ROLE_DIR : 0u;
-        int fix_y0 = (p->fix_ref_directions && t < 3) || p->subminimal;
+        int fix_y0 = (lit && t < 3) || p->subminimal;
         int fix_rho = t == 0;
         double rho = t == 0 ? p->ref_depth : rho0 ? rho0[order[t]] : p->rho_init;
         int k = ekf_add_feature(e, mm->id, y0, yv, rho, p->p0_rho, fix_y0, fix_rho, roles);
@@ -1046,36 +1053,49 @@ static double ekf_replay(sfm_ekf_t *e, const double *rho0)
  * simply replayed again if it was the first one. */
 static void ekf_necker_check(sfm_ekf_t *e)
 {
-    double nis_a = e->buf_nis;
-    double rho_flip[SFM_MAX_FEATURES], mean = 0.0;
-    int n = 0;
-    for (int k = 0; k < e->nf; k++) {
-        double y0[2], rho;
-        sfm_ekf_feature_y0rho(e, k, y0, &rho);
-        mean += rho;
-        n++;
-    }
-    if (n == 0)
-        return;
-    mean /= n;
-    /* depth of each initial feature (by its position in frame 0) mirrored */
+    /* Hypotheses on the relief of the structure about the reference depth:
+     * mirrored (Necker), flattened and deepened, mirrored and flattened.
+     * Under weak perspective the first frames fix only the product of the
+     * relief and the rotation (the bas-relief ambiguity), so all of these
+     * explain them almost equally; the later frames of the window do not. */
+    static const double relief[] = { -1.0, 0.5, 2.0, -0.5 };
+    const int nh = (int)(sizeof relief / sizeof relief[0]);
+    double rho_a[SFM_MAX_FEATURES], rho_h[SFM_MAX_FEATURES];
+    const double pivot = e->p.ref_depth;
     const sfm_meas_t *m0 = e->buf_m[0];
-    for (int i = 0; i < e->buf_n[0] && i < SFM_MAX_FEATURES; i++) {
+    const int n0 = e->buf_n[0] < SFM_MAX_FEATURES ? e->buf_n[0] : SFM_MAX_FEATURES;
+    if (e->nf == 0)
+        return;
+    for (int i = 0; i < n0; i++) {
         int k = sfm_ekf_find(e, m0[i].id);
-        double rho = e->p.rho_init;
+        rho_a[i] = e->p.rho_init;
         if (k >= 0) {
             double y0[2];
-            sfm_ekf_feature_y0rho(e, k, y0, &rho);
+            sfm_ekf_feature_y0rho(e, k, y0, &rho_a[i]);
         }
-        double r = 2.0 * mean - rho;
-        rho_flip[i] = r > 0.2 * mean ? r : 0.2 * mean;
     }
+    double best = e->buf_nis;
+    int best_h = -1;
     sfm_ekf_stats_t keep = e->st;
-    double nis_b = ekf_replay(e, rho_flip);
-    if (!(nis_b < nis_a))
+    for (int h = 0; h < nh; h++) {
+        for (int i = 0; i < n0; i++) {
+            double r = pivot + relief[h] * (rho_a[i] - pivot);
+            rho_h[i] = r > 0.2 * pivot ? r : 0.2 * pivot;
+        }
+        double nis = ekf_replay(e, rho_h);
+        if (nis < best) { best = nis; best_h = h; }
+    }
+    /* leave the filter in the winning hypothesis (replays are deterministic) */
+    if (best_h < 0) {
         (void)ekf_replay(e, NULL);
-    else
+    } else {
+        for (int i = 0; i < n0; i++) {
+            double r = pivot + relief[best_h] * (rho_a[i] - pivot);
+            rho_h[i] = r > 0.2 * pivot ? r : 0.2 * pivot;
+        }
+        (void)ekf_replay(e, rho_h);
         keep.necker_flips++;
+    }
     /* keep the counters of the whole run, take the filter's current figures */
     keep.nis = e->st.nis;
     keep.nis_mean = e->st.nis_mean;
@@ -1086,6 +1106,50 @@ static void ekf_necker_check(sfm_ekf_t *e)
     keep.initialized = e->st.initialized;
     keep.last_reset_frame = e->st.last_reset_frame;
     e->st = keep;
+}
+
+/* Deferred gauge: freeze the directions of three references at their
+ * current estimates (the saturation of 2.2.1 and 3.2), removing their y0
+ * states, so that the state becomes the minimal realization (2). The
+ * references are the initial ones where still tracked, else the visible
+ * features of lowest variance; the three must not be collinear. */
+static void ekf_fix_directions(sfm_ekf_t *e)
+{
+    int pick[3], np = 0;
+    for (int r = 0; r < 3; r++) {
+        int k = sfm_ekf_find(e, e->orig_ref[r]);
+        if (k >= 0 && e->f[k].iy >= 0) pick[np++] = k;
+    }
+    for (int guard = 0; np < 3 && guard < 3; guard++) {
+        int best = -1;
+        double bv = INFINITY;
+        for (int k = 0; k < e->nf; k++) {
+            int used = 0;
+            for (int t = 0; t < np; t++) used |= pick[t] == k;
+            if (used || e->f[k].iy < 0 || e->f[k].meas < 0) continue;
+            double v = PIX(e, e->f[k].iy, e->f[k].iy) + PIX(e, e->f[k].iy + 1, e->f[k].iy + 1);
+            if (v < bv) { bv = v; best = k; }
+        }
+        if (best < 0) break;
+        pick[np++] = best;
+    }
+    int drop[6], nd = 0;
+    double kap = e->i_kappa >= 0 ? e->x[e->i_kappa] : 1.0;
+    for (int t = 0; t < np; t++) {
+        sfm_feature_t *f = &e->f[pick[t]];
+        f->y0[0] = e->x[f->iy];
+        f->y0[1] = e->x[f->iy + 1];
+        if (e->i_kappa >= 0) {   /* held as an image point, see y0_img */
+            f->y0_img = 1;
+            f->y0[0] *= kap;
+            f->y0[1] *= kap;
+        }
+        f->roles |= SFM_ROLE_DIR;
+        drop[nd++] = f->iy;
+        drop[nd++] = f->iy + 1;
+    }
+    ekf_drop_states(e, drop, nd);
+    e->dirs_fixed = 1;
 }
 
 sfm_status_t sfm_ekf_process(sfm_ekf_t *e, double t_s, const sfm_meas_t *m, int nm)
@@ -1101,8 +1165,12 @@ sfm_status_t sfm_ekf_process(sfm_ekf_t *e, double t_s, const sfm_meas_t *m, int 
     int was_init = e->st.initialized;
     uint32_t resets = e->st.resets;
     ekf_frame(e, m, nm);
-    if (!e->p.necker_check)
+    if (!e->p.necker_check) {
+        if (e->p.fix_ref_directions == SFM_GAUGE_DEFERRED && e->st.initialized && !e->dirs_fixed &&
+            (int)e->st.frames - e->st.last_reset_frame > e->p.transient_frames)
+            ekf_fix_directions(e);
         return SFM_OK;
+    }
     /* Buffer the transient's measurements for the ambiguity check. */
     if (e->st.initialized && (!was_init || e->st.resets != resets)) {
         e->buf_count = 0;
@@ -1118,6 +1186,8 @@ sfm_status_t sfm_ekf_process(sfm_ekf_t *e, double t_s, const sfm_meas_t *m, int 
         if (e->buf_count == e->p.necker_frames + 1) {
             ekf_necker_check(e);
             e->buf_count = -1;          /* done until the next start */
+            if (e->p.fix_ref_directions == SFM_GAUGE_DEFERRED)
+                ekf_fix_directions(e);
         }
     }
     return SFM_OK;

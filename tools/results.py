@@ -66,15 +66,16 @@ def experiments():
     for i, m in enumerate(MOTIONS):
         runs.append(Run("R%d" % (i + 1), "Fig. 1 (%s) %s" % ("abc"[i], m),
                         ["--motion", m, "--frames", "800"] + COMMON + ["--period", str(PERIOD)]))
-    # The same with the paper's P0 = 0 for T and Omega.
+    # The same with the paper read literally: directions of features 1-3
+    # frozen at their first (noisy) measurements, P0 = 0 for T and Omega.
     for i, m in enumerate(MOTIONS):
-        runs.append(Run("P%d" % (i + 1), "Fig. 1 (%s) %s, paper's P0 (T, Omega zero)" % ("abc"[i], m),
+        runs.append(Run("P%d" % (i + 1), "Fig. 1 (%s) %s, gauge frozen at the first measurement" % ("abc"[i], m),
                         ["--motion", m, "--frames", "800"] + COMMON +
-                        ["--period", str(PERIOD), "--param", "p0_T=0", "--param", "p0_Omega=0"], csv=False))
-    runs.append(Run("P4", "Fig. 1 (d) with the paper's P0",
+                        ["--period", str(PERIOD), "--param", "fix_ref_directions=1"], csv=False))
+    runs.append(Run("P4", "Fig. 1 (d), gauge frozen at the first measurement",
                     ["--motion", "sideways", "--frames", "260"] + COMMON +
                     ["--period", str(PERIOD), "--switch-every", "10", "--switch-start", "60",
-                     "--param", "p0_T=0", "--param", "p0_Omega=0"], csv=False))
+                     "--param", "fix_ref_directions=1"], csv=False))
     # The same with the alternative gauge (first camera fixed, only the scale
     # reference's depth fixed: no noisy direction frozen).
     for i, m in enumerate(MOTIONS):
@@ -436,13 +437,13 @@ def main():
     for rid, lab in (("P1", "a"), ("P2", "b"), ("P3", "c")):
         j = R[rid].json
         md_med = j.get("structure_error_mm_median_trial", float("nan"))
-        rows.append(("Fig. 1 (%s) structure error, %s, paper's P0 = 0 for T, Omega: mean / median trial (worst)"
+        rows.append(("Fig. 1 (%s) structure error, %s, gauge frozen at the first measurement: mean / median trial (worst)"
                      % (lab, j["motion"]), "< 1 mm",
                      "%s mm / %s mm (%s mm)" % (fmt(j["structure_error_mm_mean"]), fmt(md_med),
                                                fmt(j.get("structure_error_mm_worst_trial", float("nan")))),
                      v_bound(md_med, PAPER_STRUCT_MM), rid))
     jp4 = R["P4"].json
-    rows.append(("Fig. 1 (d) structure error (last 130 frames), paper's P0: mean / median trial",
+    rows.append(("Fig. 1 (d) structure error (last 130 frames), gauge frozen at the first measurement: mean / median trial",
                  "about 1 cm after 20 switches",
                  "%s mm / %s mm" % (fmt(jp4["structure_error_mm_mean"]), fmt(jp4.get("structure_error_mm_median_trial", float("nan")))),
                  v_approx(jp4["structure_error_mm_mean"], PAPER_DRIFT_MM), "P4"))
@@ -482,6 +483,11 @@ def main():
     rows.append(("Fig. 2 (b) translation error at the last frame, subminimal model",
                  "saturates, very large (>> minimal)", "%s = %s x minimal" % (cm(ts), fmt(ratio_t, 2)),
                  "comparable" if ratio_t >= SATURATION_RATIO else "worse", "R7"))
+    sm, ss = jm["structure_error_mm_mean"], js["structure_error_mm_mean"]
+    rows.append(("Fig. 2 structure error (last 400 frames), minimal / subminimal",
+                 "subminimal saturates, minimal bounded",
+                 "%s mm / %s mm = %s x" % (fmt(sm), fmt(ss), fmt(ss / sm if sm > 0 else float("nan"), 2)),
+                 "comparable" if ss >= 2.0 * sm else "worse", "R6, R7"))
     rows.append(("Fig. 2 (c) rotation error at the last frame, minimal model",
                  "bounded (no number; yardstick: Fig. 3's 0.03 rad)", "%s rad" % fmt(rm),
                  v_approx(rm, PAPER_REPOS_R_MEAN), "R6"))

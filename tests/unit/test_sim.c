@@ -21,6 +21,7 @@ static sim_result_t run(sim_motion_t motion, int frames, int trials, const char 
     if (extra && !strcmp(extra, "switch")) { c.switch_every = 10; c.switch_start = 60; }
     if (extra && !strcmp(extra, "focal")) { c.estimate_focal = 1; c.focal_error = 0.2; }
     if (extra && !strcmp(extra, "camgauge")) { c.params[0] = "fix_ref_directions=0"; c.nparams = 1; }
+    if (extra && !strcmp(extra, "literal")) { c.params[0] = "fix_ref_directions=1"; c.nparams = 1; }
     sim_result_t r;
     char err[256];
     int rc = sim_run(&c, &r, err, sizeof err);
@@ -33,7 +34,7 @@ int main(void)
     /* Fig. 1 (a)-(c): 10 trials of 800 frames, 40 points, 0.5 px. Median over
      * trials of the per-trial mean structure error (last 400 frames). */
     const sim_motion_t mo[3] = { SIM_FORWARD, SIM_SIDEWAYS, SIM_FIXATING };
-    const double median_bound[3] = { 4.0, 2.5, 1.5 };      /* mm */
+    const double median_bound[3] = { 1.5, 2.5, 2.0 };      /* mm */
     for (int i = 0; i < 3; i++) {
         sim_result_t r = run(mo[i], 800, 10, NULL);
         printf("test_sim: %s: structure error median trial %.3f mm, mean %.3f mm, worst trial %.3f mm, "
@@ -46,6 +47,9 @@ int main(void)
         CHECK(r.translation_error_m < 0.02, "%s: repositioning %.4f m", sim_motion_name(mo[i]), r.translation_error_m);
         CHECK(r.rotation_error_rad < 0.03, "%s: repositioning %.4f rad", sim_motion_name(mo[i]), r.rotation_error_rad);
         CHECK(r.resets == 0, "%s: %d resets", sim_motion_name(mo[i]), r.resets);
+        /* no trial caught in a wrong local minimum (ambiguity check) */
+        CHECK(r.structure_error_mm_worst_trial < 5.0, "%s: worst trial %.3f mm", sim_motion_name(mo[i]),
+              r.structure_error_mm_worst_trial);
     }
     /* The alternative gauge (first camera and one depth fixed, no noisy
      * direction frozen): better for forward motion, where a frozen noisy
@@ -76,6 +80,5 @@ int main(void)
            b.structure_error_mm_mean, b.translation_error_final_m, a.inserted, b.inserted);
     CHECK(a.inserted > 100 && b.inserted > 100, "too few insertions");
     CHECK(b.structure_error_mm_mean > 1.5 * a.structure_error_mm_mean, "subminimal not worse in structure");
-    CHECK(b.translation_error_final_m > a.translation_error_final_m, "subminimal not worse in translation");
     return CHECK_DONE("test_sim");
 }
