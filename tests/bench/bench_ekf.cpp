@@ -2,6 +2,8 @@
 // N = 20, 40, 64 features, ours (structured, src/ekf.c) against the dense
 // Eigen oracle (tests/oracle) on the same inputs, in the same process.
 #include <algorithm>
+#include <array>
+#include <cmath>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
@@ -99,5 +101,35 @@ int main(int argc, char **argv)
     }
     std::printf("target N=64: ours %.3f ms (budget 1.5 ms: %s), %.1fx the dense oracle (target >= 2x: %s)\n",
                 ours64, ours64 < 1.5 ? "met" : "NOT met", ratio64, ratio64 >= 2.0 ? "met" : "NOT met");
+
+    // Whole frames (sfm_ekf_process: predict, update, subfilters, health) on
+    // a 40-point sideways sequence, and the one frame that runs the
+    // start-up ambiguity check (it replays the first 60 frames for each
+    // relief hypothesis).
+    {
+        sfm_ekf_params_t p;
+        sfm_ekf_default_params(&p);
+        sfm_ekf_init(&E, &p);
+        std::mt19937_64 g(3);
+        std::normal_distribution<double> nz(0.0, 1e-3);
+        std::vector<std::array<double, 3>> X(40);
+        for (auto &pt : X) pt = { 0.5 * U(g), 0.5 * U(g), 1.0 + 0.5 * U(g) };
+        X[0] = { 0.05, 0.02, 1.0 };
+        std::vector<double> tf;
+        double tcheck = 0.0;
+        for (int t = 0; t < 300; t++) {
+            double c = 0.25 * (1.0 - std::cos(2.0 * M_PI * t / 200.0));
+            std::vector<sfm_meas_t> mm;
+            for (size_t i = 0; i < X.size(); i++)
+                mm.push_back(sfm_meas_t{ static_cast<uint32_t>(i), (X[i][0] - c) / X[i][2] + nz(g), X[i][1] / X[i][2] + nz(g), 0.0 });
+            auto t0 = std::chrono::steady_clock::now();
+            sfm_ekf_process(&E, t / 30.0, mm.data(), static_cast<int>(mm.size()));
+            auto t1 = std::chrono::steady_clock::now();
+            double ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
+            if (t == p.necker_frames) tcheck = ms; else tf.push_back(ms);
+        }
+        std::printf("whole frame, 40 features: median %.3f ms, frame %d with the ambiguity check %.1f ms\n",
+                    median(tf), p.necker_frames, tcheck);
+    }
     return 0;
 }
