@@ -25,7 +25,10 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
     p->q_rho = 1e-8;
     p->q_y0 = 1e-10;
     p->q_kappa = 1e-10;
-    p->p0_rho = 0.1;
+    /* M of 3.3: the prior on the initial depths (reference units^2). sigma
+     * 0.22 of the reference depth; larger values let the transient settle
+     * in wrong local minima more often (docs/RESULTS.md). */
+    p->p0_rho = 0.05;
     /* The camera is assumed to start nearly still (sigma 1 mm and 1 mrad per
      * frame): a large W lets the rotation-translation ambiguity of a narrow
      * field of view absorb the first frames' noise (see docs/RESULTS.md). */

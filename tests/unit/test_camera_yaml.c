@@ -22,36 +22,13 @@ static int g_fail;
         }                                                                            \
     } while (0)
 
-static char g_dir[64];
-#define MAX_FILES 64
-static char g_files[MAX_FILES][128];
-static int g_nfiles;
-
-/* Write content to <tmpdir>/name; returns the full path (static storage). */
-static const char *write_file(const char *name, const char *content)
-{
-    char *p;
-    FILE *f;
-
-    if (g_nfiles >= MAX_FILES) {
-        fprintf(stderr, "too many files\n");
-        exit(2);
-    }
-    p = g_files[g_nfiles++];
-    snprintf(p, sizeof g_files[0], "%s/%s", g_dir, name);
-    f = fopen(p, "w");
-    if (f == NULL || fputs(content, f) < 0 || fclose(f) != 0) {
-        fprintf(stderr, "cannot write %s\n", p);
-        exit(2);
-    }
-    return p;
-}
+#include "testfs.h"
 
 static const char *tmp_path(const char *name)
 {
     char *p;
 
-    if (g_nfiles >= MAX_FILES) {
+    if (g_nfiles >= TESTFS_MAX_FILES) {
         fprintf(stderr, "too many files\n");
         exit(2);
     }
@@ -648,13 +625,8 @@ static void test_euroc_errors(void)
 
 int main(void)
 {
-    int i;
 
-    snprintf(g_dir, sizeof g_dir, "/tmp/test_camera_yaml.XXXXXX");
-    if (mkdtemp(g_dir) == NULL) {
-        perror("mkdtemp");
-        return 2;
-    }
+    testfs_open("test_camera_yaml");
 
     test_ros_valid();
     test_ros_variants();
@@ -664,13 +636,8 @@ int main(void)
     test_ros_errors();
     test_euroc_errors();
 
-    for (i = 0; i < g_nfiles; ++i) {
-        (void)unlink(g_files[i]);
-    }
-    if (rmdir(g_dir) != 0) {
-        perror("rmdir");
+    if (testfs_close() != 0)
         ++g_fail;
-    }
     printf("test_camera_yaml: %d passed, %d failed\n", g_pass, g_fail);
     return g_fail != 0;
 }

@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include "check.h"
+#include "testfs.h"
 
 #define DATA "tests/data/replay"
 #define MAXF 4096
@@ -45,11 +46,12 @@ static double est[MAXF][8], exp_[MAXF][8], gt[MAXF][8];
 int main(int argc, char **argv)
 {
     (void)argc;
-    char self[1024], sfm[1200], cmd[4096], out[8192], tmp[] = "/tmp/sfm_replay_XXXXXX";
+    char self[1024], sfm[1200], cmd[4096], out[8192];
     snprintf(self, sizeof self, "%s", argv[0]);
     snprintf(sfm, sizeof sfm, "%s/../sfm", dirname(self));
     CHECK(access(sfm, X_OK) == 0, "no sfm binary at %s", sfm);
-    CHECK(mkdtemp(tmp) != NULL, "mkdtemp");
+    testfs_open("sfm_replay");
+    const char *tmp = g_dir;
 
     snprintf(cmd, sizeof cmd, "%s tracks " DATA "/tracks.csv --camera " DATA "/camera.yaml --trajectory %s/out.tum "
              "--points %s/points.csv --summary-json %s/s.json", sfm, tmp, tmp, tmp);
@@ -92,7 +94,7 @@ int main(int argc, char **argv)
     snprintf(cmd, sizeof cmd, "%s tracks --bogus", sfm);
     rc = run(cmd, out, sizeof out);
     CHECK(rc == 2, "unknown option: rc %d", rc);
-    snprintf(cmd, sizeof cmd, "rm -rf %s", tmp);
-    CHECK(system(cmd) == 0, "cleanup");
+    snprintf(cmd, sizeof cmd, "rm -f %s/*", tmp);
+    CHECK(system(cmd) == 0 && testfs_close() == 0, "cleanup");
     return CHECK_DONE("test_replay");
 }

@@ -12,35 +12,8 @@
 #include "check.h"
 #include "sfm_tracks_csv.h"
 
-static char g_dir[64];
-#define MAX_FILES 96
-static char g_files[MAX_FILES][160];
-static int g_nfiles;
+#include "testfs.h"
 
-/* Write len bytes to <tmpdir>/name; returns the full path (static storage). */
-static const char *write_file_n(const char *name, const char *data, size_t len)
-{
-    char *p;
-    FILE *f;
-
-    if (g_nfiles >= MAX_FILES) {
-        fprintf(stderr, "too many files\n");
-        exit(2);
-    }
-    p = g_files[g_nfiles++];
-    snprintf(p, sizeof g_files[0], "%s/%s", g_dir, name);
-    f = fopen(p, "wb");
-    if (f == NULL || fwrite(data, 1, len, f) != len || fclose(f) != 0) {
-        fprintf(stderr, "cannot write %s\n", p);
-        exit(2);
-    }
-    return p;
-}
-
-static const char *write_file(const char *name, const char *content)
-{
-    return write_file_n(name, content, strlen(content));
-}
 
 #define MAXOBS 16
 
@@ -376,21 +349,12 @@ static void test_args(void)
 
 int main(void)
 {
-    snprintf(g_dir, sizeof g_dir, "/tmp/test_tracks_csv.XXXXXX");
-    if (mkdtemp(g_dir) == NULL) {
-        perror("mkdtemp");
-        return 2;
-    }
+    testfs_open("test_tracks_csv");
     test_valid();
     test_header_only();
     test_line_length();
     test_errors();
     test_args();
-    for (int i = 0; i < g_nfiles; ++i) {
-        (void)unlink(g_files[i]);
-    }
-    if (rmdir(g_dir) != 0) {
-        perror("rmdir");
-    }
+    CHECK(testfs_close() == 0, "scratch folder not removed");
     return CHECK_DONE("test_tracks_csv");
 }

@@ -1,0 +1,51 @@
+/* testfs.h - scratch files for the unit tests: a private temporary folder,
+ * files written into it, and their removal. Shared by the parser tests. */
+#ifndef SFM_TESTFS_H
+#define SFM_TESTFS_H
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+
+#define TESTFS_MAX_FILES 96
+static char g_dir[96];
+static char g_files[TESTFS_MAX_FILES][192];
+static int g_nfiles;
+
+/* mkdtemp under /tmp with the given prefix; exits on failure. The template's
+ * six trailing characters are written here rather than spelled out. */
+static inline void testfs_open(const char *prefix)
+{
+    size_t n = (size_t)snprintf(g_dir, sizeof g_dir, "/tmp/%s.", prefix);
+    for (int i = 0; i < 6 && n + 1 < sizeof g_dir; i++) g_dir[n++] = 'X';
+    g_dir[n] = 0;
+    if (mkdtemp(g_dir) == NULL) { perror("mkdtemp"); exit(2); }
+}
+
+/* Write len bytes to <dir>/name; returns the full path (static storage). */
+static inline const char *write_file_n(const char *name, const char *data, size_t len)
+{
+    if (g_nfiles >= TESTFS_MAX_FILES) { fprintf(stderr, "too many files\n"); exit(2); }
+    char *p = g_files[g_nfiles++];
+    snprintf(p, sizeof g_files[0], "%s/%s", g_dir, name);
+    FILE *f = fopen(p, "wb");
+    if (f == NULL || fwrite(data, 1, len, f) != len || fclose(f) != 0) {
+        fprintf(stderr, "cannot write %s\n", p);
+        exit(2);
+    }
+    return p;
+}
+
+static inline const char *write_file(const char *name, const char *content)
+{
+    return write_file_n(name, content, strlen(content));
+}
+
+/* Remove the files and the folder; 0 on success. */
+static inline int testfs_close(void)
+{
+    for (int i = 0; i < g_nfiles; ++i) (void)unlink(g_files[i]);
+    if (rmdir(g_dir) != 0) { perror("rmdir"); return -1; }
+    return 0;
+}
+#endif
