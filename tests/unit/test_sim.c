@@ -34,7 +34,8 @@ int main(void)
     /* Fig. 1 (a)-(c): 10 trials of 800 frames, 40 points, 0.5 px. Median over
      * trials of the per-trial mean structure error (last 400 frames). */
     const sim_motion_t mo[3] = { SIM_FORWARD, SIM_SIDEWAYS, SIM_FIXATING };
-    const double median_bound[3] = { 1.5, 2.5, 2.0 };      /* mm */
+    /* medians: the paper's 1 mm; means: 1 mm where met, forward 1.5 mm */
+    const double median_bound[3] = { 1.0, 1.0, 1.0 }, mean_bound[3] = { 1.5, 1.0, 1.0 };
     for (int i = 0; i < 3; i++) {
         sim_result_t r = run(mo[i], 800, 10, NULL);
         printf("test_sim: %s: structure error median trial %.3f mm, mean %.3f mm, worst trial %.3f mm, "
@@ -43,18 +44,20 @@ int main(void)
                r.translation_error_m, r.rotation_error_rad, r.resets);
         CHECK(r.structure_error_mm_median_trial < median_bound[i], "%s: median structure error %.3f mm >= %.1f",
               sim_motion_name(mo[i]), r.structure_error_mm_median_trial, median_bound[i]);
+        CHECK(r.structure_error_mm_mean < mean_bound[i], "%s: mean structure error %.3f mm >= %.1f",
+              sim_motion_name(mo[i]), r.structure_error_mm_mean, mean_bound[i]);
         /* Fig. 3: repositioning error after each cycle, paper about 2 cm / 0.03 rad */
         CHECK(r.translation_error_m < 0.02, "%s: repositioning %.4f m", sim_motion_name(mo[i]), r.translation_error_m);
         CHECK(r.rotation_error_rad < 0.03, "%s: repositioning %.4f rad", sim_motion_name(mo[i]), r.rotation_error_rad);
         CHECK(r.resets == 0, "%s: %d resets", sim_motion_name(mo[i]), r.resets);
         /* no trial caught in a wrong local minimum (ambiguity check) */
-        CHECK(r.structure_error_mm_worst_trial < 5.0, "%s: worst trial %.3f mm", sim_motion_name(mo[i]),
+        CHECK(r.structure_error_mm_worst_trial < 3.0, "%s: worst trial %.3f mm", sim_motion_name(mo[i]),
               r.structure_error_mm_worst_trial);
     }
     /* The alternative gauge (first camera and one depth fixed, no noisy
      * direction frozen): better for forward motion, where a frozen noisy
      * direction near the focus of expansion biases the scale. */
-    const double cam_bound[3] = { 1.0, 2.0, 1.5 };
+    const double cam_bound[3] = { 1.0, 1.0, 1.0 };
     for (int i = 0; i < 3; i++) {
         sim_result_t r = run(mo[i], 800, 10, "camgauge");
         printf("test_sim: %s, first-camera gauge: median trial %.3f mm, mean %.3f mm, worst %.3f mm\n",
@@ -69,7 +72,7 @@ int main(void)
     printf("test_sim: 20 switches: structure error %.3f mm (median trial %.3f), switches %d\n",
            d.structure_error_mm_mean, d.structure_error_mm_median_trial, d.switches);
     CHECK(d.switches >= 190, "only %d switches in 10 trials", d.switches);
-    CHECK(d.structure_error_mm_median_trial < 10.0, "drift after 20 switches %.3f mm", d.structure_error_mm_median_trial);
+    CHECK(d.structure_error_mm_median_trial < 5.0, "drift after 20 switches %.3f mm", d.structure_error_mm_median_trial);
     /* Fig. 2: general motion with Poisson insertions (mean 10 frames), minimal
      * against subminimal. Over 2000 frames the subminimal model's biases
      * accumulate; at 800 frames the two are still alike (see RESULTS.md). */
