@@ -24,7 +24,9 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
     p->q_omega = 1e-7;
     p->q_rho = 1e-8;
     p->q_y0 = 1e-10;
-    p->q_kappa = 1e-10;
+    /* focal random walk (2.2): large enough that kappa keeps adapting after
+     * the transient has committed the structure (0.1 % per frame) */
+    p->q_kappa = 1e-5;
     /* M of 3.3: the prior on the initial depths (reference units^2). sigma
      * 0.22 of the reference depth; larger values let the transient settle
      * in wrong local minima more often (docs/RESULTS.md). */

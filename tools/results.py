@@ -647,9 +647,9 @@ def main():
         "%s %% for sideways, %s %% for fixating and %s %% for the general motion (target: within 1 %%; no "
         "plot). Under pure translation the focal length is not observable: with x = f X / Z, a translation "
         "c moves every point by f c / Z, and f and c only appear as their product, so a 20 %% error in f "
-        "is absorbed by a 20 %% error in the translation and the lateral coordinates. The forward and "
-        "sideways targets of the issue therefore cannot be met by any estimator; only the motions with "
-        "rotation carry information on f, and there the filter reduces the error but does not reach 1 %%.\n"
+        "is absorbed by a 20 %% error in the translation and the lateral coordinates (the random walk then "
+        "lets it wander). The forward and sideways targets of the issue therefore cannot be met by any "
+        "estimator; the motions with rotation carry information on f.\n"
         % (fmt(foc.get("forward", float("nan"))), fmt(foc.get("sideways", float("nan"))),
            fmt(foc.get("fixating", float("nan"))), fmt(foc.get("general", float("nan")))))
     md.append("Commands: `%s`, `%s`, `%s`, `%s`.\n" % (cmd_of("R8"), cmd_of("R9"), cmd_of("R10"), cmd_of("R11")))

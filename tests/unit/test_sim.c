@@ -83,5 +83,14 @@ int main(void)
            b.structure_error_mm_mean, b.translation_error_final_m, a.inserted, b.inserted);
     CHECK(a.inserted > 100 && b.inserted > 100, "too few insertions");
     CHECK(b.structure_error_mm_mean > 1.5 * a.structure_error_mm_mean, "subminimal not worse in structure");
+    /* Section 2.2: focal length in the state, starting 20 % off. Observable
+     * only when the camera rotates (under pure translation f and the
+     * translation appear only as their product). */
+    sim_result_t fg = run(SIM_GENERAL, 800, 10, "focal");
+    sim_result_t ff = run(SIM_FIXATING, 800, 10, "focal");
+    printf("test_sim: focal error after 800 frames: general %.2f %%, fixating %.2f %%\n", fg.focal_error_pct,
+           ff.focal_error_pct);
+    CHECK(fg.focal_error_pct < 1.0, "focal (general motion) %.2f %% off", fg.focal_error_pct);
+    CHECK(ff.focal_error_pct < 3.0, "focal (fixating) %.2f %% off", ff.focal_error_pct);
     return CHECK_DONE("test_sim");
 }
