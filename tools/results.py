@@ -66,6 +66,12 @@ def experiments():
     for i, m in enumerate(MOTIONS):
         runs.append(Run("R%d" % (i + 1), "Fig. 1 (%s) %s" % ("abc"[i], m),
                         ["--motion", m, "--frames", "800"] + COMMON + ["--period", str(PERIOD)]))
+    # Other seeds: how much the figures depend on the draw.
+    for seed in (2, 3):
+        for i, m in enumerate(MOTIONS):
+            common = [a if a != "1" or COMMON[COMMON.index(a) - 1] != "--seed" else str(seed) for a in COMMON]
+            runs.append(Run("S%d%d" % (seed, i + 1), "Fig. 1 (%s) %s, seed %d" % ("abc"[i], m, seed),
+                            ["--motion", m, "--frames", "800"] + common + ["--period", str(PERIOD)], csv=False))
     # The same with the paper read literally: directions of features 1-3
     # frozen at their first (noisy) measurements, P0 = 0 for T and Omega.
     for i, m in enumerate(MOTIONS):
@@ -434,6 +440,14 @@ def main():
                        "on average)" % (j["motion"], fmt(mu), fmt(sd), v, per_trial(j, "switches"),
                                         per_trial(j, "resets"), j.get("features_mean", float("nan"))))
 
+    for seed in (2, 3):
+        for i, lab in enumerate("abc"):
+            j = R["S%d%d" % (seed, i + 1)].json
+            md_med = j.get("structure_error_mm_median_trial", float("nan"))
+            rows.append(("Fig. 1 (%s) structure error, %s, seed %d: mean / median trial (worst)" % (lab, j["motion"], seed),
+                         "< 1 mm", "%s mm / %s mm (%s mm)" % (fmt(j["structure_error_mm_mean"]), fmt(md_med),
+                                                             fmt(j.get("structure_error_mm_worst_trial", float("nan")))),
+                         v_bound(j["structure_error_mm_mean"], PAPER_STRUCT_MM), "S%d%d" % (seed, i + 1)))
     for rid, lab in (("P1", "a"), ("P2", "b"), ("P3", "c")):
         j = R[rid].json
         md_med = j.get("structure_error_mm_median_trial", float("nan"))
