@@ -23,7 +23,7 @@ LDLIBS  := -lm
 
 CORE_SRC := $(wildcard src/*.c)
 CORE_OBJ := $(patsubst src/%.c,$(BUILD)/core/%.o,$(CORE_SRC))
-PLAT_SRC := platform/camera_yaml.c platform/tracks_csv.c
+PLAT_SRC := platform/camera_yaml.c platform/tracks_csv.c platform/align.c
 PLAT_OBJ := $(patsubst platform/%.c,$(BUILD)/plat/%.o,$(PLAT_SRC))
 LIB      := $(BUILD)/libsfm.a
 PLIB     := $(BUILD)/libsfmplat.a

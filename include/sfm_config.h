@@ -38,6 +38,21 @@
 /* Frames of innovation statistics kept for divergence detection. */
 #define SFM_NIS_WINDOW 30
 
+/* ---- front end (images, corners, KLT) --------------------------------- */
+/* Largest image the front end accepts (8-bit gray). */
+#define SFM_MAX_IMAGE_WIDTH 1280
+#define SFM_MAX_IMAGE_HEIGHT 800
+/* Pyramid levels, level 0 included. */
+#define SFM_MAX_PYR_LEVELS 5
+/* Largest KLT window side (odd), pixels. */
+#define SFM_KLT_MAX_WIN 31
+/* Tracks the front end follows at once (main filter plus subfilters). */
+#define SFM_MAX_TRACKS (SFM_MAX_FEATURES + SFM_MAX_SUBFILTERS)
+/* Corner candidates kept before selection. */
+#define SFM_MAX_CORNER_CANDIDATES 4096
+/* Cells of the selection grid (spread over the image, paper 3.3). */
+#define SFM_MAX_GRID_CELLS 256
+
 /* ---- simulator ------------------------------------------------------- */
 #define SFM_SIM_MAX_POINTS 4096
 

@@ -1,0 +1,63 @@
+/* sfm_frontend.h - the per-frame visual front end shared by the live loop
+ * and offline replay: pyramid, KLT tracking of the current tracks, corner
+ * detection to keep about a target number of features spread over the
+ * image, stable ids, and measurements for the filter in undistorted
+ * normalized coordinates with a per-feature variance from the tracker
+ * (paper 3.3: "usually available from the analysis of the feature tracking"). */
+#ifndef SFM_FRONTEND_H
+#define SFM_FRONTEND_H
+
+#include "sfm_camera.h"
+#include "sfm_corners.h"
+#include "sfm_ekf.h"
+#include "sfm_klt.h"
+
+typedef struct {
+    sfm_klt_params_t klt;
+    sfm_corners_params_t corners;
+    int target;             /* features to keep tracked (<= SFM_MAX_TRACKS) */
+    int redetect_below;     /* detect new corners when fewer tracks than this remain */
+    double min_sigma_px;    /* floor of the per-feature standard deviation, pixels */
+} sfm_frontend_params_t;
+
+typedef struct {
+    uint32_t id;            /* stable for the life of the track */
+    float u, v;             /* pixels, distorted image */
+    int age;                /* frames tracked */
+} sfm_track_t;
+
+typedef struct {
+    uint64_t frames;
+    uint32_t tracked, lost[6], detected;   /* lost[] indexed by sfm_klt_result_t */
+    int n_tracks;
+} sfm_frontend_stats_t;
+
+typedef struct {
+    sfm_frontend_params_t p;
+    sfm_camera_t cam;
+    sfm_klt_t klt;
+    sfm_corners_t corners;
+    sfm_track_t tr[SFM_MAX_TRACKS];
+    int ntr;
+    uint32_t next_id;
+    sfm_frontend_stats_t st;
+    /* scratch */
+    float prev_pts[SFM_MAX_TRACKS][2], cur_pts[SFM_MAX_TRACKS][2];
+    int status[SFM_MAX_TRACKS];
+    double cov[SFM_MAX_TRACKS][3];
+    sfm_corner_t newc[SFM_MAX_TRACKS];
+} sfm_frontend_t;
+
+void sfm_frontend_default_params(sfm_frontend_params_t *p);
+sfm_status_t sfm_frontend_init(sfm_frontend_t *f, const sfm_frontend_params_t *p, const sfm_camera_t *cam);
+/* One frame: track, drop failures, detect new corners, write the frame's
+ * measurements (tracked features first in id order, then new ones by
+ * decreasing corner strength; on the first frame the strongest corner is
+ * first and becomes the filter's scale reference). Normalized coordinates
+ * are x = (undistorted X/Z), the filter's nominal focal being cam.fx. */
+sfm_status_t sfm_frontend_process(sfm_frontend_t *f, const sfm_image_t *img, sfm_meas_t *out, int max_out,
+                                  int *n_out);
+/* Pixel position of track id in the current frame; 0 if not tracked. */
+int sfm_frontend_track_pixel(const sfm_frontend_t *f, uint32_t id, float *u, float *v);
+
+#endif
