@@ -23,7 +23,7 @@ LDLIBS  := -lm
 
 CORE_SRC := $(wildcard src/*.c)
 CORE_OBJ := $(patsubst src/%.c,$(BUILD)/core/%.o,$(CORE_SRC))
-PLAT_SRC := platform/camera_yaml.c platform/tracks_csv.c platform/align.c
+PLAT_SRC := $(filter-out platform/sfm_main.c,$(wildcard platform/*.c))
 PLAT_OBJ := $(patsubst platform/%.c,$(BUILD)/plat/%.o,$(PLAT_SRC))
 LIB      := $(BUILD)/libsfm.a
 PLIB     := $(BUILD)/libsfmplat.a
@@ -36,7 +36,7 @@ VENV := $(BUILD)/venv
 PY   := $(VENV)/bin/python
 
 .PHONY: all deps test bench demo results clean venv
-all: $(LIB) $(PLIB) $(BUILD)/sfm-sim $(BUILD)/sfm $(UNIT_BIN) $(BUILD)/tests/test_oracle $(BUILD)/tests/test_oracle_selfcheck $(BUILD)/bench_ekf
+all: $(LIB) $(PLIB) $(BUILD)/sfm-sim $(BUILD)/sfm $(BUILD)/sfm-render $(UNIT_BIN) $(BUILD)/tests/test_oracle $(BUILD)/tests/test_oracle_selfcheck $(BUILD)/bench_ekf
 
 deps:
 	@sh tools/install-deps.sh
@@ -44,7 +44,7 @@ deps:
 $(BUILD)/core/%.o: src/%.c $(wildcard include/*.h src/*.h)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_CORE) -c $< -o $@
-$(BUILD)/plat/%.o: platform/%.c $(wildcard include/*.h)
+$(BUILD)/plat/%.o: platform/%.c $(wildcard include/*.h platform/*.h)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_PLAT) -c $< -o $@
 $(BUILD)/tools/%.o: tools/%.c $(wildcard include/*.h tools/*.h)
@@ -57,16 +57,23 @@ $(PLIB): $(PLAT_OBJ)
 	ar rcs $@ $^
 
 $(BUILD)/sfm-sim: $(BUILD)/tools/sfm_sim_main.o $(BUILD)/tools/sim.o $(PLIB) $(LIB)
-	$(CC) $^ -lyaml $(LDLIBS) -o $@
+	$(CC) $^ -lyaml -lpng $(LDLIBS) -o $@
+$(BUILD)/sfm-render: $(BUILD)/tools/render_main.o $(PLIB) $(LIB)
+	$(CC) $^ -lyaml -lapriltag -lpng $(LDLIBS) -o $@
+$(BUILD)/tools/render_main.o: tools/render.c tools/render.h $(wildcard include/*.h)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_PLAT) -c $< -o $@
+# tests that link the renderer's functions
+$(BUILD)/tests/test_render $(BUILD)/tests/test_frontend: LDLIBS += -lapriltag
 $(BUILD)/sfm: $(BUILD)/plat/sfm_main.o $(PLIB) $(LIB)
-	$(CC) $^ -lyaml $(LDLIBS) -o $@
+	$(CC) $^ -lyaml -lpng $(LDLIBS) -o $@
 $(BUILD)/plat/sfm_main.o: platform/sfm_main.c $(wildcard include/*.h)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_PLAT) -c $< -o $@
 
 $(BUILD)/tests/%: tests/unit/%.c $(BUILD)/tools/sim.o $(PLIB) $(LIB) tests/unit/check.h
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_PLAT) -Itests/unit $< $(BUILD)/tools/sim.o $(PLIB) $(LIB) -lyaml -ldl $(LDLIBS) -o $@
+	$(CC) $(CFLAGS_PLAT) -Itests/unit $< $(BUILD)/tools/sim.o $(PLIB) $(LIB) -lyaml -lpng -ldl $(LDLIBS) -o $@
 
 $(BUILD)/oracle/%.o: tests/oracle/%.cpp tests/oracle/sfm_oracle.h tests/oracle/sfm_oracle_model.hpp
 	@mkdir -p $(dir $@)

@@ -218,6 +218,12 @@ typedef struct {
 } sfm_ekf_t;
 
 void sfm_ekf_default_params(sfm_ekf_params_t *p);
+/* Set one parameter by its field name (configuration files, --param).
+ * SFM_E_NOTFOUND for an unknown name, SFM_E_ARG for a non-finite value or a
+ * non-integer for an integer field. Ranges are checked by params_check. */
+sfm_status_t sfm_ekf_params_set(sfm_ekf_params_t *p, const char *name, double v);
+/* SFM_OK when the parameters are acceptable to sfm_ekf_init. */
+sfm_status_t sfm_ekf_params_check(const sfm_ekf_params_t *p);
 sfm_status_t sfm_ekf_init(sfm_ekf_t *e, const sfm_ekf_params_t *p);
 /* Process one frame: prediction (8), occlusions (3.1), switching (3.2),
  * update (9)-(11), subfilters (12)-(13), insertion (4), health.

@@ -25,12 +25,13 @@
 #include "sfm_ekf.h"
 #include "sfm_status.h"
 #include "sfm_tracks_csv.h"
+#include "cli.h"
 
-#define EXIT_OK 0
-#define EXIT_OTHER 1
-#define EXIT_USAGE 2
-#define EXIT_INPUT 3
-#define EXIT_OUTPUT 4
+
+
+
+
+
 
 /* Observations one frame of the tracks file may hold. The filter takes at
  * most SFM_MAX_FRAME_MEAS of them per frame; see select_meas(). */
@@ -52,6 +53,7 @@ static int cmd_tracks(int argc, char **argv);
 
 static const sfm_cmd_t g_cmds[] = {
     { "tracks", cmd_tracks, "run the filter on a pixel tracks CSV, write the trajectory" },
+    { "replay", sfm_cmd_replay, "run the front end and the filter on an image sequence" },
 };
 #define N_CMDS ((int)(sizeof g_cmds / sizeof g_cmds[0]))
 
@@ -126,122 +128,6 @@ int main(int argc, char **argv)
 }
 
 /* ---- helpers -------------------------------------------------------------- */
-
-/* Strictly positive finite number, the whole string. */
-static int parse_pos(const char *s, double *out)
-{
-    char *end = NULL;
-    double v;
-
-    if (s == NULL || s[0] == '\0') {
-        return 0;
-    }
-    errno = 0;
-    v = strtod(s, &end);
-    if (end == s || *end != '\0' || !isfinite(v) || !(v > 0.0)) {
-        return 0;
-    }
-    *out = v;
-    return 1;
-}
-
-static FILE *open_out(const char *path)
-{
-    if (strcmp(path, "-") == 0) {
-        return stdout;
-    }
-    return fopen(path, "w");
-}
-
-/* Flush and close; returns 0 when every write succeeded. */
-static int close_out(FILE *f)
-{
-    int bad = ferror(f) != 0;
-
-    if (f == stdout) {
-        bad |= fflush(f) != 0;
-    } else {
-        bad |= fclose(f) != 0;
-    }
-    return bad ? -1 : 0;
-}
-
-/* Camera->world rotation (row-major) to a unit quaternion (x, y, z, w),
- * w >= 0, by Shepperd's method: the largest of 4w^2, 4x^2, 4y^2, 4z^2 picks
- * the branch, so the square root is never taken of a small number. */
-static void rot_to_quat(const double R[9], double q[4])
-{
-    double tr = R[0] + R[4] + R[8];
-    double x, y, z, w, s, n;
-
-    if (tr >= R[0] && tr >= R[4] && tr >= R[8]) {
-        w = 0.5 * sqrt(1.0 + tr);
-        s = 0.25 / w;
-        x = (R[7] - R[5]) * s;
-        y = (R[2] - R[6]) * s;
-        z = (R[3] - R[1]) * s;
-    } else if (R[0] >= R[4] && R[0] >= R[8]) {
-        x = 0.5 * sqrt(1.0 + R[0] - R[4] - R[8]);
-        s = 0.25 / x;
-        w = (R[7] - R[5]) * s;
-        y = (R[1] + R[3]) * s;
-        z = (R[2] + R[6]) * s;
-    } else if (R[4] >= R[8]) {
-        y = 0.5 * sqrt(1.0 - R[0] + R[4] - R[8]);
-        s = 0.25 / y;
-        w = (R[2] - R[6]) * s;
-        x = (R[1] + R[3]) * s;
-        z = (R[5] + R[7]) * s;
-    } else {
-        z = 0.5 * sqrt(1.0 - R[0] - R[4] + R[8]);
-        s = 0.25 / z;
-        w = (R[3] - R[1]) * s;
-        x = (R[2] + R[6]) * s;
-        y = (R[5] + R[7]) * s;
-    }
-    n = sqrt(x * x + y * y + z * z + w * w);
-    if (!(n > 0.0) || !isfinite(n)) {
-        x = y = z = 0.0;
-        w = 1.0;
-        n = 1.0;
-    }
-    if (w < 0.0) {
-        n = -n;
-    }
-    /* + 0.0 turns a negative zero into +0 so the output text is canonical. */
-    q[0] = x / n + 0.0;
-    q[1] = y / n + 0.0;
-    q[2] = z / n + 0.0;
-    q[3] = w / n + 0.0;
-}
-
-static double now_ms(void)
-{
-    struct timespec ts;
-
-    if (clock_gettime(CLOCK_MONOTONIC, &ts) != 0) {
-        return 0.0;
-    }
-    return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec * 1e-6;
-}
-
-static int cmp_float(const void *a, const void *b)
-{
-    float x = *(const float *)a, y = *(const float *)b;
-    return (x > y) - (x < y);
-}
-
-static double median_ms(float *v, size_t n)
-{
-    if (n == 0) {
-        return 0.0;
-    }
-    qsort(v, n, sizeof v[0], cmp_float);
-    if (n % 2 == 1) {
-        return (double)v[n / 2];
-    }
-    return 0.5 * ((double)v[n / 2 - 1] + (double)v[n / 2]);
-}
 
 /* Keep at most SFM_MAX_FRAME_MEAS of the nm measurements, in file order:
  * first those of features in the main filter, then those of running
@@ -403,11 +289,11 @@ static int cmd_tracks(int argc, char **argv)
         } else if (strcmp(name, "--summary-json") == 0) {
             summary_path = val;
         } else if (strcmp(name, "--sigma-px") == 0) {
-            if (!parse_pos(val, &sigma_px)) {
+            if (!cli_parse_pos(val, &sigma_px)) {
                 return tracks_usage_error("--sigma-px: expected a positive number, got '%s'", val);
             }
         } else {
-            if (!parse_pos(val, &focal_sigma_px)) {
+            if (!cli_parse_pos(val, &focal_sigma_px)) {
                 return tracks_usage_error("--focal-var-px: expected a positive number, got '%s'",
                                           val);
             }
@@ -448,21 +334,21 @@ static int cmd_tracks(int argc, char **argv)
     /* Outputs are opened before the (possibly long) run so that an
      * unwritable path fails at once; points and summary are written at the
      * end. */
-    traj = open_out(traj_path);
+    traj = cli_open_out(traj_path);
     if (traj == NULL) {
         fprintf(stderr, "sfm: cannot write '%s': %s\n", traj_path, strerror(errno));
         sfm_tracks_close(&rd);
         return EXIT_OUTPUT;
     }
     if (points_path != NULL) {
-        points_f = open_out(points_path);
+        points_f = cli_open_out(points_path);
         if (points_f == NULL) {
             fprintf(stderr, "sfm: cannot write '%s': %s\n", points_path, strerror(errno));
             rc = EXIT_OUTPUT;
         }
     }
     if (rc == EXIT_OK && summary_path != NULL) {
-        summary_f = open_out(summary_path);
+        summary_f = cli_open_out(summary_path);
         if (summary_f == NULL) {
             fprintf(stderr, "sfm: cannot write '%s': %s\n", summary_path, strerror(errno));
             rc = EXIT_OUTPUT;
@@ -470,9 +356,9 @@ static int cmd_tracks(int argc, char **argv)
     }
     if (rc != EXIT_OK) {
         if (points_f != NULL) {
-            (void)close_out(points_f);
+            (void)cli_close_out(points_f);
         }
-        (void)close_out(traj);
+        (void)cli_close_out(traj);
         sfm_tracks_close(&rd);
         return rc;
     }
@@ -512,9 +398,9 @@ static int cmd_tracks(int argc, char **argv)
             nm = kept;
         }
 
-        t0 = now_ms();
+        t0 = cli_now_ms();
         st = sfm_ekf_process(&g_ekf, t, g_meas, nm);
-        t1 = now_ms();
+        t1 = cli_now_ms();
         if (st != SFM_OK) {
             fprintf(stderr, "sfm: frame %d: %s\n", frame, sfm_status_str(st));
             rc = EXIT_INPUT;
@@ -526,7 +412,7 @@ static int cmd_tracks(int argc, char **argv)
         nframes++;
 
         sfm_ekf_pose(&g_ekf, R, p);
-        rot_to_quat(R, q);
+        cli_rot_to_quat(R, q);
         if (fprintf(traj, "%.9f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", t, p[0] + 0.0, p[1] + 0.0,
                     p[2] + 0.0, q[0], q[1], q[2], q[3]) < 0) {
             fprintf(stderr, "sfm: cannot write '%s': %s\n", traj_path, strerror(errno));
@@ -535,7 +421,7 @@ static int cmd_tracks(int argc, char **argv)
         }
     }
     sfm_tracks_close(&rd);
-    if (close_out(traj) != 0 && rc == EXIT_OK) {
+    if (cli_close_out(traj) != 0 && rc == EXIT_OK) {
         fprintf(stderr, "sfm: cannot write '%s': %s\n", traj_path, strerror(errno));
         rc = EXIT_OUTPUT;
     }
@@ -550,10 +436,10 @@ static int cmd_tracks(int argc, char **argv)
     }
     if (rc != EXIT_OK) {
         if (points_f != NULL) {
-            (void)close_out(points_f);
+            (void)cli_close_out(points_f);
         }
         if (summary_f != NULL) {
-            (void)close_out(summary_f);
+            (void)cli_close_out(summary_f);
         }
         return rc;
     }
@@ -570,10 +456,10 @@ static int cmd_tracks(int argc, char **argv)
             bad |= fprintf(f, "%lu,%.9f,%.9f,%.9f\n", (unsigned long)g_ekf.f[k].id, X[0] + 0.0,
                            X[1] + 0.0, X[2] + 0.0) < 0;
         }
-        if (close_out(f) != 0 || bad) {
+        if (cli_close_out(f) != 0 || bad) {
             fprintf(stderr, "sfm: cannot write '%s': %s\n", points_path, strerror(errno));
             if (summary_f != NULL) {
-                (void)close_out(summary_f);
+                (void)cli_close_out(summary_f);
             }
             return EXIT_OUTPUT;
         }
@@ -594,8 +480,8 @@ static int cmd_tracks(int argc, char **argv)
                       "  \"ms_per_frame_median\": %.6f\n"
                       "}\n",
                       nframes, s->n_features, (unsigned long)s->resets, (unsigned long)s->switches,
-                      (unsigned long)s->inserted, s->quality, median_ms(g_ms, n_timed)) < 0;
-        if (close_out(f) != 0 || bad) {
+                      (unsigned long)s->inserted, s->quality, cli_median_ms(g_ms, n_timed)) < 0;
+        if (cli_close_out(f) != 0 || bad) {
             fprintf(stderr, "sfm: cannot write '%s': %s\n", summary_path, strerror(errno));
             return EXIT_OUTPUT;
         }

@@ -67,6 +67,23 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
     p->joseph = 1;
 }
 
+sfm_status_t sfm_ekf_params_set(sfm_ekf_params_t *p, const char *name, double v)
+{
+    if (!p || !name || !isfinite(v))
+        return SFM_E_ARG;
+#define D(f) if (!strcmp(name, #f)) { p->f = v; return SFM_OK; }
+#define I(f) if (!strcmp(name, #f)) { if (v != floor(v) || fabs(v) > 1e9) return SFM_E_ARG; p->f = (int)v; return SFM_OK; }
+    D(meas_var) D(q_T) D(q_Omega) D(q_V) D(q_omega) D(q_rho) D(q_y0) D(q_kappa) D(p0_rho) D(p0_V) D(p0_omega)
+    D(p0_kappa) D(p0_T) D(p0_Omega) D(rho_init) D(ref_depth) D(kappa_init) D(gate_chi2) D(nis_diverge)
+    D(sub_insert_ratio) D(sub_min_parallax)
+    I(estimate_focal) I(subminimal) I(transient_frames) I(min_features) I(min_init_features) I(gate_max_misses)
+    I(sub_min_frames) I(sub_max_frames) I(max_features) I(max_subfilters) I(joseph) I(necker_check)
+    I(necker_frames) I(fix_ref_directions)
+#undef D
+#undef I
+    return SFM_E_NOTFOUND;
+}
+
 static int params_valid(const sfm_ekf_params_t *p)
 {
     return p->meas_var > 0.0 && p->q_T >= 0.0 && p->q_Omega >= 0.0 && p->q_V >= 0.0 &&
@@ -95,6 +112,11 @@ static void ekf_clear_filter(sfm_ekf_t *e)
     e->nis_count = 0;
     e->dirs_fixed = 0;
     e->st.initialized = 0;
+}
+
+sfm_status_t sfm_ekf_params_check(const sfm_ekf_params_t *p)
+{
+    return p && params_valid(p) ? SFM_OK : SFM_E_ARG;
 }
 
 sfm_status_t sfm_ekf_init(sfm_ekf_t *e, const sfm_ekf_params_t *p)

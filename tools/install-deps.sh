@@ -2,7 +2,7 @@
 # Installs what sfm-ekf needs on Debian / Ubuntu / Raspberry Pi OS, only when
 # missing. Run as root or with sudo available. Idempotent.
 set -e
-PKGS="build-essential g++ pkg-config libyaml-dev libpng-dev libeigen3-dev python3 python3-venv"
+PKGS="build-essential g++ pkg-config libyaml-dev libpng-dev libeigen3-dev libapriltag-dev visp-images-data python3 python3-venv"
 missing=""
 for p in $PKGS; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"

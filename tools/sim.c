@@ -112,7 +112,6 @@ static void true_motion(const sim_config_t *c, int t, double R[9], double T[3])
 
 int sim_set_param(void *pv, const char *kv)
 {
-    sfm_ekf_params_t *p = pv;
     char name[64];
     const char *eq = strchr(kv, '=');
     if (!eq || (size_t)(eq - kv) >= sizeof name) return 0;
@@ -121,14 +120,7 @@ int sim_set_param(void *pv, const char *kv)
     char *end;
     double v = strtod(eq + 1, &end);
     if (end == eq + 1 || *end) return 0;
-#define D(f) if (!strcmp(name, #f)) { p->f = v; return 1; }
-#define I(f) if (!strcmp(name, #f)) { p->f = (int)v; return 1; }
-    D(q_T) D(q_Omega) D(q_V) D(q_omega) D(q_rho) D(q_y0) D(q_kappa) D(p0_rho) D(p0_V) D(p0_omega)
-    D(p0_kappa) D(p0_T) D(p0_Omega) D(rho_init) D(gate_chi2) D(nis_diverge) D(sub_insert_ratio) D(sub_min_parallax)
-    I(transient_frames) I(sub_min_frames) I(sub_max_frames) I(joseph) I(necker_check) I(fix_ref_directions) I(necker_frames) I(gate_max_misses)
-#undef D
-#undef I
-    return 0;
+    return sfm_ekf_params_set(pv, name, v) == SFM_OK;
 }
 
 static void random_point(rng_t *r, double X[3])

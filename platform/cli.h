@@ -1,0 +1,26 @@
+/* cli.h - helpers shared by the sfm subcommands (platform side). */
+#ifndef SFM_CLI_H
+#define SFM_CLI_H
+#include <stddef.h>
+#include <stdio.h>
+
+#define EXIT_OK 0
+#define EXIT_OTHER 1
+#define EXIT_USAGE 2
+#define EXIT_INPUT 3
+#define EXIT_OUTPUT 4
+
+/* Strictly positive finite number, the whole string. */
+int cli_parse_pos(const char *s, double *out);
+/* "-" is stdout. */
+FILE *cli_open_out(const char *path);
+/* Flush and close; 0 when every write succeeded. */
+int cli_close_out(FILE *f);
+/* Rotation (row-major) to a unit quaternion (x, y, z, w), w >= 0. */
+void cli_rot_to_quat(const double R[9], double q[4]);
+double cli_now_ms(void);
+/* Median of n floats (sorts v). */
+double cli_median_ms(float *v, size_t n);
+
+int sfm_cmd_replay(int argc, char **argv);
+#endif

@@ -1,0 +1,245 @@
+/* cmd_replay.c - `sfm replay SEQUENCE ...`: the front end and the filter on
+ * a recorded or rendered image sequence, through the same per-frame code
+ * (sfm_frontend_process, sfm_ekf_process) the live loop uses. */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "cli.h"
+#include "sfm_align.h"
+#include "sfm_camera_yaml.h"
+#include "sfm_ekf.h"
+#include "sfm_frontend.h"
+#include "sfm_runconfig.h"
+#include "sfm_sequence.h"
+
+#define REPLAY_MAX_FRAMES 100000
+#define REPLAY_MAX_GT 200000
+
+static sfm_sequence_t g_seq;
+static sfm_frontend_t g_fe;
+static sfm_ekf_t g_ekf;
+static sfm_meas_t g_meas[SFM_MAX_TRACKS];
+static float g_ms[REPLAY_MAX_FRAMES];
+static double g_est[REPLAY_MAX_FRAMES][3], g_t[REPLAY_MAX_FRAMES];
+static sfm_pose_stamped_t g_gt[REPLAY_MAX_GT];
+static double g_a[REPLAY_MAX_FRAMES][3], g_b[REPLAY_MAX_FRAMES][3];
+
+static void replay_usage(FILE *o)
+{
+    fprintf(o,
+        "usage: sfm replay SEQUENCE --trajectory OUT.tum [--camera CAM.yaml] [--config CONF.yaml] [--points OUT.ply]\n"
+        "                  [--tracks OUT.csv] [--summary-json S.json] [--features N] [--sigma-px S]\n"
+        "SEQUENCE: a folder of PGM/PNG images (optional times.txt, camera.yaml), a EuRoC ASL\n"
+        "folder (mav0/cam0) or a TUM folder (rgb.txt). Every frame gets a pose (TUM, camera-to-\n"
+        "world, world = the first camera). With ground truth beside the sequence the summary has\n"
+        "the ATE after similarity alignment.\n"
+        "exit status: 0 ok, 1 other failure, 2 usage error, 3 input error, 4 output error\n");
+}
+
+static int usage_err(const char *msg, const char *arg)
+{
+    fprintf(stderr, "sfm replay: ");
+    fprintf(stderr, msg, arg);
+    fprintf(stderr, "\n");
+    replay_usage(stderr);
+    return EXIT_USAGE;
+}
+
+/* Nearest ground-truth pose within 5 ms of t; -1 if none. */
+static int gt_index(const sfm_pose_stamped_t *gt, int n, double t, int hint)
+{
+    int i = hint < 0 ? 0 : hint;
+    while (i + 1 < n && gt[i + 1].t <= t) i++;
+    int best = -1;
+    double bd = 5e-3;
+    for (int k = i - 1; k <= i + 1; k++)
+        if (k >= 0 && k < n && fabs(gt[k].t - t) <= bd) { bd = fabs(gt[k].t - t); best = k; }
+    return best;
+}
+
+int sfm_cmd_replay(int argc, char **argv)
+{
+    const char *seq_path = NULL, *cam_path = NULL, *traj_path = NULL, *pts_path = NULL, *tracks_path = NULL,
+               *sum_path = NULL, *conf_path = NULL;
+    double sigma_px = -1.0, feat = -1.0;
+    for (int i = 1; i < argc; i++) {
+        const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
+        if (!strcmp(a, "--help") || !strcmp(a, "-h")) { replay_usage(stdout); return EXIT_OK; }
+        else if (!strcmp(a, "--camera")) { if (!v) return usage_err("%s needs a value", a); cam_path = v; i++; }
+        else if (!strcmp(a, "--config")) { if (!v) return usage_err("%s needs a value", a); conf_path = v; i++; }
+        else if (!strcmp(a, "--trajectory")) { if (!v) return usage_err("%s needs a value", a); traj_path = v; i++; }
+        else if (!strcmp(a, "--points")) { if (!v) return usage_err("%s needs a value", a); pts_path = v; i++; }
+        else if (!strcmp(a, "--tracks")) { if (!v) return usage_err("%s needs a value", a); tracks_path = v; i++; }
+        else if (!strcmp(a, "--summary-json")) { if (!v) return usage_err("%s needs a value", a); sum_path = v; i++; }
+        else if (!strcmp(a, "--sigma-px")) {
+            if (!v || !cli_parse_pos(v, &sigma_px)) return usage_err("--sigma-px needs a positive number", "");
+            i++;
+        } else if (!strcmp(a, "--features")) {
+            if (!v || !cli_parse_pos(v, &feat) || feat < 8 || feat > SFM_MAX_TRACKS)
+                return usage_err("--features needs a number from 8 to the track limit", "");
+            i++;
+        } else if (a[0] == '-') return usage_err("unknown option '%s'", a);
+        else if (!seq_path) seq_path = a;
+        else return usage_err("unexpected argument '%s'", a);
+    }
+    if (!seq_path) return usage_err("missing SEQUENCE%s", "");
+    if (!traj_path) return usage_err("missing --trajectory%s", "");
+
+    char err[1024];
+    static sfm_runconfig_t conf;
+    sfm_runconfig_default(&conf);
+    if (conf_path && sfm_runconfig_load(conf_path, &conf, err, sizeof err) != SFM_OK) {
+        fprintf(stderr, "sfm: %s\n", err);
+        return EXIT_INPUT;
+    }
+    if (sigma_px > 0) conf.sigma_px = sigma_px;
+    if (feat > 0) { conf.fe.target = (int)feat; conf.fe.redetect_below = conf.fe.target * 7 / 8; }
+    if (sfm_sequence_open(&g_seq, seq_path, err, sizeof err) != SFM_OK) {
+        fprintf(stderr, "sfm: %s\n", err);
+        return EXIT_INPUT;
+    }
+    sfm_camera_t cam;
+    if (cam_path) {
+        if (sfm_camera_yaml_load(cam_path, &cam, err, sizeof err) != SFM_OK) {
+            fprintf(stderr, "sfm: %s\n", err);
+            sfm_sequence_close(&g_seq);
+            return EXIT_INPUT;
+        }
+    } else if (!sfm_sequence_camera(&g_seq, &cam)) {
+        fprintf(stderr, "sfm: %s: no calibration: pass --camera CAM.yaml or put camera.yaml beside the images\n",
+                seq_path);
+        sfm_sequence_close(&g_seq);
+        return EXIT_INPUT;
+    }
+    FILE *traj = cli_open_out(traj_path), *tracks = NULL;
+    if (!traj) { fprintf(stderr, "sfm: %s: cannot write\n", traj_path); sfm_sequence_close(&g_seq); return EXIT_OUTPUT; }
+    if (tracks_path) {
+        tracks = cli_open_out(tracks_path);
+        if (!tracks) { fprintf(stderr, "sfm: %s: cannot write\n", tracks_path); cli_close_out(traj); return EXIT_OUTPUT; }
+        fprintf(tracks, "frame,t,id,u,v\n");
+    }
+    if (sfm_frontend_init(&g_fe, &conf.fe, &cam) != SFM_OK) {
+        fprintf(stderr, "sfm: front end rejected the camera or parameters\n");
+        return EXIT_INPUT;
+    }
+    conf.ekf.meas_var = (conf.sigma_px / cam.fx) * (conf.sigma_px / cam.fx);
+    if (sfm_ekf_init(&g_ekf, &conf.ekf) != SFM_OK) {
+        fprintf(stderr, "sfm: estimator parameters rejected\n");
+        return EXIT_INPUT;
+    }
+
+    int nframes = sfm_sequence_count(&g_seq), rc = EXIT_OK;
+    if (nframes > REPLAY_MAX_FRAMES) nframes = REPLAY_MAX_FRAMES;
+    double feat_sum = 0.0, rep_sq = 0.0;
+    long rep_n = 0;
+    for (int i = 0; i < nframes; i++) {
+        sfm_image_t img;
+        double t;
+        if (sfm_sequence_read(&g_seq, i, &img, &t, err, sizeof err) != SFM_OK) {
+            fprintf(stderr, "sfm: %s\n", err);
+            rc = EXIT_INPUT;
+            break;
+        }
+        double t0 = cli_now_ms();
+        int nm = 0;
+        sfm_status_t s = sfm_frontend_process(&g_fe, &img, g_meas, SFM_MAX_TRACKS, &nm);
+        if (s == SFM_OK) {
+            if (nm > SFM_MAX_FRAME_MEAS) nm = SFM_MAX_FRAME_MEAS;
+            s = sfm_ekf_process(&g_ekf, t, g_meas, nm);
+        }
+        g_ms[i] = (float)(cli_now_ms() - t0);
+        if (s != SFM_OK) {
+            fprintf(stderr, "sfm: %s: frame %d: %s\n", seq_path, i, sfm_status_str(s));
+            rc = EXIT_INPUT;
+            break;
+        }
+        double R[9], p[3], q[4];
+        sfm_ekf_pose(&g_ekf, R, p);
+        cli_rot_to_quat(R, q);
+        fprintf(traj, "%.9f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", t, p[0], p[1], p[2], q[0], q[1], q[2], q[3]);
+        g_t[i] = t;
+        memcpy(g_est[i], p, sizeof p);
+        feat_sum += g_ekf.st.n_measured;
+        /* reprojection residual of the filter's features after the update */
+        for (int k = 0; k < g_ekf.nf; k++) {
+            int mi = g_ekf.f[k].meas;
+            if (mi < 0 || mi >= nm) continue;
+            double h[2];
+            if (sfm_ekf_measure(&g_ekf, k, h, NULL, NULL) < 0) continue;
+            double dx = (h[0] - g_meas[mi].x) * cam.fx, dy = (h[1] - g_meas[mi].y) * cam.fx;
+            rep_sq += dx * dx + dy * dy;
+            rep_n++;
+        }
+        if (tracks)
+            for (int k = 0; k < g_fe.ntr; k++)
+                fprintf(tracks, "%d,%.6f,%u,%.4f,%.4f\n", i, t, g_fe.tr[k].id, (double)g_fe.tr[k].u,
+                        (double)g_fe.tr[k].v);
+    }
+    int done = rc == EXIT_OK ? nframes : 0;
+    if (cli_close_out(traj) != 0 || (tracks && cli_close_out(tracks) != 0)) {
+        fprintf(stderr, "sfm: write error\n");
+        if (rc == EXIT_OK) rc = EXIT_OUTPUT;
+    }
+    if (pts_path && rc == EXIT_OK) {
+        FILE *f = cli_open_out(pts_path);
+        if (!f) { fprintf(stderr, "sfm: %s: cannot write\n", pts_path); rc = EXIT_OUTPUT; }
+        else {
+            fprintf(f, "ply\nformat ascii 1.0\ncomment sfm-ekf points, world = first camera, reference units\n"
+                       "element vertex %d\nproperty float x\nproperty float y\nproperty float z\n"
+                       "property uint id\nend_header\n", g_ekf.nf);
+            for (int k = 0; k < g_ekf.nf; k++) {
+                double X[3];
+                sfm_ekf_point(&g_ekf, k, X);
+                fprintf(f, "%.6f %.6f %.6f %u\n", X[0], X[1], X[2], g_ekf.f[k].id);
+            }
+            if (cli_close_out(f) != 0) rc = EXIT_OUTPUT;
+        }
+    }
+    if (sum_path && done > 0) {
+        FILE *f = cli_open_out(sum_path);
+        if (!f) { fprintf(stderr, "sfm: %s: cannot write\n", sum_path); rc = EXIT_OUTPUT; }
+        else {
+            const sfm_ekf_stats_t *st = sfm_ekf_stats(&g_ekf);
+            int full = 0;
+            for (int k = 0; k < g_fe.ntr; k++) full += g_fe.tr[k].age >= done - 1;
+            fprintf(f, "{\"frames\": %d, \"tracked_features_mean\": %.3f, \"tracks_full_length\": %d, "
+                       "\"resets\": %u, \"switches\": %u, "
+                       "\"inserted\": %u, \"reprojection_rms_px\": %.4f, \"ms_per_frame_median\": %.4f",
+                    done, feat_sum / done, full, st->resets, st->switches, st->inserted,
+                    rep_n ? sqrt(rep_sq / (double)rep_n) : 0.0, cli_median_ms(g_ms, (size_t)done));
+            int ngt = sfm_sequence_groundtruth(&g_seq, g_gt, REPLAY_MAX_GT);
+            if (ngt > 0) {
+                int n = 0, hint = 0;
+                for (int i = 0; i < done; i++) {
+                    int k = gt_index(g_gt, ngt, g_t[i], hint);
+                    if (k < 0) continue;
+                    hint = k;
+                    memcpy(g_a[n], g_est[i], sizeof g_a[n]);
+                    memcpy(g_b[n], g_gt[k].p, sizeof g_b[n]);
+                    n++;
+                }
+                double s, R[9], t[3];
+                if (n >= 3 && sfm_align_sim3((const double (*)[3])g_a, (const double (*)[3])g_b, n, 1, &s, R, t) == 0) {
+                    double ate = sfm_align_rmse((const double (*)[3])g_a, (const double (*)[3])g_b, n, s, R, t);
+                    /* mean scene depth: the filter's points seen from the first camera, in metres */
+                    double dsum = 0.0;
+                    int dn = 0;
+                    for (int k = 0; k < g_ekf.nf; k++) {
+                        double X[3];
+                        sfm_ekf_point(&g_ekf, k, X);
+                        if (X[2] > 0.0) { dsum += X[2] * s; dn++; }
+                    }
+                    double depth = dn ? dsum / dn : NAN;
+                    fprintf(f, ", \"gt_frames\": %d, \"ate_rmse_m\": %.6f, \"scale\": %.6f, \"mean_depth_m\": %.4f, "
+                               "\"ate_pct_depth\": %.4f", n, ate, s, depth, depth > 0 ? 100.0 * ate / depth : NAN);
+                }
+            }
+            fprintf(f, "}\n");
+            if (cli_close_out(f) != 0) rc = EXIT_OUTPUT;
+        }
+    }
+    sfm_sequence_close(&g_seq);
+    return rc;
+}
