@@ -451,50 +451,46 @@ static void heap_sort(sfm_corner_t *h, int n, int w)
 
 /* ---- 3. sub-pixel refinement --------------------------------------------- */
 
-/* Vertex of the parabola through (-1, l), (0, m), (1, r) when m is a strict
- * local maximum of it; clamped to half a pixel. */
-static float parabola_peak(float l, float m, float r)
-{
-    const float den = l - 2.0f * m + r;
-    if (!(den < 0.0f))
-        return 0.0f;
-    float d = 0.5f * (l - r) / den;
-    if (d > 0.5f)
-        d = 0.5f;
-    if (d < -0.5f)
-        d = -0.5f;
-    return d;
-}
+/* Scores within this fraction of the peak count for its centre. */
+#define REFINE_TOL 0.1f
 
-/* Longest run of pixels equal to r[0] at r[step], r[2 step], ... (at most
- * lim, and at most PLATEAU_MAX). */
-#define PLATEAU_MAX 8
-static int plateau_run(const float *r, ptrdiff_t step, int lim)
+/* Sub-pixel position of each candidate: the centroid of the peak's top,
+ * i.e. of the scores above (1 - REFINE_TOL) * peak, weighted by the excess,
+ * over a (2r+1)^2 window (r = block/2 + 1) clipped to the scored area
+ * [xs, xe] x [ys, ye]. On a smooth peak this is close to a parabola fit;
+ * on the flat-topped peak of a sharp corner (the box window sees the same
+ * tensor wherever it covers the corner fully, so the maximum can sit
+ * anywhere on a plateau of about block - 1 pixels) it returns the middle
+ * of the plateau, where the corner is. The result stays inside the scored
+ * area, which selection relies on. */
+static void refine(sfm_corners_t *c, int w, int xs, int xe, int ys, int ye)
 {
-    int k = 0;
-    if (lim > PLATEAU_MAX)
-        lim = PLATEAU_MAX;
-    while (k < lim && r[(ptrdiff_t)(k + 1) * step] == r[0])
-        ++k;
-    return k;
-}
-
-/* Sub-pixel position of each candidate. A parabola through the score and
- * its two neighbours, per axis. Sharp synthetic edges give flat-topped
- * peaks instead (an ideal corner has the same tensor for every block
- * position that covers it fully): NMS kept the plateau's first pixel, so
- * a run of equal scores to the right (below) puts the corner at the
- * run's centre. (xe, ye): last scored column and row. */
-static void refine(sfm_corners_t *c, int w, int xe, int ye)
-{
+    const int r = c->p.block / 2 + 1;
     for (int i = 0; i < c->ncand; ++i) {
         const int x = (int)c->cand[i].x;
         const int y = (int)c->cand[i].y;
-        const float *r = c->score + (size_t)y * (size_t)w + x;
-        const int kx = plateau_run(r, 1, xe - x);
-        const int ky = plateau_run(r, (ptrdiff_t)w, ye - y);
-        c->cand[i].x = (float)x + (kx > 0 ? 0.5f * (float)kx : parabola_peak(r[-1], r[0], r[1]));
-        c->cand[i].y = (float)y + (ky > 0 ? 0.5f * (float)ky : parabola_peak(r[-w], r[0], r[w]));
+        const float lo = (1.0f - REFINE_TOL) * c->cand[i].score;
+        const int x0 = x - r > xs ? x - r : xs;
+        const int x1 = x + r < xe ? x + r : xe;
+        const int y0 = y - r > ys ? y - r : ys;
+        const int y1 = y + r < ye ? y + r : ye;
+        float sw = 0.0f, sx = 0.0f, sy = 0.0f;
+        for (int v = y0; v <= y1; ++v) {
+            const float *row = c->score + (size_t)v * (size_t)w;
+            float rw = 0.0f, rx = 0.0f;
+            for (int u = x0; u <= x1; ++u) {
+                const float d = row[u] - lo;
+                const float e = d > 0.0f ? d : 0.0f; /* branch-free */
+                rw += e;
+                rx += e * (float)(u - x);
+            }
+            sw += rw;
+            sx += rx;
+            sy += rw * (float)(v - y);
+        }
+        /* sw >= REFINE_TOL * score > 0: the peak itself is in the window. */
+        c->cand[i].x = (float)x + sx / sw;
+        c->cand[i].y = (float)y + sy / sw;
     }
 }
 
@@ -656,16 +652,17 @@ int sfm_corners_detect(sfm_corners_t *c, const sfm_image_t *img, const float (*a
     if (w - 2 * b < 1 || h - 2 * b < 1)
         return 0;
 
-    /* Scored area: the candidate area [b, w-1-b] x [b, h-1-b], a ring for
-     * NMS, and PLATEAU_MAX more to the right and below (inside the image)
-     * so that refine sees the whole flat top of a candidate on the edge. */
-    int xe = w - b + PLATEAU_MAX, ye = h - b + PLATEAU_MAX;
+    /* Scored area: the candidate area [b, w-1-b] x [b, h-1-b] with a ring
+     * of one pixel for NMS, and to the right and below (where a plateau's
+     * first pixel looks, see nms) the refinement radius block/2 + 1, inside
+     * the image. */
+    int xe = w - b + half + 1, ye = h - b + half + 1;
     if (xe > w - 2 - half)
         xe = w - 2 - half;
     if (ye > h - 2 - half)
         ye = h - 2 - half;
     candidates(c, img, b, xe, ye);
     heap_sort(c->cand, c->ncand, w);
-    refine(c, w, xe, ye);
+    refine(c, w, b - 1, xe, b - 1, ye);
     return select_corners(c, w, h, avoid, n_avoid, want, out);
 }

@@ -125,42 +125,45 @@ static int clampi(int v, int lo, int hi)
 
 /* n x n bilinear samples whose first is at (x, y), row-major into out.
  * The caller keeps (x, y) within a window of the image, so the integer
- * parts fit an int. Inside the image the rows are read directly; near the
+ * parts fit an int. The fractional offset is the same for the whole
+ * window, so the interpolation is separable with constant weights: each
+ * source row is converted to float once, interpolated along x, and each
+ * output row is the y-interpolation of two consecutive such rows (kept in
+ * a two-row ring). Inside the image the rows are read directly; near the
  * border every index is clamped (border replication). */
-static void win_sample(const sfm_image_t *im, double x, double y, int n, float *out)
+static void win_sample(const sfm_image_t *im, double x, double y, int n, float *restrict out)
 {
+    float src[SFM_KLT_MAX_WIN + 3];
+    float hr[2][SFM_KLT_MAX_WIN + 2];
     const double flx = floor(x);
     const double fly = floor(y);
     const int ix = (int)flx;
     const int iy = (int)fly;
     const float ax = (float)(x - flx);
     const float ay = (float)(y - fly);
-    const float w00 = (1.0f - ax) * (1.0f - ay);
-    const float w01 = ax * (1.0f - ay);
-    const float w10 = (1.0f - ax) * ay;
-    const float w11 = ax * ay;
     const size_t st = (size_t)im->stride;
-
-    if (ix >= 0 && iy >= 0 && ix + n < im->width && iy + n < im->height) {
-        for (int j = 0; j < n; ++j) {
-            const uint8_t *r0 = im->buf + (size_t)(iy + j) * st + (size_t)ix;
-            const uint8_t *r1 = r0 + st;
-            float *o = out + j * n;
-            for (int i = 0; i < n; ++i)
-                o[i] = w00 * (float)r0[i] + w01 * (float)r0[i + 1] + w10 * (float)r1[i] + w11 * (float)r1[i + 1];
-        }
-        return;
-    }
+    const int inside = ix >= 0 && iy >= 0 && ix + n < im->width && iy + n < im->height;
     const int xm = im->width - 1;
     const int ym = im->height - 1;
-    for (int j = 0; j < n; ++j) {
-        const uint8_t *r0 = im->buf + (size_t)clampi(iy + j, 0, ym) * st;
-        const uint8_t *r1 = im->buf + (size_t)clampi(iy + j + 1, 0, ym) * st;
-        float *o = out + j * n;
-        for (int i = 0; i < n; ++i) {
-            const int xa = clampi(ix + i, 0, xm);
-            const int xb = clampi(ix + i + 1, 0, xm);
-            o[i] = w00 * (float)r0[xa] + w01 * (float)r0[xb] + w10 * (float)r1[xa] + w11 * (float)r1[xb];
+
+    for (int j = 0; j <= n; ++j) {
+        float *h = hr[j & 1];
+        if (inside) {
+            const uint8_t *r = im->buf + (size_t)(iy + j) * st + (size_t)ix;
+            for (int i = 0; i <= n; ++i)
+                src[i] = (float)r[i];
+        } else {
+            const uint8_t *r = im->buf + (size_t)clampi(iy + j, 0, ym) * st;
+            for (int i = 0; i <= n; ++i)
+                src[i] = (float)r[clampi(ix + i, 0, xm)];
+        }
+        for (int i = 0; i < n; ++i)
+            h[i] = src[i] + ax * (src[i + 1] - src[i]);
+        if (j > 0) {
+            const float *g = hr[(j - 1) & 1];
+            float *o = out + (j - 1) * n;
+            for (int i = 0; i < n; ++i)
+                o[i] = g[i] + ay * (h[i] - g[i]);
         }
     }
 }
@@ -174,24 +177,28 @@ typedef struct {
 } klt_tmpl_t;
 
 /* Template of side n centred at (x, y): samples n + 2 square, takes the
- * inner n x n and Scharr gradients ([3 10 3] x [-1 0 1] / 32). */
-static void tmpl_build(const sfm_image_t *im, double x, double y, int n, klt_tmpl_t *tp)
+ * inner n x n and Scharr gradients ([3 10 3] x [-1 0 1] / 32). The tensor
+ * is summed per column over the rows (vectorizes, fixed order), then the
+ * columns in double. */
+static void tmpl_build(const sfm_image_t *im, double x, double y, int n, klt_tmpl_t *restrict tp)
 {
     float ext[KLT_EXT2];
+    float cxx[SFM_KLT_MAX_WIN], cxy[SFM_KLT_MAX_WIN], cyy[SFM_KLT_MAX_WIN];
     const int m = n + 2;
     const int hw = n / 2;
     win_sample(im, x - (double)(hw + 1), y - (double)(hw + 1), m, ext);
-    double gxx = 0.0, gxy = 0.0, gyy = 0.0;
+    for (int i = 0; i < n; ++i) {
+        cxx[i] = 0.0f;
+        cxy[i] = 0.0f;
+        cyy[i] = 0.0f;
+    }
     for (int j = 0; j < n; ++j) {
-        const float *a = ext + j * m;      /* row above */
-        const float *c = a + m;            /* centre row */
-        const float *b = c + m;            /* row below */
+        const float *a = ext + j * m; /* row above */
+        const float *c = a + m;       /* centre row */
+        const float *b = c + m;       /* row below */
         float *t = tp->t + j * n;
         float *gx = tp->ix + j * n;
         float *gy = tp->iy + j * n;
-        /* Row partial sums in float, the tensor in double: exact enough and
-         * the order is fixed, so the result is reproducible. */
-        float sxx = 0.0f, sxy = 0.0f, syy = 0.0f;
         for (int i = 0; i < n; ++i) {
             const float dx = (3.0f * (a[i + 2] - a[i]) + 10.0f * (c[i + 2] - c[i]) + 3.0f * (b[i + 2] - b[i])) *
                              (1.0f / 32.0f);
@@ -200,13 +207,16 @@ static void tmpl_build(const sfm_image_t *im, double x, double y, int n, klt_tmp
             t[i] = c[i + 1];
             gx[i] = dx;
             gy[i] = dy;
-            sxx += dx * dx;
-            sxy += dx * dy;
-            syy += dy * dy;
+            cxx[i] += dx * dx;
+            cxy[i] += dx * dy;
+            cyy[i] += dy * dy;
         }
-        gxx += (double)sxx;
-        gxy += (double)sxy;
-        gyy += (double)syy;
+    }
+    double gxx = 0.0, gxy = 0.0, gyy = 0.0;
+    for (int i = 0; i < n; ++i) {
+        gxx += (double)cxx[i];
+        gxy += (double)cxy[i];
+        gyy += (double)cyy[i];
     }
     tp->gxx = gxx;
     tp->gxy = gxy;
@@ -215,7 +225,7 @@ static void tmpl_build(const sfm_image_t *im, double x, double y, int n, klt_tmp
 
 /* b = sum (T - C) grad T, with per-column partial sums (vectorizable, and
  * a fixed summation order). */
-static void mismatch(const klt_tmpl_t *tp, const float *cw, int n, double *bx, double *by)
+static void mismatch(const klt_tmpl_t *restrict tp, const float *restrict cw, int n, double *bx, double *by)
 {
     float cx[SFM_KLT_MAX_WIN];
     float cy[SFM_KLT_MAX_WIN];

@@ -1,28 +1,55 @@
-"""Error of a trajectory against ground truth (both TUM, same timestamps) and a plot."""
-import sys
+"""make demo: error of the estimated trajectory against the renderer's ground truth, and a plot.
+
+The filter's trajectory is in the first camera's frame and in units of the reference depth, so it
+is compared after a similarity alignment (Umeyama), as the ATE in the summary JSON is."""
+import json
 import os
-import numpy as np
+import sys
+
 import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
+import numpy as np
+
+
+def umeyama(a, b):
+    """s, R, t minimizing |b - (s R a + t)|^2 over corresponding rows."""
+    ma, mb = a.mean(0), b.mean(0)
+    A, Bc = a - ma, b - mb
+    U, S, Vt = np.linalg.svd(Bc.T @ A / len(a))
+    D = np.eye(3)
+    if np.linalg.det(U) * np.linalg.det(Vt) < 0:
+        D[2, 2] = -1
+    R = U @ D @ Vt
+    s = np.trace(np.diag(S) @ D) / (A ** 2).sum(1).mean()
+    return s, R, mb - s * R @ ma
+
 
 d = sys.argv[1]
 est = np.loadtxt(os.path.join(d, "trajectory.tum"))
-gt = np.loadtxt(os.path.join(d, "groundtruth.tum"))
+gt = np.loadtxt(os.path.join(d, "seq", "groundtruth.tum"))
 n = min(len(est), len(gt))
-if n == 0 or not np.allclose(est[:n, 0], gt[:n, 0], atol=1e-4):
+if n < 3 or not np.allclose(est[:n, 0], gt[:n, 0], atol=1e-3):
     sys.exit("demo: trajectory and ground truth timestamps do not match")
-err = np.linalg.norm(est[:n, 1:4] - gt[:n, 1:4], axis=1)
-print(f"demo: {n} poses; position error against ground truth: RMSE {np.sqrt(np.mean(err**2))*100:.2f} cm, "
-      f"max {err.max()*100:.2f} cm, final {err[-1]*100:.2f} cm (scale fixed by a point at 1 m)")
-fig, ax = plt.subplots(1, 2, figsize=(10, 4))
-ax[0].plot(gt[:n, 1], gt[:n, 3], "k-", label="ground truth")
-ax[0].plot(est[:n, 1], est[:n, 3], "r--", label="sfm-ekf")
-ax[0].set_xlabel("x [m]"); ax[0].set_ylabel("z [m]"); ax[0].set_title("camera centre, top view"); ax[0].legend()
-ax[0].axis("equal")
-ax[1].plot(gt[:n, 0], err * 100)
-ax[1].set_xlabel("t [s]"); ax[1].set_ylabel("position error [cm]"); ax[1].set_title("error over time")
+s, R, t = umeyama(est[:n, 1:4], gt[:n, 1:4])
+al = (s * (R @ est[:n, 1:4].T)).T + t
+err = np.linalg.norm(al - gt[:n, 1:4], axis=1)
+summ = json.load(open(os.path.join(d, "summary.json")))
+print("demo: %d frames, %.1f features tracked on average, %d resets, reprojection RMS %.2f px, %.2f ms per frame"
+      % (summ["frames"], summ["tracked_features_mean"], summ["resets"], summ["reprojection_rms_px"],
+         summ["ms_per_frame_median"]))
+print("demo: position error against ground truth after similarity alignment: RMSE %.1f mm (%.2f %% of the "
+      "mean scene depth %.2f m), max %.1f mm; scale %.3f m per filter unit"
+      % (1000 * np.sqrt((err ** 2).mean()), summ.get("ate_pct_depth", float("nan")),
+         summ.get("mean_depth_m", float("nan")), 1000 * err.max(), s))
+fig, ax = plt.subplots(1, 2, figsize=(11, 4.2))
+ax[0].plot(gt[:n, 1], gt[:n, 2], "k-", lw=2, label="ground truth")
+ax[0].plot(al[:, 0], al[:, 1], "r--", lw=1.5, label="sfm-ekf (similarity-aligned)")
+ax[0].set_xlabel("x [m]"); ax[0].set_ylabel("y [m]"); ax[0].set_title("camera path, top view")
+ax[0].axis("equal"); ax[0].legend()
+ax[1].plot(gt[:n, 0], err * 1000)
+ax[1].set_xlabel("t [s]"); ax[1].set_ylabel("position error [mm]"); ax[1].set_title("error over time")
 fig.tight_layout()
 out = os.path.join(d, "demo.png")
 fig.savefig(out, dpi=100)
-print(f"demo: plot written to {out}")
+print("demo: plot written to %s" % out)

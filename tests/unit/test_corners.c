@@ -191,7 +191,7 @@ static void test_checkerboard(void)
             if (e > emax)
                 emax = e;
         }
-        CHECK(n >= nin && emax < 1.0, "offset %.2f: %d corners, max error %.3f", offs[t], n, emax);
+        CHECK(n >= nin && emax < 0.5, "offset %.2f: %d corners, max error %.3f", offs[t], n, emax);
         printf("checkerboard (anti-aliased, offset %.2f): %d corners, mean error %.3f px, max %.3f px\n", offs[t], n,
                emean, emax);
     }
