@@ -88,8 +88,18 @@ $(BUILD)/bench_ekf: tests/bench/bench_ekf.cpp $(ORACLE_OBJ) $(LIB)
 test: deps all
 	@sh tests/run.sh $(BUILD)
 
-bench: deps all
+# OpenCV is only needed for the front-end comparison (make bench), not for make test.
+bench: deps all $(BUILD)/bench_frontend
 	$(BUILD)/bench_ekf
+	$(BUILD)/bench_frontend
+
+$(BUILD)/bench/render_nomain.o: tools/render.c tools/render.h
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_PLAT) -DSFM_RENDER_NO_MAIN -c $< -o $@
+$(BUILD)/bench_frontend: tests/bench/bench_frontend.cpp $(BUILD)/bench/render_nomain.o $(PLIB) $(LIB)
+	@sh tools/install-deps.sh bench
+	$(CXX) $(CXXFLAGS) -Itools -isystem /usr/include/opencv4 $< $(BUILD)/bench/render_nomain.o $(PLIB) $(LIB) \
+		-lopencv_video -lopencv_imgproc -lopencv_core -lyaml -lapriltag -lpng -lm -o $@
 
 venv: $(VENV)/.ok
 $(VENV)/.ok: tools/requirements.txt

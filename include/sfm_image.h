@@ -16,7 +16,11 @@ typedef struct {
 } sfm_image_t;
 
 /* Pyramid: level 0 is a copy of the input; level l+1 is level l low-pass
- * filtered (5-tap binomial) and decimated by 2. Storage is inside. */
+ * filtered (separable 5-tap binomial [1 4 6 4 1]/16, border replicated,
+ * rounded to nearest once) and decimated by 2: floor(w/2) x floor(h/2), and
+ * its pixel (x, y) is the filtered level l at (2x, 2y), so a point scales
+ * by exactly 1/2 per level. Levels are packed (stride = width). Storage is
+ * inside (tmp is scratch of the build). */
 typedef struct {
     int levels;                                   /* levels in use */
     sfm_image_t level[SFM_MAX_PYR_LEVELS];        /* views into data */
@@ -27,7 +31,8 @@ typedef struct {
 /* SFM_E_ARG for NULL, a size over the limits, or levels outside 1..SFM_MAX_PYR_LEVELS.
  * Levels smaller than 8x8 pixels are not built (p->levels tells how many were). */
 sfm_status_t sfm_pyramid_build(sfm_pyramid_t *p, const sfm_image_t *img, int levels);
-/* Bilinear sample at (x, y) in pixels; clamps at the border. */
+/* Bilinear sample at (x, y) in pixels; clamps at the border (and NaN to 0);
+ * exact at integer positions. 0.0 for a NULL or invalid image. */
 double sfm_image_sample(const sfm_image_t *img, double x, double y);
 
 #endif

@@ -1,21 +1,25 @@
 /* corners.c - Shi-Tomasi corners with grid-spread selection; see sfm_corners.h.
  *
  * Pipeline of sfm_corners_detect:
- *   1. score map: Sobel gradients (integers, 8x the derivative), structure
- *      tensor summed over block x block pixels with running column sums and
- *      a running row sum (all int32, exact), score = minimum eigenvalue of
- *      the tensor divided by 64 * block^2, i.e. in (grey/px)^2 and
- *      independent of the block size;
- *   2. 3x3 non-maximum suppression against max(quality * best, min_score),
- *      candidates kept in a bounded min-heap of SFM_MAX_CORNER_CANDIDATES,
- *      then heap-sorted by (score desc, y asc, x asc): a total order, so the
- *      result does not depend on the scan or the heap layout;
- *   3. sub-pixel refinement: a parabola through the score and its two
- *      neighbours, separately in x and y (offset clamped to +-0.5 px);
- *   4. selection over a grid_cols x grid_rows grid: first the strongest
- *      corners of each cell up to ceil(target / cells) per cell, then the
- *      strongest remaining anywhere, always min_distance away from the
- *      selected corners and the avoid list.
+ *   1. score map, in vertical strips of CORNERS_STRIP columns: Sobel
+ *      gradients (int16, 8x the derivative), structure tensor summed over
+ *      block x block pixels with running column sums over a ring of
+ *      gradient rows and straight box sums along the row (all int32,
+ *      exact), score = minimum eigenvalue of the tensor / (64 block^2),
+ *      i.e. a mean in (grey/px)^2 independent of the block size;
+ *   2. per strip, while its scores are in cache: 3x3 non-maximum
+ *      suppression against max(quality * best, min_score) (the best so far;
+ *      candidates under the final threshold are dropped at the end), kept in
+ *      a bounded min-heap of SFM_MAX_CORNER_CANDIDATES, then heap-sorted
+ *      by (score desc, y asc, x asc): a total order, so the result does not
+ *      depend on the scan or the heap layout;
+ *   3. sub-pixel refinement: centroid of the top of the peak (see refine);
+ *      a corner that refines into the border is dropped;
+ *   4. selection over a grid_cols x grid_rows grid: rounds in which every
+ *      cell takes its next strongest corner, up to ceil(target / cells) per
+ *      cell, then the strongest remaining anywhere, always min_distance
+ *      from the selected corners and the avoid list, up to
+ *      min(target, max_out). The output is in selection order.
  *
  * The distance test uses the score map, no longer needed after step 3, as
  * an occupancy mask: every avoid point and selected corner paints the
@@ -26,8 +30,8 @@
  * O(candidates * points). The map left in c->score after a call is
  * therefore scratch, not a clean score image.
  *
- * Stack: three int32 column-sum rows (3 * 4 * SFM_MAX_IMAGE_WIDTH bytes,
- * 15 KiB) and one flag byte per candidate (4 KiB).
+ * Stack: under 10 KiB (gradient ring and sums of one strip, NMS rows, one
+ * flag byte per candidate).
  *
  * Core rules: no heap, no VLAs, no recursion, every loop bounded.
  */
@@ -73,10 +77,10 @@ void sfm_corners_default_params(sfm_corners_params_t *p)
     p->quality = 0.01;
     /* 1 (grey/px)^2: above the floor that sensor noise of about 1 grey
      * level gives a flat area (Sobel derivative variance 0.19 sigma^2),
-     * far below any usable corner (a 20-grey-level corner scores ~50). */
+     * far below any usable corner (a sharp 20-grey-level corner scores ~30). */
     p->min_score = 1.0;
     p->min_distance = 10;
-    p->border = 10;
+    p->border = 12;   /* > KLT half window + 1 margin, so a new corner can be tracked */
     p->grid_cols = 8;
     p->grid_rows = 6;
 }
@@ -147,8 +151,8 @@ static inline float sqrt_nr(float x)
  * columns are s[i .. i+blk-1], n <= CORNERS_SPAN. The minimum eigenvalue
  * of [a b; b d] is (a + d)/2 - sqrt(((a - d)/2)^2 + b^2), computed as
  * ((a + d) - sqrt((a - d)^2 + (2b)^2)) * norm/2: the sums and differences
- * are exact integers (a + d <= 2 * 49 * 2 * 1020^2 fits an int32) and one
- * multiply scales the result. Two loops: the box sums (one loop per block
+ * are taken in int32 (a + d <= 2 * 49 * 2 * 1020^2 fits), before any
+ * rounding, and one multiply scales the result. Two loops: the box sums (one loop per block
  * size, straight-line code) produce the radicand, then the square roots;
  * split, each loop is short enough for the out-of-order core to overlap
  * the long Newton dependency chains of consecutive vectors. */
@@ -433,14 +437,27 @@ static void candidates(sfm_corners_t *c, const sfm_image_t *img, int b, int xe, 
 }
 
 /* Heap sort in place: the min-heap pops its worst to the back, leaving the
- * array best first; then the raster indices become x, y again. */
+ * array best first; then the raster indices become x, y again. Bottom-up
+ * (Wegener): the element moved to the root is nearly always among the
+ * worst, so the hole is first walked down to a leaf along the smaller
+ * children (one branch-free comparison per level) and the element then
+ * sifted up from there, a step or two. */
 static void heap_sort(sfm_corner_t *h, int n, int w)
 {
     for (int end = n - 1; end > 0; --end) {
-        const sfm_corner_t t = h[0];
-        h[0] = h[end];
-        h[end] = t;
-        heap_down(h, end, 0);
+        const sfm_corner_t v = h[end];
+        h[end] = h[0];
+        int i = 0;
+        for (int guard = 0; guard < 32; ++guard) { /* depth <= log2(4096) + 1 */
+            const int l = 2 * i + 1;
+            if (l >= end)
+                break;
+            const int m = l + (l + 1 < end && cand_key(&h[l + 1]) < cand_key(&h[l]));
+            h[i] = h[m];
+            i = m;
+        }
+        h[i] = v;
+        heap_up(h, i);
     }
     for (int i = 0; i < n; ++i) {
         const int idx = (int)h[i].x;
@@ -461,11 +478,12 @@ static void heap_sort(sfm_corner_t *h, int n, int w)
  * on the flat-topped peak of a sharp corner (the box window sees the same
  * tensor wherever it covers the corner fully, so the maximum can sit
  * anywhere on a plateau of about block - 1 pixels) it returns the middle
- * of the plateau, where the corner is. The result stays inside the scored
- * area, which selection relies on. */
-static void refine(sfm_corners_t *c, int w, int xs, int xe, int ys, int ye)
+ * of the plateau, where the corner is. The refined positions stay in the
+ * candidate area, hence in the scored area, which selection relies on. */
+static void refine(sfm_corners_t *c, int w, int xs, int xe, int ys, int ye, int bx0, int bx1, int by0, int by1)
 {
     const int r = c->p.block / 2 + 1;
+    int kept = 0;
     for (int i = 0; i < c->ncand; ++i) {
         const int x = (int)c->cand[i].x;
         const int y = (int)c->cand[i].y;
@@ -488,10 +506,20 @@ static void refine(sfm_corners_t *c, int w, int xs, int xe, int ys, int ye)
             sx += rx;
             sy += rw * (float)(v - y);
         }
-        /* sw >= REFINE_TOL * score > 0: the peak itself is in the window. */
-        c->cand[i].x = (float)x + sx / sw;
-        c->cand[i].y = (float)y + sy / sw;
+        /* sw >= REFINE_TOL * score > 0: the peak itself is in the window.
+         * A corner whose refined position leaves the candidate area
+         * [bx0, bx1] x [by0, by1] lies in the border: dropped (clamping it
+         * would misplace it). The order of the others is kept. */
+        const float fx = (float)x + sx / sw;
+        const float fy = (float)y + sy / sw;
+        if (fx < (float)bx0 || fx > (float)bx1 || fy < (float)by0 || fy > (float)by1)
+            continue;
+        c->cand[kept].x = fx;
+        c->cand[kept].y = fy;
+        c->cand[kept].score = c->cand[i].score;
+        ++kept;
     }
+    c->ncand = kept;
 }
 
 /* ---- 4. selection ------------------------------------------------------- */
@@ -663,6 +691,6 @@ int sfm_corners_detect(sfm_corners_t *c, const sfm_image_t *img, const float (*a
         ye = h - 2 - half;
     candidates(c, img, b, xe, ye);
     heap_sort(c->cand, c->ncand, w);
-    refine(c, w, b - 1, xe, b - 1, ye);
+    refine(c, w, b - 1, xe, b - 1, ye, b, w - 1 - b, b, h - 1 - b);
     return select_corners(c, w, h, avoid, n_avoid, want, out);
 }

@@ -91,8 +91,9 @@ static void pyr_down(const uint8_t *src, int sw, int sh, uint8_t *dst, int16_t *
 
 sfm_status_t sfm_pyramid_build(sfm_pyramid_t *p, const sfm_image_t *img, int levels)
 {
-    /* Validate everything before writing, so a failed build leaves p as it
-     * was (the KLT tracker builds into the reference slot's partner). */
+    /* Validate everything before writing, so that a failed build leaves p
+     * as it was (the KLT tracker builds over its reference pyramid's slot
+     * partner and must keep both pyramids usable after a failed push). */
     if (p == NULL || !image_valid(img) || levels < 1 || levels > SFM_MAX_PYR_LEVELS)
         return SFM_E_ARG;
 

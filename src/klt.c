@@ -11,8 +11,12 @@
  *     b = sum (T - C) [Ix, Iy], step = G^-1 b, q += step, until
  *     |step| < eps or max_iter; the guess passes to the next level as 2 q.
  * The bilinear weights are constant over a window (same fractional
- * offset), so each window costs 4 multiply-adds per pixel; windows are
- * float arrays of fixed size on the stack (about 20 KiB per call).
+ * offset), so the interpolation is separable: about 2 multiply-adds per
+ * pixel, fused with the sums of each iteration. Windows are float arrays
+ * of fixed size (SFM_KLT_MAX_WIN) on the stack: about 17 KiB at the
+ * deepest call. Coarse levels stop at eps * 2^l (level pixels): their
+ * result is refined at the next level, and this saves about a quarter of
+ * the iterations without changing the level-0 accuracy.
  *
  * Decisions (documented in sfm_klt.h as well):
  *   - min_eig: the minimum eigenvalue of G divided by win^2 (a mean squared
@@ -123,48 +127,63 @@ static int clampi(int v, int lo, int hi)
     return v < lo ? lo : (v > hi ? hi : v);
 }
 
-/* n x n bilinear samples whose first is at (x, y), row-major into out.
- * The caller keeps (x, y) within a window of the image, so the integer
- * parts fit an int. The fractional offset is the same for the whole
+/* Bilinear windows. The fractional offset is the same for the whole
  * window, so the interpolation is separable with constant weights: each
- * source row is converted to float once, interpolated along x, and each
- * output row is the y-interpolation of two consecutive such rows (kept in
- * a two-row ring). Inside the image the rows are read directly; near the
- * border every index is clamped (border replication). */
-static void win_sample(const sfm_image_t *im, double x, double y, int n, float *restrict out)
+ * source row is converted to float once and interpolated along x (h_row),
+ * and each output row is the y-interpolation of two consecutive such rows
+ * (a two-row ring). The caller keeps the window within a window's size of
+ * the image, so the integer parts fit an int. */
+typedef struct {
+    int ix, iy;     /* integer part of the first sample */
+    float ax, ay;   /* fractional offset */
+    int inside;     /* all reads inside the image: no clamping */
+} klt_grid_t;
+
+static klt_grid_t grid_at(const sfm_image_t *im, double x, double y, int n)
 {
-    float src[SFM_KLT_MAX_WIN + 3];
-    float hr[2][SFM_KLT_MAX_WIN + 2];
+    klt_grid_t g;
     const double flx = floor(x);
     const double fly = floor(y);
-    const int ix = (int)flx;
-    const int iy = (int)fly;
-    const float ax = (float)(x - flx);
-    const float ay = (float)(y - fly);
-    const size_t st = (size_t)im->stride;
-    const int inside = ix >= 0 && iy >= 0 && ix + n < im->width && iy + n < im->height;
-    const int xm = im->width - 1;
-    const int ym = im->height - 1;
+    g.ix = (int)flx;
+    g.iy = (int)fly;
+    g.ax = (float)(x - flx);
+    g.ay = (float)(y - fly);
+    g.inside = g.ix >= 0 && g.iy >= 0 && g.ix + n < im->width && g.iy + n < im->height;
+    return g;
+}
 
-    for (int j = 0; j <= n; ++j) {
-        float *h = hr[j & 1];
-        if (inside) {
-            const uint8_t *r = im->buf + (size_t)(iy + j) * st + (size_t)ix;
-            for (int i = 0; i <= n; ++i)
-                src[i] = (float)r[i];
-        } else {
-            const uint8_t *r = im->buf + (size_t)clampi(iy + j, 0, ym) * st;
-            for (int i = 0; i <= n; ++i)
-                src[i] = (float)r[clampi(ix + i, 0, xm)];
-        }
+/* Row j of the grid interpolated along x: h[i] for i < n. Near the border
+ * the indices are clamped (border replication). */
+static void h_row(const sfm_image_t *im, const klt_grid_t *g, int j, int n, float *restrict h)
+{
+    float src[SFM_KLT_MAX_WIN + 3];
+    if (g->inside) {
+        const uint8_t *r = im->buf + (size_t)(g->iy + j) * (size_t)im->stride + (size_t)g->ix;
+        for (int i = 0; i <= n; ++i)
+            src[i] = (float)r[i];
+    } else {
+        const uint8_t *r = im->buf + (size_t)clampi(g->iy + j, 0, im->height - 1) * (size_t)im->stride;
+        for (int i = 0; i <= n; ++i)
+            src[i] = (float)r[clampi(g->ix + i, 0, im->width - 1)];
+    }
+    const float ax = g->ax;
+    for (int i = 0; i < n; ++i)
+        h[i] = src[i] + ax * (src[i + 1] - src[i]);
+}
+
+/* n x n bilinear samples whose first is at (x, y), row-major into out. */
+static void win_sample(const sfm_image_t *im, double x, double y, int n, float *restrict out)
+{
+    float hr[2][SFM_KLT_MAX_WIN + 2];
+    const klt_grid_t g = grid_at(im, x, y, n);
+    h_row(im, &g, 0, n, hr[0]);
+    for (int j = 1; j <= n; ++j) {
+        const float *a = hr[(j - 1) & 1];
+        float *b = hr[j & 1];
+        h_row(im, &g, j, n, b);
+        float *o = out + (j - 1) * n;
         for (int i = 0; i < n; ++i)
-            h[i] = src[i] + ax * (src[i + 1] - src[i]);
-        if (j > 0) {
-            const float *g = hr[(j - 1) & 1];
-            float *o = out + (j - 1) * n;
-            for (int i = 0; i < n; ++i)
-                o[i] = g[i] + ay * (h[i] - g[i]);
-        }
+            o[i] = a[i] + g.ay * (b[i] - a[i]);
     }
 }
 
@@ -176,35 +195,50 @@ typedef struct {
     double gxx, gxy, gyy;
 } klt_tmpl_t;
 
-/* Template of side n centred at (x, y): samples n + 2 square, takes the
- * inner n x n and Scharr gradients ([3 10 3] x [-1 0 1] / 32). The tensor
- * is summed per column over the rows (vectorizes, fixed order), then the
- * columns in double. */
+/* Template of side n centred at (x, y): samples an n + 2 square, takes
+ * the inner n x n and its Scharr gradients ([3 10 3] x [-1 0 1] / 32),
+ * separably: per row of the square its horizontal differences dh and
+ * smoothings sh (a ring of three rows), then dx = [3 10 3] over dh
+ * vertically and dy = sh below - sh above. The tensor is summed per
+ * column over the rows (vectorizes, fixed order), then over the columns
+ * in double. */
 static void tmpl_build(const sfm_image_t *im, double x, double y, int n, klt_tmpl_t *restrict tp)
 {
     float ext[KLT_EXT2];
+    float dh[3][SFM_KLT_MAX_WIN]; /* e[i+2] - e[i] */
+    float sh[3][SFM_KLT_MAX_WIN]; /* 3 e[i] + 10 e[i+1] + 3 e[i+2] */
     float cxx[SFM_KLT_MAX_WIN], cxy[SFM_KLT_MAX_WIN], cyy[SFM_KLT_MAX_WIN];
     const int m = n + 2;
     const int hw = n / 2;
+    const float k = 1.0f / 32.0f;
     win_sample(im, x - (double)(hw + 1), y - (double)(hw + 1), m, ext);
     for (int i = 0; i < n; ++i) {
         cxx[i] = 0.0f;
         cxy[i] = 0.0f;
         cyy[i] = 0.0f;
     }
-    for (int j = 0; j < n; ++j) {
-        const float *a = ext + j * m; /* row above */
-        const float *c = a + m;       /* centre row */
-        const float *b = c + m;       /* row below */
+    for (int r = 0; r < m; ++r) {
+        const float *e = ext + r * m;
+        float *d = dh[r % 3];
+        float *s = sh[r % 3];
+        for (int i = 0; i < n; ++i) {
+            d[i] = e[i + 2] - e[i];
+            s[i] = 3.0f * (e[i] + e[i + 2]) + 10.0f * e[i + 1];
+        }
+        if (r < 2)
+            continue;
+        /* Rows r-2, r-1, r of the square give template row j = r - 2. */
+        const int j = r - 2;
+        const float *d0 = dh[j % 3], *d1 = dh[(j + 1) % 3], *d2 = d;
+        const float *s0 = sh[j % 3], *s2 = s;
+        const float *c = ext + (j + 1) * m + 1;
         float *t = tp->t + j * n;
         float *gx = tp->ix + j * n;
         float *gy = tp->iy + j * n;
         for (int i = 0; i < n; ++i) {
-            const float dx = (3.0f * (a[i + 2] - a[i]) + 10.0f * (c[i + 2] - c[i]) + 3.0f * (b[i + 2] - b[i])) *
-                             (1.0f / 32.0f);
-            const float dy = (3.0f * (b[i] - a[i]) + 10.0f * (b[i + 1] - a[i + 1]) + 3.0f * (b[i + 2] - a[i + 2])) *
-                             (1.0f / 32.0f);
-            t[i] = c[i + 1];
+            const float dx = (3.0f * (d0[i] + d2[i]) + 10.0f * d1[i]) * k;
+            const float dy = (s2[i] - s0[i]) * k;
+            t[i] = c[i];
             gx[i] = dx;
             gy[i] = dy;
             cxx[i] += dx * dx;
@@ -223,23 +257,30 @@ static void tmpl_build(const sfm_image_t *im, double x, double y, int n, klt_tmp
     tp->gyy = gyy;
 }
 
-/* b = sum (T - C) grad T, with per-column partial sums (vectorizable, and
- * a fixed summation order). */
-static void mismatch(const klt_tmpl_t *restrict tp, const float *restrict cw, int n, double *bx, double *by)
+/* One iteration's mismatch b = sum (T - C) grad T with C the n x n window
+ * whose first sample is at (x, y): sampling fused with the sums, which are
+ * kept per column (vectorizes, fixed order) and added in double. */
+static void mismatch_at(const sfm_image_t *im, double x, double y, const klt_tmpl_t *restrict tp, int n, double *bx,
+                        double *by)
 {
+    float hr[2][SFM_KLT_MAX_WIN + 2];
     float cx[SFM_KLT_MAX_WIN];
     float cy[SFM_KLT_MAX_WIN];
+    const klt_grid_t g = grid_at(im, x, y, n);
     for (int i = 0; i < n; ++i) {
         cx[i] = 0.0f;
         cy[i] = 0.0f;
     }
-    for (int j = 0; j < n; ++j) {
-        const float *t = tp->t + j * n;
-        const float *c = cw + j * n;
-        const float *gx = tp->ix + j * n;
-        const float *gy = tp->iy + j * n;
+    h_row(im, &g, 0, n, hr[0]);
+    for (int j = 1; j <= n; ++j) {
+        const float *a = hr[(j - 1) & 1];
+        float *b = hr[j & 1];
+        h_row(im, &g, j, n, b);
+        const float *t = tp->t + (j - 1) * n;
+        const float *gx = tp->ix + (j - 1) * n;
+        const float *gy = tp->iy + (j - 1) * n;
         for (int i = 0; i < n; ++i) {
-            const float d = t[i] - c[i];
+            const float d = t[i] - (a[i] + g.ay * (b[i] - a[i]));
             cx[i] += d * gx[i];
             cy[i] += d * gy[i];
         }
@@ -251,6 +292,40 @@ static void mismatch(const klt_tmpl_t *restrict tp, const float *restrict cw, in
     }
     *bx = sx;
     *by = sy;
+}
+
+/* Residual of the final window: sum |C - T| and sum (C - T)^2 with C the
+ * n x n window whose first sample is at (x, y) (same sampling as above). */
+static void residual_at(const sfm_image_t *im, double x, double y, const klt_tmpl_t *restrict tp, int n,
+                        double *sum_abs, double *sum_sq)
+{
+    float hr[2][SFM_KLT_MAX_WIN + 2];
+    float ca[SFM_KLT_MAX_WIN];
+    float cs[SFM_KLT_MAX_WIN];
+    const klt_grid_t g = grid_at(im, x, y, n);
+    for (int i = 0; i < n; ++i) {
+        ca[i] = 0.0f;
+        cs[i] = 0.0f;
+    }
+    h_row(im, &g, 0, n, hr[0]);
+    for (int j = 1; j <= n; ++j) {
+        const float *a = hr[(j - 1) & 1];
+        float *b = hr[j & 1];
+        h_row(im, &g, j, n, b);
+        const float *t = tp->t + (j - 1) * n;
+        for (int i = 0; i < n; ++i) {
+            const float d = (a[i] + g.ay * (b[i] - a[i])) - t[i];
+            ca[i] += fabsf(d);
+            cs[i] += d * d;
+        }
+    }
+    double sa = 0.0, ss = 0.0;
+    for (int i = 0; i < n; ++i) {
+        sa += (double)ca[i];
+        ss += (double)cs[i];
+    }
+    *sum_abs = sa;
+    *sum_sq = ss;
 }
 
 static double min_eig(double gxx, double gxy, double gyy)
@@ -282,12 +357,12 @@ typedef struct {
 /* Tracks one point from pyramid a to pyramid b over levels L-1..0.
  * (px, py): the point in a; (*qx, *qy): in, the initial guess in b; out,
  * the result (also when the track fails, as far as it got). With fit != NULL
- * also the residual of the final window. Returns an sfm_klt_result_t. */
+ * also the residual of the final window, tested against max_residual.
+ * Returns an sfm_klt_result_t. */
 static int track_one(const sfm_klt_params_t *kp, const sfm_pyramid_t *a, const sfm_pyramid_t *b, int L,
                      double px, double py, double *qx, double *qy, klt_fit_t *fit)
 {
     klt_tmpl_t tp;
-    float cw[KLT_WIN2];
     const int n = kp->win;
     const int hw = n / 2;
     const double n2 = (double)(n * n);
@@ -320,6 +395,10 @@ static int track_one(const sfm_klt_params_t *kp, const sfm_pyramid_t *a, const s
         const double i11 = tp.gyy / det;
         const double i12 = -tp.gxy / det;
         const double i22 = tp.gxx / det;
+        /* A coarse level only has to bring the next one within its reach:
+         * its result is refined there, so it stops at eps * 2^l (level
+         * pixels) and the full precision is asked at level 0 only. */
+        const double eps2_l = ldexp(eps2, 2 * l);
         converged = 0;
         last2 = 0.0;
         for (int it = 0; it < kp->max_iter; ++it) {
@@ -329,14 +408,13 @@ static int track_one(const sfm_klt_params_t *kp, const sfm_pyramid_t *a, const s
                 return SFM_KLT_OUT_OF_BOUNDS;
             }
             double bx, by;
-            win_sample(ib, x - (double)hw, y - (double)hw, n, cw);
-            mismatch(&tp, cw, n, &bx, &by);
+            mismatch_at(ib, x - (double)hw, y - (double)hw, &tp, n, &bx, &by);
             const double dx = i11 * bx + i12 * by;
             const double dy = i12 * bx + i22 * by;
             x += dx;
             y += dy;
             last2 = dx * dx + dy * dy;
-            if (!(last2 >= eps2)) { /* also stops on NaN, caught below */
+            if (!(last2 >= eps2_l)) { /* also stops on NaN, caught below */
                 converged = 1;
                 break;
             }
@@ -346,23 +424,22 @@ static int track_one(const sfm_klt_params_t *kp, const sfm_pyramid_t *a, const s
     *qy = y;
     if (!(isfinite(x) && isfinite(y)) || !inside_margin(&b->level[0], x, y, hw))
         return SFM_KLT_OUT_OF_BOUNDS;
-    if (!converged && !(last2 < KLT_NC_FACTOR * KLT_NC_FACTOR * eps2))
-        return SFM_KLT_NOT_CONVERGED;
+    const int stalled = !converged && !(last2 < KLT_NC_FACTOR * KLT_NC_FACTOR * eps2);
     if (fit != NULL) {
-        win_sample(&b->level[0], x - (double)hw, y - (double)hw, n, cw);
-        double sa = 0.0, ss = 0.0;
-        const int nn = n * n;
-        for (int k = 0; k < nn; ++k) {
-            const double d = (double)cw[k] - (double)tp.t[k];
-            sa += fabs(d);
-            ss += d * d;
-        }
+        double sa, ss;
+        residual_at(&b->level[0], x - (double)hw, y - (double)hw, &tp, n, &sa, &ss);
         fit->gxx = tp.gxx;
         fit->gxy = tp.gxy;
         fit->gyy = tp.gyy;
         fit->mean_abs = sa / n2;
         fit->ssr = ss;
+        /* Before NOT_CONVERGED: a window that matches nothing (occlusion)
+         * often also fails to converge, and the residual says why. */
+        if (!(fit->mean_abs <= kp->max_residual))
+            return SFM_KLT_LARGE_RESIDUAL;
     }
+    if (stalled)
+        return SFM_KLT_NOT_CONVERGED;
     return SFM_KLT_TRACKED;
 }
 
@@ -399,8 +476,6 @@ sfm_status_t sfm_klt_track(sfm_klt_t *k, const float (*prev)[2], float (*cur)[2]
         int st = SFM_KLT_OUT_OF_BOUNDS;
         if (L > 0)
             st = track_one(&k->p, a, b, L, px, py, &qx, &qy, &fit);
-        if (st == SFM_KLT_TRACKED && !(fit.mean_abs <= k->p.max_residual))
-            st = SFM_KLT_LARGE_RESIDUAL;
         if (st == SFM_KLT_TRACKED && k->p.fb_threshold > 0.0) {
             /* Back from the result with the prior motion reversed. */
             double bx = qx - (gx - px);

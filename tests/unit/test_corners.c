@@ -249,7 +249,8 @@ static void test_spread(void)
     for (int i = 0; i < W * H; i++)
         g_img[i] = (uint8_t)(urand() * 256.0);
     const int nd = sfm_corners_detect(&g_c, &im, NULL, 0, 200, g_out, 1024);
-    CHECK(g_c.ncand == SFM_MAX_CORNER_CANDIDATES && nd == 200, "noise: %d candidates, %d selected", g_c.ncand, nd);
+    CHECK(g_c.ncand > SFM_MAX_CORNER_CANDIDATES * 9 / 10 && g_c.ncand <= SFM_MAX_CORNER_CANDIDATES && nd == 200,
+          "noise: %d candidates (table full, less those refined into the border), %d selected", g_c.ncand, nd);
 
     /* Time at 640x480 on the blob texture, defaults, 64 corners. */
     CHECK(sfm_corners_init(&g_c, &p) == SFM_OK, "init");
@@ -260,15 +261,21 @@ static void test_spread(void)
         avoid[i][1] = (float)(40 + (i / 8) * 55);
     }
     const int reps = 50;
-    struct timespec t0, t1;
+    double best = 1e9, sum = 0.0;
     int tot = 0;
-    clock_gettime(CLOCK_MONOTONIC, &t0);
-    for (int r = 0; r < reps; r++)
+    for (int r = 0; r < reps; r++) {
+        struct timespec t0, t1;
+        clock_gettime(CLOCK_MONOTONIC, &t0);
         tot += sfm_corners_detect(&g_c, &im, (const float (*)[2])avoid, 64, 64, g_out, 1024);
-    clock_gettime(CLOCK_MONOTONIC, &t1);
-    const double ms = ((double)(t1.tv_sec - t0.tv_sec) * 1e3 + (double)(t1.tv_nsec - t0.tv_nsec) * 1e-6) / reps;
-    printf("detect 640x480 (block %d, 64 avoid, target 64): %.3f ms per call (%d corners, %d candidates)\n",
-           p.block, ms, tot / reps, g_c.ncand);
+        clock_gettime(CLOCK_MONOTONIC, &t1);
+        const double ms = (double)(t1.tv_sec - t0.tv_sec) * 1e3 + (double)(t1.tv_nsec - t0.tv_nsec) * 1e-6;
+        sum += ms;
+        if (ms < best)
+            best = ms;
+    }
+    printf("timing: detect 640x480 (block %d, 64 avoid points, target 64): best %.3f ms, mean %.3f ms per call "
+           "(%d corners, %d candidates)\n",
+           p.block, best, sum / reps, tot / reps, g_c.ncand);
 }
 
 static void test_blank_and_args(void)
@@ -330,8 +337,48 @@ static void test_blank_and_args(void)
     CHECK(n == 500, "max size: %d corners", n);
 }
 
+/* Every block size, borders, odd sizes and strides: results inside the
+ * border, spaced, no more than asked (and no out-of-bounds access: the
+ * unit tests also run under AddressSanitizer). */
+static void test_shapes(void)
+{
+    static uint8_t buf[700 * 300];
+    g_lcg = 5u;
+    for (int i = 0; i < 700 * 300; i++)
+        buf[i] = (uint8_t)(urand() * 256.0);
+    /* smooth it a little so that there are real corners */
+    for (int k = 0; k < 2; k++)
+        for (int i = 701; i < 700 * 299 - 1; i++)
+            buf[i] = (uint8_t)((buf[i - 1] + 2 * buf[i] + buf[i + 1] + buf[i - 700] + buf[i + 700] + 3) / 6);
+    const int sizes[5][3] = {{640, 240, 700}, {333, 217, 351}, {129, 130, 129}, {27, 27, 30}, {257, 31, 700}};
+    int bad = 0, total = 0;
+    for (int blk = 3; blk <= 7; blk += 2)
+        for (int bd = 0; bd <= 12; bd += 6)
+            for (int s = 0; s < 5; s++) {
+                sfm_corners_params_t p;
+                sfm_corners_default_params(&p);
+                p.block = blk;
+                p.border = bd;
+                p.min_distance = 5;
+                CHECK(sfm_corners_init(&g_c, &p) == SFM_OK, "init");
+                const int w = sizes[s][0], h = sizes[s][1];
+                sfm_image_t im = {w, h, sizes[s][2], buf};
+                const int n = sfm_corners_detect(&g_c, &im, NULL, 0, 300, g_out, 1024);
+                const int eb = bd > blk / 2 + 2 ? bd : blk / 2 + 2;
+                if (n < 0 || n > 300 || (n > 0 && min_pair_dist(g_out, n) < 5.0))
+                    bad++;
+                for (int i = 0; i < n; i++)
+                    if (g_out[i].x < eb || g_out[i].y < eb || g_out[i].x > w - 1 - eb || g_out[i].y > h - 1 - eb ||
+                        !(g_out[i].score >= p.min_score))
+                        bad++;
+                total += n;
+            }
+    CHECK(bad == 0 && total > 0, "shapes: %d bad results (%d corners)", bad, total);
+}
+
 int main(void)
 {
+    test_shapes();
     test_checkerboard();
     test_spread();
     test_blank_and_args();

@@ -5,22 +5,34 @@
  * test_render.c). Link: build/libsfmplat.a build/libsfm.a -lyaml -lapriltag
  * -lpng -lm.
  *
- * A 320x240 figure-eight sequence (30 frames, supersample 2, photo textures,
- * sensor noise 1 grey level) is rendered in memory and run through
- * sfm_frontend_process. Checks:
+ * Two 320x240 sequences (30 frames, supersample 2, photo textures, sensor
+ * noise 1 grey level) are rendered in memory and run through
+ * sfm_frontend_process with the default parameters (64 tracks, re-detection
+ * below 56):
+ *
+ *   sideways  every check below, on all tracked points;
+ *   figure8   faster motion with strong parallax (the table edge against the
+ *             floor): the same checks, except that the error percentiles are
+ *             asserted on the points whose window has no depth discontinuity;
+ *             the all-points numbers are printed (a feature on an occlusion
+ *             boundary is a T-junction of two surfaces and slides along it,
+ *             so no translational tracker follows "the surface point" there).
+ *
+ * Checks:
  *   - accuracy, frame to frame: every track tracked from frame k-1 to k is
  *     compared with sfm_render_flow(k-1, its position at k-1, k): median
  *     < 0.1 px, 95th percentile < 0.5 px (points whose ground truth is
  *     occluded or out of frame k are not counted, and are reported);
- *   - drift from the first sighting (direct ground-truth flow from the frame
- *     and position of the track's birth), reported; no track may be farther
- *     than JUMP_PX from it: an id that jumped to another surface point;
+ *   - ids stable: no tracked point is more than TF_JUMP_PX from the ground
+ *     truth of its id's previous position (an id jumping to another feature);
+ *     the drift from the first sighting (direct ground-truth flow from the
+ *     birth frame and position) is printed;
  *   - survival: >= 70 % of the first frame's tracks are still tracked in
  *     frame 10;
  *   - ids: unique within a frame, new ids above every id issued before, an
  *     id that was lost never comes back, ages count frames since birth;
- *   - new detections are min_distance from the tracks that were tracked
- *     into the frame and from each other;
+ *   - new detections (there must be some after frame 0) are min_distance
+ *     from the tracks that were tracked into the frame and from each other;
  *   - determinism: a second run gives byte-identical measurements and tracks.
  */
 #define SFM_RENDER_NO_MAIN
@@ -38,7 +50,12 @@
 #define TF_H 240
 #define TF_FRAMES 30
 #define TF_SURVIVE_AT 10
-#define TF_JUMP_PX 3.0
+#define TF_JUMP_PX 2.0
+#define TF_MAX_IDS (TF_FRAMES * SFM_MAX_TRACKS + 2)
+#define TF_MAX_SAMPLES (TF_FRAMES * SFM_MAX_TRACKS)
+/* depth discontinuity: relative depth jump between neighbouring samples
+ * (every 2 px) of the 21 x 21 window */
+#define TF_DISC_REL 0.05
 
 typedef struct {
     int n_meas, n_tr;
@@ -49,6 +66,10 @@ typedef struct {
 static sfm_frontend_t tf_fe;
 static tf_frame_t tf_run1[TF_FRAMES], tf_run2[TF_FRAMES];
 static uint8_t tf_img[TF_FRAMES][TF_W * TF_H];
+static double tf_e_all[TF_MAX_SAMPLES], tf_e_clean[TF_MAX_SAMPLES], tf_e_disc[TF_MAX_SAMPLES];
+static double tf_d_all[TF_MAX_SAMPLES], tf_d_clean[TF_MAX_SAMPLES];
+static int tf_birth_frame[TF_MAX_IDS], tf_last_seen[TF_MAX_IDS], tf_dirty[TF_MAX_IDS];
+static float tf_birth_uv[TF_MAX_IDS][2];
 
 static int tf_cmp_double(const void *a, const void *b)
 {
@@ -56,11 +77,12 @@ static int tf_cmp_double(const void *a, const void *b)
     return (x > y) - (x < y);
 }
 
-/* Nearest-rank percentile of a sorted array. */
-static double tf_pct(const double *v, int n, double p)
+/* Nearest-rank percentile of an array (sorted here). */
+static double tf_pct(double *v, int n, double p)
 {
     if (n <= 0)
         return NAN;
+    qsort(v, (size_t)n, sizeof v[0], tf_cmp_double);
     int k = (int)ceil(p * (double)n) - 1;
     if (k < 0)
         k = 0;
@@ -75,6 +97,36 @@ static const sfm_track_t *tf_find(const tf_frame_t *fr, uint32_t id)
         if (fr->tr[i].id == id)
             return &fr->tr[i];
     return NULL;
+}
+
+static double tf_depth(const render_scene_t *sc, int k, double u, double v)
+{
+    double X[3], R[9], C[3];
+    if (sfm_render_raycast(sc, k, u, v, X) < 0)
+        return NAN;
+    sfm_render_pose(sc, k, R, C);
+    return R[2] * (X[0] - C[0]) + R[5] * (X[1] - C[1]) + R[8] * (X[2] - C[2]);
+}
+
+/* 1 when the tracker window at (u, v) of frame k straddles a depth step. */
+static int tf_depth_step(const render_scene_t *sc, int k, double u, double v, int half)
+{
+    enum { N = 11 };
+    double d[N][N];
+    const double step = 2.0 * (double)half / (double)(N - 1);
+    for (int j = 0; j < N; j++)
+        for (int i = 0; i < N; i++)
+            d[j][i] = tf_depth(sc, k, u - (double)half + step * (double)i, v - (double)half + step * (double)j);
+    for (int j = 0; j < N; j++)
+        for (int i = 0; i < N; i++) {
+            if (!isfinite(d[j][i]))
+                return 1;
+            if (i + 1 < N && fabs(d[j][i] - d[j][i + 1]) > TF_DISC_REL * fmin(d[j][i], d[j][i + 1]))
+                return 1;
+            if (j + 1 < N && fabs(d[j][i] - d[j + 1][i]) > TF_DISC_REL * fmin(d[j][i], d[j + 1][i]))
+                return 1;
+        }
+    return 0;
 }
 
 static int tf_run(const sfm_camera_t *cam, tf_frame_t *out)
@@ -94,8 +146,13 @@ static int tf_run(const sfm_camera_t *cam, tf_frame_t *out)
     return 1;
 }
 
-int main(void)
+/* strict: the error percentiles over all points (else over the points
+ * away from depth discontinuities). */
+static int g_new_checked;
+
+static void tf_scenario(render_traj_t traj, int strict)
 {
+    const char *name = sfm_render_traj_name(traj);
     render_config_t cfg;
     sfm_render_default_config(&cfg);
     cfg.cam.width = TF_W;
@@ -104,7 +161,7 @@ int main(void)
     cfg.cam.fy = 250.0;
     cfg.cam.cx = 159.5;
     cfg.cam.cy = 119.5;
-    cfg.traj = RENDER_TRAJ_SIDEWAYS;
+    cfg.traj = traj;
     cfg.frames = TF_FRAMES;
     cfg.texture = RENDER_TEX_PHOTO;
     cfg.supersample = 2;
@@ -112,49 +169,46 @@ int main(void)
     cfg.quiet = 1;
     char err[256] = "";
     render_scene_t *sc = sfm_render_scene_create(&cfg, err, sizeof err);
-    CHECK(sc != NULL, "scene: %s", err);
+    CHECK(sc != NULL, "%s: scene: %s", name, err);
     if (sc == NULL)
-        return CHECK_DONE("test_frontend");
+        return;
     for (int k = 0; k < TF_FRAMES; k++)
-        CHECK(sfm_render_frame(sc, k, tf_img[k]) == 0, "render frame %d", k);
+        CHECK(sfm_render_frame(sc, k, tf_img[k]) == 0, "%s: render frame %d", name, k);
 
     sfm_frontend_params_t fp;
     sfm_frontend_default_params(&fp);
     const double md = (double)fp.corners.min_distance;
+    const int half = fp.klt.win / 2;
 
     int ok1 = tf_run(&cfg.cam, tf_run1);
-    CHECK(ok1, "run 1");
+    CHECK(ok1, "%s: run 1", name);
     int ok2 = tf_run(&cfg.cam, tf_run2);
-    CHECK(ok2, "run 2");
+    CHECK(ok2, "%s: run 2", name);
     if (!ok1 || !ok2) {
         sfm_render_scene_destroy(sc);
-        return CHECK_DONE("test_frontend");
+        return;
     }
+    const sfm_frontend_stats_t st = tf_fe.st;
 
-    /* ---- accuracy and drift ---- */
-    static double eff[TF_FRAMES * SFM_MAX_TRACKS], edr[TF_FRAMES * SFM_MAX_TRACKS];
-    int nff = 0, ndr = 0, n_tracked = 0, n_gt_hidden = 0, n_jumps = 0;
-    double worst_ff = 0.0, worst_dr = 0.0;
-    /* birth frame and position of every id */
-    static int birth_frame[TF_FRAMES * SFM_MAX_TRACKS + 2];
-    static float birth_uv[TF_FRAMES * SFM_MAX_TRACKS + 2][2];
-    static int last_seen[TF_FRAMES * SFM_MAX_TRACKS + 2];
-    const uint32_t max_ids = (uint32_t)(TF_FRAMES * SFM_MAX_TRACKS + 1);
-    for (uint32_t i = 0; i <= max_ids; i++) {
-        birth_frame[i] = -1;
-        last_seen[i] = -1;
+    int n_all = 0, n_clean = 0, n_disc = 0, nd_all = 0, nd_clean = 0;
+    int n_tracked = 0, n_gt_hidden = 0, n_jumps = 0;
+    double worst = 0.0, worst_clean = 0.0;
+    for (int i = 0; i < TF_MAX_IDS; i++) {
+        tf_birth_frame[i] = -1;
+        tf_last_seen[i] = -1;
+        tf_dirty[i] = 0;
     }
     uint32_t max_issued = 0;
+    const uint32_t max_ids = (uint32_t)(TF_MAX_IDS - 1);
     int id_dup = 0, id_order = 0, id_revived = 0, id_range = 0, age_bad = 0, bad_dist = 0, n_new_checked = 0;
-    double min_new_dist = 1e30;
+    double min_new_dist = INFINITY;
     for (int k = 0; k < TF_FRAMES; k++) {
         const tf_frame_t *fr = &tf_run1[k];
-        /* ids unique in the frame */
         for (int i = 0; i < fr->n_tr; i++)
             for (int j = i + 1; j < fr->n_tr; j++)
                 if (fr->tr[i].id == fr->tr[j].id)
                     id_dup++;
-        uint32_t max_before = max_issued;
+        const uint32_t max_before = max_issued;
         for (int i = 0; i < fr->n_tr; i++) {
             const sfm_track_t *t = &fr->tr[i];
             if (t->id == 0 || t->id > max_ids) {
@@ -162,51 +216,42 @@ int main(void)
                 continue;
             }
             if (t->age == 0) {
-                /* a new track: id above all issued before, never seen */
-                if (t->id <= max_before || birth_frame[t->id] >= 0)
+                if (t->id <= max_before || tf_birth_frame[t->id] >= 0)
                     id_order++;
-                birth_frame[t->id] = k;
-                birth_uv[t->id][0] = t->u;
-                birth_uv[t->id][1] = t->v;
+                tf_birth_frame[t->id] = k;
+                tf_birth_uv[t->id][0] = t->u;
+                tf_birth_uv[t->id][1] = t->v;
                 if (t->id > max_issued)
                     max_issued = t->id;
             } else {
-                /* a tracked one: seen in the previous frame, age consistent */
-                if (last_seen[t->id] != k - 1)
+                if (tf_last_seen[t->id] != k - 1)
                     id_revived++;
-                if (birth_frame[t->id] < 0 || t->age != k - birth_frame[t->id])
+                if (tf_birth_frame[t->id] < 0 || t->age != k - tf_birth_frame[t->id])
                     age_bad++;
             }
-            last_seen[t->id] = k;
+            tf_last_seen[t->id] = k;
         }
-        /* new detections keep min_distance from the tracked ones and each other */
+        /* min_distance: every new corner against the tracked ones and the
+         * other new ones (on frame 0, all are new) */
         for (int i = 0; i < fr->n_tr; i++) {
-            if (fr->tr[i].age != 0 || k == 0)
+            if (fr->tr[i].age != 0)
                 continue;
-            n_new_checked++;
+            if (k > 0)
+                n_new_checked++;
             for (int j = 0; j < fr->n_tr; j++) {
                 if (j == i || (fr->tr[j].age == 0 && j < i))
                     continue;
-                double dx = (double)fr->tr[i].u - (double)fr->tr[j].u;
-                double dy = (double)fr->tr[i].v - (double)fr->tr[j].v;
-                double d = sqrt(dx * dx + dy * dy);
-                if (d < min_new_dist)
+                const double dx = (double)fr->tr[i].u - (double)fr->tr[j].u;
+                const double dy = (double)fr->tr[i].v - (double)fr->tr[j].v;
+                const double d = sqrt(dx * dx + dy * dy);
+                if (k > 0 && d < min_new_dist)
                     min_new_dist = d;
                 if (d < md - 1e-3)
                     bad_dist++;
             }
         }
-        if (k == 0) {
-            /* the first frame's detections among themselves */
-            for (int i = 0; i < fr->n_tr; i++)
-                for (int j = i + 1; j < fr->n_tr; j++) {
-                    double dx = (double)fr->tr[i].u - (double)fr->tr[j].u;
-                    double dy = (double)fr->tr[i].v - (double)fr->tr[j].v;
-                    if (sqrt(dx * dx + dy * dy) < md - 1e-3)
-                        bad_dist++;
-                }
+        if (k == 0)
             continue;
-        }
         const tf_frame_t *pr = &tf_run1[k - 1];
         for (int i = 0; i < fr->n_tr; i++) {
             const sfm_track_t *t = &fr->tr[i];
@@ -214,50 +259,61 @@ int main(void)
                 continue;
             const sfm_track_t *q = tf_find(pr, t->id);
             if (q == NULL)
-                continue; /* counted as id_revived above */
+                continue; /* counted in id_revived */
             n_tracked++;
             double ub, vb;
             if (sfm_render_flow(sc, k - 1, (double)q->u, (double)q->v, k, &ub, &vb)) {
-                double e = hypot((double)t->u - ub, (double)t->v - vb);
-                eff[nff++] = e;
-                if (e > worst_ff)
-                    worst_ff = e;
+                const double e = hypot((double)t->u - ub, (double)t->v - vb);
+                const int disc = tf_depth_step(sc, k - 1, (double)q->u, (double)q->v, half);
+                tf_e_all[n_all++] = e;
+                if (e > worst)
+                    worst = e;
+                if (disc) {
+                    tf_e_disc[n_disc++] = e;
+                    tf_dirty[t->id] = 1;
+                } else {
+                    tf_e_clean[n_clean++] = e;
+                    if (e > worst_clean)
+                        worst_clean = e;
+                }
+                if (e > TF_JUMP_PX) {
+                    n_jumps++;
+                    fprintf(stderr, "  %s: id %u frame %d: %.2f px from the ground truth of its previous position\n",
+                            name, (unsigned)t->id, k, e);
+                }
             } else {
                 n_gt_hidden++;
             }
-            int b = birth_frame[t->id];
-            if (b >= 0 && sfm_render_flow(sc, b, (double)birth_uv[t->id][0], (double)birth_uv[t->id][1], k, &ub,
-                                          &vb)) {
-                double e = hypot((double)t->u - ub, (double)t->v - vb);
-                edr[ndr++] = e;
-                if (e > worst_dr)
-                    worst_dr = e;
-                if (e > TF_JUMP_PX) {
-                    n_jumps++;
-                    fprintf(stderr, "  id %u frame %d: %.2f px from its ground truth (born frame %d)\n",
-                            (unsigned)t->id, k, e, b);
-                }
+            const int b = tf_birth_frame[t->id];
+            if (b >= 0 && sfm_render_flow(sc, b, (double)tf_birth_uv[t->id][0], (double)tf_birth_uv[t->id][1], k,
+                                          &ub, &vb)) {
+                const double e = hypot((double)t->u - ub, (double)t->v - vb);
+                tf_d_all[nd_all++] = e;
+                if (!tf_dirty[t->id])
+                    tf_d_clean[nd_clean++] = e;
             }
         }
     }
-    qsort(eff, (size_t)nff, sizeof eff[0], tf_cmp_double);
-    qsort(edr, (size_t)ndr, sizeof edr[0], tf_cmp_double);
-    const double med = tf_pct(eff, nff, 0.5), p95 = tf_pct(eff, nff, 0.95);
-    const double dmed = tf_pct(edr, ndr, 0.5), dp95 = tf_pct(edr, ndr, 0.95);
+    const double med = tf_pct(tf_e_all, n_all, 0.5), p95 = tf_pct(tf_e_all, n_all, 0.95);
+    const double cmed = tf_pct(tf_e_clean, n_clean, 0.5), cp95 = tf_pct(tf_e_clean, n_clean, 0.95);
+    const double xmed = tf_pct(tf_e_disc, n_disc, 0.5), xp95 = tf_pct(tf_e_disc, n_disc, 0.95);
+    const double dmed = tf_pct(tf_d_all, nd_all, 0.5), dp95 = tf_pct(tf_d_all, nd_all, 0.95);
+    const double dcmed = tf_pct(tf_d_clean, nd_clean, 0.5), dcp95 = tf_pct(tf_d_clean, nd_clean, 0.95);
+    const double dmax = nd_all > 0 ? tf_d_all[nd_all - 1] : NAN;
+    int n_big = 0, n_big_disc = 0;
+    for (int i = 0; i < n_all; i++)
+        n_big += tf_e_all[i] > 0.5;
+    for (int i = 0; i < n_disc; i++)
+        n_big_disc += tf_e_disc[i] > 0.5;
 
-    /* ---- survival ---- */
     const tf_frame_t *f0 = &tf_run1[0];
-    int surv = 0;
-    for (int i = 0; i < f0->n_tr; i++)
-        if (tf_find(&tf_run1[TF_SURVIVE_AT], f0->tr[i].id) != NULL)
-            surv++;
+    int surv = 0, surv_end = 0;
+    for (int i = 0; i < f0->n_tr; i++) {
+        surv += tf_find(&tf_run1[TF_SURVIVE_AT], f0->tr[i].id) != NULL;
+        surv_end += tf_find(&tf_run1[TF_FRAMES - 1], f0->tr[i].id) != NULL;
+    }
     const double surv_frac = f0->n_tr > 0 ? (double)surv / (double)f0->n_tr : 0.0;
-    int surv_end = 0;
-    for (int i = 0; i < f0->n_tr; i++)
-        if (tf_find(&tf_run1[TF_FRAMES - 1], f0->tr[i].id) != NULL)
-            surv_end++;
 
-    /* ---- determinism ---- */
     int same = 1;
     for (int k = 0; k < TF_FRAMES && same; k++) {
         const tf_frame_t *a = &tf_run1[k], *b2 = &tf_run2[k];
@@ -267,41 +323,59 @@ int main(void)
             same = 0;
     }
 
-    const sfm_frontend_stats_t *st = &tf_fe.st;
-    printf("test_frontend: %dx%d %s, %d frames, supersample %d, noise %.1f\n", TF_W, TF_H,
-           sfm_render_traj_name(cfg.traj), TF_FRAMES, cfg.supersample, cfg.noise_sigma);
-    printf("  first frame: %d tracks; frame-to-frame tracked %d (ground truth hidden for %d)\n", f0->n_tr,
+    printf("test_frontend: %s, %dx%d, %d frames, supersample %d, noise %.1f, photo\n", name, TF_W, TF_H,
+           TF_FRAMES, cfg.supersample, cfg.noise_sigma);
+    printf("  first frame %d tracks; %d frame-to-frame tracks (ground truth occluded/outside for %d)\n", f0->n_tr,
            n_tracked, n_gt_hidden);
-    printf("  frame-to-frame error: median %.4f px, p95 %.4f px, max %.4f px (n = %d)\n", med, p95, worst_ff, nff);
-    printf("  drift from first sighting: median %.4f px, p95 %.4f px, max %.4f px (n = %d)\n", dmed, dp95, worst_dr,
-           ndr);
+    printf("  frame-to-frame error, all points:          median %.4f px  p95 %.4f px  max %.4f px  (n %d, %d > 0.5 px)%s\n",
+           med, p95, worst, n_all, n_big, strict ? "  [asserted]" : "  [printed]");
+    printf("    window without depth discontinuity:      median %.4f px  p95 %.4f px  max %.4f px  (n %d)%s\n", cmed,
+           cp95, worst_clean, n_clean, strict ? "" : "  [asserted]");
+    printf("    window across a depth discontinuity:     median %.4f px  p95 %.4f px  (n %d, %d > 0.5 px)\n", xmed,
+           xp95, n_disc, n_big_disc);
+    printf("  drift from first sighting, all tracks:     median %.4f px  p95 %.4f px  max %.4f px  (n %d)\n", dmed,
+           dp95, dmax, nd_all);
+    printf("    tracks never across a discontinuity:     median %.4f px  p95 %.4f px  (n %d)\n", dcmed, dcp95,
+           nd_clean);
     printf("  survival of the first frame's tracks: %d/%d (%.1f %%) at frame %d, %d/%d at frame %d\n", surv,
            f0->n_tr, 100.0 * surv_frac, TF_SURVIVE_AT, surv_end, f0->n_tr, TF_FRAMES - 1);
-    printf("  stats: tracked %u detected %u lost oob %u tex %u nc %u res %u fb %u; ids issued %u\n",
-           (unsigned)st->tracked, (unsigned)st->detected, (unsigned)st->lost[SFM_KLT_OUT_OF_BOUNDS],
-           (unsigned)st->lost[SFM_KLT_LOW_TEXTURE], (unsigned)st->lost[SFM_KLT_NOT_CONVERGED],
-           (unsigned)st->lost[SFM_KLT_LARGE_RESIDUAL], (unsigned)st->lost[SFM_KLT_FB_FAILED], (unsigned)max_issued);
-    printf("  new detections checked %d, closest to another track %.3f px (min_distance %.0f)\n", n_new_checked,
-           min_new_dist < 1e29 ? min_new_dist : NAN, md);
+    printf("  frontend stats: tracked %u, detected %u, lost: out of bounds %u, low texture %u, not converged %u, "
+           "residual %u, forward-backward %u\n",
+           (unsigned)st.tracked, (unsigned)st.detected, (unsigned)st.lost[SFM_KLT_OUT_OF_BOUNDS],
+           (unsigned)st.lost[SFM_KLT_LOW_TEXTURE], (unsigned)st.lost[SFM_KLT_NOT_CONVERGED],
+           (unsigned)st.lost[SFM_KLT_LARGE_RESIDUAL], (unsigned)st.lost[SFM_KLT_FB_FAILED]);
+    printf("  re-detections after frame 0: %d, closest to another track %.3f px (min_distance %.0f); ids 1..%u\n",
+           n_new_checked, n_new_checked > 0 ? min_new_dist : NAN, md, (unsigned)max_issued);
     printf("  determinism: %s\n", same ? "identical" : "DIFFERENT");
 
-    CHECK(f0->n_tr >= 48, "first frame detections %d < 48", f0->n_tr);
-    CHECK(nff >= 200, "only %d frame-to-frame errors", nff);
-    CHECK(med < 0.1, "frame-to-frame median error %.4f px >= 0.1", med);
-    CHECK(p95 < 0.5, "frame-to-frame p95 error %.4f px >= 0.5", p95);
-    CHECK(surv_frac >= 0.7, "survival %.3f < 0.7 at frame %d", surv_frac, TF_SURVIVE_AT);
-    CHECK(n_jumps == 0, "%d track positions more than %.1f px from the ground truth of their id", n_jumps,
+    CHECK(f0->n_tr >= 48, "%s: first frame detections %d < 48", name, f0->n_tr);
+    CHECK(n_all >= 500, "%s: only %d frame-to-frame samples", name, n_all);
+    if (strict) {
+        CHECK(med < 0.1, "%s: frame-to-frame median error %.4f px >= 0.1", name, med);
+        CHECK(p95 < 0.5, "%s: frame-to-frame p95 error %.4f px >= 0.5", name, p95);
+    } else {
+        CHECK(n_clean >= 300, "%s: only %d samples away from depth discontinuities", name, n_clean);
+        CHECK(cmed < 0.1, "%s: frame-to-frame median error (no discontinuity) %.4f px >= 0.1", name, cmed);
+        CHECK(cp95 < 0.5, "%s: frame-to-frame p95 error (no discontinuity) %.4f px >= 0.5", name, cp95);
+    }
+    CHECK(n_jumps == 0, "%s: %d tracked points more than %.1f px from their id's ground truth", name, n_jumps,
           TF_JUMP_PX);
-    CHECK(id_dup == 0, "%d duplicate ids within a frame", id_dup);
-    CHECK(id_range == 0, "%d ids out of range", id_range);
-    CHECK(id_order == 0, "%d new ids not above every earlier id", id_order);
-    CHECK(id_revived == 0, "%d tracked ids not present in the previous frame", id_revived);
-    CHECK(age_bad == 0, "%d ages inconsistent with the birth frame", age_bad);
-    CHECK(bad_dist == 0, "%d new detections closer than min_distance %.0f", bad_dist, md);
-    CHECK(n_new_checked > 0 || st->detected == (uint32_t)f0->n_tr,
-          "no re-detection happened, min_distance untested (%d)", n_new_checked);
-    CHECK(same, "two runs differ");
-
+    CHECK(surv_frac >= 0.7, "%s: survival %.3f < 0.7 at frame %d", name, surv_frac, TF_SURVIVE_AT);
+    CHECK(id_dup == 0, "%s: %d duplicate ids within a frame", name, id_dup);
+    CHECK(id_range == 0, "%s: %d ids out of range", name, id_range);
+    CHECK(id_order == 0, "%s: %d new ids not above every earlier id", name, id_order);
+    CHECK(id_revived == 0, "%s: %d tracked ids not present in the previous frame", name, id_revived);
+    CHECK(age_bad == 0, "%s: %d ages inconsistent with the birth frame", name, age_bad);
+    g_new_checked += n_new_checked;   /* asserted over both scenarios in main */
+    CHECK(bad_dist == 0, "%s: %d new detections closer than min_distance %.0f", name, bad_dist, md);
+    CHECK(same, "%s: two runs differ", name);
     sfm_render_scene_destroy(sc);
+}
+
+int main(void)
+{
+    tf_scenario(RENDER_TRAJ_SIDEWAYS, 1);
+    tf_scenario(RENDER_TRAJ_FIGURE8, 0);
+    CHECK(g_new_checked > 0, "no re-detection after frame 0 in any scenario: min_distance to tracks untested");
     return CHECK_DONE("test_frontend");
 }

@@ -167,13 +167,17 @@ static void test_accuracy(void)
     /* Large shift: 30 px, 4 levels. */
     double emax;
     int n;
-    double med = track_shift(&p, 24.0, -18.0, &emax, &n);
+    double med = track_shift(&p, 24.3, -17.6, &emax, &n);
+    int hist[6] = {0};
+    for (int i = 0; i < NP; i++)
+        hist[g_st[i] >= 0 && g_st[i] < 6 ? g_st[i] : 0]++;
     CHECK(n >= NP * 9 / 10 && med < 0.05, "shift 30 px: %d tracked, median %.4f", n, med);
-    printf("shift ( 24.00, -18.00) (30 px): %d/%d tracked, median error %.4f px, max %.4f px\n", n, NP, med, emax);
+    printf("shift ( 24.30, -17.60) (30 px): %d/%d tracked, median error %.4f px, max %.4f px; statuses "
+           "%d %d %d %d %d %d\n", n, NP, med, emax, hist[0], hist[1], hist[2], hist[3], hist[4], hist[5]);
     /* ... and beyond the reach of a single level. */
     sfm_klt_params_t p1 = p;
     p1.levels = 1;
-    med = track_shift(&p1, 24.0, -18.0, &emax, &n);
+    med = track_shift(&p1, 24.3, -17.6, &emax, &n);
     CHECK(n < NP / 2, "shift 30 px with 1 level: %d tracked (expected to fail)", n);
     printf("shift 30 px with 1 level: %d/%d tracked\n", n, NP);
 }
@@ -268,19 +272,31 @@ static void test_failures(void)
             for (int x = 180; x < 240; x++)
                 g_b[y * W + x] = tmp[y * W + x];
     }
+    /* Second occluder: a smooth texture of the same statistics (another
+     * surface passing in front) over the destination of (450, 120). */
+    {
+        static blob_t other[NB];
+        static uint8_t tmp[W * H];
+        make_blobs(other, NB, -60.0, -60.0, W + 60.0, H + 60.0, 3.0, 9.0, 20.0, 60.0, 99u);
+        render(tmp, other, NB, 0.0, 0.0);
+        for (int y = 90; y < 165; y++)
+            for (int x = 425; x < 500; x++)
+                g_b[y * W + x] = tmp[y * W + x];
+    }
     CHECK(start(&g_k, &p, g_a, g_b) == SFM_OK, "start");
-    float pr[6][2] = {
+    float pr[7][2] = {
         {630.0f, 240.0f}, /* moves out of the right border */
         {4.0f, 100.0f},   /* window already outside */
         {445.0f, 245.0f}, /* flat */
         {200.0f, 300.0f}, /* occluded in the current frame */
         {300.0f, 150.0f}, /* fine */
         {NAN, 10.0f},     /* not a point */
+        {450.0f, 120.0f}, /* occluded by a smooth texture */
     };
-    float cu[6][2];
-    int st[6];
-    double cv[6][3];
-    CHECK(sfm_klt_track(&g_k, (const float (*)[2])pr, cu, 6, 0, st, cv) == SFM_OK, "track");
+    float cu[7][2];
+    int st[7];
+    double cv[7][3];
+    CHECK(sfm_klt_track(&g_k, (const float (*)[2])pr, cu, 7, 0, st, cv) == SFM_OK, "track");
     CHECK(st[0] == SFM_KLT_OUT_OF_BOUNDS, "moved out: status %d", st[0]);
     CHECK(st[1] == SFM_KLT_OUT_OF_BOUNDS, "starts out: status %d", st[1]);
     CHECK(st[2] == SFM_KLT_LOW_TEXTURE, "flat: status %d", st[2]);
@@ -288,18 +304,21 @@ static void test_failures(void)
     CHECK(st[4] == SFM_KLT_TRACKED && fabs(cu[4][0] - (300.0 + dx)) < 0.1 && fabs(cu[4][1] - (150.0 + dy)) < 0.1,
           "control point: status %d at (%.3f, %.3f)", st[4], cu[4][0], cu[4][1]);
     CHECK(st[5] == SFM_KLT_OUT_OF_BOUNDS, "NaN point: status %d", st[5]);
+    /* A low-contrast occluder can keep the residual under max_residual; the
+     * track must still be rejected (it does not converge, or fails FB). */
+    CHECK(st[6] != SFM_KLT_TRACKED, "occluded (smooth): status %d", st[6]);
     CHECK(cv[0][0] == 0.0 && cv[2][2] == 0.0, "failed tracks: zero covariance");
-    printf("statuses: out %d, outside %d, flat %d, occluded %d, control %d, NaN %d\n", st[0], st[1], st[2], st[3],
-           st[4], st[5]);
+    printf("statuses: out %d, outside %d, flat %d, occluded %d, control %d, NaN %d, occluded (smooth) %d\n", st[0],
+           st[1], st[2], st[3], st[4], st[5], st[6]);
 
-    /* Without the forward-backward check the occlusion still fails on the
-     * residual, or it is caught by the FB check only: report which. */
+    /* Without the forward-backward check: does the residual alone catch the
+     * occlusions? (reported, not asserted) */
     sfm_klt_params_t pn = p;
     pn.fb_threshold = 0.0;
     CHECK(start(&g_k, &pn, g_a, g_b) == SFM_OK, "start no FB");
-    CHECK(sfm_klt_track(&g_k, (const float (*)[2])pr, cu, 6, 0, st, cv) == SFM_OK, "track no FB");
+    CHECK(sfm_klt_track(&g_k, (const float (*)[2])pr, cu, 7, 0, st, cv) == SFM_OK, "track no FB");
     CHECK(st[4] == SFM_KLT_TRACKED, "no FB: control tracked");
-    printf("occluded point without FB check: status %d\n", st[3]);
+    printf("occluded points without FB check: statuses %d, %d\n", st[3], st[6]);
 
     /* A point on a straight edge is an aperture problem: low texture with a
      * high min_eig. */
