@@ -182,6 +182,58 @@ static void test_accuracy(void)
     printf("shift 30 px with 1 level: %d/%d tracked\n", n, NP);
 }
 
+/* Rotation of the texture about the image centre by th (blobs are
+ * isotropic, so rotating their centres rotates the texture exactly). A
+ * translation-only tracker follows small in-plane rotations with a small
+ * error that grows with the angle. */
+static double track_rotation(double th, double *emax, int *ntr)
+{
+    static blob_t rot[NB];
+    static double err[NP];
+    const double cx = W / 2.0, cy = H / 2.0, c = cos(th), sn = sin(th);
+    for (int i = 0; i < NB; i++) {
+        rot[i] = g_bl[i];
+        rot[i].x = cx + c * (g_bl[i].x - cx) - sn * (g_bl[i].y - cy);
+        rot[i].y = cy + sn * (g_bl[i].x - cx) + c * (g_bl[i].y - cy);
+    }
+    sfm_klt_params_t p;
+    sfm_klt_default_params(&p);
+    render(g_a, g_bl, NB, 0.0, 0.0);
+    render(g_b, rot, NB, 0.0, 0.0);
+    CHECK(start(&g_k, &p, g_a, g_b) == SFM_OK, "start");
+    grid_points();
+    CHECK(sfm_klt_track(&g_k, (const float (*)[2])g_prev, g_cur, NP, 0, g_st, g_cov) == SFM_OK, "track");
+    int n = 0;
+    *emax = 0.0;
+    for (int i = 0; i < NP; i++) {
+        if (g_st[i] != SFM_KLT_TRACKED) continue;
+        double px = g_prev[i][0] - cx, py = g_prev[i][1] - cy;
+        double e = hypot(g_cur[i][0] - (cx + c * px - sn * py), g_cur[i][1] - (cy + sn * px + c * py));
+        err[n++] = e;
+        if (e > *emax) *emax = e;
+    }
+    *ntr = n;
+    if (n == 0) return 1e9;
+    qsort(err, (size_t)n, sizeof err[0], cmpd);
+    return err[n / 2];
+}
+
+static void test_rotation(void)
+{
+    /* about 0.1 px per degree: the gradient centroid of a 21 px window sits a
+     * few pixels off its centre, and a translation fit moves with it */
+    const double deg[3] = { 1.0, 3.0, 6.0 }, bound[3] = { 0.15, 0.45, 0.9 };
+    for (int i = 0; i < 3; i++) {
+        double emax;
+        int ntr;
+        double med = track_rotation(deg[i] * 3.14159265358979 / 180.0, &emax, &ntr);
+        printf("test_klt: rotation %.0f deg: %d/%d tracked, median error %.4f px, max %.3f px\n", deg[i], ntr, NP,
+               med, emax);
+        CHECK(ntr >= NP * 9 / 10, "rotation %.0f deg: only %d tracked", deg[i], ntr);
+        CHECK(med < bound[i], "rotation %.0f deg: median error %.4f px >= %.2f", deg[i], med, bound[i]);
+    }
+}
+
 static void test_guess_and_determinism(void)
 {
     sfm_klt_params_t p;
@@ -437,6 +489,7 @@ int main(void)
     make_blobs(g_bl, NB, -60.0, -60.0, W + 60.0, H + 60.0, 3.0, 9.0, 20.0, 60.0, 2024u);
     test_api();
     test_accuracy();
+    test_rotation();
     test_guess_and_determinism();
     test_failures();
     test_timing();
