@@ -18,6 +18,12 @@ typedef struct {
     int target;             /* features to keep tracked (<= SFM_MAX_TRACKS) */
     int redetect_below;     /* detect new corners when fewer tracks than this remain */
     double min_sigma_px;    /* floor of the per-feature standard deviation, pixels */
+    /* Detect corners on this pyramid level for images at least
+     * detect_min_width wide (level l has 4^l fewer pixels: detection is the
+     * front end's largest cost, and KLT does not need the corner's exact
+     * level-0 position, only a well-textured window around it). */
+    int detect_level;
+    int detect_min_width;
 } sfm_frontend_params_t;
 
 typedef struct {

@@ -12,12 +12,14 @@ void sfm_frontend_default_params(sfm_frontend_params_t *p)
     p->target = 64;
     p->redetect_below = 56;
     p->min_sigma_px = 0.1;
+    p->detect_level = 1;
+    p->detect_min_width = 640;
 }
 
 sfm_status_t sfm_frontend_init(sfm_frontend_t *f, const sfm_frontend_params_t *p, const sfm_camera_t *cam)
 {
     if (!f || !p || !cam || p->target < 8 || p->target > SFM_MAX_TRACKS || p->redetect_below < 0 ||
-        p->redetect_below > p->target || !(p->min_sigma_px > 0.0) || !(cam->fx > 0.0) || !(cam->fy > 0.0))
+        p->redetect_below > p->target || !(p->min_sigma_px > 0.0) || p->detect_level < 0 || p->detect_level >= SFM_MAX_PYR_LEVELS || !(cam->fx > 0.0) || !(cam->fy > 0.0))
         return SFM_E_ARG;
     memset(f, 0, sizeof *f);
     f->p = *p;
@@ -92,17 +94,32 @@ sfm_status_t sfm_frontend_process(sfm_frontend_t *f, const sfm_image_t *img, sfm
         nout += to_meas(f, f->tr[i].id, f->tr[i].u, f->tr[i].v, f->cov[i], &out[nout]);
     /* Top up with new corners away from the current tracks. */
     if (f->ntr < f->p.redetect_below || f->ntr == 0) {
+        const sfm_pyramid_t *py = sfm_klt_current(&f->klt);
+        int lv = img->width >= f->p.detect_min_width ? f->p.detect_level : 0;
+        if (lv >= py->levels) lv = py->levels - 1;
+        const float sc = (float)(1 << lv);
         float avoid[SFM_MAX_TRACKS][2];
         for (int i = 0; i < f->ntr; i++) {
-            avoid[i][0] = f->tr[i].u;
-            avoid[i][1] = f->tr[i].v;
+            avoid[i][0] = f->tr[i].u / sc;
+            avoid[i][1] = f->tr[i].v / sc;
         }
         int want = f->p.target - f->ntr;
-        const sfm_pyramid_t *py = sfm_klt_current(&f->klt);
-        int nc = sfm_corners_detect(&f->corners, &py->level[0], (const float (*)[2])avoid, f->ntr, want,
+        /* min_distance is in level-0 pixels */
+        int md0 = f->corners.p.min_distance, bd0 = f->corners.p.border;
+        f->corners.p.min_distance = (md0 + (1 << lv) - 1) >> lv;
+        f->corners.p.border = (bd0 + (1 << lv) - 1) >> lv;
+        int nc = sfm_corners_detect(&f->corners, &py->level[lv], (const float (*)[2])avoid, f->ntr, want,
                                     f->newc, want);
+        f->corners.p.min_distance = md0;
+        f->corners.p.border = bd0;
         if (nc < 0)
             return (sfm_status_t)nc;
+        /* level l pixel x is level-0 pixel 2^l x (the pyramid filters and
+         * decimates about even pixels) */
+        for (int i = 0; i < nc; i++) {
+            f->newc[i].x *= sc;
+            f->newc[i].y *= sc;
+        }
         /* strongest first: on the first frame it becomes the scale reference */
         for (int i = 1; i < nc; i++)
             for (int j = i; j > 0 && f->newc[j].score > f->newc[j - 1].score; j--) {

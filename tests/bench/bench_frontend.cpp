@@ -264,6 +264,7 @@ int main(int argc, char **argv)
     std::vector<std::vector<PairedPt>> paired(static_cast<size_t>(NF));
 
     std::vector<double> t_ours_pyr, t_cv_pyr, t_ours_trk, t_ours_det, t_ours_sum, t_cv_trk, t_cv_det, t_cv_sum, t_fe;
+    std::vector<double> t_ours_det1, t_ours_sum1;
     std::vector<double> n_ours_trk, n_cv_trk, n_ours_det, n_cv_det;
     std::vector<cv::Mat> pyr[2];
     int cur = 0;
@@ -289,7 +290,7 @@ int main(int argc, char **argv)
             continue;
         }
         const std::vector<Pt> prev_ours = ours.pts;
-        double to_trk = 0, to_pyr = 0, to_det = 0, tc_trk = 0, tc_pyr = 0, tc_det = 0, tfe = 0;
+        double to_trk = 0, to_pyr = 0, to_det = 0, to_det1 = 0, tc_trk = 0, tc_pyr = 0, tc_det = 0, tfe = 0;
         std::vector<float> pp(2 * prev_ours.size() + 2), qq(2 * prev_ours.size() + 2);
         std::vector<int> st(prev_ours.size() + 1);
         int nd_o = 0, nd_c = 0;
@@ -309,9 +310,21 @@ int main(int argc, char **argv)
             sfm_corner_t c[SFM_MAX_TRACKS];
             nd_o = sfm_corners_detect(&g_corners, &im, nullptr, 0, TARGET, c, TARGET);
             auto t2 = clk::now();
+            // as the front end does at 640 px and wider: on pyramid level 1
+            {
+                const sfm_pyramid_t *py = sfm_klt_current(&g_klt);
+                int md = g_corners.p.min_distance, bd = g_corners.p.border;
+                g_corners.p.min_distance = (md + 1) / 2;
+                g_corners.p.border = (bd + 1) / 2;
+                (void)sfm_corners_detect(&g_corners, &py->level[1], nullptr, 0, TARGET, c, TARGET);
+                g_corners.p.min_distance = md;
+                g_corners.p.border = bd;
+            }
+            auto t3 = clk::now();
             to_trk = ms_since(t0, t1);
             to_pyr = ms_since(t0, tp);
             to_det = ms_since(t1, t2);
+            to_det1 = ms_since(t2, t3);
         };
         auto run_cv = [&]() {
             cv_in.clear();
@@ -340,6 +353,7 @@ int main(int argc, char **argv)
         else { run_fe(); run_cv(); run_ours(); }
 
         t_ours_trk.push_back(to_trk); t_ours_det.push_back(to_det); t_ours_sum.push_back(to_trk + to_det);
+        t_ours_det1.push_back(to_det1); t_ours_sum1.push_back(to_trk + to_det1);
         t_cv_trk.push_back(tc_trk); t_cv_det.push_back(tc_det); t_cv_sum.push_back(tc_trk + tc_det);
         t_fe.push_back(tfe);
         t_ours_pyr.push_back(to_pyr);
@@ -491,6 +505,10 @@ int main(int argc, char **argv)
                 pct(t_ours_det, 0.9), cd, pct(t_cv_det, 0.9), od / cd);
     std::printf("    detection + tracking                          %8.3f / %6.3f %8.3f / %6.3f %8.2f\n", os,
                 pct(t_ours_sum, 0.9), cs, pct(t_cv_sum, 0.9), os / cs);
+    std::printf("    detection on pyramid level 1 (the front end)  %8.3f / %6.3f\n", pct(t_ours_det1, 0.5),
+                pct(t_ours_det1, 0.9));
+    std::printf("    detection (level 1) + tracking                %8.3f / %6.3f\n", pct(t_ours_sum1, 0.5),
+                pct(t_ours_sum1, 0.9));
     std::printf("    sfm_frontend_process (detects when < %d)      %8.3f / %6.3f\n\n", BELOW, pct(t_fe, 0.5),
                 pct(t_fe, 0.9));
 
@@ -540,6 +558,9 @@ int main(int argc, char **argv)
                 accurate && not_slower ? "yes" : "NO");
     std::printf("  budget: detection + tracking of 64 features at %dx%d under 2 ms median: %s (%.3f ms)\n", W, H,
                 budget ? "met" : "NOT met", os);
+    const double os1 = pct(t_ours_sum1, 0.5);
+    std::printf("  budget: detection on pyramid level 1 (what the front end does at 640x480) + tracking under 2 ms "
+                "median: %s (%.3f ms)\n", os1 < 2.0 ? "met" : "NOT met", os1);
     const double fe_med = pct(t_fe, 0.5);
     std::printf("  budget: sfm_frontend_process per frame (tracking, detection only when < %d tracks) under 2 ms "
                 "median: %s (%.3f ms, p90 %.3f ms)\n",
