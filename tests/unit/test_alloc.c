@@ -7,6 +7,7 @@
 
 #include "check.h"
 #include "sfm_ekf.h"
+#include "sfm_frontend.h"
 
 extern void *__libc_malloc(size_t);
 extern void *__libc_calloc(size_t, size_t);
@@ -20,6 +21,34 @@ void *malloc(size_t n) { if (armed) heap_calls++; return __libc_malloc(n); }
 void *calloc(size_t a, size_t b) { if (armed) heap_calls++; return __libc_calloc(a, b); }
 void *realloc(void *p, size_t n) { if (armed) heap_calls++; return __libc_realloc(p, n); }
 void free(void *p) { if (armed && p) heap_calls++; __libc_free(p); }
+
+#define IW 320
+#define IH 240
+#define IF 40
+static sfm_frontend_t FE;
+static sfm_ekf_t E2;
+static uint8_t imgs[IF][IW * IH];
+static sfm_meas_t fmeas[SFM_MAX_TRACKS];
+
+/* A smooth random texture (sum of Gaussian blobs) shifted by (dx, dy). */
+static void texture(uint8_t *img, double dx, double dy)
+{
+    static double acc[IW * IH];
+    unsigned s = 77;
+    for (int i = 0; i < IW * IH; i++) acc[i] = 128.0;
+    for (int k = 0; k < 600; k++) {
+        s = s * 1664525u + 1013904223u; double bx = (s >> 8) / 16777216.0 * (IW + 80) - 40 + dx;
+        s = s * 1664525u + 1013904223u; double by = (s >> 8) / 16777216.0 * (IH + 80) - 40 + dy;
+        s = s * 1664525u + 1013904223u; double sg = 2.0 + 5.0 * ((s >> 8) / 16777216.0);
+        s = s * 1664525u + 1013904223u; double a = ((s >> 8) / 16777216.0 - 0.5) * 160.0;
+        int r = (int)(4 * sg);
+        for (int y = (int)by - r; y <= (int)by + r; y++)
+            for (int x = (int)bx - r; x <= (int)bx + r; x++)
+                if (x >= 0 && x < IW && y >= 0 && y < IH)
+                    acc[y * IW + x] += a * exp(-((x - bx) * (x - bx) + (y - by) * (y - by)) / (2 * sg * sg));
+    }
+    for (int i = 0; i < IW * IH; i++) img[i] = (uint8_t)(acc[i] < 0 ? 0 : acc[i] > 255 ? 255 : acc[i]);
+}
 
 #define NF 800
 #define NP 48
@@ -70,5 +99,28 @@ int main(void)
           "the run did not exercise switching/insertion/removal (%u %u %u)", E.st.switches, E.st.inserted, E.st.removed);
     printf("test_alloc: %ld heap calls in %d frames (switches %u, inserted %u, removed %u)\n",
            heap_calls, NF, E.st.switches, E.st.inserted, E.st.removed);
+
+    /* The per-frame image path: front end (pyramid, KLT, corners) and filter. */
+    for (int t = 0; t < IF; t++)
+        texture(imgs[t], 1.5 * t, 0.3 * t);
+    sfm_frontend_params_t fp;
+    sfm_frontend_default_params(&fp);
+    sfm_camera_t cam = { IW, IH, 250.0, 250.0, 159.5, 119.5, 0, 0, 0, 0, 0 };
+    CHECK(sfm_frontend_init(&FE, &fp, &cam) == SFM_OK, "frontend init");
+    CHECK(sfm_ekf_init(&E2, &p) == SFM_OK, "ekf init");
+    heap_calls = 0;
+    armed = 1;
+    int total = 0;
+    for (int t = 0; t < IF; t++) {
+        sfm_image_t im = { IW, IH, IW, imgs[t] };
+        int nm = 0;
+        sfm_frontend_process(&FE, &im, fmeas, SFM_MAX_TRACKS, &nm);
+        sfm_ekf_process(&E2, t / 30.0, fmeas, nm > SFM_MAX_FRAME_MEAS ? SFM_MAX_FRAME_MEAS : nm);
+        total += nm;
+    }
+    armed = 0;
+    CHECK(heap_calls == 0, "%ld heap calls in the image path", heap_calls);
+    CHECK(total > IF * 30, "front end produced too few measurements (%d)", total);
+    printf("test_alloc: %ld heap calls in %d image frames (%d measurements)\n", heap_calls, IF, total);
     return CHECK_DONE("test_alloc");
 }
