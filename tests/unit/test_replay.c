@@ -17,18 +17,6 @@
 #define DATA "tests/data/replay"
 #define MAXF 4096
 
-static int load_tum(const char *path, double (*rows)[8], int max)
-{
-    FILE *f = fopen(path, "r");
-    if (!f) return -1;
-    int n = 0;
-    while (n < max && fscanf(f, "%lf %lf %lf %lf %lf %lf %lf %lf", &rows[n][0], &rows[n][1], &rows[n][2],
-                             &rows[n][3], &rows[n][4], &rows[n][5], &rows[n][6], &rows[n][7]) == 8)
-        n++;
-    fclose(f);
-    return n;
-}
-
 static int run(const char *cmd, char *out, size_t outlen)
 {
     char full[2048];
@@ -59,9 +47,9 @@ int main(int argc, char **argv)
     CHECK(rc == 0, "sfm tracks failed (%d): %s", rc, out);
     char path[1200];
     snprintf(path, sizeof path, "%s/out.tum", tmp);
-    int n = load_tum(path, est, MAXF);
-    int ne = load_tum(DATA "/expected.tum", exp_, MAXF);
-    int ng = load_tum(DATA "/groundtruth.tum", gt, MAXF);
+    int n = test_load_tum(path, est, MAXF);
+    int ne = test_load_tum(DATA "/expected.tum", exp_, MAXF);
+    int ng = test_load_tum(DATA "/groundtruth.tum", gt, MAXF);
     CHECK(n == 150 && ne == 150 && ng == 150, "pose counts %d %d %d (150 frames)", n, ne, ng);
     double dmax = 0.0, se = 0.0;
     for (int i = 0; i < n && i < ne && i < ng; i++) {

@@ -17,26 +17,6 @@
 
 #define RENDER_ARGS "--traj sideways --frames 120 --width 320 --height 240 --fx 250 --fy 250 --supersample 2 --quiet"
 
-static double json_num(const char *js, const char *key)
-{
-    char pat[128];
-    snprintf(pat, sizeof pat, "\"%s\": ", key);
-    const char *p = strstr(js, pat);
-    return p ? strtod(p + strlen(pat), NULL) : -1e300;
-}
-
-static int load_tum(const char *path, double (*rows)[8], int max)
-{
-    FILE *f = fopen(path, "r");
-    if (!f) return -1;
-    int n = 0;
-    while (n < max && fscanf(f, "%lf %lf %lf %lf %lf %lf %lf %lf", &rows[n][0], &rows[n][1], &rows[n][2],
-                             &rows[n][3], &rows[n][4], &rows[n][5], &rows[n][6], &rows[n][7]) == 8)
-        n++;
-    fclose(f);
-    return n;
-}
-
 static double est[200][8], ref[200][8];
 
 int main(int argc, char **argv)
@@ -53,12 +33,12 @@ int main(int argc, char **argv)
     FILE *f = fopen(path, "r");
     if (f) { size_t n = fread(js, 1, sizeof js - 1, f); js[n] = 0; fclose(f); }
     printf("test_replay_render: %s", js);
-    CHECK(json_num(js, "frames") == 120, "frames");
-    CHECK(json_num(js, "resets") == 0, "resets");
-    double pct = json_num(js, "ate_pct_depth");
+    CHECK(test_json_num(js, "frames") == 120, "frames");
+    CHECK(test_json_num(js, "resets") == 0, "resets");
+    double pct = test_json_num(js, "ate_pct_depth");
     CHECK(pct >= 0 && pct < 1.0, "ATE %g %% of the mean depth", pct);
     snprintf(path, sizeof path, "%s/t.tum", g_dir);
-    int n = load_tum(path, est, 200), nr = load_tum("tests/data/render_expected.tum", ref, 200);
+    int n = test_load_tum(path, est, 200), nr = test_load_tum("tests/data/render_expected.tum", ref, 200);
     CHECK(n == 120 && nr == 120, "poses %d, expected %d", n, nr);
     double d = 0.0;
     for (int i = 0; i < n && i < nr; i++)

@@ -13,14 +13,6 @@
 
 #define CUBE "/usr/share/visp-images-data/ViSP-images/cube"
 
-static double json_num(const char *js, const char *key)
-{
-    char pat[128];
-    snprintf(pat, sizeof pat, "\"%s\": ", key);
-    const char *p = strstr(js, pat);
-    return p ? strtod(p + strlen(pat), NULL) : -1e300;
-}
-
 int main(int argc, char **argv)
 {
     (void)argc;
@@ -47,8 +39,8 @@ int main(int argc, char **argv)
     FILE *f = fopen(path, "r");
     if (f) { size_t n = fread(js, 1, sizeof js - 1, f); js[n] = 0; fclose(f); }
     printf("test_visp: %s", js);
-    double frames = json_num(js, "frames"), full = json_num(js, "tracks_full_length");
-    double resets = json_num(js, "resets"), rms = json_num(js, "reprojection_rms_px");
+    double frames = test_json_num(js, "frames"), full = test_json_num(js, "tracks_full_length");
+    double resets = test_json_num(js, "resets"), rms = test_json_num(js, "reprojection_rms_px");
     CHECK(frames == 80, "frames %g", frames);
     CHECK(full >= 20, "only %g tracks survive the 80 frames", full);
     CHECK(resets == 0, "%g resets", resets);

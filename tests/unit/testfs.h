@@ -48,4 +48,26 @@ static inline int testfs_close(void)
     if (rmdir(g_dir) != 0) { perror("rmdir"); return -1; }
     return 0;
 }
+
+/* The number after "key": in a flat JSON object; -1e300 when absent. */
+static inline double test_json_num(const char *js, const char *key)
+{
+    char pat[128];
+    snprintf(pat, sizeof pat, "\"%s\": ", key);
+    const char *p = strstr(js, pat);
+    return p ? strtod(p + strlen(pat), NULL) : -1e300;
+}
+
+/* Read up to max TUM rows (t tx ty tz qx qy qz qw); -1 if unreadable. */
+static inline int test_load_tum(const char *path, double (*rows)[8], int max)
+{
+    FILE *f = fopen(path, "r");
+    if (!f) return -1;
+    int n = 0;
+    while (n < max && fscanf(f, "%lf %lf %lf %lf %lf %lf %lf %lf", &rows[n][0], &rows[n][1], &rows[n][2],
+                             &rows[n][3], &rows[n][4], &rows[n][5], &rows[n][6], &rows[n][7]) == 8)
+        n++;
+    fclose(f);
+    return n;
+}
 #endif
