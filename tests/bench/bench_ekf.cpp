@@ -25,7 +25,7 @@ static double median(std::vector<double> v)
 
 int main(int argc, char **argv)
 {
-    int reps = argc > 1 ? std::atoi(argv[1]) : 101;
+    int reps = argc > 1 ? std::atoi(argv[1]) : 301;
     std::mt19937_64 rng(11);
     std::uniform_real_distribution<double> U(-1.0, 1.0);
     std::printf("bench_ekf: one predict + update, median of %d runs (ms)\n", reps);
