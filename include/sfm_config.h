@@ -53,6 +53,21 @@
 /* Cells of the selection grid (spread over the image, paper 3.3). */
 #define SFM_MAX_GRID_CELLS 256
 
+/* ---- timing budget (ms per frame, one core of the target) ---------------
+ * Checked by `make bench`, reported by `sfm replay` on exit. The loop runs
+ * at 30 Hz: the whole frame must fit in 33.3 ms with room for the OS. */
+#define SFM_BUDGET_MS_PYRAMID 0.5
+#define SFM_BUDGET_MS_TRACK 1.5
+#define SFM_BUDGET_MS_DETECT 1.0
+#define SFM_BUDGET_MS_PREDICT 0.1
+#define SFM_BUDGET_MS_UPDATE 1.5
+#define SFM_BUDGET_MS_SUBFILTERS 0.5
+#define SFM_BUDGET_MS_FRONTEND 2.0
+#define SFM_BUDGET_MS_FILTER 2.0
+#define SFM_BUDGET_MS_FRAME 5.0
+/* Log-spaced histogram bins from 1 us to 10 s (8 per decade). */
+#define SFM_HISTO_BINS 57
+
 /* ---- simulator ------------------------------------------------------- */
 #define SFM_SIM_MAX_POINTS 4096
 

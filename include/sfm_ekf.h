@@ -39,6 +39,7 @@
 
 #include "sfm_config.h"
 #include "sfm_status.h"
+#include "sfm_timing.h"
 
 /* One measured feature in one frame. */
 typedef struct {
@@ -198,6 +199,12 @@ typedef struct {
     double nis_hist[SFM_NIS_WINDOW];
     int nis_count;
     sfm_ekf_stats_t st;
+    /* optional stage timing (set after init; NULL: off); replays of the
+     * ambiguity check are not timed per stage */
+    sfm_timing_t *timing;
+    sfm_clock_fn clock;
+    void *clock_ctx;
+    int replaying;
     /* Scratch for the update, sized at compile time. */
     int hcol[SFM_MAX_FEATURES][10];
     double hval[SFM_MEAS_MAX][10];

@@ -11,6 +11,7 @@
 #include "sfm_corners.h"
 #include "sfm_ekf.h"
 #include "sfm_klt.h"
+#include "sfm_timing.h"
 
 typedef struct {
     sfm_klt_params_t klt;
@@ -47,6 +48,10 @@ typedef struct {
     int ntr;
     uint32_t next_id;
     sfm_frontend_stats_t st;
+    /* optional stage timing (set after init; NULL: off) */
+    sfm_timing_t *timing;
+    sfm_clock_fn clock;
+    void *clock_ctx;
     /* scratch */
     float prev_pts[SFM_MAX_TRACKS][2], cur_pts[SFM_MAX_TRACKS][2];
     int status[SFM_MAX_TRACKS];

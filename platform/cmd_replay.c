@@ -24,6 +24,43 @@ static sfm_meas_t g_meas[SFM_MAX_TRACKS];
 static float g_ms[REPLAY_MAX_FRAMES];
 static double g_est[REPLAY_MAX_FRAMES][3], g_t[REPLAY_MAX_FRAMES];
 static sfm_pose_stamped_t g_gt[REPLAY_MAX_GT];
+static sfm_timing_t g_timing;
+
+static double clock_ms(void *ctx)
+{
+    (void)ctx;
+    return cli_now_ms();
+}
+
+/* The budget table: median, p99, max per stage against the budget of
+ * sfm_config.h. Histogram quantiles are bin upper edges (8 bins per decade). */
+static void print_budget(FILE *o, const sfm_timing_t *t)
+{
+    fprintf(o, "%-11s %8s %8s %8s %8s %9s\n", "stage", "median", "p99", "max", "budget", "frames");
+    for (int s = 0; s < SFM_STAGE_COUNT; s++) {
+        const sfm_histo_t *h = &t->h[s];
+        fprintf(o, "%-11s %8.3f %8.3f %8.3f %8.3f %9llu%s\n", sfm_stage_name((sfm_stage_t)s),
+                sfm_histo_quantile(h, 0.5), sfm_histo_quantile(h, 0.99), h->max_ms,
+                sfm_stage_budget_ms((sfm_stage_t)s), (unsigned long long)h->n,
+                sfm_histo_quantile(h, 0.5) > sfm_stage_budget_ms((sfm_stage_t)s) ? "  over budget" : "");
+    }
+    fprintf(o, "deadline misses %llu, dropped frames %llu (ms; replay is unpaced)\n",
+            (unsigned long long)t->deadline_misses, (unsigned long long)t->dropped_frames);
+}
+
+static void json_budget(FILE *f, const sfm_timing_t *t)
+{
+    fprintf(f, ", \"budget\": {");
+    for (int s = 0; s < SFM_STAGE_COUNT; s++) {
+        const sfm_histo_t *h = &t->h[s];
+        fprintf(f, "%s\"%s\": {\"median_ms\": %.4f, \"p99_ms\": %.4f, \"max_ms\": %.4f, \"budget_ms\": %.3f, "
+                   "\"n\": %llu}", s ? ", " : "", sfm_stage_name((sfm_stage_t)s), sfm_histo_quantile(h, 0.5),
+                sfm_histo_quantile(h, 0.99), h->max_ms, sfm_stage_budget_ms((sfm_stage_t)s),
+                (unsigned long long)h->n);
+    }
+    fprintf(f, ", \"deadline_misses\": %llu, \"dropped_frames\": %llu}", (unsigned long long)t->deadline_misses,
+            (unsigned long long)t->dropped_frames);
+}
 static double g_a[REPLAY_MAX_FRAMES][3], g_b[REPLAY_MAX_FRAMES][3];
 
 static void replay_usage(FILE *o)
@@ -130,6 +167,11 @@ int sfm_cmd_replay(int argc, char **argv)
         return EXIT_INPUT;
     }
 
+    memset(&g_timing, 0, sizeof g_timing);
+    g_fe.timing = &g_timing;
+    g_fe.clock = clock_ms;
+    g_ekf.timing = &g_timing;
+    g_ekf.clock = clock_ms;
     int nframes = sfm_sequence_count(&g_seq), rc = EXIT_OK;
     if (nframes > REPLAY_MAX_FRAMES) nframes = REPLAY_MAX_FRAMES;
     double feat_sum = 0.0, rep_sq = 0.0;
@@ -150,6 +192,7 @@ int sfm_cmd_replay(int argc, char **argv)
             s = sfm_ekf_process(&g_ekf, t, g_meas, nm);
         }
         g_ms[i] = (float)(cli_now_ms() - t0);
+        sfm_histo_add(&g_timing.h[SFM_STAGE_FRAME], (double)g_ms[i]);
         if (s != SFM_OK) {
             fprintf(stderr, "sfm: %s: frame %d: %s\n", seq_path, i, sfm_status_str(s));
             rc = EXIT_INPUT;
@@ -236,10 +279,13 @@ int sfm_cmd_replay(int argc, char **argv)
                                "\"ate_pct_depth\": %.4f", n, ate, s, depth, depth > 0 ? 100.0 * ate / depth : NAN);
                 }
             }
+            json_budget(f, &g_timing);
             fprintf(f, "}\n");
             if (cli_close_out(f) != 0) rc = EXIT_OUTPUT;
         }
     }
+    if (done > 0)
+        print_budget(stderr, &g_timing);
     sfm_sequence_close(&g_seq);
     return rc;
 }

@@ -969,6 +969,17 @@ static void ekf_reset(sfm_ekf_t *e)
 
 /* ---- the per-frame pipeline ---------------------------------------------- */
 
+static double ekf_now(const sfm_ekf_t *e)
+{
+    return e->timing && e->clock && !e->replaying ? e->clock(e->clock_ctx) : 0.0;
+}
+
+static void ekf_mark(sfm_ekf_t *e, sfm_stage_t s, double t0)
+{
+    if (e->timing && e->clock && !e->replaying)
+        sfm_histo_add(&e->timing->h[s], e->clock(e->clock_ctx) - t0);
+}
+
 /* One frame of the filter, after the input has been validated. */
 static void ekf_frame(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
 {
@@ -986,7 +997,9 @@ static void ekf_frame(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
         return;
     }
 
+    double t0 = ekf_now(e);
     sfm_ekf_predict(e);                                     /* (8) */
+    ekf_mark(e, SFM_STAGE_PREDICT, t0);
 
     /* Associate by id; features not seen are occluded (3.1). */
     for (int k = 0; k < e->nf; k++) {
@@ -1003,8 +1016,10 @@ static void ekf_frame(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
             sfm_ekf_remove_feature(e, k);
 
     int diverged = 0;
+    t0 = ekf_now(e);
     if (sfm_ekf_update(e, m) != SFM_OK)                     /* (9)-(11) */
         diverged = SFM_RESET_NUMERIC;
+    ekf_mark(e, SFM_STAGE_UPDATE, t0);
     /* Features the update found behind the camera or gated too often. */
     for (int k = e->nf - 1; k >= 0; k--)
         if (e->f[k].meas == -2)
@@ -1021,7 +1036,9 @@ static void ekf_frame(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
 
     if (!diverged) {
         int age = (int)e->st.frames - e->st.last_reset_frame;
+        t0 = ekf_now(e);
         ekf_subfilters_step(e, m, nm, age > e->p.transient_frames);   /* (12)-(13), (4) */
+        ekf_mark(e, SFM_STAGE_SUBFILTERS, t0);
         e->nis_hist[e->nis_count % SFM_NIS_WINDOW] = e->st.nis;
         e->nis_count++;
         int w = e->nis_count < SFM_NIS_WINDOW ? e->nis_count : SFM_NIS_WINDOW;
@@ -1055,18 +1072,24 @@ static void ekf_frame(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
 static double ekf_replay(sfm_ekf_t *e, const double *rho0)
 {
     double total = 0.0;
+    e->replaying = 1;
     e->st.frames = (uint64_t)e->buf_frame0;
     ekf_clear_filter(e);
     e->st.frames++;
-    if (ekf_start(e, e->buf_m[0], e->buf_n[0], rho0) != SFM_OK)
+    if (ekf_start(e, e->buf_m[0], e->buf_n[0], rho0) != SFM_OK) {
+        e->replaying = 0;
         return INFINITY;
+    }
     for (int k = 1; k < e->buf_count; k++) {
         uint32_t resets = e->st.resets;
         ekf_frame(e, e->buf_m[k], e->buf_n[k]);
-        if (e->st.resets != resets)
+        if (e->st.resets != resets) {
+            e->replaying = 0;
             return INFINITY;
+        }
         total += e->st.nis * 2.0 * e->st.n_measured;
     }
+    e->replaying = 0;
     return total;
 }
 
@@ -1191,11 +1214,13 @@ sfm_status_t sfm_ekf_process(sfm_ekf_t *e, double t_s, const sfm_meas_t *m, int 
     e->t_last = t_s;
     int was_init = e->st.initialized;
     uint32_t resets = e->st.resets;
+    double t_filter = ekf_now(e);
     ekf_frame(e, m, nm);
     if (!e->p.necker_check) {
         if (e->p.fix_ref_directions == SFM_GAUGE_DEFERRED && e->st.initialized && !e->dirs_fixed &&
             (int)e->st.frames - e->st.last_reset_frame > e->p.transient_frames)
             ekf_fix_directions(e);
+        ekf_mark(e, SFM_STAGE_FILTER, t_filter);
         return SFM_OK;
     }
     /* Buffer the transient's measurements for the ambiguity check. */
@@ -1217,5 +1242,6 @@ sfm_status_t sfm_ekf_process(sfm_ekf_t *e, double t_s, const sfm_meas_t *m, int 
                 ekf_fix_directions(e);
         }
     }
+    ekf_mark(e, SFM_STAGE_FILTER, t_filter);
     return SFM_OK;
 }

@@ -31,6 +31,17 @@ sfm_status_t sfm_frontend_init(sfm_frontend_t *f, const sfm_frontend_params_t *p
     return sfm_corners_init(&f->corners, &p->corners);
 }
 
+static double fe_now(const sfm_frontend_t *f)
+{
+    return f->timing && f->clock ? f->clock(f->clock_ctx) : 0.0;
+}
+
+static void fe_mark(sfm_frontend_t *f, sfm_stage_t s, double t0)
+{
+    if (f->timing && f->clock)
+        sfm_histo_add(&f->timing->h[s], f->clock(f->clock_ctx) - t0);
+}
+
 /* Pixel to the filter's measurement: undistorted normalized coordinates
  * scaled to the nominal focal fx (the filter has one focal; fy/fx is
  * folded into y), and the tracker's pixel covariance as an isotropic
@@ -57,9 +68,11 @@ sfm_status_t sfm_frontend_process(sfm_frontend_t *f, const sfm_image_t *img, sfm
     if (!f || !img || !out || !n_out || max_out < 1)
         return SFM_E_ARG;
     *n_out = 0;
+    double t_start = fe_now(f), t0 = t_start;
     sfm_status_t s = sfm_klt_push(&f->klt, img);
     if (s != SFM_OK)
         return s;
+    fe_mark(f, SFM_STAGE_PYRAMID, t0);
     f->st.frames++;
     /* Track what we have. */
     if (f->ntr > 0) {
@@ -67,9 +80,11 @@ sfm_status_t sfm_frontend_process(sfm_frontend_t *f, const sfm_image_t *img, sfm
             f->prev_pts[i][0] = f->tr[i].u;
             f->prev_pts[i][1] = f->tr[i].v;
         }
+        t0 = fe_now(f);
         s = sfm_klt_track(&f->klt, (const float (*)[2])f->prev_pts, f->cur_pts, f->ntr, 0, f->status, f->cov);
         if (s != SFM_OK)
             return s;
+        fe_mark(f, SFM_STAGE_TRACK, t0);
         int k = 0;
         for (int i = 0; i < f->ntr; i++) {
             if (f->status[i] != SFM_KLT_TRACKED) {
@@ -94,6 +109,7 @@ sfm_status_t sfm_frontend_process(sfm_frontend_t *f, const sfm_image_t *img, sfm
         nout += to_meas(f, f->tr[i].id, f->tr[i].u, f->tr[i].v, f->cov[i], &out[nout]);
     /* Top up with new corners away from the current tracks. */
     if (f->ntr < f->p.redetect_below || f->ntr == 0) {
+        t0 = fe_now(f);
         const sfm_pyramid_t *py = sfm_klt_current(&f->klt);
         int lv = img->width >= f->p.detect_min_width ? f->p.detect_level : 0;
         if (lv >= py->levels) lv = py->levels - 1;
@@ -120,6 +136,7 @@ sfm_status_t sfm_frontend_process(sfm_frontend_t *f, const sfm_image_t *img, sfm
             f->newc[i].x *= sc;
             f->newc[i].y *= sc;
         }
+        fe_mark(f, SFM_STAGE_DETECT, t0);
         /* strongest first: on the first frame it becomes the scale reference */
         for (int i = 1; i < nc; i++)
             for (int j = i; j > 0 && f->newc[j].score > f->newc[j - 1].score; j--) {
@@ -141,6 +158,7 @@ sfm_status_t sfm_frontend_process(sfm_frontend_t *f, const sfm_image_t *img, sfm
     }
     f->st.n_tracks = f->ntr;
     *n_out = nout;
+    fe_mark(f, SFM_STAGE_FRONTEND, t_start);
     return SFM_OK;
 }
 
