@@ -23,12 +23,14 @@ LDLIBS  := -lm
 
 CORE_SRC := $(wildcard src/*.c)
 CORE_OBJ := $(patsubst src/%.c,$(BUILD)/core/%.o,$(CORE_SRC))
-PLAT_SRC := $(filter-out platform/sfm_main.c,$(wildcard platform/*.c))
+# mavlink_out.c and transport.c join once the MAVLink headers are generated (issue 4)
+PLAT_PENDING := platform/mavlink_out.c platform/transport.c
+PLAT_SRC := $(filter-out platform/sfm_main.c $(PLAT_PENDING),$(wildcard platform/*.c))
 PLAT_OBJ := $(patsubst platform/%.c,$(BUILD)/plat/%.o,$(PLAT_SRC))
 LIB      := $(BUILD)/libsfm.a
 PLIB     := $(BUILD)/libsfmplat.a
 
-UNIT_C   := $(wildcard tests/unit/test_*.c)
+UNIT_C   := $(filter-out tests/unit/test_mavlink.c,$(wildcard tests/unit/test_*.c))
 UNIT_BIN := $(patsubst tests/unit/%.c,$(BUILD)/tests/%,$(UNIT_C))
 ORACLE_OBJ := $(BUILD)/oracle/sfm_oracle.o
 

@@ -1,6 +1,7 @@
 /* cmd_replay.c - `sfm replay SEQUENCE ...`: the front end and the filter on
  * a recorded or rendered image sequence, through the same per-frame code
  * (sfm_frontend_process, sfm_ekf_process) the live loop uses. */
+#include <errno.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -11,6 +12,7 @@
 #include "sfm_camera_yaml.h"
 #include "sfm_ekf.h"
 #include "sfm_frontend.h"
+#include "sfm_loop.h"
 #include "sfm_runconfig.h"
 #include "sfm_sequence.h"
 
@@ -34,7 +36,7 @@ static double clock_ms(void *ctx)
 
 /* The budget table: median, p99, max per stage against the budget of
  * sfm_config.h. Histogram quantiles are bin upper edges (8 bins per decade). */
-static void print_budget(FILE *o, const sfm_timing_t *t)
+static void print_budget(FILE *o, const sfm_timing_t *t, int paced)
 {
     fprintf(o, "%-11s %8s %8s %8s %8s %9s\n", "stage", "median", "p99", "max", "budget", "frames");
     for (int s = 0; s < SFM_STAGE_COUNT; s++) {
@@ -44,8 +46,9 @@ static void print_budget(FILE *o, const sfm_timing_t *t)
                 sfm_stage_budget_ms((sfm_stage_t)s), (unsigned long long)h->n,
                 sfm_histo_quantile(h, 0.5) > sfm_stage_budget_ms((sfm_stage_t)s) ? "  over budget" : "");
     }
-    fprintf(o, "deadline misses %llu, dropped frames %llu (ms; replay is unpaced)\n",
-            (unsigned long long)t->deadline_misses, (unsigned long long)t->dropped_frames);
+    fprintf(o, "deadline misses %llu, dropped frames %llu (times in ms; %s)\n",
+            (unsigned long long)t->deadline_misses, (unsigned long long)t->dropped_frames,
+            paced ? "paced at the frame timestamps" : "unpaced replay");
 }
 
 static void json_budget(FILE *f, const sfm_timing_t *t)
@@ -68,6 +71,9 @@ static void replay_usage(FILE *o)
     fprintf(o,
         "usage: sfm replay SEQUENCE --trajectory OUT.tum [--camera CAM.yaml] [--config CONF.yaml] [--points OUT.ply]\n"
         "                  [--tracks OUT.csv] [--summary-json S.json] [--features N] [--sigma-px S]\n"
+        "                  [--realtime] [--rt-priority P] [--mlock]\n"
+        "--realtime paces frames at their timestamps on an absolute clock (the live loop's\n"
+        "timing); the estimates are bit-identical to the unpaced replay.\n"
         "SEQUENCE: a folder of PGM/PNG images (optional times.txt, camera.yaml), a EuRoC ASL\n"
         "folder (mav0/cam0) or a TUM folder (rgb.txt). Every frame gets a pose (TUM, camera-to-\n"
         "world, world = the first camera). With ground truth beside the sequence the summary has\n"
@@ -100,11 +106,19 @@ int sfm_cmd_replay(int argc, char **argv)
 {
     const char *seq_path = NULL, *cam_path = NULL, *traj_path = NULL, *pts_path = NULL, *tracks_path = NULL,
                *sum_path = NULL, *conf_path = NULL;
-    double sigma_px = -1.0, feat = -1.0;
+    double sigma_px = -1.0, feat = -1.0, rt_prio = 0;
+    int realtime = 0, lock_mem = 0;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!strcmp(a, "--help") || !strcmp(a, "-h")) { replay_usage(stdout); return EXIT_OK; }
         else if (!strcmp(a, "--camera")) { if (!v) return usage_err("%s needs a value", a); cam_path = v; i++; }
+        else if (!strcmp(a, "--realtime")) realtime = 1;
+        else if (!strcmp(a, "--mlock")) lock_mem = 1;
+        else if (!strcmp(a, "--rt-priority")) {
+            if (!v || !cli_parse_pos(v, &rt_prio) || rt_prio > 99 || rt_prio != (int)rt_prio)
+                return usage_err("--rt-priority needs an integer from 1 to 99", "");
+            i++;
+        }
         else if (!strcmp(a, "--config")) { if (!v) return usage_err("%s needs a value", a); conf_path = v; i++; }
         else if (!strcmp(a, "--trajectory")) { if (!v) return usage_err("%s needs a value", a); traj_path = v; i++; }
         else if (!strcmp(a, "--points")) { if (!v) return usage_err("%s needs a value", a); pts_path = v; i++; }
@@ -172,7 +186,12 @@ int sfm_cmd_replay(int argc, char **argv)
     g_fe.clock = clock_ms;
     g_ekf.timing = &g_timing;
     g_ekf.clock = clock_ms;
+    if ((rt_prio > 0 || lock_mem) && sfm_loop_realtime((int)rt_prio, lock_mem) != 0)
+        fprintf(stderr, "sfm: warning: real-time scheduling or mlockall refused (%s); running without\n",
+                strerror(errno));
+    sfm_loop_t loop;
     int nframes = sfm_sequence_count(&g_seq), rc = EXIT_OK;
+    double t_first = 0.0;
     if (nframes > REPLAY_MAX_FRAMES) nframes = REPLAY_MAX_FRAMES;
     double feat_sum = 0.0, rep_sq = 0.0;
     long rep_n = 0;
@@ -183,6 +202,14 @@ int sfm_cmd_replay(int argc, char **argv)
             fprintf(stderr, "sfm: %s\n", err);
             rc = EXIT_INPUT;
             break;
+        }
+        if (realtime) {
+            if (i == 0) {
+                t_first = t;
+                sfm_loop_start(&loop, 1.0 / 30.0);
+            } else if (sfm_loop_wait_until(&loop, t - t_first)) {
+                g_timing.deadline_misses++;
+            }
         }
         double t0 = cli_now_ms();
         int nm = 0;
@@ -285,7 +312,7 @@ int sfm_cmd_replay(int argc, char **argv)
         }
     }
     if (done > 0)
-        print_budget(stderr, &g_timing);
+        print_budget(stderr, &g_timing, realtime);
     sfm_sequence_close(&g_seq);
     return rc;
 }
