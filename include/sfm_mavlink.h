@@ -4,9 +4,10 @@
  * ODOMETRY (#331) of the common dialect, a camera-to-FRD frame helper and a
  * parser wrapper for the bytes that come back from the flight controller.
  *
- * This header does not include the MAVLink headers: those are generated at
+ * The MAVLink headers are generated at
  * build time by tools/gen_mavlink.sh (pymavlink's mavgen, never written by
- * hand) into build/mavlink and only platform/mavlink_out.c includes them.
+ * hand) into build/mavlink; by default this header does not need them (see
+ * SFM_MAVLINK_GENERATED at the end).
  * Every encoder writes one complete MAVLink 2 frame (magic 0xFD, CRC with
  * the message's CRC_EXTRA, unsigned) into buf and returns its length, or 0
  * when cap is too small (nothing written then; *seq is left unchanged).
@@ -101,4 +102,22 @@ void sfm_mavlink_rx_init(sfm_mavlink_rx_t *rx, uint8_t chan);
 int sfm_mavlink_parse(sfm_mavlink_rx_t *rx, const uint8_t *buf, size_t n,
                       void (*on_msg)(uint32_t msgid, uint8_t sysid, uint8_t compid, void *user),
                       void *user);
+
+/* The wrapper for the generated headers (build/mavlink, -Ibuild/mavlink):
+ * define SFM_MAVLINK_GENERATED before including this header to get the
+ * generated MAVLink API as well, with the warnings that it would raise under
+ * this project's flags silenced for the include only. */
+#ifdef SFM_MAVLINK_GENERATED
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wconversion"
+#pragma GCC diagnostic ignored "-Wfloat-conversion"
+#pragma GCC diagnostic ignored "-Wsign-conversion"
+#pragma GCC diagnostic ignored "-Wshadow"
+#pragma GCC diagnostic ignored "-Wcast-align"
+#pragma GCC diagnostic ignored "-Wunused-parameter"
+#pragma GCC diagnostic ignored "-Wpedantic"
+#pragma GCC diagnostic ignored "-Waddress-of-packed-member"
+#include "common/mavlink.h"
+#pragma GCC diagnostic pop
+#endif
 #endif

@@ -1,23 +1,11 @@
 /* mavlink_out.c - MAVLink 2 encoders, frame helper and parser wrapper (see
  * include/sfm_mavlink.h). The MAVLink headers are generated at build time by
  * tools/gen_mavlink.sh into build/mavlink (compile with -Ibuild/mavlink). */
-#include "sfm_mavlink.h"
-
 #include <math.h>
 #include <string.h>
 
-/* The generated headers are not written to this project's warning flags:
- * silence them for the include only. */
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wconversion"
-#pragma GCC diagnostic ignored "-Wsign-conversion"
-#pragma GCC diagnostic ignored "-Wshadow"
-#pragma GCC diagnostic ignored "-Wcast-align"
-#pragma GCC diagnostic ignored "-Wunused-parameter"
-#pragma GCC diagnostic ignored "-Wpedantic"
-#pragma GCC diagnostic ignored "-Waddress-of-packed-member"
-#include "common/mavlink.h"
-#pragma GCC diagnostic pop
+#define SFM_MAVLINK_GENERATED /* include the generated headers through the wrapper */
+#include "sfm_mavlink.h"
 
 _Static_assert(SFM_MAVLINK_MAX_FRAME <= MAVLINK_MAX_PACKET_LEN, "frame size");
 _Static_assert(SFM_MAVLINK_COMP_VIO == MAV_COMP_ID_VISUAL_INERTIAL_ODOMETRY, "VIO component id");
