@@ -23,19 +23,21 @@ LDLIBS  := -lm
 
 CORE_SRC := $(wildcard src/*.c)
 CORE_OBJ := $(patsubst src/%.c,$(BUILD)/core/%.o,$(CORE_SRC))
-# mavlink_out.c and transport.c join once the MAVLink headers are generated (issue 4)
-PLAT_PENDING := platform/mavlink_out.c platform/transport.c
-PLAT_SRC := $(filter-out platform/sfm_main.c $(PLAT_PENDING),$(wildcard platform/*.c))
+PLAT_SRC := $(filter-out platform/sfm_main.c,$(wildcard platform/*.c))
 PLAT_OBJ := $(patsubst platform/%.c,$(BUILD)/plat/%.o,$(PLAT_SRC))
 LIB      := $(BUILD)/libsfm.a
 PLIB     := $(BUILD)/libsfmplat.a
 
-UNIT_C   := $(filter-out tests/unit/test_mavlink.c,$(wildcard tests/unit/test_*.c))
+UNIT_C   := $(wildcard tests/unit/test_*.c)
 UNIT_BIN := $(patsubst tests/unit/%.c,$(BUILD)/tests/%,$(UNIT_C))
 ORACLE_OBJ := $(BUILD)/oracle/sfm_oracle.o
 
 VENV := $(BUILD)/venv
 PY   := $(VENV)/bin/python
+
+# MAVLink 2 C headers, generated at build time by pymavlink's mavgen (common dialect).
+MAVLINK_DIR := $(BUILD)/mavlink
+MAVLINK_H   := $(MAVLINK_DIR)/common/mavlink.h
 
 .PHONY: all deps test bench demo results clean venv
 all: $(LIB) $(PLIB) $(BUILD)/sfm-sim $(BUILD)/sfm $(BUILD)/sfm-render $(UNIT_BIN) $(BUILD)/tests/test_oracle $(BUILD)/tests/test_oracle_selfcheck $(BUILD)/bench_ekf
@@ -86,6 +88,12 @@ $(BUILD)/tests/test_oracle: tests/oracle/test_oracle.cpp $(ORACLE_OBJ) $(LIB)
 	$(CXX) $(CXXFLAGS) -Itests/oracle $< $(ORACLE_OBJ) $(LIB) -o $@
 $(BUILD)/bench_ekf: tests/bench/bench_ekf.cpp $(ORACLE_OBJ) $(LIB)
 	$(CXX) $(CXXFLAGS) -Itests/oracle $< $(ORACLE_OBJ) $(LIB) -o $@
+
+$(MAVLINK_H): tools/gen_mavlink.sh $(VENV)/.ok
+	sh tools/gen_mavlink.sh $(MAVLINK_DIR) $(PY)
+	touch $@
+$(BUILD)/plat/mavlink_out.o $(BUILD)/tests/test_mavlink: CFLAGS_PLAT += -I$(MAVLINK_DIR)
+$(BUILD)/plat/mavlink_out.o $(BUILD)/tests/test_mavlink: $(MAVLINK_H)
 
 test: deps all
 	@sh tests/run.sh $(BUILD)
