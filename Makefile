@@ -95,7 +95,7 @@ $(MAVLINK_H): tools/gen_mavlink.sh $(VENV)/.ok
 $(BUILD)/plat/mavlink_out.o $(BUILD)/tests/test_mavlink: CFLAGS_PLAT += -I$(MAVLINK_DIR)
 $(BUILD)/plat/mavlink_out.o $(BUILD)/tests/test_mavlink: $(MAVLINK_H)
 
-test: deps all
+test: deps all venv
 	@sh tests/run.sh $(BUILD)
 
 # OpenCV is only needed for the front-end comparison (make bench), not for make test.

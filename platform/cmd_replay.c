@@ -13,6 +13,8 @@
 #include "sfm_ekf.h"
 #include "sfm_frontend.h"
 #include "sfm_loop.h"
+#include "sfm_mavlink.h"
+#include "sfm_transport.h"
 #include "sfm_runconfig.h"
 #include "sfm_sequence.h"
 
@@ -27,6 +29,73 @@ static float g_ms[REPLAY_MAX_FRAMES];
 static double g_est[REPLAY_MAX_FRAMES][3], g_t[REPLAY_MAX_FRAMES];
 static sfm_pose_stamped_t g_gt[REPLAY_MAX_GT];
 static sfm_timing_t g_timing;
+static sfm_transport_t g_tx;
+
+/* Forward-looking mount: camera z forward = body x, camera x right = body y,
+ * camera y down = body z (X_b = R_bc X_c). */
+static const double k_R_bc[9] = { 0, 0, 1, 1, 0, 0, 0, 1, 0 };
+static const double k_p_bc[3] = { 0, 0, 0 };
+
+/* One ODOMETRY for this frame: pose of the body in the local FRD frame (the
+ * body at the first frame), velocity by finite difference of consecutive
+ * positions (in the body frame), pose covariance from the filter rotated
+ * into FRD, reset counter and quality (-1 while not initialized). */
+static void send_odometry(const sfm_ekf_t *e, double t, const double R_wc[9], const double p_wc[3],
+                          double prev_p[3], double *prev_t, uint8_t *seq)
+{
+    double p[3], q[4];
+    sfm_mavlink_cam_to_frd(R_wc, p_wc, k_R_bc, k_p_bc, p, q);
+    double v_body[3], *vb = NULL;
+    if (*prev_t >= 0.0 && t > *prev_t) {
+        double vl[3], R[9];
+        for (int i = 0; i < 3; i++) vl[i] = (p[i] - prev_p[i]) / (t - *prev_t);
+        /* R_Lb from q: v_body = R_Lb^T v_local */
+        double w = q[0], x = q[1], y = q[2], z = q[3];
+        R[0] = 1 - 2 * (y * y + z * z); R[1] = 2 * (x * y - w * z); R[2] = 2 * (x * z + w * y);
+        R[3] = 2 * (x * y + w * z); R[4] = 1 - 2 * (x * x + z * z); R[5] = 2 * (y * z - w * x);
+        R[6] = 2 * (x * z - w * y); R[7] = 2 * (y * z + w * x); R[8] = 1 - 2 * (x * x + y * y);
+        for (int i = 0; i < 3; i++) v_body[i] = R[i] * vl[0] + R[3 + i] * vl[1] + R[6 + i] * vl[2];
+        vb = v_body;
+    }
+    memcpy(prev_p, p, 3 * sizeof(double));
+    *prev_t = t;
+    double C[36], cov21[21], *cv = NULL;
+    if (e->st.initialized) {
+        /* [p; theta] in the first camera's frame -> FRD: both blocks by R_bc */
+        sfm_ekf_pose_cov(e, C);
+        double M[36], T[36];
+        memset(M, 0, sizeof M);
+        for (int b = 0; b < 2; b++)
+            for (int i = 0; i < 3; i++)
+                for (int j = 0; j < 3; j++) M[(b * 3 + i) * 6 + b * 3 + j] = k_R_bc[i * 3 + j];
+        for (int i = 0; i < 6; i++)
+            for (int j = 0; j < 6; j++) {
+                double acc = 0.0;
+                for (int k = 0; k < 6; k++) acc += M[i * 6 + k] * C[k * 6 + j];
+                T[i * 6 + j] = acc;
+            }
+        int n = 0;
+        for (int i = 0; i < 6; i++)
+            for (int j = i; j < 6; j++) {
+                double acc = 0.0;
+                for (int k = 0; k < 6; k++) acc += T[i * 6 + k] * M[j * 6 + k];
+                cov21[n++] = acc;
+            }
+        cv = cov21;
+    }
+    uint8_t buf[300];
+    int8_t quality = e->st.initialized ? (int8_t)e->st.quality : (int8_t)-1;
+    size_t n = sfm_mavlink_odometry(buf, sizeof buf, 1, 0, (uint64_t)llround(t * 1e6), p, q, vb, cv, NULL,
+                                    (uint8_t)(e->st.resets & 0xff), quality, seq);
+    if (n) sfm_transport_send(&g_tx, buf, n);
+}
+
+static void send_heartbeat(const sfm_ekf_t *e, uint8_t *seq)
+{
+    uint8_t buf[64];
+    size_t n = sfm_mavlink_heartbeat(buf, sizeof buf, 1, 0, e->st.initialized ? 4 : 3, seq);
+    if (n) sfm_transport_send(&g_tx, buf, n);
+}
 
 static double clock_ms(void *ctx)
 {
@@ -71,7 +140,8 @@ static void replay_usage(FILE *o)
     fprintf(o,
         "usage: sfm replay SEQUENCE --trajectory OUT.tum [--camera CAM.yaml] [--config CONF.yaml] [--points OUT.ply]\n"
         "                  [--tracks OUT.csv] [--summary-json S.json] [--features N] [--sigma-px S]\n"
-        "                  [--realtime] [--rt-priority P] [--mlock]\n"
+        "                  [--realtime] [--rt-priority P] [--mlock] [--mavlink udp:HOST:PORT|serial:DEV:BAUD]\n"
+        "--mavlink streams HEARTBEAT (1 Hz of frame time) and one ODOMETRY per frame (MAVLink 2).\n"
         "--realtime paces frames at their timestamps on an absolute clock (the live loop's\n"
         "timing); the estimates are bit-identical to the unpaced replay.\n"
         "SEQUENCE: a folder of PGM/PNG images (optional times.txt, camera.yaml), a EuRoC ASL\n"
@@ -105,7 +175,7 @@ static int gt_index(const sfm_pose_stamped_t *gt, int n, double t, int hint)
 int sfm_cmd_replay(int argc, char **argv)
 {
     const char *seq_path = NULL, *cam_path = NULL, *traj_path = NULL, *pts_path = NULL, *tracks_path = NULL,
-               *sum_path = NULL, *conf_path = NULL;
+               *sum_path = NULL, *conf_path = NULL, *mav_spec = NULL;
     double sigma_px = -1.0, feat = -1.0, rt_prio = 0;
     int realtime = 0, lock_mem = 0;
     for (int i = 1; i < argc; i++) {
@@ -113,6 +183,7 @@ int sfm_cmd_replay(int argc, char **argv)
         if (!strcmp(a, "--help") || !strcmp(a, "-h")) { replay_usage(stdout); return EXIT_OK; }
         else if (!strcmp(a, "--camera")) { if (!v) return usage_err("%s needs a value", a); cam_path = v; i++; }
         else if (!strcmp(a, "--realtime")) realtime = 1;
+        else if (!strcmp(a, "--mavlink")) { if (!v) return usage_err("%s needs a value", a); mav_spec = v; i++; }
         else if (!strcmp(a, "--mlock")) lock_mem = 1;
         else if (!strcmp(a, "--rt-priority")) {
             if (!v || !cli_parse_pos(v, &rt_prio) || rt_prio > 99 || rt_prio != (int)rt_prio)
@@ -189,6 +260,12 @@ int sfm_cmd_replay(int argc, char **argv)
     if ((rt_prio > 0 || lock_mem) && sfm_loop_realtime((int)rt_prio, lock_mem) != 0)
         fprintf(stderr, "sfm: warning: real-time scheduling or mlockall refused (%s); running without\n",
                 strerror(errno));
+    if (mav_spec && sfm_transport_open(&g_tx, mav_spec, err, sizeof err) != 0) {
+        fprintf(stderr, "sfm: --mavlink %s: %s\n", mav_spec, err);
+        return EXIT_USAGE;
+    }
+    uint8_t mav_seq = 0;
+    double prev_p[3] = { 0, 0, 0 }, prev_t = -1.0, next_hb = 0.0;
     sfm_loop_t loop;
     int nframes = sfm_sequence_count(&g_seq), rc = EXIT_OK;
     double t_first = 0.0;
@@ -229,6 +306,15 @@ int sfm_cmd_replay(int argc, char **argv)
         sfm_ekf_pose(&g_ekf, R, p);
         cli_rot_to_quat(R, q);
         fprintf(traj, "%.9f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", t, p[0], p[1], p[2], q[0], q[1], q[2], q[3]);
+        if (mav_spec) {
+            if (i == 0) next_hb = t;
+            if (t >= next_hb) {
+                send_heartbeat(&g_ekf, &mav_seq);
+                next_hb += 1.0;
+            }
+            send_odometry(&g_ekf, t, R, p, prev_p, &prev_t, &mav_seq);
+            sfm_transport_poll(&g_tx);
+        }
         g_t[i] = t;
         memcpy(g_est[i], p, sizeof p);
         feat_sum += g_ekf.st.n_measured;
@@ -310,6 +396,12 @@ int sfm_cmd_replay(int argc, char **argv)
             fprintf(f, "}\n");
             if (cli_close_out(f) != 0) rc = EXIT_OUTPUT;
         }
+    }
+    if (mav_spec) {
+        for (int k = 0; k < 100 && sfm_transport_pending(&g_tx) > 0; k++) sfm_transport_poll(&g_tx);
+        fprintf(stderr, "sfm: mavlink %s: %llu bytes sent, %llu dropped\n", mav_spec,
+                (unsigned long long)g_tx.bytes_sent, (unsigned long long)g_tx.bytes_dropped);
+        sfm_transport_close(&g_tx);
     }
     if (done > 0)
         print_budget(stderr, &g_timing, realtime);

@@ -3,10 +3,13 @@
 # "N passed, N failed" over all checks. Exit 1 if any check or binary failed.
 B=${1:-build}
 pass=0; fail=0; bad=""
-for t in "$B"/tests/test_*; do
-    [ -x "$t" ] || continue
+for t in "$B"/tests/test_* tests/test_*.py; do
+    [ -f "$t" ] || continue
     name=$(basename "$t")
-    out=$("$t" 2>&1); rc=$?
+    case "$t" in
+        *.py) out=$("$B/venv/bin/python" "$t" "$B" 2>&1); rc=$? ;;
+        *) [ -x "$t" ] || continue; out=$("$t" 2>&1); rc=$? ;;
+    esac
     line=$(printf '%s\n' "$out" | grep -E '^[a-z_]+: [0-9]+ passed, [0-9]+ failed' | tail -n 1)
     if [ -z "$line" ]; then
         printf '%s\n' "$out" | tail -n 20

@@ -1,0 +1,64 @@
+#!/usr/bin/env python3
+"""test_mavlink_stream.py - the MAVLink stream of a replayed rendered sequence, received by a
+pymavlink client on 127.0.0.1: message ids, CRC, rates, frames, quaternion normalization, and
+positions equal to the written trajectory (camera-to-FRD axis change applied).
+
+    build/venv/bin/python tests/test_mavlink_stream.py build
+Prints "test_mavlink_stream: N passed, N failed"."""
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+B = sys.argv[1] if len(sys.argv) > 1 else "build"
+ok = fail = 0
+
+
+def check(cond, msg):
+    global ok, fail
+    if cond:
+        ok += 1
+    else:
+        fail += 1
+        print("FAIL", msg)
+
+
+with tempfile.TemporaryDirectory() as d:
+    N = 60
+    subprocess.run([f"{B}/sfm-render", "--out", f"{d}/seq", "--traj", "hover", "--frames", str(N), "--width", "320",
+                    "--height", "240", "--fx", "250", "--fy", "250", "--supersample", "1", "--quiet"], check=True)
+    port = 20000 + os.getpid() % 20000
+    client = subprocess.Popen([sys.executable, os.path.join(os.path.dirname(__file__), "mavlink_client.py"),
+                               "--listen", f"127.0.0.1:{port}", "--seconds", "30", "--count", str(N),
+                               "--out", f"{d}/rx.json"], stdout=subprocess.DEVNULL)
+    time.sleep(1.0)  # the client binds first
+    t0 = time.monotonic()
+    r = subprocess.run([f"{B}/sfm", "replay", f"{d}/seq", "--trajectory", f"{d}/t.tum", "--realtime",
+                        "--mavlink", f"udp:127.0.0.1:{port}"], stderr=subprocess.PIPE, text=True)
+    check(r.returncode == 0, "replay failed: " + r.stderr[-500:])
+    client.wait(timeout=60)
+    rx = json.load(open(f"{d}/rx.json"))
+    traj = [list(map(float, l.split())) for l in open(f"{d}/t.tum")]
+    counts = {int(k): v for k, v in rx["counts"].items()}
+    print("test_mavlink_stream: received", counts, "crc errors", rx["crc_errors"], "odometry rate %.1f Hz"
+          % rx["odometry_rate_hz"], "first heartbeat %.2f s" % rx["first_heartbeat_s"])
+    check(counts.get(331, 0) == N, f"{counts.get(331, 0)} ODOMETRY for {N} frames")
+    check(counts.get(0, 0) >= 2, f"{counts.get(0, 0)} HEARTBEATs over {N / 30:.1f} s")
+    check(rx["crc_errors"] == 0, "CRC errors")
+    check(rx["first_heartbeat_s"] is not None and rx["first_heartbeat_s"] < 1.0 + 1.0, "first HEARTBEAT late")
+    check(25.0 <= rx["odometry_rate_hz"] <= 35.0, "ODOMETRY rate %.1f Hz (paced at 30)" % rx["odometry_rate_hz"])
+    check(rx["frame_ids"] == [20] and rx["child_frame_ids"] == [12], "frames %s / %s (LOCAL_FRD 20, BODY_FRD 12)"
+          % (rx["frame_ids"], rx["child_frame_ids"]))
+    check(rx["max_quat_norm_error"] < 1e-6, "quaternion not normalized")
+    # positions: FRD = (cam z, cam x, cam y) of the camera-to-first-camera trajectory
+    worst, bad_time = 0.0, 0
+    for (tu, x, y, z, q), row in zip(rx["positions"], traj):
+        bad_time += abs(tu * 1e-6 - row[0]) >= 1e-6
+        worst = max(worst, abs(x - row[3]), abs(y - row[1]), abs(z - row[2]))
+    check(bad_time == 0, f"{bad_time} ODOMETRY time_usec differ from the frame timestamps")
+    print("test_mavlink_stream: max |ODOMETRY position - trajectory (FRD)| = %.2e" % worst)
+    check(len(rx["positions"]) == N and worst < 1e-5, "positions differ from the trajectory by %g" % worst)
+print(f"test_mavlink_stream: {ok} passed, {fail} failed")
+sys.exit(1 if fail else 0)
