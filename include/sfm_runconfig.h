@@ -1,8 +1,19 @@
-/* sfm_runconfig.h - the YAML run configuration (libyaml). Sections:
- *   estimator: any sfm_ekf_params_t field by name (see sfm_ekf_params_set)
- *   frontend:  features, redetect_below, sigma_px, min_sigma_px, klt_win,
- *              klt_levels, klt_max_iter, klt_eps, klt_max_residual,
- *              klt_fb_threshold, corner_quality, corner_min_distance
+/* sfm_runconfig.h - the YAML run configuration (libyaml), one file for the
+ * live program and replay. Sections and keys (all optional; defaults in
+ * sfm_runconfig_default; tools/sfm-rpi-example.yaml is a commented example):
+ *   camera:     device, pixel_format (GREY|YUYV|UYVY), width, height, fps,
+ *               calibration (ROS camera_info or EuRoC sensor.yaml path)
+ *   extrinsics: R_bc (9 numbers, row-major, X_body = R_bc X_cam + p_bc), p_bc (3, m)
+ *   estimator:  any sfm_ekf_params_t field by name (see sfm_ekf_params_set)
+ *   frontend:   features, redetect_below, sigma_px, min_sigma_px, klt_win,
+ *               klt_levels, klt_max_iter, klt_eps, klt_max_residual,
+ *               klt_fb_threshold, corner_quality, corner_min_distance
+ *   mavlink:    endpoint (udp:HOST:PORT | udpin:PORT | serial:DEV:BAUD),
+ *               sysid, compid, message (odometry | vision_position_estimate)
+ *   gpio:       chip, cycle_line, led_line, trigger_line (-1: unused),
+ *               optional (true: a missing chip or busy line is a warning)
+ *   apriltag:   family, size (m), id (-1: any)
+ *   scale:      source (none | reference_depth | apriltag), reference_depth (m)
  * Unknown sections or keys, wrong types and out-of-range values are errors
  * naming the file, line and key. */
 #ifndef SFM_RUNCONFIG_H
@@ -13,10 +24,29 @@
 #include "sfm_ekf.h"
 #include "sfm_frontend.h"
 
+#define SFM_RUNCONFIG_STR 256
+
 typedef struct {
     sfm_ekf_params_t ekf;
     sfm_frontend_params_t fe;
-    double sigma_px;         /* measurement noise, pixels (sets ekf.meas_var with the focal) */
+    double sigma_px;                       /* measurement noise, pixels */
+    char camera_device[SFM_RUNCONFIG_STR];
+    char pixel_format[8];                  /* GREY, YUYV, UYVY */
+    int width, height;                     /* pixels */
+    double fps;                            /* frames per second */
+    char calibration[SFM_RUNCONFIG_STR];   /* path, "" for none */
+    double R_bc[9], p_bc[3];               /* camera-to-body, body FRD, metres */
+    char mavlink_endpoint[SFM_RUNCONFIG_STR];
+    int sysid, compid;
+    char mavlink_message[32];              /* odometry | vision_position_estimate */
+    char gpio_chip[SFM_RUNCONFIG_STR];
+    int gpio_cycle_line, gpio_led_line, gpio_trigger_line;
+    int gpio_optional;
+    char tag_family[32];
+    double tag_size;                       /* m, black square edge */
+    int tag_id;
+    char scale_source[32];                 /* none | reference_depth | apriltag */
+    double reference_depth;                /* m */
 } sfm_runconfig_t;
 
 void sfm_runconfig_default(sfm_runconfig_t *c);

@@ -14,7 +14,73 @@ void sfm_runconfig_default(sfm_runconfig_t *c)
     sfm_ekf_default_params(&c->ekf);
     sfm_frontend_default_params(&c->fe);
     c->sigma_px = 0.5;
+    snprintf(c->camera_device, sizeof c->camera_device, "/dev/video0");
+    snprintf(c->pixel_format, sizeof c->pixel_format, "YUYV");
+    c->width = 640;
+    c->height = 480;
+    c->fps = 30.0;
+    /* forward-looking camera: cam z -> body x, cam x -> body y, cam y -> body z */
+    static const double R[9] = { 0, 0, 1, 1, 0, 0, 0, 1, 0 };
+    memcpy(c->R_bc, R, sizeof R);
+    snprintf(c->mavlink_endpoint, sizeof c->mavlink_endpoint, "udp:127.0.0.1:14550");
+    c->sysid = 1;
+    c->compid = 197;
+    snprintf(c->mavlink_message, sizeof c->mavlink_message, "odometry");
+    c->gpio_cycle_line = c->gpio_led_line = c->gpio_trigger_line = -1;
+    snprintf(c->tag_family, sizeof c->tag_family, "tag36h11");
+    c->tag_size = 0.16;
+    c->tag_id = -1;
+    snprintf(c->scale_source, sizeof c->scale_source, "none");
+    c->reference_depth = 1.0;
 }
+
+typedef enum { K_INT, K_DBL, K_STR, K_BOOL, K_VEC } kind_t;
+typedef struct {
+    const char *sec, *key;
+    kind_t kind;
+    size_t off;       /* offset in sfm_runconfig_t */
+    double lo, hi;    /* numbers: range; strings: buffer size in lo; vectors: count in lo */
+    const char *choices;  /* strings: "a|b|c" or NULL */
+} keydef_t;
+
+#define OFF(f) offsetof(sfm_runconfig_t, f)
+static const keydef_t k_keys[] = {
+    { "camera", "device", K_STR, OFF(camera_device), SFM_RUNCONFIG_STR, 0, NULL },
+    { "camera", "pixel_format", K_STR, OFF(pixel_format), 8, 0, "GREY|YUYV|UYVY" },
+    { "camera", "width", K_INT, OFF(width), 16, SFM_MAX_IMAGE_WIDTH, NULL },
+    { "camera", "height", K_INT, OFF(height), 16, SFM_MAX_IMAGE_HEIGHT, NULL },
+    { "camera", "fps", K_DBL, OFF(fps), 1, 240, NULL },
+    { "camera", "calibration", K_STR, OFF(calibration), SFM_RUNCONFIG_STR, 0, NULL },
+    { "extrinsics", "R_bc", K_VEC, OFF(R_bc), 9, 0, NULL },
+    { "extrinsics", "p_bc", K_VEC, OFF(p_bc), 3, 0, NULL },
+    { "frontend", "sigma_px", K_DBL, OFF(sigma_px), 1e-3, 100, NULL },
+    { "frontend", "features", K_INT, OFF(fe.target), 8, SFM_MAX_TRACKS, NULL },
+    { "frontend", "redetect_below", K_INT, OFF(fe.redetect_below), 0, SFM_MAX_TRACKS, NULL },
+    { "frontend", "min_sigma_px", K_DBL, OFF(fe.min_sigma_px), 1e-3, 100, NULL },
+    { "frontend", "klt_win", K_INT, OFF(fe.klt.win), 3, SFM_KLT_MAX_WIN, NULL },
+    { "frontend", "klt_levels", K_INT, OFF(fe.klt.levels), 1, SFM_MAX_PYR_LEVELS, NULL },
+    { "frontend", "klt_max_iter", K_INT, OFF(fe.klt.max_iter), 1, 100, NULL },
+    { "frontend", "klt_eps", K_DBL, OFF(fe.klt.eps), 1e-6, 1, NULL },
+    { "frontend", "klt_max_residual", K_DBL, OFF(fe.klt.max_residual), 0, 255, NULL },
+    { "frontend", "klt_fb_threshold", K_DBL, OFF(fe.klt.fb_threshold), -1, 100, NULL },
+    { "frontend", "corner_quality", K_DBL, OFF(fe.corners.quality), 0, 1, NULL },
+    { "frontend", "corner_min_distance", K_INT, OFF(fe.corners.min_distance), 1, 200, NULL },
+    { "mavlink", "endpoint", K_STR, OFF(mavlink_endpoint), SFM_RUNCONFIG_STR, 0, NULL },
+    { "mavlink", "sysid", K_INT, OFF(sysid), 1, 255, NULL },
+    { "mavlink", "compid", K_INT, OFF(compid), 1, 255, NULL },
+    { "mavlink", "message", K_STR, OFF(mavlink_message), 32, 0, "odometry|vision_position_estimate" },
+    { "gpio", "chip", K_STR, OFF(gpio_chip), SFM_RUNCONFIG_STR, 0, NULL },
+    { "gpio", "cycle_line", K_INT, OFF(gpio_cycle_line), -1, 1023, NULL },
+    { "gpio", "led_line", K_INT, OFF(gpio_led_line), -1, 1023, NULL },
+    { "gpio", "trigger_line", K_INT, OFF(gpio_trigger_line), -1, 1023, NULL },
+    { "gpio", "optional", K_BOOL, OFF(gpio_optional), 0, 1, NULL },
+    { "apriltag", "family", K_STR, OFF(tag_family), 32, 0, "tag36h11|tag25h9|tag16h5|tagStandard41h12" },
+    { "apriltag", "size", K_DBL, OFF(tag_size), 1e-3, 10, NULL },
+    { "apriltag", "id", K_INT, OFF(tag_id), -1, 100000, NULL },
+    { "scale", "source", K_STR, OFF(scale_source), 32, 0, "none|reference_depth|apriltag" },
+    { "scale", "reference_depth", K_DBL, OFF(reference_depth), 1e-3, 1e4, NULL },
+};
+#define N_KEYS (sizeof k_keys / sizeof k_keys[0])
 
 static int to_number(const char *s, double *v)
 {
@@ -24,27 +90,68 @@ static int to_number(const char *s, double *v)
     return end != s && *end == 0 && errno == 0 && isfinite(*v);
 }
 
-static int set_frontend(sfm_runconfig_t *c, const char *k, double v)
+static int in_choices(const char *v, const char *choices)
 {
-    int iv = (int)v;
-    int is_int = v == floor(v) && fabs(v) < 1e6;
-#define INT_KEY(name, field) if (!strcmp(k, name)) { if (!is_int) return -1; field = iv; return 1; }
-#define DBL_KEY(name, field) if (!strcmp(k, name)) { field = v; return 1; }
-    INT_KEY("features", c->fe.target)
-    INT_KEY("redetect_below", c->fe.redetect_below)
-    DBL_KEY("sigma_px", c->sigma_px)
-    DBL_KEY("min_sigma_px", c->fe.min_sigma_px)
-    INT_KEY("klt_win", c->fe.klt.win)
-    INT_KEY("klt_levels", c->fe.klt.levels)
-    INT_KEY("klt_max_iter", c->fe.klt.max_iter)
-    DBL_KEY("klt_eps", c->fe.klt.eps)
-    DBL_KEY("klt_max_residual", c->fe.klt.max_residual)
-    DBL_KEY("klt_fb_threshold", c->fe.klt.fb_threshold)
-    DBL_KEY("corner_quality", c->fe.corners.quality)
-    INT_KEY("corner_min_distance", c->fe.corners.min_distance)
-#undef INT_KEY
-#undef DBL_KEY
+    size_t n = strlen(v);
+    for (const char *p = choices; p && *p;) {
+        const char *bar = strchr(p, '|');
+        size_t len = bar ? (size_t)(bar - p) : strlen(p);
+        if (len == n && !strncmp(p, v, n)) return 1;
+        p = bar ? bar + 1 : NULL;
+    }
     return 0;
+}
+
+#define FAIL(...) do { snprintf(err, errlen, __VA_ARGS__); return SFM_E_PARSE; } while (0)
+
+static sfm_status_t set_key(sfm_runconfig_t *c, const keydef_t *k, yaml_document_t *doc, yaml_node_t *v,
+                            const char *path, unsigned long line, char *err, size_t errlen)
+{
+    char *base = (char *)c + k->off;
+    const char *sv = v->type == YAML_SCALAR_NODE ? (const char *)v->data.scalar.value : NULL;
+    double d;
+    switch (k->kind) {
+    case K_INT:
+    case K_DBL:
+        if (!sv || !to_number(sv, &d))
+            FAIL("%s:%lu: %s.%s: expected a number", path, line, k->sec, k->key);
+        if (k->kind == K_INT && d != floor(d))
+            FAIL("%s:%lu: %s.%s: expected an integer, got %s", path, line, k->sec, k->key, sv);
+        if (d < k->lo || d > k->hi)
+            FAIL("%s:%lu: %s.%s: %g is out of range [%g, %g]", path, line, k->sec, k->key, d, k->lo, k->hi);
+        if (k->kind == K_INT) *(int *)(void *)base = (int)d;
+        else *(double *)(void *)base = d;
+        return SFM_OK;
+    case K_BOOL:
+        if (!sv || (strcmp(sv, "true") && strcmp(sv, "false")))
+            FAIL("%s:%lu: %s.%s: expected true or false", path, line, k->sec, k->key);
+        *(int *)(void *)base = !strcmp(sv, "true");
+        return SFM_OK;
+    case K_STR:
+        if (!sv)
+            FAIL("%s:%lu: %s.%s: expected a string", path, line, k->sec, k->key);
+        if (strlen(sv) >= (size_t)k->lo)
+            FAIL("%s:%lu: %s.%s: longer than %d characters", path, line, k->sec, k->key, (int)k->lo - 1);
+        if (k->choices && !in_choices(sv, k->choices))
+            FAIL("%s:%lu: %s.%s: '%s' is not one of %s", path, line, k->sec, k->key, sv, k->choices);
+        snprintf(base, (size_t)k->lo, "%s", sv);
+        return SFM_OK;
+    case K_VEC: {
+        int want = (int)k->lo, n = 0;
+        if (v->type != YAML_SEQUENCE_NODE)
+            FAIL("%s:%lu: %s.%s: expected a list of %d numbers", path, line, k->sec, k->key, want);
+        for (yaml_node_item_t *it = v->data.sequence.items.start; it < v->data.sequence.items.top; it++, n++) {
+            yaml_node_t *e = yaml_document_get_node(doc, *it);
+            if (n >= want || !e || e->type != YAML_SCALAR_NODE || !to_number((const char *)e->data.scalar.value, &d))
+                FAIL("%s:%lu: %s.%s: expected a list of %d numbers", path, line, k->sec, k->key, want);
+            ((double *)(void *)base)[n] = d;
+        }
+        if (n != want)
+            FAIL("%s:%lu: %s.%s: expected %d numbers, got %d", path, line, k->sec, k->key, want, n);
+        return SFM_OK;
+    }
+    }
+    return SFM_E_PARSE;
 }
 
 sfm_status_t sfm_runconfig_load(const char *path, sfm_runconfig_t *c, char *err, size_t errlen)
@@ -78,53 +185,65 @@ sfm_status_t sfm_runconfig_load(const char *path, sfm_runconfig_t *c, char *err,
          sp && sp < root->data.mapping.pairs.top && rc == SFM_OK; sp++) {
         yaml_node_t *sk = yaml_document_get_node(&doc, sp->key), *sv = yaml_document_get_node(&doc, sp->value);
         const char *sec = sk && sk->type == YAML_SCALAR_NODE ? (const char *)sk->data.scalar.value : "?";
-        int is_est = !strcmp(sec, "estimator"), is_fe = !strcmp(sec, "frontend");
-        if (!is_est && !is_fe) {
-            snprintf(err, errlen, "%s:%lu: unknown section '%s' (estimator, frontend)", path,
-                     (unsigned long)sk->start_mark.line + 1, sec);
+        unsigned long sline = sk ? (unsigned long)sk->start_mark.line + 1 : 0;
+        int known = !strcmp(sec, "estimator");
+        for (size_t i = 0; i < N_KEYS && !known; i++) known = !strcmp(k_keys[i].sec, sec);
+        if (!known) {
+            snprintf(err, errlen, "%s:%lu: unknown section '%s' (camera, extrinsics, estimator, frontend, mavlink, "
+                     "gpio, apriltag, scale)", path, sline, sec);
             rc = SFM_E_PARSE;
             break;
         }
         if (!sv || sv->type != YAML_MAPPING_NODE) {
-            snprintf(err, errlen, "%s:%lu: %s: expected a mapping", path, (unsigned long)sk->start_mark.line + 1, sec);
+            snprintf(err, errlen, "%s:%lu: %s: expected a mapping", path, sline, sec);
             rc = SFM_E_PARSE;
             break;
         }
-        for (yaml_node_pair_t *kp = sv->data.mapping.pairs.start; kp < sv->data.mapping.pairs.top; kp++) {
+        for (yaml_node_pair_t *kp = sv->data.mapping.pairs.start; kp < sv->data.mapping.pairs.top && rc == SFM_OK;
+             kp++) {
             yaml_node_t *kk = yaml_document_get_node(&doc, kp->key), *kv = yaml_document_get_node(&doc, kp->value);
             const char *key = kk && kk->type == YAML_SCALAR_NODE ? (const char *)kk->data.scalar.value : "?";
             unsigned long line = kk ? (unsigned long)kk->start_mark.line + 1 : 0;
-            double v;
-            if (!kv || kv->type != YAML_SCALAR_NODE || !to_number((const char *)kv->data.scalar.value, &v)) {
-                snprintf(err, errlen, "%s:%lu: %s.%s: expected a number", path, line, sec, key);
-                rc = SFM_E_PARSE;
-                break;
-            }
-            int ok;
-            if (is_est) {
+            if (!strcmp(sec, "estimator")) {
+                double v;
+                if (!kv || kv->type != YAML_SCALAR_NODE || !to_number((const char *)kv->data.scalar.value, &v)) {
+                    snprintf(err, errlen, "%s:%lu: estimator.%s: expected a number", path, line, key);
+                    rc = SFM_E_PARSE;
+                    break;
+                }
                 sfm_status_t s = sfm_ekf_params_set(&c->ekf, key, v);
-                ok = s == SFM_OK ? 1 : s == SFM_E_NOTFOUND ? 0 : -1;
-            } else {
-                ok = set_frontend(c, key, v);
+                if (s == SFM_E_NOTFOUND) {
+                    snprintf(err, errlen, "%s:%lu: unknown key estimator.%s", path, line, key);
+                    rc = SFM_E_PARSE;
+                } else if (s != SFM_OK) {
+                    snprintf(err, errlen, "%s:%lu: estimator.%s: expected an integer", path, line, key);
+                    rc = SFM_E_PARSE;
+                }
+                continue;
             }
-            if (ok == 0) {
+            const keydef_t *k = NULL;
+            for (size_t i = 0; i < N_KEYS && !k; i++)
+                if (!strcmp(k_keys[i].sec, sec) && !strcmp(k_keys[i].key, key)) k = &k_keys[i];
+            if (!k) {
                 snprintf(err, errlen, "%s:%lu: unknown key %s.%s", path, line, sec, key);
                 rc = SFM_E_PARSE;
                 break;
             }
-            if (ok < 0) {
-                snprintf(err, errlen, "%s:%lu: %s.%s: expected an integer", path, line, sec, key);
+            if (!kv) {
+                snprintf(err, errlen, "%s:%lu: %s.%s: no value", path, line, sec, key);
                 rc = SFM_E_PARSE;
                 break;
             }
+            rc = set_key(c, k, &doc, kv, path, line, err, errlen);
         }
     }
     if (rc == SFM_OK && sfm_ekf_params_check(&c->ekf) != SFM_OK) {
         snprintf(err, errlen, "%s: estimator: a value is out of range (see include/sfm_ekf.h)", path);
         rc = SFM_E_PARSE;
     }
-    if (rc == SFM_OK && !(c->sigma_px > 0.0)) {
-        snprintf(err, errlen, "%s: frontend.sigma_px must be positive", path);
+    if (rc == SFM_OK && c->fe.redetect_below > c->fe.target) {
+        snprintf(err, errlen, "%s: frontend.redetect_below (%d) exceeds frontend.features (%d)", path,
+                 c->fe.redetect_below, c->fe.target);
         rc = SFM_E_PARSE;
     }
     yaml_document_delete(&doc);
