@@ -124,5 +124,26 @@ results: deps all venv
 demo: deps all venv
 	@sh tools/demo.sh $(BUILD)
 
+# arm64 (Raspberry Pi class): the core and the core-only tests, cross-built
+# with Debian's gcc-aarch64-linux-gnu and run under qemu-aarch64-static when
+# it is there (qemu-user translates no V4L2 or GPIO ioctls: logic only).
+XBUILD := $(BUILD)-arm64
+XCC    := aarch64-linux-gnu-gcc
+XCORE_OBJ := $(patsubst src/%.c,$(XBUILD)/core/%.o,$(CORE_SRC))
+XTESTS := $(XBUILD)/test_jacobians $(XBUILD)/test_alloc $(XBUILD)/test_timing
+.PHONY: cross
+cross: $(XTESTS)
+	@if command -v qemu-aarch64-static >/dev/null; then \
+	    for t in $(XTESTS); do qemu-aarch64-static -L /usr/aarch64-linux-gnu $$t | tail -n 1 || exit 1; done; \
+	else echo "cross: built $(XTESTS); qemu-aarch64-static not installed, not run"; fi
+$(XBUILD)/core/%.o: src/%.c $(wildcard include/*.h src/*.h)
+	@command -v $(XCC) >/dev/null || sh tools/install-deps.sh cross
+	@mkdir -p $(dir $@)
+	$(XCC) $(CFLAGS_CORE) -c $< -o $@
+$(XBUILD)/libsfm.a: $(XCORE_OBJ)
+	aarch64-linux-gnu-ar rcs $@ $^
+$(XBUILD)/test_%: tests/unit/test_%.c $(XBUILD)/libsfm.a
+	$(XCC) $(CFLAGS_PLAT) -Itests/unit $< $(XBUILD)/libsfm.a $(LDLIBS) -static -o $@
+
 clean:
-	rm -rf $(BUILD)
+	rm -rf $(BUILD) $(BUILD)-arm64

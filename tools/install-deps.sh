@@ -5,6 +5,8 @@ set -e
 PKGS="build-essential g++ pkg-config libyaml-dev libpng-dev libeigen3-dev libapriltag-dev visp-images-data python3 python3-venv"
 # "bench": also the libraries only the benchmarks use (OpenCV, for the comparison).
 [ "${1:-}" = bench ] && PKGS="$PKGS libopencv-dev"
+# "cross": the arm64 cross compiler and qemu-user to run its output.
+[ "${1:-}" = cross ] && PKGS="gcc-aarch64-linux-gnu qemu-user-static"
 missing=""
 for p in $PKGS; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"
