@@ -127,6 +127,7 @@ demo: deps all venv
 # arm64 (Raspberry Pi class): the core and the core-only tests, cross-built
 # with Debian's gcc-aarch64-linux-gnu and run under qemu-aarch64-static when
 # it is there (qemu-user translates no V4L2 or GPIO ioctls: logic only).
+# Dynamic links: test_alloc interposes malloc, which a static libc forbids.
 XBUILD := $(BUILD)-arm64
 XCC    := aarch64-linux-gnu-gcc
 XCORE_OBJ := $(patsubst src/%.c,$(XBUILD)/core/%.o,$(CORE_SRC))
@@ -143,7 +144,7 @@ $(XBUILD)/core/%.o: src/%.c $(wildcard include/*.h src/*.h)
 $(XBUILD)/libsfm.a: $(XCORE_OBJ)
 	aarch64-linux-gnu-ar rcs $@ $^
 $(XBUILD)/test_%: tests/unit/test_%.c $(XBUILD)/libsfm.a
-	$(XCC) $(CFLAGS_PLAT) -Itests/unit $< $(XBUILD)/libsfm.a $(LDLIBS) -static -o $@
+	$(XCC) $(CFLAGS_PLAT) -Itests/unit $< $(XBUILD)/libsfm.a $(LDLIBS) -ldl -o $@
 
 clean:
 	rm -rf $(BUILD) $(BUILD)-arm64

@@ -6,7 +6,7 @@ PKGS="build-essential g++ pkg-config libyaml-dev libpng-dev libeigen3-dev libapr
 # "bench": also the libraries only the benchmarks use (OpenCV, for the comparison).
 [ "${1:-}" = bench ] && PKGS="$PKGS libopencv-dev"
 # "cross": the arm64 cross compiler and qemu-user to run its output.
-[ "${1:-}" = cross ] && PKGS="gcc-aarch64-linux-gnu qemu-user-static"
+[ "${1:-}" = cross ] && PKGS="gcc-aarch64-linux-gnu libc6-dev-arm64-cross qemu-user-static"
 missing=""
 for p in $PKGS; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"
