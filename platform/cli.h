@@ -23,4 +23,15 @@ double cli_now_ms(void);
 double cli_median_ms(float *v, size_t n);
 
 int sfm_cmd_replay(int argc, char **argv);
+int sfm_cmd_run(int argc, char **argv);
+
+#include "sfm_ekf.h"
+#include "sfm_timing.h"
+#include "sfm_transport.h"
+/* One ODOMETRY for the filter's current pose (frame time t, seconds). */
+void cli_send_odometry(sfm_transport_t *tx, const sfm_ekf_t *e, double t, const double R_wc[9],
+                       const double p_wc[3], double prev_p[3], double *prev_t, uint8_t *seq);
+void cli_send_heartbeat(sfm_transport_t *tx, const sfm_ekf_t *e, uint8_t *seq);
+/* The budget table (median, p99, max per stage). */
+void cli_print_budget(FILE *o, const sfm_timing_t *t, int paced);
 #endif

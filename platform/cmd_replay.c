@@ -40,8 +40,8 @@ static const double k_p_bc[3] = { 0, 0, 0 };
  * body at the first frame), velocity by finite difference of consecutive
  * positions (in the body frame), pose covariance from the filter rotated
  * into FRD, reset counter and quality (-1 while not initialized). */
-static void send_odometry(const sfm_ekf_t *e, double t, const double R_wc[9], const double p_wc[3],
-                          double prev_p[3], double *prev_t, uint8_t *seq)
+void cli_send_odometry(sfm_transport_t *tx, const sfm_ekf_t *e, double t, const double R_wc[9],
+                       const double p_wc[3], double prev_p[3], double *prev_t, uint8_t *seq)
 {
     double p[3], q[4];
     sfm_mavlink_cam_to_frd(R_wc, p_wc, k_R_bc, k_p_bc, p, q);
@@ -87,14 +87,14 @@ static void send_odometry(const sfm_ekf_t *e, double t, const double R_wc[9], co
     int8_t quality = e->st.initialized ? (int8_t)e->st.quality : (int8_t)-1;
     size_t n = sfm_mavlink_odometry(buf, sizeof buf, 1, 0, (uint64_t)llround(t * 1e6), p, q, vb, cv, NULL,
                                     (uint8_t)(e->st.resets & 0xff), quality, seq);
-    if (n) sfm_transport_send(&g_tx, buf, n);
+    if (n) sfm_transport_send(tx, buf, n);
 }
 
-static void send_heartbeat(const sfm_ekf_t *e, uint8_t *seq)
+void cli_send_heartbeat(sfm_transport_t *tx, const sfm_ekf_t *e, uint8_t *seq)
 {
     uint8_t buf[64];
     size_t n = sfm_mavlink_heartbeat(buf, sizeof buf, 1, 0, e->st.initialized ? 4 : 3, seq);
-    if (n) sfm_transport_send(&g_tx, buf, n);
+    if (n) sfm_transport_send(tx, buf, n);
 }
 
 static double clock_ms(void *ctx)
@@ -105,7 +105,7 @@ static double clock_ms(void *ctx)
 
 /* The budget table: median, p99, max per stage against the budget of
  * sfm_config.h. Histogram quantiles are bin upper edges (8 bins per decade). */
-static void print_budget(FILE *o, const sfm_timing_t *t, int paced)
+void cli_print_budget(FILE *o, const sfm_timing_t *t, int paced)
 {
     fprintf(o, "%-11s %8s %8s %8s %8s %9s\n", "stage", "median", "p99", "max", "budget", "frames");
     for (int s = 0; s < SFM_STAGE_COUNT; s++) {
@@ -309,10 +309,10 @@ int sfm_cmd_replay(int argc, char **argv)
         if (mav_spec) {
             if (i == 0) next_hb = t;
             if (t >= next_hb) {
-                send_heartbeat(&g_ekf, &mav_seq);
+                cli_send_heartbeat(&g_tx, &g_ekf, &mav_seq);
                 next_hb += 1.0;
             }
-            send_odometry(&g_ekf, t, R, p, prev_p, &prev_t, &mav_seq);
+            cli_send_odometry(&g_tx, &g_ekf, t, R, p, prev_p, &prev_t, &mav_seq);
             sfm_transport_poll(&g_tx);
         }
         g_t[i] = t;
@@ -404,7 +404,7 @@ int sfm_cmd_replay(int argc, char **argv)
         sfm_transport_close(&g_tx);
     }
     if (done > 0)
-        print_budget(stderr, &g_timing, realtime);
+        cli_print_budget(stderr, &g_timing, realtime);
     sfm_sequence_close(&g_seq);
     return rc;
 }

@@ -54,6 +54,7 @@ static int cmd_tracks(int argc, char **argv);
 static const sfm_cmd_t g_cmds[] = {
     { "tracks", cmd_tracks, "run the filter on a pixel tracks CSV, write the trajectory" },
     { "replay", sfm_cmd_replay, "run the front end and the filter on an image sequence" },
+    { "run", sfm_cmd_run, "live: camera -> estimator -> MAVLink" },
 };
 #define N_CMDS ((int)(sizeof g_cmds / sizeof g_cmds[0]))
 
