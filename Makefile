@@ -19,7 +19,7 @@ CFLAGS_CORE := $(CSTD) $(OPT_CORE) $(WARN) -Iinclude -ffp-contract=off
 # Platform and tools may use POSIX.
 CFLAGS_PLAT := $(CSTD) $(OPT) $(WARN) -Iinclude -Itools -D_POSIX_C_SOURCE=200809L -ffp-contract=off
 CXXFLAGS := -std=c++17 $(OPT_CORE) -Wall -Wextra -Iinclude -isystem /usr/include/eigen3 -ffp-contract=off
-LDLIBS  := -lm
+LDLIBS  := -lm -pthread
 
 CORE_SRC := $(wildcard src/*.c)
 CORE_OBJ := $(patsubst src/%.c,$(BUILD)/core/%.o,$(CORE_SRC))
@@ -99,6 +99,11 @@ test: deps all venv
 	@sh tests/run.sh $(BUILD)
 
 # OpenCV is only needed for the front-end comparison (make bench), not for make test.
+# V4L2 capture against the kernel's vivid driver in a QEMU guest (also run by make test).
+.PHONY: test-kernel
+test-kernel: all
+	bash tests/kernel/run.sh
+
 bench: deps all $(BUILD)/bench_frontend
 	$(BUILD)/bench_ekf
 	$(BUILD)/bench_frontend

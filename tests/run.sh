@@ -3,14 +3,15 @@
 # "N passed, N failed" over all checks. Exit 1 if any check or binary failed.
 B=${1:-build}
 pass=0; fail=0; bad=""
-for t in "$B"/tests/test_* tests/test_*.py; do
+for t in "$B"/tests/test_* tests/test_*.py tests/kernel/run.sh; do
     [ -f "$t" ] || continue
     name=$(basename "$t")
     case "$t" in
         *.py) out=$("$B/venv/bin/python" "$t" "$B" 2>&1); rc=$? ;;
+        */kernel/run.sh) out=$(bash "$t" 2>&1); rc=$? ;;
         *) [ -x "$t" ] || continue; out=$("$t" 2>&1); rc=$? ;;
     esac
-    line=$(printf '%s\n' "$out" | grep -E '^[a-z_]+: [0-9]+ passed, [0-9]+ failed' | tail -n 1)
+    line=$(printf '%s\n' "$out" | grep -aE '^[a-z0-9_]+: [0-9]+ passed, [0-9]+ failed' | tail -n 1)
     if [ -z "$line" ]; then
         printf '%s\n' "$out" | tail -n 20
         echo "$name: crashed or printed no summary (exit $rc)"
@@ -19,8 +20,8 @@ for t in "$B"/tests/test_* tests/test_*.py; do
     p=$(echo "$line" | sed -E 's/.*: ([0-9]+) passed, ([0-9]+) failed.*/\1/')
     f=$(echo "$line" | sed -E 's/.*: ([0-9]+) passed, ([0-9]+) failed.*/\2/')
     if [ "$rc" -ne 0 ] && [ "$f" -eq 0 ]; then f=1; fi
-    [ "$f" -ne 0 ] && { printf '%s\n' "$out" | grep -E 'FAIL|error' | head -n 20; bad="$bad $name"; }
-    printf '%s\n' "$out" | grep -vE 'FAIL' | tail -n 3
+    [ "$f" -ne 0 ] && { printf '%s\n' "$out" | grep -aE 'FAIL|error' | head -n 20; bad="$bad $name"; }
+    printf '%s\n' "$out" | grep -avE 'FAIL' | tail -n 3
     pass=$((pass + p)); fail=$((fail + f))
 done
 [ -n "$bad" ] && echo "failing:$bad"

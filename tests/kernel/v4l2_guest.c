@@ -1,0 +1,168 @@
+/* v4l2_guest.c - runs as a static program inside the QEMU guest (see run.sh)
+ * against the kernel's vivid driver, through platform/capture_v4l2.c:
+ *   1. open /dev/video0 640x480 YUYV, capture >= 20 frames: frame size,
+ *      strictly increasing CLOCK_MONOTONIC kernel timestamps, seq order;
+ *   2. device loss while capturing: try rmmod vivid (refused while the node
+ *      is open: the module is pinned by the open file), then unbind the
+ *      vivid platform device: the thread must see ENODEV and close;
+ *   3. once closed, rmmod vivid succeeds; insmod it again: the thread must
+ *      reconnect by itself and deliver frames again.
+ * Last line: "kernel_v4l2: N passed, N failed". Usage: v4l2_guest VIVID_KO */
+#ifndef _DEFAULT_SOURCE
+#define _DEFAULT_SOURCE 1
+#endif
+#include <errno.h>
+#include <fcntl.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+#include <linux/videodev2.h>
+
+#include "check.h"
+#include "sfm_capture.h"
+
+static double now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
+}
+
+static void nap_ms(long ms)
+{
+    struct timespec ts = { ms / 1000, (ms % 1000) * 1000000L };
+    nanosleep(&ts, NULL);
+}
+
+static int write_file(const char *path, const char *s)
+{
+    int fd = open(path, O_WRONLY);
+    if (fd < 0) return -errno;
+    ssize_t n = write(fd, s, strlen(s));
+    int e = errno;
+    close(fd);
+    return n < 0 ? -e : 0;
+}
+
+/* capture up to n frames within timeout_s; checks as it goes */
+static int grab(sfm_capture_t *c, int n, double timeout_s, const char *tag)
+{
+    double end = now() + timeout_s, tprev = -1.0, t0 = 0.0, t = 0.0;
+    uint64_t sprev = 0, seq = 0;
+    int got = 0, bad_size = 0, bad_t = 0, bad_clock = 0;
+    double dmin = 1e9, dmax = -1e9;
+    while (got < n && now() < end) {
+        sfm_image_t img;
+        if (sfm_capture_latest(c, &img, &t, &seq) != 1) {
+            nap_ms(5);
+            continue;
+        }
+        if (img.width != 640 || img.height != 480 || img.stride != 640 || img.buf == NULL) bad_size++;
+        if (!(t > tprev) || !(seq > sprev)) bad_t++;
+        double d = now() - t; /* kernel stamp must be on our CLOCK_MONOTONIC, recent */
+        if (d < -0.1 || d > 2.0) bad_clock++; /* vivid stamps run up to ~35 ms ahead */
+        if (d < dmin) dmin = d;
+        if (d > dmax) dmax = d;
+        if (got == 0) t0 = t;
+        tprev = t;
+        sprev = seq;
+        got++;
+    }
+    double rate = got > 1 ? (double)(got - 1) / (t - t0) : 0.0;
+    printf("  %s: %d frames, last seq %llu, %.1f fps (kernel stamps), now - stamp %.4f .. %.4f s\n",
+           tag, got, (unsigned long long)seq, rate, dmin, dmax);
+    CHECK(got >= n, "%s: %d of %d frames", tag, got, n);
+    CHECK(bad_size == 0, "%s: %d frames with a wrong size", tag, bad_size);
+    CHECK(bad_t == 0, "%s: %d non-increasing timestamps/seq", tag, bad_t);
+    CHECK(bad_clock == 0, "%s: %d timestamps not on CLOCK_MONOTONIC", tag, bad_clock);
+    return got;
+}
+
+int main(int argc, char **argv)
+{
+    const char *ko = argc > 1 ? argv[1] : "/lib/modules/vivid.ko";
+    char cmd[256], err[256];
+    setvbuf(stdout, NULL, _IONBF, 0);
+    /* a size the driver rounds: clear error naming what it offered */
+    sfm_capture_t c, c2;
+    sfm_capture_params_t p2 = { "/dev/video0", 642, 481, V4L2_PIX_FMT_YUYV, 0.0, 4 };
+    sfm_status_t st = sfm_capture_open(&c2, &p2, err, sizeof err);
+    printf("  odd size -> %s\n", err);
+    CHECK(st != SFM_OK && (strstr(err, "offered") != NULL || strstr(err, "VIDIOC_") != NULL),
+          "odd size rejected with a clear error: %s", err);
+    sfm_capture_stop(&c2);
+
+    sfm_capture_params_t p = { "/dev/video0", 640, 480, V4L2_PIX_FMT_YUYV, 25.0, 4 };
+    st = sfm_capture_open(&c, &p, err, sizeof err);
+    CHECK(st == SFM_OK, "open: %s", err);
+    if (st != SFM_OK) return CHECK_DONE("kernel_v4l2");
+    sfm_capture_stats_t s;
+    sfm_capture_get_stats(&c, &s);
+    printf("  opened %s, driver frame rate %.1f fps\n", p.device, s.fps_actual);
+
+    CHECK(sfm_capture_start(&c) == SFM_OK, "start");
+    grab(&c, 20, 30.0, "capture");
+
+    /* device loss while capturing */
+    snprintf(cmd, sizeof cmd, "rmmod vivid 2>&1");
+    int rr = system(cmd);
+    printf("  rmmod vivid while open: %s\n", rr == 0 ? "succeeded" : "refused (module in use by the open node)");
+    if (rr != 0) {
+        int w = write_file("/sys/bus/platform/drivers/vivid/unbind", "vivid.0");
+        printf("  unbind vivid.0: %s\n", w == 0 ? "ok" : strerror(-w));
+        CHECK(w == 0, "unbind vivid.0: %s", strerror(-w));
+    }
+    double end = now() + 5.0;
+    do {
+        sfm_capture_get_stats(&c, &s);
+        if (s.errors > 0) break;
+        nap_ms(20);
+    } while (now() < end);
+    printf("  after loss: errors %llu, last error '%s'\n", (unsigned long long)s.errors, s.last_error);
+    CHECK(s.errors >= 1, "device loss detected");
+    CHECK(strstr(s.last_error, "/dev/video0") != NULL &&
+              (strstr(s.last_error, strerror(ENODEV)) != NULL || strstr(s.last_error, strerror(EIO)) != NULL ||
+               strstr(s.last_error, "poll") != NULL),
+          "loss error names device and ENODEV/EIO: '%s'", s.last_error);
+    {   /* drain the frame(s) published between the last grab and the loss */
+        sfm_image_t img;
+        while (sfm_capture_latest(&c, &img, NULL, NULL) == 1) {}
+    }
+    nap_ms(300); /* let a reconnect attempt fail */
+    if (rr != 0) {
+        rr = system("rmmod vivid 2>&1");
+        printf("  rmmod vivid after the thread closed the node: %s\n", rr == 0 ? "ok" : "FAILED");
+        CHECK(rr == 0, "rmmod after close");
+    }
+    sfm_capture_get_stats(&c, &s);
+    printf("  while absent: reconnects %llu, last error '%s'\n", (unsigned long long)s.reconnects, s.last_error);
+    CHECK(s.reconnects == 0, "no reconnect while the device is absent");
+    nap_ms(1500); /* back-off grows meanwhile */
+
+    snprintf(cmd, sizeof cmd, "insmod %s n_devs=1 node_types=0x101", ko);
+    rr = system(cmd);
+    CHECK(rr == 0, "insmod vivid again");
+    double t_back = now();
+    end = now() + 10.0;
+    do {
+        sfm_capture_get_stats(&c, &s);
+        if (s.reconnects > 0) break;
+        nap_ms(20);
+    } while (now() < end);
+    printf("  reconnected after %.2f s (reconnects %llu)\n", now() - t_back, (unsigned long long)s.reconnects);
+    CHECK(s.reconnects >= 1, "reconnect after the device came back");
+    CHECK(now() - t_back < 3.0, "reconnect within the 2 s back-off cap");
+    grab(&c, 10, 20.0, "after reconnect");
+
+    sfm_capture_get_stats(&c, &s);
+    printf("  stats: frames %llu dropped %llu (overrun %llu skipped %llu) reconnects %llu errors %llu short %llu\n",
+           (unsigned long long)s.frames, (unsigned long long)s.dropped, (unsigned long long)s.dropped_overrun,
+           (unsigned long long)s.dropped_skipped, (unsigned long long)s.reconnects,
+           (unsigned long long)s.errors, (unsigned long long)s.short_frames);
+    CHECK(s.dropped == s.dropped_overrun + s.dropped_skipped, "drop accounting");
+    sfm_capture_stop(&c);
+    return CHECK_DONE("kernel_v4l2");
+}
