@@ -28,10 +28,22 @@ int sfm_cmd_run(int argc, char **argv);
 #include "sfm_ekf.h"
 #include "sfm_timing.h"
 #include "sfm_transport.h"
-/* One ODOMETRY for the filter's current pose (frame time t, seconds). */
-void cli_send_odometry(sfm_transport_t *tx, const sfm_ekf_t *e, double t, const double R_wc[9],
+#include "sfm_mavlink.h"
+/* MAVLink output settings (from the run configuration). */
+typedef struct {
+    uint8_t sysid, compid;
+    int vision_position;      /* 1: VISION_POSITION_ESTIMATE instead of ODOMETRY */
+    double R_bc[9], p_bc[3];  /* camera-to-body extrinsics */
+    sfm_mavlink_rx_t rx;      /* incoming: the flight controller's HEARTBEAT */
+} cli_mav_t;
+void cli_mav_init(cli_mav_t *m, int sysid, int compid, const char *message, const double R_bc[9],
+                  const double p_bc[3]);
+/* One pose message for the filter's current pose (frame time t, seconds). */
+void cli_send_odometry(sfm_transport_t *tx, cli_mav_t *mav, const sfm_ekf_t *e, double t, const double R_wc[9],
                        const double p_wc[3], double prev_p[3], double *prev_t, uint8_t *seq);
-void cli_send_heartbeat(sfm_transport_t *tx, const sfm_ekf_t *e, uint8_t *seq);
+void cli_send_heartbeat(sfm_transport_t *tx, cli_mav_t *mav, const sfm_ekf_t *e, uint8_t *seq);
+/* Read what the peer sent and parse it; logs the first flight-controller HEARTBEAT. */
+void cli_mav_poll(sfm_transport_t *tx, cli_mav_t *mav);
 /* The budget table (median, p99, max per stage). */
 void cli_print_budget(FILE *o, const sfm_timing_t *t, int paced);
 #endif

@@ -31,20 +31,41 @@ static sfm_pose_stamped_t g_gt[REPLAY_MAX_GT];
 static sfm_timing_t g_timing;
 static sfm_transport_t g_tx;
 
-/* Forward-looking mount: camera z forward = body x, camera x right = body y,
- * camera y down = body z (X_b = R_bc X_c). */
-static const double k_R_bc[9] = { 0, 0, 1, 1, 0, 0, 0, 1, 0 };
-static const double k_p_bc[3] = { 0, 0, 0 };
+static cli_mav_t g_mav;
+
+void cli_mav_init(cli_mav_t *m, int sysid, int compid, const char *message, const double R_bc[9],
+                  const double p_bc[3])
+{
+    memset(m, 0, sizeof *m);
+    m->sysid = (uint8_t)sysid;
+    m->compid = (uint8_t)compid;
+    m->vision_position = message && !strcmp(message, "vision_position_estimate");
+    memcpy(m->R_bc, R_bc, sizeof m->R_bc);
+    memcpy(m->p_bc, p_bc, sizeof m->p_bc);
+    sfm_mavlink_rx_init(&m->rx, 0);
+}
+
+void cli_mav_poll(sfm_transport_t *tx, cli_mav_t *mav)
+{
+    if (sfm_transport_poll(tx) <= 0)
+        return;
+    uint32_t before = mav->rx.n_fc_heartbeats;
+    sfm_mavlink_parse(&mav->rx, tx->rx, tx->rx_len, NULL, NULL);
+    if (before == 0 && mav->rx.n_fc_heartbeats > 0)
+        fprintf(stderr, "sfm: flight controller HEARTBEAT: system %u component %u autopilot %u type %u\n",
+                mav->rx.fc_sysid, mav->rx.fc_compid, mav->rx.fc_autopilot, mav->rx.fc_type);
+}
 
 /* One ODOMETRY for this frame: pose of the body in the local FRD frame (the
  * body at the first frame), velocity by finite difference of consecutive
  * positions (in the body frame), pose covariance from the filter rotated
  * into FRD, reset counter and quality (-1 while not initialized). */
-void cli_send_odometry(sfm_transport_t *tx, const sfm_ekf_t *e, double t, const double R_wc[9],
+void cli_send_odometry(sfm_transport_t *tx, cli_mav_t *mav, const sfm_ekf_t *e, double t, const double R_wc[9],
                        const double p_wc[3], double prev_p[3], double *prev_t, uint8_t *seq)
 {
     double p[3], q[4];
-    sfm_mavlink_cam_to_frd(R_wc, p_wc, k_R_bc, k_p_bc, p, q);
+    const double *k_R_bc = mav->R_bc;
+    sfm_mavlink_cam_to_frd(R_wc, p_wc, mav->R_bc, mav->p_bc, p, q);
     double v_body[3], *vb = NULL;
     if (*prev_t >= 0.0 && t > *prev_t) {
         double vl[3], R[9];
@@ -85,15 +106,19 @@ void cli_send_odometry(sfm_transport_t *tx, const sfm_ekf_t *e, double t, const 
     }
     uint8_t buf[300];
     int8_t quality = e->st.initialized ? (int8_t)e->st.quality : (int8_t)-1;
-    size_t n = sfm_mavlink_odometry(buf, sizeof buf, 1, 0, (uint64_t)llround(t * 1e6), p, q, vb, cv, NULL,
-                                    (uint8_t)(e->st.resets & 0xff), quality, seq);
+    uint64_t usec = (uint64_t)llround(t * 1e6);
+    size_t n = mav->vision_position
+        ? sfm_mavlink_vision_position(buf, sizeof buf, mav->sysid, mav->compid, usec, p, q, cv,
+                                      (uint8_t)(e->st.resets & 0xff), seq)
+        : sfm_mavlink_odometry(buf, sizeof buf, mav->sysid, mav->compid, usec, p, q, vb, cv, NULL,
+                               (uint8_t)(e->st.resets & 0xff), quality, seq);
     if (n) sfm_transport_send(tx, buf, n);
 }
 
-void cli_send_heartbeat(sfm_transport_t *tx, const sfm_ekf_t *e, uint8_t *seq)
+void cli_send_heartbeat(sfm_transport_t *tx, cli_mav_t *mav, const sfm_ekf_t *e, uint8_t *seq)
 {
     uint8_t buf[64];
-    size_t n = sfm_mavlink_heartbeat(buf, sizeof buf, 1, 0, e->st.initialized ? 4 : 3, seq);
+    size_t n = sfm_mavlink_heartbeat(buf, sizeof buf, mav->sysid, mav->compid, e->st.initialized ? 4 : 3, seq);
     if (n) sfm_transport_send(tx, buf, n);
 }
 
@@ -265,6 +290,7 @@ int sfm_cmd_replay(int argc, char **argv)
         return EXIT_USAGE;
     }
     uint8_t mav_seq = 0;
+    cli_mav_init(&g_mav, conf.sysid, conf.compid, conf.mavlink_message, conf.R_bc, conf.p_bc);
     double prev_p[3] = { 0, 0, 0 }, prev_t = -1.0, next_hb = 0.0;
     sfm_loop_t loop;
     int nframes = sfm_sequence_count(&g_seq), rc = EXIT_OK;
@@ -309,11 +335,11 @@ int sfm_cmd_replay(int argc, char **argv)
         if (mav_spec) {
             if (i == 0) next_hb = t;
             if (t >= next_hb) {
-                cli_send_heartbeat(&g_tx, &g_ekf, &mav_seq);
+                cli_send_heartbeat(&g_tx, &g_mav, &g_ekf, &mav_seq);
                 next_hb += 1.0;
             }
-            cli_send_odometry(&g_tx, &g_ekf, t, R, p, prev_p, &prev_t, &mav_seq);
-            sfm_transport_poll(&g_tx);
+            cli_send_odometry(&g_tx, &g_mav, &g_ekf, t, R, p, prev_p, &prev_t, &mav_seq);
+            cli_mav_poll(&g_tx, &g_mav);
         }
         g_t[i] = t;
         memcpy(g_est[i], p, sizeof p);

@@ -27,6 +27,8 @@ static sfm_transport_t g_tx;
 static sfm_meas_t g_meas[SFM_MAX_TRACKS];
 static sfm_timing_t g_timing;
 
+static cli_mav_t g_mav;
+
 static double clock_ms(void *ctx) { (void)ctx; return cli_now_ms(); }
 
 static void run_usage(FILE *o)
@@ -100,13 +102,14 @@ int sfm_cmd_run(int argc, char **argv)
     sfm_loop_t loop;
     sfm_loop_start(&loop, 1.0 / g_conf.fps);
     uint8_t seq = 0;
+    cli_mav_init(&g_mav, g_conf.sysid, g_conf.compid, g_conf.mavlink_message, g_conf.R_bc, g_conf.p_bc);
     double prev_p[3] = { 0, 0, 0 }, prev_t = -1.0, next_hb = 0.0, t_last = -1.0;
     uint64_t frames = 0, idle = 0;
     while (!g_stop && (max_frames <= 0 || frames < (uint64_t)max_frames)) {
         if (sfm_loop_wait_next(&loop)) g_timing.deadline_misses++;
         double now = cli_now_ms() * 1e-3;
         if (now >= next_hb) {                       /* health, also while waiting for frames */
-            cli_send_heartbeat(&g_tx, &g_ekf, &seq);
+            cli_send_heartbeat(&g_tx, &g_mav, &g_ekf, &seq);
             next_hb = now + 1.0;
         }
         sfm_image_t img;
@@ -114,7 +117,7 @@ int sfm_cmd_run(int argc, char **argv)
         uint64_t fseq;
         if (!sfm_capture_latest(&g_cap, &img, &t, &fseq) || !(t > t_last)) {
             idle++;
-            sfm_transport_poll(&g_tx);
+            cli_mav_poll(&g_tx, &g_mav);
             continue;
         }
         t_last = t;
@@ -129,8 +132,8 @@ int sfm_cmd_run(int argc, char **argv)
         }
         double R[9], p[3];
         sfm_ekf_pose(&g_ekf, R, p);
-        cli_send_odometry(&g_tx, &g_ekf, t, R, p, prev_p, &prev_t, &seq);
-        sfm_transport_poll(&g_tx);
+        cli_send_odometry(&g_tx, &g_mav, &g_ekf, t, R, p, prev_p, &prev_t, &seq);
+        cli_mav_poll(&g_tx, &g_mav);
         frames++;
     }
     sfm_capture_stats_t cs;

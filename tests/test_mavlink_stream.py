@@ -60,5 +60,19 @@ with tempfile.TemporaryDirectory() as d:
     check(bad_time == 0, f"{bad_time} ODOMETRY time_usec differ from the frame timestamps")
     print("test_mavlink_stream: max |ODOMETRY position - trajectory (FRD)| = %.2e" % worst)
     check(len(rx["positions"]) == N and worst < 1e-5, "positions differ from the trajectory by %g" % worst)
+    # the config switch for older autopilots: VISION_POSITION_ESTIMATE (#102) instead of ODOMETRY
+    open(f"{d}/vpe.yaml", "w").write("mavlink:\n  message: vision_position_estimate\n")
+    port += 1
+    client = subprocess.Popen([sys.executable, os.path.join(os.path.dirname(__file__), "mavlink_client.py"),
+                               "--listen", f"127.0.0.1:{port}", "--seconds", "8", "--out", f"{d}/rx2.json"],
+                              stdout=subprocess.DEVNULL)
+    time.sleep(1.0)
+    r = subprocess.run([f"{B}/sfm", "replay", f"{d}/seq", "--trajectory", f"{d}/t2.tum", "--config", f"{d}/vpe.yaml",
+                        "--mavlink", f"udp:127.0.0.1:{port}"], stderr=subprocess.PIPE, text=True)
+    check(r.returncode == 0, "replay with vision_position_estimate failed")
+    client.wait(timeout=30)
+    counts2 = {int(k): v for k, v in json.load(open(f"{d}/rx2.json"))["counts"].items()}
+    print("test_mavlink_stream: with message vision_position_estimate received", counts2)
+    check(counts2.get(102, 0) == N and counts2.get(331, 0) == 0, "VISION_POSITION_ESTIMATE switch")
 print(f"test_mavlink_stream: {ok} passed, {fail} failed")
 sys.exit(1 if fail else 0)
