@@ -12,6 +12,9 @@ import sys
 import tempfile
 import time
 
+os.environ.setdefault("MAVLINK20", "1")
+os.environ.setdefault("MAVLINK_DIALECT", "common")
+
 B = sys.argv[1] if len(sys.argv) > 1 else "build"
 ok = fail = 0
 
@@ -74,5 +77,43 @@ with tempfile.TemporaryDirectory() as d:
     counts2 = {int(k): v for k, v in json.load(open(f"{d}/rx2.json"))["counts"].items()}
     print("test_mavlink_stream: with message vision_position_estimate received", counts2)
     check(counts2.get(102, 0) == N and counts2.get(331, 0) == 0, "VISION_POSITION_ESTIMATE switch")
+    # the serial path: a pseudo-terminal pair stands in for the UART
+    import threading
+    from pymavlink import mavutil
+    master, slave = os.openpty()
+    os.set_blocking(master, False)
+    slave_name = os.ttyname(slave)
+    got, stop = bytearray(), threading.Event()
+
+    def reader():
+        while not stop.is_set():
+            try:
+                got.extend(os.read(master, 65536))
+            except BlockingIOError:
+                time.sleep(0.005)
+            except OSError:
+                break
+    th = threading.Thread(target=reader)
+    th.start()
+    r = subprocess.run([f"{B}/sfm", "replay", f"{d}/seq", "--trajectory", f"{d}/t3.tum", "--realtime",
+                        "--mavlink", f"serial:{slave_name}:921600"], stderr=subprocess.PIPE, text=True)
+    time.sleep(0.3)
+    stop.set()
+    th.join()
+    check(r.returncode == 0, "serial replay failed: " + r.stderr[-300:])
+    mav = mavutil.mavlink.MAVLink(None)
+    mav.robust_parsing = True
+    msgs = mav.parse_buffer(bytes(got)) or []
+    ids = [m.get_msgId() for m in msgs if m.get_type() != "BAD_DATA"]
+    bad = sum(1 for m in msgs if m.get_type() == "BAD_DATA")
+    odo = [m for m in msgs if m.get_type() == "ODOMETRY"]
+    print("test_mavlink_stream: serial %s: %d bytes, %d ODOMETRY, %d HEARTBEAT, %d bad" %
+          (slave_name, len(got), ids.count(331), ids.count(0), bad))
+    check(ids.count(331) == N and bad == 0, "serial: %d ODOMETRY of %d, %d bad" % (ids.count(331), N, bad))
+    traj3 = [list(map(float, l.split())) for l in open(f"{d}/t3.tum")]
+    worst = max((abs(m.x - row[3]) + abs(m.y - row[1]) + abs(m.z - row[2]) for m, row in zip(odo, traj3)), default=1.0)
+    check(worst < 1e-5, "serial positions differ from the trajectory by %g" % worst)
+    os.close(master)
+    os.close(slave)
 print(f"test_mavlink_stream: {ok} passed, {fail} failed")
 sys.exit(1 if fail else 0)
