@@ -104,9 +104,14 @@ test: deps all venv
 test-kernel: all
 	bash tests/kernel/run.sh
 
-bench: deps all $(BUILD)/bench_frontend
+bench: deps all $(BUILD)/bench_frontend $(BUILD)/bench_seq/times.txt
 	$(BUILD)/bench_ekf
 	$(BUILD)/bench_frontend
+	@echo "bench: stage budget on a rendered 640x480 sequence, 64 features, MAVLink to 127.0.0.1 (table from sfm replay):"
+	$(BUILD)/sfm replay $(BUILD)/bench_seq --features 64 --trajectory /dev/null --mavlink udp:127.0.0.1:14599
+
+$(BUILD)/bench_seq/times.txt: $(BUILD)/sfm-render
+	$(BUILD)/sfm-render --out $(BUILD)/bench_seq --traj sideways --frames 150 --supersample 2 --quiet
 
 $(BUILD)/bench/render_nomain.o: tools/render.c tools/render.h
 	@mkdir -p $(dir $@)

@@ -65,6 +65,9 @@
 #define SFM_BUDGET_MS_FRONTEND 2.0
 #define SFM_BUDGET_MS_FILTER 2.0
 #define SFM_BUDGET_MS_FRAME 5.0
+#define SFM_BUDGET_MS_SEND 0.2     /* encode and hand to the transport */
+/* frame in hand (capture ring / file) to the last MAVLink byte written */
+#define SFM_BUDGET_MS_LATENCY 6.0
 /* Log-spaced histogram bins from 1 us to 10 s (8 per decade). */
 #define SFM_HISTO_BINS 57
 

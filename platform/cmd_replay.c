@@ -338,7 +338,12 @@ int sfm_cmd_replay(int argc, char **argv)
                 cli_send_heartbeat(&g_tx, &g_mav, &g_ekf, &mav_seq);
                 next_hb += 1.0;
             }
+            double ts = cli_now_ms();
             cli_send_odometry(&g_tx, &g_mav, &g_ekf, t, R, p, prev_p, &prev_t, &mav_seq);
+            for (int k = 0; k < 10 && sfm_transport_pending(&g_tx) > 0; k++) sfm_transport_poll(&g_tx);
+            double te = cli_now_ms();
+            sfm_histo_add(&g_timing.h[SFM_STAGE_SEND], te - ts);
+            sfm_histo_add(&g_timing.h[SFM_STAGE_LATENCY], te - t0);
             cli_mav_poll(&g_tx, &g_mav);
         }
         g_t[i] = t;

@@ -132,7 +132,13 @@ int sfm_cmd_run(int argc, char **argv)
         }
         double R[9], p[3];
         sfm_ekf_pose(&g_ekf, R, p);
+        double ts = cli_now_ms();
         cli_send_odometry(&g_tx, &g_mav, &g_ekf, t, R, p, prev_p, &prev_t, &seq);
+        for (int k = 0; k < 10 && sfm_transport_pending(&g_tx) > 0; k++) sfm_transport_poll(&g_tx);
+        double te = cli_now_ms();
+        sfm_histo_add(&g_timing.h[SFM_STAGE_SEND], te - ts);
+        /* from the frame's kernel timestamp (CLOCK_MONOTONIC) to the last byte written */
+        sfm_histo_add(&g_timing.h[SFM_STAGE_LATENCY], te - t * 1e3);
         cli_mav_poll(&g_tx, &g_mav);
         frames++;
     }

@@ -37,7 +37,8 @@ double sfm_histo_quantile(const sfm_histo_t *h, double q)
 const char *sfm_stage_name(sfm_stage_t s)
 {
     static const char *const names[SFM_STAGE_COUNT] = { "pyramid", "track", "detect", "frontend", "predict",
-                                                        "update", "subfilters", "filter", "frame" };
+                                                        "update", "subfilters", "filter", "frame", "send",
+                                                        "latency" };
     return s >= 0 && s < SFM_STAGE_COUNT ? names[s] : "?";
 }
 
@@ -45,6 +46,7 @@ double sfm_stage_budget_ms(sfm_stage_t s)
 {
     static const double b[SFM_STAGE_COUNT] = { SFM_BUDGET_MS_PYRAMID, SFM_BUDGET_MS_TRACK, SFM_BUDGET_MS_DETECT,
                                                SFM_BUDGET_MS_FRONTEND, SFM_BUDGET_MS_PREDICT, SFM_BUDGET_MS_UPDATE,
-                                               SFM_BUDGET_MS_SUBFILTERS, SFM_BUDGET_MS_FILTER, SFM_BUDGET_MS_FRAME };
+                                               SFM_BUDGET_MS_SUBFILTERS, SFM_BUDGET_MS_FILTER, SFM_BUDGET_MS_FRAME,
+                                               SFM_BUDGET_MS_SEND, SFM_BUDGET_MS_LATENCY };
     return s >= 0 && s < SFM_STAGE_COUNT ? b[s] : 0.0;
 }
