@@ -61,23 +61,23 @@ $(PLIB): $(PLAT_OBJ)
 	ar rcs $@ $^
 
 $(BUILD)/sfm-sim: $(BUILD)/tools/sfm_sim_main.o $(BUILD)/tools/sim.o $(PLIB) $(LIB)
-	$(CC) $^ -lyaml -lpng $(LDLIBS) -o $@
+	$(CC) $^ -lyaml -lpng -lgpiod $(LDLIBS) -o $@
 $(BUILD)/sfm-render: $(BUILD)/tools/render_main.o $(PLIB) $(LIB)
-	$(CC) $^ -lyaml -lapriltag -lpng $(LDLIBS) -o $@
+	$(CC) $^ -lyaml -lapriltag -lpng -lgpiod $(LDLIBS) -o $@
 $(BUILD)/tools/render_main.o: tools/render.c tools/render.h $(wildcard include/*.h)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_PLAT) -c $< -o $@
 # tests that link the renderer's functions
 $(BUILD)/tests/test_render $(BUILD)/tests/test_frontend: LDLIBS += -lapriltag
 $(BUILD)/sfm: $(BUILD)/plat/sfm_main.o $(PLIB) $(LIB)
-	$(CC) $^ -lyaml -lpng $(LDLIBS) -o $@
+	$(CC) $^ -lyaml -lpng -lgpiod $(LDLIBS) -o $@
 $(BUILD)/plat/sfm_main.o: platform/sfm_main.c $(wildcard include/*.h)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_PLAT) -c $< -o $@
 
 $(BUILD)/tests/%: tests/unit/%.c $(BUILD)/tools/sim.o $(PLIB) $(LIB) tests/unit/check.h
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_PLAT) -Itests/unit $< $(BUILD)/tools/sim.o $(PLIB) $(LIB) -lyaml -lpng -ldl $(LDLIBS) -o $@
+	$(CC) $(CFLAGS_PLAT) -Itests/unit $< $(BUILD)/tools/sim.o $(PLIB) $(LIB) -lyaml -lpng -lgpiod -ldl $(LDLIBS) -o $@
 
 $(BUILD)/oracle/%.o: tests/oracle/%.cpp tests/oracle/sfm_oracle.h tests/oracle/sfm_oracle_model.hpp
 	@mkdir -p $(dir $@)
@@ -119,7 +119,7 @@ $(BUILD)/bench/render_nomain.o: tools/render.c tools/render.h
 $(BUILD)/bench_frontend: tests/bench/bench_frontend.cpp $(BUILD)/bench/render_nomain.o $(PLIB) $(LIB)
 	@sh tools/install-deps.sh bench
 	$(CXX) $(CXXFLAGS) -Itools -isystem /usr/include/opencv4 $< $(BUILD)/bench/render_nomain.o $(PLIB) $(LIB) \
-		-lopencv_video -lopencv_imgproc -lopencv_core -lyaml -lapriltag -lpng -lm -o $@
+		-lopencv_video -lopencv_imgproc -lopencv_core -lyaml -lapriltag -lpng -lgpiod -lm -o $@
 
 venv: $(VENV)/.ok
 $(VENV)/.ok: tools/requirements.txt

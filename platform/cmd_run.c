@@ -13,6 +13,7 @@
 #include "sfm_camera_yaml.h"
 #include "sfm_capture.h"
 #include "sfm_frontend.h"
+#include "sfm_gpio.h"
 #include "sfm_loop.h"
 #include "sfm_runconfig.h"
 
@@ -28,6 +29,7 @@ static sfm_meas_t g_meas[SFM_MAX_TRACKS];
 static sfm_timing_t g_timing;
 
 static cli_mav_t g_mav;
+static sfm_gpio_t g_gpio;
 
 static double clock_ms(void *ctx) { (void)ctx; return cli_now_ms(); }
 
@@ -83,6 +85,14 @@ int sfm_cmd_run(int argc, char **argv)
         sfm_capture_stop(&g_cap);
         return EXIT_INPUT;
     }
+    if (sfm_gpio_open(&g_gpio, g_conf.gpio_chip, g_conf.gpio_cycle_line, g_conf.gpio_led_line,
+                      g_conf.gpio_trigger_line, g_conf.gpio_optional, err, sizeof err) != 0) {
+        fprintf(stderr, "sfm: %s\n", err);
+        sfm_capture_stop(&g_cap);
+        sfm_transport_close(&g_tx);
+        return EXIT_INPUT;
+    }
+    if (err[0]) fprintf(stderr, "sfm: warning: %s\n", err);
     g_conf.ekf.meas_var = (g_conf.sigma_px / cam.fx) * (g_conf.sigma_px / cam.fx);
     if (sfm_frontend_init(&g_fe, &g_conf.fe, &cam) != SFM_OK || sfm_ekf_init(&g_ekf, &g_conf.ekf) != SFM_OK) {
         fprintf(stderr, "sfm: estimator or front-end parameters rejected\n");
@@ -107,6 +117,9 @@ int sfm_cmd_run(int argc, char **argv)
     uint64_t frames = 0, idle = 0;
     while (!g_stop && (max_frames <= 0 || frames < (uint64_t)max_frames)) {
         if (sfm_loop_wait_next(&loop)) g_timing.deadline_misses++;
+        /* LED: steady while tracking, blinking while initializing, off when lost */
+        int led = !g_ekf.st.initialized ? SFM_LED_OFF : g_ekf.st.quality >= 50 ? SFM_LED_ON : SFM_LED_BLINK;
+        sfm_gpio_cycle_begin(&g_gpio, led);
         double now = cli_now_ms() * 1e-3;
         if (now >= next_hb) {                       /* health, also while waiting for frames */
             cli_send_heartbeat(&g_tx, &g_mav, &g_ekf, &seq);
@@ -116,6 +129,7 @@ int sfm_cmd_run(int argc, char **argv)
         double t;
         uint64_t fseq;
         if (!sfm_capture_latest(&g_cap, &img, &t, &fseq) || !(t > t_last)) {
+            sfm_gpio_cycle_end(&g_gpio);
             idle++;
             cli_mav_poll(&g_tx, &g_mav);
             continue;
@@ -127,6 +141,7 @@ int sfm_cmd_run(int argc, char **argv)
         if (s == SFM_OK) s = sfm_ekf_process(&g_ekf, t, g_meas, nm > SFM_MAX_FRAME_MEAS ? SFM_MAX_FRAME_MEAS : nm);
         sfm_histo_add(&g_timing.h[SFM_STAGE_FRAME], cli_now_ms() - t0);
         if (s != SFM_OK) {
+            sfm_gpio_cycle_end(&g_gpio);
             fprintf(stderr, "sfm: frame %llu: %s\n", (unsigned long long)fseq, sfm_status_str(s));
             continue;
         }
@@ -140,6 +155,7 @@ int sfm_cmd_run(int argc, char **argv)
         /* from the frame's kernel timestamp (CLOCK_MONOTONIC) to the last byte written */
         sfm_histo_add(&g_timing.h[SFM_STAGE_LATENCY], te - t * 1e3);
         cli_mav_poll(&g_tx, &g_mav);
+        sfm_gpio_cycle_end(&g_gpio);
         frames++;
     }
     sfm_capture_stats_t cs;
@@ -154,6 +170,7 @@ int sfm_cmd_run(int argc, char **argv)
             cs.last_error, (unsigned long long)g_tx.bytes_sent, (unsigned long long)g_tx.bytes_dropped,
             g_ekf.st.resets);
     cli_print_budget(stderr, &g_timing, 1);
+    sfm_gpio_close(&g_gpio);
     sfm_transport_close(&g_tx);
     return EXIT_OK;
 }
