@@ -17,18 +17,6 @@
 #define DATA "tests/data/replay"
 #define MAXF 4096
 
-static int run(const char *cmd, char *out, size_t outlen)
-{
-    char full[2048];
-    snprintf(full, sizeof full, "%s 2>&1", cmd);
-    FILE *p = popen(full, "r");
-    if (!p) return -1;
-    size_t n = fread(out, 1, outlen - 1, p);
-    out[n] = 0;
-    int st = pclose(p);
-    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-}
-
 static double est[MAXF][8], exp_[MAXF][8], gt[MAXF][8];
 
 int main(int argc, char **argv)
@@ -43,7 +31,7 @@ int main(int argc, char **argv)
 
     snprintf(cmd, sizeof cmd, "%s tracks " DATA "/tracks.csv --camera " DATA "/camera.yaml --trajectory %s/out.tum "
              "--points %s/points.csv --summary-json %s/s.json", sfm, tmp, tmp, tmp);
-    int rc = run(cmd, out, sizeof out);
+    int rc = test_run_cmd(cmd, out, sizeof out);
     CHECK(rc == 0, "sfm tracks failed (%d): %s", rc, out);
     char path[1200];
     snprintf(path, sizeof path, "%s/out.tum", tmp);
@@ -68,19 +56,19 @@ int main(int argc, char **argv)
 
     /* bad input: each a clear message and exit status 3 (2 for usage) */
     snprintf(cmd, sizeof cmd, "%s tracks " DATA "/tracks.csv --camera %s/missing.yaml --trajectory %s/o.tum", sfm, tmp, tmp);
-    rc = run(cmd, out, sizeof out);
+    rc = test_run_cmd(cmd, out, sizeof out);
     CHECK(rc == 3 && strstr(out, "missing.yaml"), "missing camera: rc %d, '%s'", rc, out);
     /* a file cut in the middle of a row */
     snprintf(cmd, sizeof cmd, "(head -n 100 " DATA "/tracks.csv; printf '3,0.1,7') > %s/trunc.csv && %s tracks %s/trunc.csv --camera "
              DATA "/camera.yaml --trajectory %s/o.tum", tmp, sfm, tmp, tmp);
-    rc = run(cmd, out, sizeof out);
+    rc = test_run_cmd(cmd, out, sizeof out);
     CHECK(rc == 3 && strstr(out, "trunc.csv:"), "truncated tracks: rc %d, '%s'", rc, out);
     snprintf(cmd, sizeof cmd, "(head -n 200 " DATA "/tracks.csv; echo '1,0.0,999,10,10') > %s/time.csv && %s tracks "
              "%s/time.csv --camera " DATA "/camera.yaml --trajectory %s/o.tum", tmp, sfm, tmp, tmp);
-    rc = run(cmd, out, sizeof out);
+    rc = test_run_cmd(cmd, out, sizeof out);
     CHECK(rc == 3, "non-monotonic time/frame accepted: rc %d, '%s'", rc, out);
     snprintf(cmd, sizeof cmd, "%s tracks --bogus", sfm);
-    rc = run(cmd, out, sizeof out);
+    rc = test_run_cmd(cmd, out, sizeof out);
     CHECK(rc == 2, "unknown option: rc %d", rc);
     snprintf(cmd, sizeof cmd, "rm -f %s/*", tmp);
     CHECK(system(cmd) == 0 && testfs_close() == 0, "cleanup");

@@ -10,18 +10,6 @@
 #include "check.h"
 #include "testfs.h"
 
-static int run(const char *cmd, char *out, size_t n)
-{
-    char full[2048];
-    snprintf(full, sizeof full, "%s 2>&1", cmd);
-    FILE *p = popen(full, "r");
-    if (!p) return -1;
-    size_t k = fread(out, 1, n - 1, p);
-    out[k] = 0;
-    int st = pclose(p);
-    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-}
-
 int main(int argc, char **argv)
 {
     (void)argc;
@@ -31,19 +19,19 @@ int main(int argc, char **argv)
     testfs_open("test_run");
     const char *nocal = write_file("nocal.yaml", "camera:\n  device: /dev/video0\n");
     snprintf(cmd, sizeof cmd, "%s run --config %s", sfm, nocal);
-    int rc = run(cmd, out, sizeof out);
+    int rc = test_run_cmd(cmd, out, sizeof out);
     CHECK(rc == 3 && strstr(out, "calibration"), "missing calibration: rc %d '%s'", rc, out);
     const char *nodev = write_file("nodev.yaml", "camera:\n  device: /dev/video_missing_sfm\n"
                                    "  calibration: tests/data/replay/camera.yaml\n");
     snprintf(cmd, sizeof cmd, "%s run --config %s", sfm, nodev);
-    rc = run(cmd, out, sizeof out);
+    rc = test_run_cmd(cmd, out, sizeof out);
     CHECK(rc == 3 && strstr(out, "/dev/video_missing_sfm"), "missing camera: rc %d '%s'", rc, out);
     const char *bad = write_file("bad.yaml", "camera:\n  widht: 640\n");
     snprintf(cmd, sizeof cmd, "%s run --config %s", sfm, bad);
-    rc = run(cmd, out, sizeof out);
+    rc = test_run_cmd(cmd, out, sizeof out);
     CHECK(rc == 3 && strstr(out, "bad.yaml:2") && strstr(out, "camera.widht"), "bad key: rc %d '%s'", rc, out);
     snprintf(cmd, sizeof cmd, "%s run", sfm);
-    rc = run(cmd, out, sizeof out);
+    rc = test_run_cmd(cmd, out, sizeof out);
     CHECK(rc == 2, "no --config: rc %d", rc);
     CHECK(testfs_close() == 0, "cleanup");
     return CHECK_DONE("test_run");

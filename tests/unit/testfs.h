@@ -70,4 +70,19 @@ static inline int test_load_tum(const char *path, double (*rows)[8], int max)
     fclose(f);
     return n;
 }
+
+/* Run a shell command, capture stdout+stderr into out; the exit status, or
+ * -1 when it did not exit normally. */
+#include <sys/wait.h>
+static inline int test_run_cmd(const char *cmd, char *out, size_t outlen)
+{
+    char full[4096];
+    snprintf(full, sizeof full, "%s 2>&1", cmd);
+    FILE *p = popen(full, "r");
+    if (!p) return -1;
+    size_t n = fread(out, 1, outlen - 1, p);
+    out[n] = 0;
+    int st = pclose(p);
+    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+}
 #endif
