@@ -24,6 +24,7 @@ double cli_median_ms(float *v, size_t n);
 
 int sfm_cmd_replay(int argc, char **argv);
 int sfm_cmd_run(int argc, char **argv);
+int sfm_cmd_record(int argc, char **argv);
 
 #include "sfm_ekf.h"
 #include "sfm_timing.h"

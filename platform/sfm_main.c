@@ -55,6 +55,7 @@ static const sfm_cmd_t g_cmds[] = {
     { "tracks", cmd_tracks, "run the filter on a pixel tracks CSV, write the trajectory" },
     { "replay", sfm_cmd_replay, "run the front end and the filter on an image sequence" },
     { "run", sfm_cmd_run, "live: camera -> estimator -> MAVLink" },
+    { "record", sfm_cmd_record, "camera -> a sequence folder for replay" },
 };
 #define N_CMDS ((int)(sizeof g_cmds / sizeof g_cmds[0]))
 

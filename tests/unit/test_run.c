@@ -33,6 +33,15 @@ int main(int argc, char **argv)
     snprintf(cmd, sizeof cmd, "%s run", sfm);
     rc = test_run_cmd(cmd, out, sizeof out);
     CHECK(rc == 2, "no --config: rc %d", rc);
+    /* sfm record: the same checks of its set-up */
+    snprintf(cmd, sizeof cmd, "%s record --config %s --out %s/rec", sfm, nodev, g_dir);
+    rc = test_run_cmd(cmd, out, sizeof out);
+    CHECK(rc == 3 && strstr(out, "/dev/video_missing_sfm"), "record, missing camera: rc %d '%s'", rc, out);
+    snprintf(cmd, sizeof cmd, "%s record --config %s", sfm, nodev);
+    rc = test_run_cmd(cmd, out, sizeof out);
+    CHECK(rc == 2, "record without --out: rc %d", rc);
+    snprintf(cmd, sizeof cmd, "rm -rf %s/rec", g_dir);
+    CHECK(system(cmd) == 0, "rm");
     CHECK(testfs_close() == 0, "cleanup");
     return CHECK_DONE("test_run");
 }
