@@ -440,35 +440,29 @@ def main():
                        "on average)" % (j["motion"], fmt(mu), fmt(sd), v, per_trial(j, "switches"),
                                         per_trial(j, "resets"), j.get("features_mean", float("nan"))))
 
+    def struct_row(rid, lab, variant, verdict_on):
+        """One structure-error row of a Fig. 1 (a)-(c) variant: mean / median trial (worst);
+        the verdict on the mean or on the median trial."""
+        j = R[rid].json
+        mean = j["structure_error_mm_mean"]
+        med = j.get("structure_error_mm_median_trial", float("nan"))
+        worst = j.get("structure_error_mm_worst_trial", float("nan"))
+        rows.append(("Fig. 1 (%s) structure error, %s, %s: mean / median trial (worst)" % (lab, j["motion"], variant),
+                     "< 1 mm", "%s mm / %s mm (%s mm)" % (fmt(mean), fmt(med), fmt(worst)),
+                     v_bound(mean if verdict_on == "mean" else med, PAPER_STRUCT_MM), rid))
+
     for seed in (2, 3):
         for i, lab in enumerate("abc"):
-            j = R["S%d%d" % (seed, i + 1)].json
-            md_med = j.get("structure_error_mm_median_trial", float("nan"))
-            rows.append(("Fig. 1 (%s) structure error, %s, seed %d: mean / median trial (worst)" % (lab, j["motion"], seed),
-                         "< 1 mm", "%s mm / %s mm (%s mm)" % (fmt(j["structure_error_mm_mean"]), fmt(md_med),
-                                                             fmt(j.get("structure_error_mm_worst_trial", float("nan")))),
-                         v_bound(j["structure_error_mm_mean"], PAPER_STRUCT_MM), "S%d%d" % (seed, i + 1)))
-    for rid, lab in (("P1", "a"), ("P2", "b"), ("P3", "c")):
-        j = R[rid].json
-        md_med = j.get("structure_error_mm_median_trial", float("nan"))
-        rows.append(("Fig. 1 (%s) structure error, %s, gauge frozen at the first measurement: mean / median trial (worst)"
-                     % (lab, j["motion"]), "< 1 mm",
-                     "%s mm / %s mm (%s mm)" % (fmt(j["structure_error_mm_mean"]), fmt(md_med),
-                                               fmt(j.get("structure_error_mm_worst_trial", float("nan")))),
-                     v_bound(md_med, PAPER_STRUCT_MM), rid))
+            struct_row("S%d%d" % (seed, i + 1), lab, "seed %d" % seed, "mean")
+    for i, lab in enumerate("abc"):
+        struct_row("P%d" % (i + 1), lab, "gauge frozen at the first measurement", "median")
     jp4 = R["P4"].json
     rows.append(("Fig. 1 (d) structure error (last 130 frames), gauge frozen at the first measurement: mean / median trial",
                  "about 1 cm after 20 switches",
                  "%s mm / %s mm" % (fmt(jp4["structure_error_mm_mean"]), fmt(jp4.get("structure_error_mm_median_trial", float("nan")))),
                  v_approx(jp4["structure_error_mm_mean"], PAPER_DRIFT_MM), "P4"))
-    for rid, lab in (("G1", "a"), ("G2", "b"), ("G3", "c")):
-        j = R[rid].json
-        md_med = j.get("structure_error_mm_median_trial", float("nan"))
-        rows.append(("Fig. 1 (%s) structure error, %s, first-camera gauge (option): mean / median trial (worst)"
-                     % (lab, j["motion"]), "< 1 mm",
-                     "%s mm / %s mm (%s mm)" % (fmt(j["structure_error_mm_mean"]), fmt(md_med),
-                                               fmt(j.get("structure_error_mm_worst_trial", float("nan")))),
-                     v_bound(md_med, PAPER_STRUCT_MM), rid))
+    for i, lab in enumerate("abc"):
+        struct_row("G%d" % (i + 1), lab, "first-camera gauge (option)", "median")
 
     # Fig. 1 (d)
     drift = {}
