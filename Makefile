@@ -83,8 +83,10 @@ $(BUILD)/oracle/%.o: tests/oracle/%.cpp tests/oracle/sfm_oracle.h tests/oracle/s
 	@mkdir -p $(dir $@)
 	$(CXX) $(CXXFLAGS) -c $< -o $@
 $(BUILD)/tests/test_oracle_selfcheck: $(BUILD)/oracle/test_oracle_selfcheck.o $(ORACLE_OBJ)
+	@mkdir -p $(dir $@)
 	$(CXX) $^ -o $@
 $(BUILD)/tests/test_oracle: tests/oracle/test_oracle.cpp $(ORACLE_OBJ) $(LIB)
+	@mkdir -p $(dir $@)
 	$(CXX) $(CXXFLAGS) -Itests/oracle $< $(ORACLE_OBJ) $(LIB) -o $@
 $(BUILD)/bench_ekf: tests/bench/bench_ekf.cpp $(ORACLE_OBJ) $(LIB)
 	$(CXX) $(CXXFLAGS) -Itests/oracle $< $(ORACLE_OBJ) $(LIB) -o $@
@@ -134,27 +136,60 @@ results: deps all venv
 demo: deps all venv
 	@sh tools/demo.sh $(BUILD)
 
-# arm64 (Raspberry Pi class): the core and the core-only tests, cross-built
-# with Debian's gcc-aarch64-linux-gnu and run under qemu-aarch64-static when
-# it is there (qemu-user translates no V4L2 or GPIO ioctls: logic only).
+# arm64 (Raspberry Pi class): the core, the core-only tests and the sfm program
+# (all of platform/, the native flags), cross-built with Debian's
+# gcc-aarch64-linux-gnu and run under qemu-aarch64-static when it is there
+# (qemu-user translates no V4L2 or GPIO ioctls: logic only).
 # Dynamic links: test_alloc interposes malloc, which a static libc forbids.
+# sfm links arm64 libyaml, libpng, zlib and libgpiod: tools/arm64-sysroot.sh
+# unpacks Debian's arm64 .debs into $(XBUILD)/sysroot (nothing installed; the
+# .debs are kept in $(XBUILD)/debs, so only the first run needs the network).
+# When that is not possible the sfm part is skipped with the reason and the core
+# tests still run. The MAVLink headers are the native build's (generated C,
+# architecture-independent). tools/arm64-check-sfm.sh runs `sfm --help` and the
+# `sfm tracks` run of test_replay under qemu and compares it with the native build.
 XBUILD := $(BUILD)-arm64
 XCC    := aarch64-linux-gnu-gcc
+XAR    := aarch64-linux-gnu-ar
 XCORE_OBJ := $(patsubst src/%.c,$(XBUILD)/core/%.o,$(CORE_SRC))
 XTESTS := $(XBUILD)/test_jacobians $(XBUILD)/test_alloc $(XBUILD)/test_timing
-.PHONY: cross
+XSYSROOT := $(XBUILD)/sysroot
+XSYSLIB  := $(XSYSROOT)/usr/lib/aarch64-linux-gnu $(XSYSROOT)/lib/aarch64-linux-gnu
+XPLAT_OBJ := $(patsubst platform/%.c,$(XBUILD)/plat/%.o,$(PLAT_SRC))
+XCFLAGS_PLAT := $(CFLAGS_PLAT) -isystem $(XSYSROOT)/usr/include
+XLDFLAGS := $(foreach d,$(XSYSLIB),-L$(d) -Wl,-rpath-link,$(d))
+.PHONY: cross cross-sfm
 cross: $(XTESTS)
 	@if command -v qemu-aarch64-static >/dev/null; then \
 	    for t in $(XTESTS); do qemu-aarch64-static -L /usr/aarch64-linux-gnu $$t | tail -n 1 || exit 1; done; \
 	else echo "cross: built $(XTESTS); qemu-aarch64-static not installed, not run"; fi
+	@if sh tools/arm64-sysroot.sh $(XSYSROOT) $(XBUILD)/debs; then \
+	    $(MAKE) --no-print-directory cross-sfm || exit 1; \
+	else echo "cross: SKIPPED $(XBUILD)/sfm: no arm64 libyaml/libpng/zlib/libgpiod (reason above); the core tests above ran"; fi
+cross-sfm: $(XBUILD)/sfm $(BUILD)/sfm
+	@if command -v qemu-aarch64-static >/dev/null; then \
+	    sh tools/arm64-check-sfm.sh $(BUILD)/sfm $(XBUILD)/sfm $(XSYSROOT) $(XBUILD)/check; \
+	else echo "cross: built $(XBUILD)/sfm; qemu-aarch64-static not installed, not run"; fi
 $(XBUILD)/core/%.o: src/%.c $(wildcard include/*.h src/*.h)
 	@command -v $(XCC) >/dev/null || sh tools/install-deps.sh cross
 	@mkdir -p $(dir $@)
 	$(XCC) $(CFLAGS_CORE) -c $< -o $@
 $(XBUILD)/libsfm.a: $(XCORE_OBJ)
-	aarch64-linux-gnu-ar rcs $@ $^
+	$(XAR) rcs $@ $^
 $(XBUILD)/test_%: tests/unit/test_%.c $(XBUILD)/libsfm.a
 	$(XCC) $(CFLAGS_PLAT) -Itests/unit $< $(XBUILD)/libsfm.a $(LDLIBS) -ldl -o $@
+$(XSYSROOT)/.ok: tools/arm64-sysroot.sh
+	sh tools/arm64-sysroot.sh $(XSYSROOT) $(XBUILD)/debs
+$(XBUILD)/plat/%.o: platform/%.c $(wildcard include/*.h platform/*.h) $(XSYSROOT)/.ok
+	@command -v $(XCC) >/dev/null || sh tools/install-deps.sh cross
+	@mkdir -p $(dir $@)
+	$(XCC) $(XCFLAGS_PLAT) -c $< -o $@
+$(XBUILD)/plat/mavlink_out.o: XCFLAGS_PLAT += -I$(MAVLINK_DIR)
+$(XBUILD)/plat/mavlink_out.o: $(MAVLINK_H)
+$(XBUILD)/libsfmplat.a: $(XPLAT_OBJ)
+	$(XAR) rcs $@ $^
+$(XBUILD)/sfm: $(XBUILD)/plat/sfm_main.o $(XBUILD)/libsfmplat.a $(XBUILD)/libsfm.a
+	$(XCC) $^ $(XLDFLAGS) -lyaml -lpng -lgpiod $(LDLIBS) -o $@
 
 clean:
 	rm -rf $(BUILD) $(BUILD)-arm64

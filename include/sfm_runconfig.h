@@ -2,7 +2,9 @@
  * live program and replay. Sections and keys (all optional; defaults in
  * sfm_runconfig_default; tools/sfm-rpi-example.yaml is a commented example):
  *   camera:     device, pixel_format (GREY|YUYV|UYVY), width, height, fps,
- *               calibration (ROS camera_info or EuRoC sensor.yaml path)
+ *               calibration (ROS camera_info or EuRoC sensor.yaml path),
+ *               skip_repeated (true: a frame byte-identical to the last one
+ *               processed is a repeated buffer, not a new exposure: skipped)
  *   extrinsics: R_bc (9 numbers, row-major, X_body = R_bc X_cam + p_bc), p_bc (3, m)
  *   estimator:  any sfm_ekf_params_t field by name (see sfm_ekf_params_set)
  *   frontend:   features, redetect_below, sigma_px, min_sigma_px, klt_win,
@@ -34,6 +36,7 @@ typedef struct {
     char pixel_format[8];                  /* GREY, YUYV, UYVY */
     int width, height;                     /* pixels */
     double fps;                            /* frames per second */
+    int skip_repeated;                     /* skip byte-identical repeats of the last frame */
     char calibration[SFM_RUNCONFIG_STR];   /* path, "" for none */
     double R_bc[9], p_bc[3];               /* camera-to-body, body FRD, metres */
     char mavlink_endpoint[SFM_RUNCONFIG_STR];

@@ -47,4 +47,6 @@ void cli_send_heartbeat(sfm_transport_t *tx, cli_mav_t *mav, const sfm_ekf_t *e,
 void cli_mav_poll(sfm_transport_t *tx, cli_mav_t *mav);
 /* The budget table (median, p99, max per stage). */
 void cli_print_budget(FILE *o, const sfm_timing_t *t, int paced);
+/* The same as a JSON member `, "budget": {...}` (written after other members). */
+void cli_json_budget(FILE *f, const sfm_timing_t *t);
 #endif

@@ -7,17 +7,19 @@
 #include <signal.h>
 #include <stdio.h>
 #include <string.h>
-#include <sys/stat.h>
+#include <time.h>
 
 #include "cli.h"
 #include "sfm_camera_yaml.h"
 #include "sfm_capture.h"
+#include "sfm_recorder.h"
 #include "sfm_runconfig.h"
 
 static volatile sig_atomic_t g_stop;
 static void on_signal(int s) { (void)s; g_stop = 1; }
 static sfm_runconfig_t g_conf;
 static sfm_capture_t g_cap;
+static sfm_recorder_t g_rec;
 
 static void record_usage(FILE *o)
 {
@@ -39,27 +41,19 @@ int sfm_cmd_record(int argc, char **argv)
         else { fprintf(stderr, "sfm record: bad argument '%s'\n", a); record_usage(stderr); return EXIT_USAGE; }
     }
     if (!conf_path || !out) { fprintf(stderr, "sfm record: --config and --out are required\n"); record_usage(stderr); return EXIT_USAGE; }
-    char err[1024], path[4096];
+    char err[1024];
     sfm_runconfig_default(&g_conf);
     if (sfm_runconfig_load(conf_path, &g_conf, err, sizeof err) != SFM_OK) {
         fprintf(stderr, "sfm: %s\n", err);
         return EXIT_INPUT;
     }
-    if (mkdir(out, 0755) != 0 && errno != EEXIST) {
-        fprintf(stderr, "sfm: %s: cannot create: %s\n", out, strerror(errno));
-        return EXIT_OUTPUT;
-    }
+    sfm_camera_t cam, *camp = NULL;
     if (g_conf.calibration[0]) {
-        sfm_camera_t cam;
-        snprintf(path, sizeof path, "%s/camera.yaml", out);
         if (sfm_camera_yaml_load(g_conf.calibration, &cam, err, sizeof err) != SFM_OK) {
             fprintf(stderr, "sfm: %s\n", err);
             return EXIT_INPUT;
         }
-        if (sfm_camera_yaml_write(path, &cam, err, sizeof err) != SFM_OK) {
-            fprintf(stderr, "sfm: %s\n", err);
-            return EXIT_OUTPUT;
-        }
+        camp = &cam;
     }
     uint32_t fourcc = !strcmp(g_conf.pixel_format, "GREY") ? V4L2_PIX_FMT_GREY
                     : !strcmp(g_conf.pixel_format, "UYVY") ? V4L2_PIX_FMT_UYVY : V4L2_PIX_FMT_YUYV;
@@ -68,13 +62,16 @@ int sfm_cmd_record(int argc, char **argv)
         fprintf(stderr, "sfm: %s\n", err);
         return EXIT_INPUT;
     }
-    snprintf(path, sizeof path, "%s/times.txt", out);
-    FILE *times = fopen(path, "w");
-    if (!times || sfm_capture_start(&g_cap) != SFM_OK) {
-        fprintf(stderr, "sfm: %s: cannot write or start capture\n", path);
-        if (times) fclose(times);
+    if (sfm_recorder_open(&g_rec, out, g_conf.width, g_conf.height, camp, err, sizeof err) != 0) {
+        fprintf(stderr, "sfm: %s\n", err);
         sfm_capture_stop(&g_cap);
         return EXIT_OUTPUT;
+    }
+    if (sfm_capture_start(&g_cap) != SFM_OK) {
+        fprintf(stderr, "sfm: %s: cannot start capture\n", g_conf.camera_device);
+        sfm_recorder_close(&g_rec);
+        sfm_capture_stop(&g_cap);
+        return EXIT_INPUT;
     }
     struct sigaction sa;
     memset(&sa, 0, sizeof sa);
@@ -84,7 +81,7 @@ int sfm_cmd_record(int argc, char **argv)
     int rc = EXIT_OK;
     unsigned long n = 0;
     double t_last = -1.0;
-    while (!g_stop && (max_frames <= 0 || n < (unsigned long)max_frames)) {
+    while (!g_stop && (max_frames <= 0 || n < (unsigned long)max_frames) && !g_rec.failed) {
         sfm_image_t img;
         double t;
         uint64_t seq;
@@ -94,24 +91,19 @@ int sfm_cmd_record(int argc, char **argv)
             continue;
         }
         t_last = t;
-        snprintf(path, sizeof path, "%s/%06lu.pgm", out, n);
-        FILE *f = fopen(path, "wb");
-        int ok = f && fprintf(f, "P5\n%d %d\n255\n", img.width, img.height) > 0;
-        for (int y = 0; ok && y < img.height; y++)
-            ok = fwrite(img.buf + (size_t)y * (size_t)img.stride, 1, (size_t)img.width, f) == (size_t)img.width;
-        if (f && fclose(f) != 0) ok = 0;
-        if (!ok || fprintf(times, "%.9f\n", t) < 0) {
-            fprintf(stderr, "sfm: %s: write error\n", path);
-            rc = EXIT_OUTPUT;
-            break;
-        }
+        sfm_recorder_push(&g_rec, &img, t);
         n++;
     }
     sfm_capture_stats_t cs;
     sfm_capture_get_stats(&g_cap, &cs);
     sfm_capture_stop(&g_cap);
-    if (fclose(times) != 0) rc = EXIT_OUTPUT;
-    fprintf(stderr, "sfm record: %lu frames to %s; camera %llu frames, %llu dropped, %llu reconnects\n", n, out,
-            (unsigned long long)cs.frames, (unsigned long long)cs.dropped, (unsigned long long)cs.reconnects);
+    if (sfm_recorder_close(&g_rec) != 0) {
+        fprintf(stderr, "sfm: write error: %s\n", g_rec.error);
+        rc = EXIT_OUTPUT;
+    }
+    fprintf(stderr, "sfm record: %lu frames to %s (%lu not written: disk slower than the camera); camera %llu "
+            "frames, %llu dropped, %llu reconnects%s%s\n", g_rec.written, out, g_rec.dropped,
+            (unsigned long long)cs.frames, (unsigned long long)cs.dropped, (unsigned long long)cs.reconnects,
+            cs.last_error[0] ? ", last error: " : "", cs.last_error);
     return rc;
 }

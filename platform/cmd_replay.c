@@ -145,7 +145,8 @@ void cli_print_budget(FILE *o, const sfm_timing_t *t, int paced)
             paced ? "paced at the frame timestamps" : "unpaced replay");
 }
 
-static void json_budget(FILE *f, const sfm_timing_t *t)
+/* The budget as a JSON member: `, "budget": {...}` (follows other members). */
+void cli_json_budget(FILE *f, const sfm_timing_t *t)
 {
     fprintf(f, ", \"budget\": {");
     for (int s = 0; s < SFM_STAGE_COUNT; s++) {
@@ -423,7 +424,7 @@ int sfm_cmd_replay(int argc, char **argv)
                                "\"ate_pct_depth\": %.4f", n, ate, s, depth, depth > 0 ? 100.0 * ate / depth : NAN);
                 }
             }
-            json_budget(f, &g_timing);
+            cli_json_budget(f, &g_timing);
             fprintf(f, "}\n");
             if (cli_close_out(f) != 0) rc = EXIT_OUTPUT;
         }

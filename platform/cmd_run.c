@@ -15,6 +15,7 @@
 #include "sfm_frontend.h"
 #include "sfm_gpio.h"
 #include "sfm_loop.h"
+#include "sfm_recorder.h"
 #include "sfm_runconfig.h"
 
 static volatile sig_atomic_t g_stop;
@@ -30,25 +31,55 @@ static sfm_timing_t g_timing;
 
 static cli_mav_t g_mav;
 static sfm_gpio_t g_gpio;
+static sfm_recorder_t g_rec;
+static char g_traj_buf[1 << 16];
+/* the last processed frame: a byte-identical successor is the same exposure
+ * delivered again (vivid's loopback, some UVC cameras when the exposure is
+ * longer than the frame interval); a real sensor's noise makes two
+ * exposures differ. Processing it would read as a sudden stop. */
+static uint8_t g_prev[SFM_MAX_IMAGE_WIDTH * SFM_MAX_IMAGE_HEIGHT];
+static int g_prev_valid;
+
+static int repeated_frame(const sfm_image_t *img)
+{
+    size_t w = (size_t)img->width;
+    int same = g_prev_valid;
+    for (int y = 0; same && y < img->height; y++)
+        same = !memcmp(g_prev + (size_t)y * w, img->buf + (size_t)y * (size_t)img->stride, w);
+    if (!same) {
+        for (int y = 0; y < img->height; y++)
+            memcpy(g_prev + (size_t)y * w, img->buf + (size_t)y * (size_t)img->stride, w);
+        g_prev_valid = 1;
+    }
+    return same;
+} /* stdio buffer of the trajectory file: no heap in the loop */
 
 static double clock_ms(void *ctx) { (void)ctx; return cli_now_ms(); }
 
 static void run_usage(FILE *o)
 {
-    fprintf(o, "usage: sfm run --config CONF.yaml [--frames N]\n"
+    fprintf(o, "usage: sfm run --config CONF.yaml [--frames N] [--trajectory OUT.tum] [--summary-json S.json]\n"
+               "               [--record DIR]\n"
                "Live: V4L2 camera -> front end -> filter -> MAVLink (see tools/sfm-rpi-example.yaml).\n"
+               "--trajectory writes the pose of every processed frame (TUM, kernel timestamps);\n"
+               "--summary-json the frame, camera, MAVLink and budget figures on exit;\n"
+               "--record the frames the filter processed, as a sequence: `sfm replay DIR --config CONF.yaml`\n"
+               "reproduces the live trajectory bit for bit. SIGINT/SIGTERM stop cleanly.\n"
                "exit status: 0 ok, 1 other failure, 2 usage error, 3 input error (config, calibration,\n"
                "camera), 4 output error\n");
 }
 
 int sfm_cmd_run(int argc, char **argv)
 {
-    const char *conf_path = NULL;
+    const char *conf_path = NULL, *traj_path = NULL, *sum_path = NULL, *rec_path = NULL;
     double max_frames = 0;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!strcmp(a, "--help") || !strcmp(a, "-h")) { run_usage(stdout); return EXIT_OK; }
         else if (!strcmp(a, "--config") && v) { conf_path = v; i++; }
+        else if (!strcmp(a, "--trajectory") && v) { traj_path = v; i++; }
+        else if (!strcmp(a, "--summary-json") && v) { sum_path = v; i++; }
+        else if (!strcmp(a, "--record") && v) { rec_path = v; i++; }
         else if (!strcmp(a, "--frames") && v && cli_parse_pos(v, &max_frames)) { i++; }
         else { fprintf(stderr, "sfm run: bad argument '%s'\n", a); run_usage(stderr); return EXIT_USAGE; }
     }
@@ -93,6 +124,22 @@ int sfm_cmd_run(int argc, char **argv)
         return EXIT_INPUT;
     }
     if (err[0]) fprintf(stderr, "sfm: warning: %s\n", err);
+    FILE *traj = NULL;
+    if (traj_path) {
+        traj = fopen(traj_path, "w");
+        if (!traj || setvbuf(traj, g_traj_buf, _IOLBF, sizeof g_traj_buf) != 0) {
+            fprintf(stderr, "sfm: %s: cannot write: %s\n", traj_path, strerror(errno));
+            if (traj) fclose(traj);
+            sfm_capture_stop(&g_cap);
+            return EXIT_OUTPUT;
+        }
+    }
+    if (rec_path && sfm_recorder_open(&g_rec, rec_path, g_conf.width, g_conf.height, &cam, err, sizeof err) != 0) {
+        fprintf(stderr, "sfm: --record: %s\n", err);
+        if (traj) fclose(traj);
+        sfm_capture_stop(&g_cap);
+        return EXIT_OUTPUT;
+    }
     g_conf.ekf.meas_var = (g_conf.sigma_px / cam.fx) * (g_conf.sigma_px / cam.fx);
     if (sfm_frontend_init(&g_fe, &g_conf.fe, &cam) != SFM_OK || sfm_ekf_init(&g_ekf, &g_conf.ekf) != SFM_OK) {
         fprintf(stderr, "sfm: estimator or front-end parameters rejected\n");
@@ -114,7 +161,7 @@ int sfm_cmd_run(int argc, char **argv)
     uint8_t seq = 0;
     cli_mav_init(&g_mav, g_conf.sysid, g_conf.compid, g_conf.mavlink_message, g_conf.R_bc, g_conf.p_bc);
     double prev_p[3] = { 0, 0, 0 }, prev_t = -1.0, next_hb = 0.0, t_last = -1.0;
-    uint64_t frames = 0, idle = 0;
+    uint64_t frames = 0, idle = 0, repeated = 0;
     while (!g_stop && (max_frames <= 0 || frames < (uint64_t)max_frames)) {
         if (sfm_loop_wait_next(&loop)) g_timing.deadline_misses++;
         /* LED: steady while tracking, blinking while initializing, off when lost */
@@ -135,6 +182,13 @@ int sfm_cmd_run(int argc, char **argv)
             continue;
         }
         t_last = t;
+        if (g_conf.skip_repeated && repeated_frame(&img)) {
+            sfm_gpio_cycle_end(&g_gpio);
+            repeated++;
+            cli_mav_poll(&g_tx, &g_mav);
+            continue;
+        }
+        if (rec_path) sfm_recorder_push(&g_rec, &img, t);
         double t0 = cli_now_ms();
         int nm = 0;
         sfm_status_t s = sfm_frontend_process(&g_fe, &img, g_meas, SFM_MAX_TRACKS, &nm);
@@ -147,6 +201,11 @@ int sfm_cmd_run(int argc, char **argv)
         }
         double R[9], p[3];
         sfm_ekf_pose(&g_ekf, R, p);
+        if (traj) {
+            double q[4];
+            cli_rot_to_quat(R, q);
+            fprintf(traj, "%.9f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", t, p[0], p[1], p[2], q[0], q[1], q[2], q[3]);
+        }
         double ts = cli_now_ms();
         cli_send_odometry(&g_tx, &g_mav, &g_ekf, t, R, p, prev_p, &prev_t, &seq);
         for (int k = 0; k < 10 && sfm_transport_pending(&g_tx) > 0; k++) sfm_transport_poll(&g_tx);
@@ -164,13 +223,54 @@ int sfm_cmd_run(int argc, char **argv)
     for (int k = 0; k < 100 && sfm_transport_pending(&g_tx) > 0; k++) sfm_transport_poll(&g_tx);
     g_timing.dropped_frames = cs.dropped;
     fprintf(stderr, "sfm run: %llu frames processed, %llu cycles without a new frame, camera: %llu frames, "
-            "%llu dropped, %llu reconnects%s%s; mavlink: %llu bytes sent, %llu dropped; filter resets %u\n",
+            "%llu dropped, %llu repeated (skipped), %llu reconnects%s%s; mavlink: %llu bytes sent, %llu dropped; filter resets %u\n",
             (unsigned long long)frames, (unsigned long long)idle, (unsigned long long)cs.frames,
-            (unsigned long long)cs.dropped, (unsigned long long)cs.reconnects, cs.last_error[0] ? ", last error: " : "",
+            (unsigned long long)cs.dropped, (unsigned long long)repeated, (unsigned long long)cs.reconnects, cs.last_error[0] ? ", last error: " : "",
             cs.last_error, (unsigned long long)g_tx.bytes_sent, (unsigned long long)g_tx.bytes_dropped,
             g_ekf.st.resets);
     cli_print_budget(stderr, &g_timing, 1);
+    int rc = EXIT_OK;
+    if (traj && fclose(traj) != 0) {
+        fprintf(stderr, "sfm: %s: write error\n", traj_path);
+        rc = EXIT_OUTPUT;
+    }
+    if (rec_path) {
+        if (sfm_recorder_close(&g_rec) != 0) {
+            fprintf(stderr, "sfm: --record: write error: %s\n", g_rec.error);
+            rc = EXIT_OUTPUT;
+        }
+        fprintf(stderr, "sfm run: recorded %lu frames to %s, %lu not written (disk slower than the camera)\n",
+                g_rec.written, rec_path, g_rec.dropped);
+    }
+    if (sum_path) {
+        FILE *f = cli_open_out(sum_path);
+        if (!f) {
+            fprintf(stderr, "sfm: %s: cannot write\n", sum_path);
+            rc = EXIT_OUTPUT;
+        } else {
+            const sfm_ekf_stats_t *st = sfm_ekf_stats(&g_ekf);
+            fprintf(f, "{\"frames\": %llu, \"idle_cycles\": %llu, \"resets\": %u, \"switches\": %u, "
+                       "\"quality\": %d, \"camera\": {\"frames\": %llu, \"dropped\": %llu, \"repeated\": %llu, \"reconnects\": %llu, "
+                       "\"errors\": %llu, \"short_frames\": %llu, \"fps_driver\": %.3f, \"last_error\": \"",
+                    (unsigned long long)frames, (unsigned long long)idle, st->resets, st->switches,
+                    g_ekf.st.initialized ? (int)g_ekf.st.quality : -1, (unsigned long long)cs.frames,
+                    (unsigned long long)cs.dropped, (unsigned long long)repeated, (unsigned long long)cs.reconnects,
+                    (unsigned long long)cs.errors,
+                    (unsigned long long)cs.short_frames, cs.fps_actual);
+            for (const char *c = cs.last_error; *c; c++)
+                if (*c == '"' || *c == '\\') fprintf(f, "\\%c", *c);
+                else if ((unsigned char)*c >= 0x20) fputc(*c, f);
+            fprintf(f, "\"}, \"mavlink\": {\"bytes_sent\": %llu, \"bytes_dropped\": %llu, \"fc_heartbeats\": %llu}",
+                    (unsigned long long)g_tx.bytes_sent, (unsigned long long)g_tx.bytes_dropped,
+                    (unsigned long long)g_mav.rx.n_fc_heartbeats);
+            if (rec_path)
+                fprintf(f, ", \"record\": {\"written\": %lu, \"dropped\": %lu}", g_rec.written, g_rec.dropped);
+            cli_json_budget(f, &g_timing);
+            fprintf(f, "}\n");
+            if (cli_close_out(f) != 0) rc = EXIT_OUTPUT;
+        }
+    }
     sfm_gpio_close(&g_gpio);
     sfm_transport_close(&g_tx);
-    return EXIT_OK;
+    return rc;
 }

@@ -19,6 +19,7 @@ void sfm_runconfig_default(sfm_runconfig_t *c)
     c->width = 640;
     c->height = 480;
     c->fps = 30.0;
+    c->skip_repeated = 1;
     /* forward-looking camera: cam z -> body x, cam x -> body y, cam y -> body z */
     static const double R[9] = { 0, 0, 1, 1, 0, 0, 0, 1, 0 };
     memcpy(c->R_bc, R, sizeof R);
@@ -50,6 +51,7 @@ static const keydef_t k_keys[] = {
     { "camera", "width", K_INT, OFF(width), 16, SFM_MAX_IMAGE_WIDTH, NULL },
     { "camera", "height", K_INT, OFF(height), 16, SFM_MAX_IMAGE_HEIGHT, NULL },
     { "camera", "fps", K_DBL, OFF(fps), 1, 240, NULL },
+    { "camera", "skip_repeated", K_BOOL, OFF(skip_repeated), 0, 0, NULL },
     { "camera", "calibration", K_STR, OFF(calibration), SFM_RUNCONFIG_STR, 0, NULL },
     { "extrinsics", "R_bc", K_VEC, OFF(R_bc), 9, 0, NULL },
     { "extrinsics", "p_bc", K_VEC, OFF(p_bc), 3, 0, NULL },

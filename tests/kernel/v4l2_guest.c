@@ -6,7 +6,13 @@
  *      is open: the module is pinned by the open file), then unbind the
  *      vivid platform device: the thread must see ENODEV and close;
  *   3. once closed, rmmod vivid succeeds; insmod it again: the thread must
- *      reconnect by itself and deliver frames again.
+ *      reconnect by itself and deliver frames again;
+ *   4. stall: vivid's control "Percentage of Dropped Buffers" = 100 makes the
+ *      driver keep every buffer (the camera is there but sends nothing): the
+ *      thread must report the stall after SFM_CAPTURE_STALL_S, reopen, and
+ *      deliver frames again once the control is back at 0;
+ * Through all of it (from start to the last frame) the capture thread's heap
+ * calls are counted (alloc_count.h, other threads than main): none allowed.
  * Last line: "kernel_v4l2: N passed, N failed". Usage: v4l2_guest VIVID_KO */
 #ifndef _DEFAULT_SOURCE
 #define _DEFAULT_SOURCE 1
@@ -21,8 +27,48 @@
 
 #include <linux/videodev2.h>
 
+#include <pthread.h>
+#include <sys/ioctl.h>
+
 #include "check.h"
 #include "sfm_capture.h"
+
+/* heap calls from threads other than main (the capture thread) while armed */
+extern void *__libc_malloc(size_t);
+extern void *__libc_calloc(size_t, size_t);
+extern void *__libc_realloc(void *, size_t);
+extern void __libc_free(void *);
+static volatile int armed;
+static volatile long heap_calls;
+static pthread_t main_thread;
+static void count_call(void)
+{
+    if (armed && !pthread_equal(pthread_self(), main_thread)) __sync_fetch_and_add(&heap_calls, 1);
+}
+void *malloc(size_t n) { count_call(); return __libc_malloc(n); }
+void *calloc(size_t a, size_t b) { count_call(); return __libc_calloc(a, b); }
+void *realloc(void *p, size_t n) { count_call(); return __libc_realloc(p, n); }
+void free(void *p) { if (p) count_call(); __libc_free(p); }
+
+/* set a control by name on a second file descriptor of the node */
+static int set_ctrl(const char *dev, const char *name, int val)
+{
+    int fd = open(dev, O_RDWR), r = -1;
+    if (fd < 0) return -errno;
+    struct v4l2_queryctrl q;
+    memset(&q, 0, sizeof q);
+    q.id = V4L2_CTRL_FLAG_NEXT_CTRL;
+    for (int i = 0; i < 1000 && ioctl(fd, VIDIOC_QUERYCTRL, &q) == 0; i++) {
+        if (!strcmp((const char *)q.name, name)) {
+            struct v4l2_control c = { q.id, val };
+            r = ioctl(fd, VIDIOC_S_CTRL, &c) == 0 ? 0 : -errno;
+            break;
+        }
+        q.id |= V4L2_CTRL_FLAG_NEXT_CTRL;
+    }
+    close(fd);
+    return r;
+}
 
 static double now(void)
 {
@@ -103,6 +149,8 @@ int main(int argc, char **argv)
     sfm_capture_get_stats(&c, &s);
     printf("  opened %s, driver frame rate %.1f fps\n", p.device, s.fps_actual);
 
+    main_thread = pthread_self();
+    armed = 1; /* from here to the last frame: the capture thread must not touch the heap */
     CHECK(sfm_capture_start(&c) == SFM_OK, "start");
     grab(&c, 20, 30.0, "capture");
 
@@ -156,6 +204,39 @@ int main(int argc, char **argv)
     CHECK(s.reconnects >= 1, "reconnect after the device came back");
     CHECK(now() - t_back < 3.0, "reconnect within the 2 s back-off cap");
     grab(&c, 10, 20.0, "after reconnect");
+
+    /* stall: the device stays but keeps every buffer */
+    sfm_capture_get_stats(&c, &s);
+    uint64_t err0 = s.errors, rec0 = s.reconnects;
+    int cr = set_ctrl("/dev/video0", "Percentage of Dropped Buffers", 100);
+    printf("  control 'Percentage of Dropped Buffers' = 100: %s\n", cr ? strerror(-cr) : "ok");
+    CHECK(cr == 0, "set the drop-all control");
+    double t_stall = now();
+    end = now() + 10.0;
+    do {
+        sfm_capture_get_stats(&c, &s);
+        if (s.errors > err0) break;
+        nap_ms(20);
+    } while (now() < end);
+    double stall_after = now() - t_stall;
+    printf("  stall reported after %.2f s: '%s'\n", stall_after, s.last_error);
+    CHECK(s.errors > err0 && strstr(s.last_error, "stalled") != NULL, "stall reported: '%s'", s.last_error);
+    CHECK(stall_after >= SFM_CAPTURE_STALL_S - 0.2 && stall_after < SFM_CAPTURE_STALL_S + 2.0,
+          "stall reported after %.2f s (threshold %.1f s)", stall_after, SFM_CAPTURE_STALL_S);
+    {
+        sfm_image_t img;
+        while (sfm_capture_latest(&c, &img, NULL, NULL) == 1) {}
+    }
+    cr = set_ctrl("/dev/video0", "Percentage of Dropped Buffers", 0);
+    CHECK(cr == 0, "clear the drop-all control");
+    grab(&c, 10, 20.0, "after the stall");
+    sfm_capture_get_stats(&c, &s);
+    printf("  after the stall: reconnects %llu (were %llu)\n", (unsigned long long)s.reconnects,
+           (unsigned long long)rec0);
+    CHECK(s.reconnects > rec0, "the thread reopened the stalled device");
+    armed = 0;
+    printf("  capture thread heap calls from start to here (loss, reconnect, stall): %ld\n", heap_calls);
+    CHECK(heap_calls == 0, "no heap call in the capture thread (%ld)", heap_calls);
 
     sfm_capture_get_stats(&c, &s);
     printf("  stats: frames %llu dropped %llu (overrun %llu skipped %llu) reconnects %llu errors %llu short %llu\n",
