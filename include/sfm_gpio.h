@@ -19,7 +19,10 @@ enum { SFM_LED_OFF = 0, SFM_LED_BLINK, SFM_LED_ON };
 /* Open the chip (name, path or number, as gpiod_chip_open_lookup) and
  * request the lines with offset >= 0 as outputs, initially low. A missing
  * chip or a busy line is an error (-1, message in err) unless optional, in
- * which case the line is skipped with a warning in err and 0 is returned. */
+ * which case the line is skipped with a warning in err and 0 is returned
+ * (when several optional lines fail, err keeps the last warning). Messages
+ * name the chip, the line's role and offset, and for a busy line its
+ * current consumer. */
 int sfm_gpio_open(sfm_gpio_t *g, const char *chip, int cycle_line, int led_line, int trigger_line, int optional,
                   char *err, size_t errlen);
 /* Start of a cycle: cycle pulse and trigger high, LED per state. */

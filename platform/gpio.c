@@ -6,14 +6,25 @@
 #include <stdio.h>
 #include <string.h>
 
-static int request(sfm_gpio_t *g, void **out, int offset, const char *what, int optional, char *err, size_t errlen)
+static int request(sfm_gpio_t *g, void **out, int offset, const char *what, const char *chip, int optional,
+                   char *err, size_t errlen)
 {
     *out = NULL;
     if (offset < 0 || !g->chip)
         return 0;
-    struct gpiod_line *l = gpiod_chip_get_line(g->chip, (unsigned)offset);
-    if (!l || gpiod_line_request_output(l, "sfm-ekf", 0) != 0) {
-        snprintf(err, errlen, "%s line %d: %s%s", what, offset, l ? strerror(errno) : "no such line",
+    unsigned nl = gpiod_chip_num_lines(g->chip);
+    struct gpiod_line *l = (unsigned)offset < nl ? gpiod_chip_get_line(g->chip, (unsigned)offset) : NULL;
+    if (!l) {
+        snprintf(err, errlen, "gpio chip %s: %s line %d: no such line (the chip has %u lines, 0-%u)%s", chip, what,
+                 offset, nl, nl ? nl - 1 : 0, optional ? " (optional: running without it)" : "");
+        return optional ? 0 : -1;
+    }
+    if (gpiod_line_request_output(l, "sfm-ekf", 0) != 0) {
+        int e = errno;
+        /* who holds it: the first thing to check on a board (a leftover gpioset, a driver) */
+        const char *owner = gpiod_line_update(l) == 0 ? gpiod_line_consumer(l) : NULL;
+        snprintf(err, errlen, "gpio chip %s: %s line %d: %s%s%s%s%s", chip, what, offset, strerror(e),
+                 owner ? " (used by \"" : "", owner ? owner : "", owner ? "\")" : "",
                  optional ? " (optional: running without it)" : "");
         return optional ? 0 : -1;
     }
@@ -34,9 +45,10 @@ int sfm_gpio_open(sfm_gpio_t *g, const char *chip, int cycle_line, int led_line,
                  optional ? " (optional: running without GPIO)" : "");
         return optional ? 0 : -1;
     }
-    if (request(g, &g->cycle, cycle_line, "cycle", optional, err, errlen) ||
-        request(g, &g->led, led_line, "led", optional, err, errlen) ||
-        request(g, &g->trigger, trigger_line, "trigger", optional, err, errlen)) {
+    /* an optional failure leaves its warning in err; a later one replaces it */
+    if (request(g, &g->cycle, cycle_line, "cycle", chip, optional, err, errlen) ||
+        request(g, &g->led, led_line, "led", chip, optional, err, errlen) ||
+        request(g, &g->trigger, trigger_line, "trigger", chip, optional, err, errlen)) {
         sfm_gpio_close(g);
         return -1;
     }

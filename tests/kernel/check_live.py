@@ -169,6 +169,14 @@ def main():
         check(get("LIVE_GPIO_AFTER ") == ["cycle 0 led 0"], "lines low after a clean stop")
     else:
         print("live: no GPIO in this guest (gpio-sim skipped)")
+    # sfm record from the camera: a fixed count, then SIGINT; the result replays
+    rec = get("LIVE_RECORD ")
+    print(f"live: sfm record: {rec}, after SIGINT: {get('LIVE_RECORD_SIGINT ')}, replay: {get('LIVE_RECORD_REPLAY ')}")
+    check(rec == ["exit 0 pgm 15 times 15 camera 1"], f"sfm record --frames 15: {rec}")
+    si = (get("LIVE_RECORD_SIGINT ") or ["x"])[0].split()
+    check(len(si) == 6 and si[1] == "0" and int(si[3]) > 0 and si[3] == si[5],
+          f"sfm record stopped by SIGINT: exit 0, as many frames as times: {si}")
+    check(get("LIVE_RECORD_REPLAY ") == ["exit 0 lines 15"], "sfm replay of the recording")
     # MAVLink out of the guest
     from pymavlink import mavutil
     data = open(mav_path, "rb").read() if os.path.exists(mav_path) else b""

@@ -246,6 +246,7 @@ static void test_busy_line(void)
     CHECK(r == -1, "busy line: returned %d", r);
     CHECK(has(err, "led") && has(err, busy_name), "busy line: message '%s' does not name the line", err);
     CHECK(has(err, BUSY_STR), "busy line: message '%s' does not say busy", err);
+    CHECK(has(err, "\"other\""), "busy line: message '%s' does not name the consumer holding it", err);
     CHECK(!g.chip && !g.cycle && !g.led && !g.trigger, "busy line: handle not empty");
     /* the cycle line, requested before the failure, must have been released */
     CHECK(line_state(L_CYCLE, "") == 0 && line_state(L_TRIGGER, "") == 0, "busy line: lines left requested");

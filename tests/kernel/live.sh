@@ -56,3 +56,15 @@ echo "live: replaying the recording at $(up) s"
 /bin/sfm replay $L/rec --config $CONF --trajectory $L/replay.tum 2>$L/replay.log
 echo "live: replay exit $? at $(up) s"
 if cmp $L/traj.tum $L/replay.tum; then echo "LIVE_CMP identical $(wc -l < $L/traj.tum) lines"; else echo "LIVE_CMP differ"; tail -3 $L/replay.log; fi
+
+# sfm record from the camera (vivid, bound again: its own webcam pattern)
+echo "live: sfm record at $(up) s"
+/bin/sfm record --config /live.yaml --out $L/rec2 --frames 15 2>$L/record.log
+echo "LIVE_RECORD exit $? pgm $(ls $L/rec2 | grep -c pgm) times $(wc -l < $L/rec2/times.txt) camera $(ls $L/rec2/camera.yaml 2>/dev/null | wc -l)"
+sed 's/^/  record| /' $L/record.log
+/bin/sfm record --config /live.yaml --out $L/rec3 2>$L/record3.log &
+R3=$!; sleep 2; kill -INT $R3; wait $R3
+echo "LIVE_RECORD_SIGINT exit $? pgm $(ls $L/rec3 | grep -c pgm) times $(wc -l < $L/rec3/times.txt)"
+sed 's/^/  record| /' $L/record3.log
+/bin/sfm replay $L/rec2 --trajectory $L/rec2.tum 2>/dev/null
+echo "LIVE_RECORD_REPLAY exit $? lines $(wc -l < $L/rec2.tum)"
