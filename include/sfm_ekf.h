@@ -160,6 +160,12 @@ typedef struct {
     uint32_t necker_flips;  /* transients where the mirrored structure won */
     double nis;             /* last frame's NIS per degree of freedom */
     double nis_mean;        /* mean over SFM_NIS_WINDOW frames */
+    /* last frame's whitened innovation: sum over the features of the two
+     * components of Lambda^-1/2 (y - h) (Cholesky, per feature's sequential
+     * innovation), divided by sqrt(2 * features); N(0, 1) and white over time
+     * when the model and its noise levels are right (the paper's tuning test,
+     * 3.4); 0 on frames without an update */
+    double innov_white;
     int quality;            /* 0..100 */
     int n_features, n_subfilters, n_measured;
     int initialized;

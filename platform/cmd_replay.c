@@ -165,8 +165,10 @@ static void replay_usage(FILE *o)
 {
     fprintf(o,
         "usage: sfm replay SEQUENCE --trajectory OUT.tum [--camera CAM.yaml] [--config CONF.yaml] [--points OUT.ply]\n"
-        "                  [--tracks OUT.csv] [--summary-json S.json] [--features N] [--sigma-px S]\n"
+        "                  [--tracks OUT.csv] [--summary-json S.json] [--log-csv LOG.csv] [--features N] [--sigma-px S]\n"
         "                  [--realtime] [--rt-priority P] [--mlock] [--mavlink udp:HOST:PORT|serial:DEV:BAUD]\n"
+        "--log-csv writes one row per frame: frame,t,features,subfilters,measured,nis,innov_white,quality,\n"
+        "resets,frame_ms (innov_white: the frame's whitened innovation, N(0,1) and white when tuned).\n"
         "--mavlink streams HEARTBEAT (1 Hz of frame time) and one ODOMETRY per frame (MAVLink 2).\n"
         "--realtime paces frames at their timestamps on an absolute clock (the live loop's\n"
         "timing); the estimates are bit-identical to the unpaced replay.\n"
@@ -201,7 +203,7 @@ static int gt_index(const sfm_pose_stamped_t *gt, int n, double t, int hint)
 int sfm_cmd_replay(int argc, char **argv)
 {
     const char *seq_path = NULL, *cam_path = NULL, *traj_path = NULL, *pts_path = NULL, *tracks_path = NULL,
-               *sum_path = NULL, *conf_path = NULL, *mav_spec = NULL;
+               *sum_path = NULL, *conf_path = NULL, *mav_spec = NULL, *log_path = NULL;
     double sigma_px = -1.0, feat = -1.0, rt_prio = 0;
     int realtime = 0, lock_mem = 0;
     for (int i = 1; i < argc; i++) {
@@ -220,6 +222,7 @@ int sfm_cmd_replay(int argc, char **argv)
         else if (!strcmp(a, "--trajectory")) { if (!v) return usage_err("%s needs a value", a); traj_path = v; i++; }
         else if (!strcmp(a, "--points")) { if (!v) return usage_err("%s needs a value", a); pts_path = v; i++; }
         else if (!strcmp(a, "--tracks")) { if (!v) return usage_err("%s needs a value", a); tracks_path = v; i++; }
+        else if (!strcmp(a, "--log-csv")) { if (!v) return usage_err("%s needs a value", a); log_path = v; i++; }
         else if (!strcmp(a, "--summary-json")) { if (!v) return usage_err("%s needs a value", a); sum_path = v; i++; }
         else if (!strcmp(a, "--sigma-px")) {
             if (!v || !cli_parse_pos(v, &sigma_px)) return usage_err("--sigma-px needs a positive number", "");
@@ -261,12 +264,17 @@ int sfm_cmd_replay(int argc, char **argv)
         sfm_sequence_close(&g_seq);
         return EXIT_INPUT;
     }
-    FILE *traj = cli_open_out(traj_path), *tracks = NULL;
+    FILE *traj = cli_open_out(traj_path), *tracks = NULL, *logf = NULL;
     if (!traj) { fprintf(stderr, "sfm: %s: cannot write\n", traj_path); sfm_sequence_close(&g_seq); return EXIT_OUTPUT; }
     if (tracks_path) {
         tracks = cli_open_out(tracks_path);
         if (!tracks) { fprintf(stderr, "sfm: %s: cannot write\n", tracks_path); cli_close_out(traj); return EXIT_OUTPUT; }
         fprintf(tracks, "frame,t,id,u,v\n");
+    }
+    if (log_path) {
+        logf = cli_open_out(log_path);
+        if (!logf) { fprintf(stderr, "sfm: %s: cannot write\n", log_path); cli_close_out(traj); return EXIT_OUTPUT; }
+        fprintf(logf, "frame,t,features,subfilters,measured,nis,innov_white,quality,resets,frame_ms\n");
     }
     if (sfm_frontend_init(&g_fe, &conf.fe, &cam) != SFM_OK) {
         fprintf(stderr, "sfm: front end rejected the camera or parameters\n");
@@ -360,13 +368,17 @@ int sfm_cmd_replay(int argc, char **argv)
             rep_sq += dx * dx + dy * dy;
             rep_n++;
         }
+        if (logf)
+            fprintf(logf, "%d,%.9f,%d,%d,%d,%.6f,%.6f,%d,%u,%.4f\n", i, t, g_ekf.st.n_features, g_ekf.st.n_subfilters,
+                    g_ekf.st.n_measured, g_ekf.st.nis, g_ekf.st.innov_white, g_ekf.st.quality, g_ekf.st.resets,
+                    (double)g_ms[i]);
         if (tracks)
             for (int k = 0; k < g_fe.ntr; k++)
                 fprintf(tracks, "%d,%.6f,%u,%.4f,%.4f\n", i, t, g_fe.tr[k].id, (double)g_fe.tr[k].u,
                         (double)g_fe.tr[k].v);
     }
     int done = rc == EXIT_OK ? nframes : 0;
-    if (cli_close_out(traj) != 0 || (tracks && cli_close_out(tracks) != 0)) {
+    if (cli_close_out(traj) != 0 || (tracks && cli_close_out(tracks) != 0) || (logf && cli_close_out(logf) != 0)) {
         fprintf(stderr, "sfm: write error\n");
         if (rc == EXIT_OK) rc = EXIT_OUTPUT;
     }

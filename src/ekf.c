@@ -403,6 +403,7 @@ sfm_status_t sfm_ekf_update(sfm_ekf_t *e, const sfm_meas_t *m)
     }
     e->st.n_measured = na;
     e->st.nis = 0.0;
+    e->st.innov_white = 0.0;
     memset(e->gain_max, 0, (size_t)n * sizeof(double));
     if (na == 0)
         return SFM_OK;
@@ -416,7 +417,7 @@ sfm_status_t sfm_ekf_update(sfm_ekf_t *e, const sfm_meas_t *m)
     double *g0 = e->G, *g1 = e->G + SFM_STATE_MAX;     /* rows of G^T = H P */
     double *k0 = e->K, *k1 = e->K + SFM_STATE_MAX;     /* rows of L^T */
     double *q0 = e->Q, *q1 = e->Q + SFM_STATE_MAX;     /* rows of (G - L Lambda)^T */
-    double nis_sum = 0.0;
+    double nis_sum = 0.0, white_sum = 0.0;
     for (int a = 0; a < na; a++) {
         const int *c = e->hcol[a];
         const double *h0 = e->hval[2 * a], *h1 = e->hval[2 * a + 1];
@@ -457,6 +458,11 @@ sfm_status_t sfm_ekf_update(sfm_ekf_t *e, const sfm_meas_t *m)
             r1 -= h1[z] * d;
         }
         nis_sum += r0 * (i00 * r0 + i01 * r1) + r1 * (i01 * r0 + i11 * r1);
+        {   /* Lambda^-1/2 r by the Cholesky factor: the whiteness test's sample */
+            double c00 = sqrt(l00), c10 = l01 / c00, c11 = sqrt(l11 - c10 * c10);
+            double w0 = r0 / c00, w1 = (r1 - c10 * w0) / c11;
+            white_sum += w0 + w1;
+        }
         /* (10) L = P H^T Lambda^-1 */
         for (int i = 0; i < n; i++) {
             k0[i] = g0[i] * i00 + g1[i] * i01;
@@ -486,6 +492,7 @@ sfm_status_t sfm_ekf_update(sfm_ekf_t *e, const sfm_meas_t *m)
         }
     }
     e->st.nis = nis_sum / (2.0 * na);
+    e->st.innov_white = white_sum / sqrt(2.0 * na);
     for (int i = 0; i < n; i++)
         for (int j = i + 1; j < n; j++)
             PIX(e, j, i) = PIX(e, i, j);
