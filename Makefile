@@ -70,14 +70,14 @@ $(BUILD)/tools/render_main.o: tools/render.c tools/render.h $(wildcard include/*
 # tests that link the renderer's functions
 $(BUILD)/tests/test_render $(BUILD)/tests/test_frontend: LDLIBS += -lapriltag
 $(BUILD)/sfm: $(BUILD)/plat/sfm_main.o $(PLIB) $(LIB)
-	$(CC) $^ -lyaml -lpng -lgpiod $(LDLIBS) -o $@
+	$(CC) $^ -lyaml -lapriltag -lpng -lgpiod $(LDLIBS) -o $@
 $(BUILD)/plat/sfm_main.o: platform/sfm_main.c $(wildcard include/*.h)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_PLAT) -c $< -o $@
 
 $(BUILD)/tests/%: tests/unit/%.c $(BUILD)/tools/sim.o $(PLIB) $(LIB) tests/unit/check.h
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_PLAT) -Itests/unit $< $(BUILD)/tools/sim.o $(PLIB) $(LIB) -lyaml -lpng -lgpiod -ldl $(LDLIBS) -o $@
+	$(CC) $(CFLAGS_PLAT) -Itests/unit $< $(BUILD)/tools/sim.o $(PLIB) $(LIB) -lyaml -lapriltag -lpng -lgpiod -ldl $(LDLIBS) -o $@
 
 $(BUILD)/oracle/%.o: tests/oracle/%.cpp tests/oracle/sfm_oracle.h tests/oracle/sfm_oracle_model.hpp
 	@mkdir -p $(dir $@)
@@ -141,7 +141,7 @@ demo: deps all venv
 # gcc-aarch64-linux-gnu and run under qemu-aarch64-static when it is there
 # (qemu-user translates no V4L2 or GPIO ioctls: logic only).
 # Dynamic links: test_alloc interposes malloc, which a static libc forbids.
-# sfm links arm64 libyaml, libpng, zlib and libgpiod: tools/arm64-sysroot.sh
+# sfm links arm64 libyaml, libpng, zlib, libgpiod and libapriltag: tools/arm64-sysroot.sh
 # unpacks Debian's arm64 .debs into $(XBUILD)/sysroot (nothing installed; the
 # .debs are kept in $(XBUILD)/debs, so only the first run needs the network).
 # When that is not possible the sfm part is skipped with the reason and the core
@@ -165,7 +165,7 @@ cross: $(XTESTS)
 	else echo "cross: built $(XTESTS); qemu-aarch64-static not installed, not run"; fi
 	@if sh tools/arm64-sysroot.sh $(XSYSROOT) $(XBUILD)/debs; then \
 	    $(MAKE) --no-print-directory cross-sfm || exit 1; \
-	else echo "cross: SKIPPED $(XBUILD)/sfm: no arm64 libyaml/libpng/zlib/libgpiod (reason above); the core tests above ran"; fi
+	else echo "cross: SKIPPED $(XBUILD)/sfm: no arm64 libyaml/libpng/zlib/libgpiod/libapriltag (reason above); the core tests above ran"; fi
 cross-sfm: $(XBUILD)/sfm $(BUILD)/sfm
 	@if command -v qemu-aarch64-static >/dev/null; then \
 	    sh tools/arm64-check-sfm.sh $(BUILD)/sfm $(XBUILD)/sfm $(XSYSROOT) $(XBUILD)/check; \
@@ -189,7 +189,7 @@ $(XBUILD)/plat/mavlink_out.o: $(MAVLINK_H)
 $(XBUILD)/libsfmplat.a: $(XPLAT_OBJ)
 	$(XAR) rcs $@ $^
 $(XBUILD)/sfm: $(XBUILD)/plat/sfm_main.o $(XBUILD)/libsfmplat.a $(XBUILD)/libsfm.a
-	$(XCC) $^ $(XLDFLAGS) -lyaml -lpng -lgpiod $(LDLIBS) -o $@
+	$(XCC) $^ $(XLDFLAGS) -lyaml -lapriltag -lpng -lgpiod $(LDLIBS) -o $@
 
 clean:
 	rm -rf $(BUILD) $(BUILD)-arm64

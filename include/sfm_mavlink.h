@@ -54,6 +54,10 @@ size_t sfm_mavlink_odometry(uint8_t *buf, size_t cap, uint8_t sysid, uint8_t com
 /* VISION_POSITION_ESTIMATE: x y z in the local FRD frame, roll pitch yaw
  * (ZYX Euler angles of q_wxyz, radians), covariance as pose_cov21 above
  * (NULL: unknown). compid 0 means SFM_MAVLINK_COMP_VIO. */
+/* NAMED_VALUE_FLOAT (#251): a named status figure (name up to 10 chars),
+ * e.g. the AprilTag check's "tag_err" (m) and "tag_scale" (m per unit). */
+size_t sfm_mavlink_named_float(uint8_t *buf, size_t cap, uint8_t sysid, uint8_t compid, uint32_t time_boot_ms,
+                               const char *name, float value, uint8_t *seq);
 size_t sfm_mavlink_vision_position(uint8_t *buf, size_t cap, uint8_t sysid, uint8_t compid,
                                    uint64_t usec, const double p_frd[3], const double q_wxyz[4],
                                    const double cov21[21], uint8_t reset_counter, uint8_t *seq);

@@ -14,7 +14,8 @@
  *               sysid, compid, message (odometry | vision_position_estimate)
  *   gpio:       chip, cycle_line, led_line, trigger_line (-1: unused),
  *               optional (true: a missing chip or busy line is a warning)
- *   apriltag:   family, size (m), id (-1: any)
+ *   apriltag:   family, size (m, black square; 0: no tag check), id (-1: the
+ *               first seen), every (detect on every N-th frame)
  *   scale:      source (none | reference_depth | apriltag), reference_depth (m)
  * Unknown sections or keys, wrong types and out-of-range values are errors
  * naming the file, line and key. */
@@ -46,7 +47,8 @@ typedef struct {
     int gpio_cycle_line, gpio_led_line, gpio_trigger_line;
     int gpio_optional;
     char tag_family[32];
-    double tag_size;                       /* m, black square edge */
+    double tag_size;                       /* m, black square edge; 0: no tag check */
+    int tag_every;                         /* detection on every N-th frame */
     int tag_id;
     char scale_source[32];                 /* none | reference_depth | apriltag */
     double reference_depth;                /* m */

@@ -167,4 +167,14 @@ int sfm_sequence_groundtruth(const sfm_sequence_t *s, sfm_pose_stamped_t *out, i
 /* Forget the sequence (no files are held open). Safe on a closed reader. */
 void sfm_sequence_close(sfm_sequence_t *s);
 
+/* Decode one PGM or PNG file (the formats, conversions, limits and error
+ * messages above) into the reader's gray buffer, for single-image tools.
+ * Closes the sequence s first (s serves as storage only and stays closed).
+ * *img becomes a view of s's buffer (stride = width), valid until the next
+ * read, load or close of s; written only on SFM_OK. Statuses: SFM_E_ARG
+ * (NULL), SFM_E_IO (cannot open / read), SFM_E_PARSE (not a PGM/PNG,
+ * truncated or corrupt, over the size limits). */
+sfm_status_t sfm_image_load_file(sfm_sequence_t *s, const char *path, sfm_image_t *img, char *err,
+                                 size_t errlen);
+
 #endif

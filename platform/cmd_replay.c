@@ -17,6 +17,8 @@
 #include "sfm_transport.h"
 #include "sfm_runconfig.h"
 #include "sfm_sequence.h"
+#include "sfm_so3.h"
+#include "sfm_tagcheck.h"
 
 #define REPLAY_MAX_FRAMES 100000
 #define REPLAY_MAX_GT 200000
@@ -43,6 +45,9 @@ void cli_mav_init(cli_mav_t *m, int sysid, int compid, const char *message, cons
     memcpy(m->R_bc, R_bc, sizeof m->R_bc);
     memcpy(m->p_bc, p_bc, sizeof m->p_bc);
     sfm_mavlink_rx_init(&m->rx, 0);
+    m->cov_s = 1.0;
+    m->cov_R[0] = m->cov_R[4] = m->cov_R[8] = 1.0;
+    m->quality_cap = 100;
 }
 
 void cli_mav_poll(sfm_transport_t *tx, cli_mav_t *mav)
@@ -82,13 +87,16 @@ void cli_send_odometry(sfm_transport_t *tx, cli_mav_t *mav, const sfm_ekf_t *e, 
     *prev_t = t;
     double C[36], cov21[21], *cv = NULL;
     if (e->st.initialized) {
-        /* [p; theta] in the first camera's frame -> FRD: both blocks by R_bc */
+        /* [p; theta] in the first camera's frame -> the output frame (scale
+         * source: cov_s, cov_R) -> FRD: both blocks by R_bc cov_R, the
+         * position block also by cov_s */
         sfm_ekf_pose_cov(e, C);
-        double M[36], T[36];
+        double M[36], T[36], RR[9];
+        sfm_mat3_mul(k_R_bc, mav->cov_R, RR);
         memset(M, 0, sizeof M);
         for (int b = 0; b < 2; b++)
             for (int i = 0; i < 3; i++)
-                for (int j = 0; j < 3; j++) M[(b * 3 + i) * 6 + b * 3 + j] = k_R_bc[i * 3 + j];
+                for (int j = 0; j < 3; j++) M[(b * 3 + i) * 6 + b * 3 + j] = RR[i * 3 + j] * (b == 0 ? mav->cov_s : 1.0);
         for (int i = 0; i < 6; i++)
             for (int j = 0; j < 6; j++) {
                 double acc = 0.0;
@@ -105,13 +113,15 @@ void cli_send_odometry(sfm_transport_t *tx, cli_mav_t *mav, const sfm_ekf_t *e, 
         cv = cov21;
     }
     uint8_t buf[300];
-    int8_t quality = e->st.initialized ? (int8_t)e->st.quality : (int8_t)-1;
+    int8_t quality = e->st.initialized ? (int8_t)(e->st.quality < mav->quality_cap ? e->st.quality : mav->quality_cap)
+                                       : (int8_t)-1;
+    uint8_t resets = (uint8_t)((e->st.resets + mav->reset_extra) & 0xff);
     uint64_t usec = (uint64_t)llround(t * 1e6);
     size_t n = mav->vision_position
         ? sfm_mavlink_vision_position(buf, sizeof buf, mav->sysid, mav->compid, usec, p, q, cv,
-                                      (uint8_t)(e->st.resets & 0xff), seq)
+                                      resets, seq)
         : sfm_mavlink_odometry(buf, sizeof buf, mav->sysid, mav->compid, usec, p, q, vb, cv, NULL,
-                               (uint8_t)(e->st.resets & 0xff), quality, seq);
+                               resets, quality, seq);
     if (n) sfm_transport_send(tx, buf, n);
 }
 
@@ -159,6 +169,7 @@ void cli_json_budget(FILE *f, const sfm_timing_t *t)
     fprintf(f, ", \"deadline_misses\": %llu, \"dropped_frames\": %llu}", (unsigned long long)t->deadline_misses,
             (unsigned long long)t->dropped_frames);
 }
+static sfm_tagcheck_t g_tc;
 static double g_a[REPLAY_MAX_FRAMES][3], g_b[REPLAY_MAX_FRAMES][3];
 
 static void replay_usage(FILE *o)
@@ -167,6 +178,14 @@ static void replay_usage(FILE *o)
         "usage: sfm replay SEQUENCE --trajectory OUT.tum [--camera CAM.yaml] [--config CONF.yaml] [--points OUT.ply]\n"
         "                  [--tracks OUT.csv] [--summary-json S.json] [--log-csv LOG.csv] [--features N] [--sigma-px S]\n"
         "                  [--realtime] [--rt-priority P] [--mlock] [--mavlink udp:HOST:PORT|serial:DEV:BAUD]\n"
+        "                  [--tag-size S [--tag-family F] [--tag-id N] [--tag-every N] [--tag-log TAGS.csv]]\n"
+        "                  [--scale-source none|reference_depth|apriltag]\n"
+        "--tag-size runs the AprilTag check (libapriltag, its own thread, every N-th frame, default 3):\n"
+        "the similarity between the filter's world and the tag frame, its error and scale go into the\n"
+        "summary JSON (tag_sightings, tag_ate_m, tag_rot_err_rad, scale, scale_drift_pct) and, with\n"
+        "--mavlink, NAMED_VALUE_FLOAT tag_err/tag_errpct/tag_scale/tag_n. --scale-source apriltag writes\n"
+        "the pose in the tag frame in metres once the scale has converged (quality 0 until then);\n"
+        "reference_depth scales by scale.reference_depth (m) of the configuration.\n"
         "--log-csv writes one row per frame: frame,t,features,subfilters,measured,nis,innov_white,quality,\n"
         "resets,frame_ms (innov_white: the frame's whitened innovation, N(0,1) and white when tuned).\n"
         "--mavlink streams HEARTBEAT (1 Hz of frame time) and one ODOMETRY per frame (MAVLink 2).\n"
@@ -203,7 +222,9 @@ static int gt_index(const sfm_pose_stamped_t *gt, int n, double t, int hint)
 int sfm_cmd_replay(int argc, char **argv)
 {
     const char *seq_path = NULL, *cam_path = NULL, *traj_path = NULL, *pts_path = NULL, *tracks_path = NULL,
-               *sum_path = NULL, *conf_path = NULL, *mav_spec = NULL, *log_path = NULL;
+               *sum_path = NULL, *conf_path = NULL, *mav_spec = NULL, *log_path = NULL,
+               *tag_family = NULL, *scale_src = NULL, *tag_log = NULL;
+    double tag_size = -1.0, tag_id = -2.0, tag_every = -1.0;
     double sigma_px = -1.0, feat = -1.0, rt_prio = 0;
     int realtime = 0, lock_mem = 0;
     for (int i = 1; i < argc; i++) {
@@ -222,6 +243,25 @@ int sfm_cmd_replay(int argc, char **argv)
         else if (!strcmp(a, "--trajectory")) { if (!v) return usage_err("%s needs a value", a); traj_path = v; i++; }
         else if (!strcmp(a, "--points")) { if (!v) return usage_err("%s needs a value", a); pts_path = v; i++; }
         else if (!strcmp(a, "--tracks")) { if (!v) return usage_err("%s needs a value", a); tracks_path = v; i++; }
+        else if (!strcmp(a, "--tag-size")) {
+            if (!v || !cli_parse_pos(v, &tag_size)) return usage_err("--tag-size needs a positive size in metres", "");
+            i++;
+        } else if (!strcmp(a, "--tag-family")) { if (!v) return usage_err("%s needs a value", a); tag_family = v; i++; }
+        else if (!strcmp(a, "--tag-id")) {
+            char *end = NULL;
+            tag_id = v ? strtod(v, &end) : -3.0;
+            if (!v || *end || tag_id < -1 || tag_id != (int)tag_id) return usage_err("--tag-id needs an id (-1: any)", "");
+            i++;
+        } else if (!strcmp(a, "--tag-every")) {
+            if (!v || !cli_parse_pos(v, &tag_every) || tag_every != (int)tag_every)
+                return usage_err("--tag-every needs a positive integer", "");
+            i++;
+        } else if (!strcmp(a, "--tag-log")) { if (!v) return usage_err("%s needs a value", a); tag_log = v; i++; }
+        else if (!strcmp(a, "--scale-source")) {
+            if (!v || cli_scale_source(v) < 0) return usage_err("--scale-source needs none, reference_depth or apriltag", "");
+            scale_src = v;
+            i++;
+        }
         else if (!strcmp(a, "--log-csv")) { if (!v) return usage_err("%s needs a value", a); log_path = v; i++; }
         else if (!strcmp(a, "--summary-json")) { if (!v) return usage_err("%s needs a value", a); sum_path = v; i++; }
         else if (!strcmp(a, "--sigma-px")) {
@@ -246,6 +286,16 @@ int sfm_cmd_replay(int argc, char **argv)
         return EXIT_INPUT;
     }
     if (sigma_px > 0) conf.sigma_px = sigma_px;
+    if (tag_size > 0) conf.tag_size = tag_size;
+    if (tag_family) snprintf(conf.tag_family, sizeof conf.tag_family, "%s", tag_family);
+    if (tag_id >= -1) conf.tag_id = (int)tag_id;
+    if (tag_every > 0) conf.tag_every = (int)tag_every;
+    if (scale_src) snprintf(conf.scale_source, sizeof conf.scale_source, "%s", scale_src);
+    int scale_source = cli_scale_source(conf.scale_source);
+    if (scale_source == CLI_SCALE_APRILTAG && !(conf.tag_size > 0)) {
+        fprintf(stderr, "sfm: scale source apriltag needs a tag size (--tag-size or apriltag.size)\n");
+        return EXIT_USAGE;
+    }
     if (feat > 0) { conf.fe.target = (int)feat; conf.fe.redetect_below = conf.fe.target * 7 / 8; }
     if (sfm_sequence_open(&g_seq, seq_path, err, sizeof err) != SFM_OK) {
         fprintf(stderr, "sfm: %s\n", err);
@@ -286,6 +336,16 @@ int sfm_cmd_replay(int argc, char **argv)
         return EXIT_INPUT;
     }
 
+    int tags_on = conf.tag_size > 0;
+    if (tags_on && sfm_tagcheck_open(&g_tc, conf.tag_family, conf.tag_size, conf.tag_id, &cam, cam.width, cam.height,
+                                     conf.tag_every, 1, err, sizeof err) != 0) {
+        fprintf(stderr, "sfm: %s\n", err);
+        return EXIT_INPUT;
+    }
+    sfm_tagcheck_summary_t tsum;
+    memset(&tsum, 0, sizeof tsum);
+    tsum.scale_drift_pct = NAN;
+    int last_sightings = 0, was_metric = 0;
     memset(&g_timing, 0, sizeof g_timing);
     g_fe.timing = &g_timing;
     g_fe.clock = clock_ms;
@@ -337,10 +397,21 @@ int sfm_cmd_replay(int argc, char **argv)
             rc = EXIT_INPUT;
             break;
         }
-        double R[9], p[3], q[4];
-        sfm_ekf_pose(&g_ekf, R, p);
+        double Rf[9], p[3], q[4], R[9], po[3];
+        sfm_ekf_pose(&g_ekf, Rf, p);
+        if (tags_on) {
+            sfm_tagcheck_offer(&g_tc, &img, t, i, Rf, p);
+            sfm_tagcheck_get(&g_tc, &tsum);
+        }
+        /* the pose that leaves the program: the scale source's frame */
+        int metric = cli_output_pose(&g_mav, scale_source, conf.reference_depth / conf.ekf.ref_depth, &tsum, Rf, p, R, po);
+        if (metric != was_metric && scale_source == CLI_SCALE_APRILTAG) {
+            g_mav.reset_extra++; /* the output frame jumps: a reset for the autopilot, no velocity across it */
+            prev_t = -1.0;
+        }
+        was_metric = metric;
         cli_rot_to_quat(R, q);
-        fprintf(traj, "%.9f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", t, p[0], p[1], p[2], q[0], q[1], q[2], q[3]);
+        fprintf(traj, "%.9f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", t, po[0], po[1], po[2], q[0], q[1], q[2], q[3]);
         if (mav_spec) {
             if (i == 0) next_hb = t;
             if (t >= next_hb) {
@@ -348,7 +419,11 @@ int sfm_cmd_replay(int argc, char **argv)
                 next_hb += 1.0;
             }
             double ts = cli_now_ms();
-            cli_send_odometry(&g_tx, &g_mav, &g_ekf, t, R, p, prev_p, &prev_t, &mav_seq);
+            cli_send_odometry(&g_tx, &g_mav, &g_ekf, t, R, po, prev_p, &prev_t, &mav_seq);
+            if (tags_on && tsum.sightings != last_sightings) {
+                cli_send_tag_status(&g_tx, &g_mav, &tsum, t, &mav_seq);
+                last_sightings = tsum.sightings;
+            }
             for (int k = 0; k < 10 && sfm_transport_pending(&g_tx) > 0; k++) sfm_transport_poll(&g_tx);
             double te = cli_now_ms();
             sfm_histo_add(&g_timing.h[SFM_STAGE_SEND], te - ts);
@@ -378,6 +453,31 @@ int sfm_cmd_replay(int argc, char **argv)
                         (double)g_fe.tr[k].v);
     }
     int done = rc == EXIT_OK ? nframes : 0;
+    sfm_tagcheck_summary_t tc_final;
+    memset(&tc_final, 0, sizeof tc_final);
+    if (tags_on) {
+        sfm_tagcheck_close(&g_tc);
+        tc_final = g_tc.sum;
+        fprintf(stderr, "sfm: tag check: %d sightings (%d inliers) on %llu detected frames, %llu rejected; "
+                "scale %.4f m/unit (drift %.2f %%), ATE %.4f m (%.2f %% of distance), rotation %.4f rad%s\n",
+                tc_final.sightings, tc_final.inliers, (unsigned long long)g_tc.detected,
+                (unsigned long long)g_tc.rejected, tc_final.s, tc_final.scale_drift_pct, tc_final.ate_m,
+                tc_final.ate_pct, tc_final.rot_err_rad, tc_final.valid ? "" : " (not valid: too few sightings or too little motion)");
+        if (tag_log) {
+            FILE *tf = cli_open_out(tag_log);
+            if (!tf) { fprintf(stderr, "sfm: %s: cannot write\n", tag_log); rc = EXIT_OUTPUT; }
+            else {
+                fprintf(tf, "frame,t,id,dist_m,cx_tag,cy_tag,cz_tag,err_m,err_rad,run_err_m,run_err_rad,inlier\n");
+                for (int k = 0; k < g_tc.n; k++) {
+                    const sfm_tag_sighting_t *sg = &g_tc.sg[k];
+                    fprintf(tf, "%d,%.9f,%d,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%.5f,%d\n", sg->frame, sg->t, sg->id,
+                            sg->dist_m, sg->c_tag[0], sg->c_tag[1], sg->c_tag[2], sg->err_m, sg->err_rad,
+                            sg->run_err_m, sg->run_err_rad, sg->inlier);
+                }
+                if (cli_close_out(tf) != 0) rc = EXIT_OUTPUT;
+            }
+        }
+    }
     if (cli_close_out(traj) != 0 || (tracks && cli_close_out(tracks) != 0) || (logf && cli_close_out(logf) != 0)) {
         fprintf(stderr, "sfm: write error\n");
         if (rc == EXIT_OK) rc = EXIT_OUTPUT;
@@ -432,10 +532,11 @@ int sfm_cmd_replay(int argc, char **argv)
                         if (X[2] > 0.0) { dsum += X[2] * s; dn++; }
                     }
                     double depth = dn ? dsum / dn : NAN;
-                    fprintf(f, ", \"gt_frames\": %d, \"ate_rmse_m\": %.6f, \"scale\": %.6f, \"mean_depth_m\": %.4f, "
+                    fprintf(f, ", \"gt_frames\": %d, \"ate_rmse_m\": %.6f, \"gt_scale\": %.6f, \"mean_depth_m\": %.4f, "
                                "\"ate_pct_depth\": %.4f", n, ate, s, depth, depth > 0 ? 100.0 * ate / depth : NAN);
                 }
             }
+            if (tags_on) cli_json_tags(f, &tc_final, conf.scale_source);
             cli_json_budget(f, &g_timing);
             fprintf(f, "}\n");
             if (cli_close_out(f) != 0) rc = EXIT_OUTPUT;

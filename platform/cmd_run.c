@@ -4,6 +4,7 @@
  * (the per-frame code replay uses) and streams MAVLink. While no frame
  * comes it keeps sending HEARTBEAT. SIGINT/SIGTERM stop it cleanly. */
 #include <errno.h>
+#include <math.h>
 #include <linux/videodev2.h>
 #include <signal.h>
 #include <stdio.h>
@@ -16,6 +17,7 @@
 #include "sfm_gpio.h"
 #include "sfm_loop.h"
 #include "sfm_recorder.h"
+#include "sfm_tagcheck.h"
 #include "sfm_runconfig.h"
 
 static volatile sig_atomic_t g_stop;
@@ -32,6 +34,7 @@ static sfm_timing_t g_timing;
 static cli_mav_t g_mav;
 static sfm_gpio_t g_gpio;
 static sfm_recorder_t g_rec;
+static sfm_tagcheck_t g_tc;
 static char g_traj_buf[1 << 16];
 /* the last processed frame: a byte-identical successor is the same exposure
  * delivered again (vivid's loopback, some UVC cameras when the exposure is
@@ -140,6 +143,21 @@ int sfm_cmd_run(int argc, char **argv)
         sfm_capture_stop(&g_cap);
         return EXIT_OUTPUT;
     }
+    int scale_source = cli_scale_source(g_conf.scale_source), tags_on = g_conf.tag_size > 0;
+    if (scale_source == CLI_SCALE_APRILTAG && !tags_on) {
+        fprintf(stderr, "sfm: %s: scale.source apriltag needs apriltag.size\n", conf_path);
+        return EXIT_INPUT;
+    }
+    /* live: detection never holds the loop (an offer while busy is skipped) */
+    if (tags_on && sfm_tagcheck_open(&g_tc, g_conf.tag_family, g_conf.tag_size, g_conf.tag_id, &cam, g_conf.width,
+                                     g_conf.height, g_conf.tag_every, 0, err, sizeof err) != 0) {
+        fprintf(stderr, "sfm: %s\n", err);
+        return EXIT_INPUT;
+    }
+    sfm_tagcheck_summary_t tsum;
+    memset(&tsum, 0, sizeof tsum);
+    tsum.scale_drift_pct = NAN;
+    int last_sightings = 0, was_metric = 0;
     g_conf.ekf.meas_var = (g_conf.sigma_px / cam.fx) * (g_conf.sigma_px / cam.fx);
     if (sfm_frontend_init(&g_fe, &g_conf.fe, &cam) != SFM_OK || sfm_ekf_init(&g_ekf, &g_conf.ekf) != SFM_OK) {
         fprintf(stderr, "sfm: estimator or front-end parameters rejected\n");
@@ -199,8 +217,19 @@ int sfm_cmd_run(int argc, char **argv)
             fprintf(stderr, "sfm: frame %llu: %s\n", (unsigned long long)fseq, sfm_status_str(s));
             continue;
         }
-        double R[9], p[3];
-        sfm_ekf_pose(&g_ekf, R, p);
+        double Rf[9], pf[3], R[9], p[3];
+        sfm_ekf_pose(&g_ekf, Rf, pf);
+        if (tags_on) {
+            sfm_tagcheck_offer(&g_tc, &img, t, (int)frames, Rf, pf);
+            sfm_tagcheck_get(&g_tc, &tsum);
+        }
+        int metric = cli_output_pose(&g_mav, scale_source, g_conf.reference_depth / g_conf.ekf.ref_depth, &tsum, Rf, pf,
+                                     R, p);
+        if (metric != was_metric && scale_source == CLI_SCALE_APRILTAG) {
+            g_mav.reset_extra++; /* the output frame jumps to the tag's: a reset for the autopilot */
+            prev_t = -1.0;
+        }
+        was_metric = metric;
         if (traj) {
             double q[4];
             cli_rot_to_quat(R, q);
@@ -208,6 +237,10 @@ int sfm_cmd_run(int argc, char **argv)
         }
         double ts = cli_now_ms();
         cli_send_odometry(&g_tx, &g_mav, &g_ekf, t, R, p, prev_p, &prev_t, &seq);
+        if (tags_on && tsum.sightings != last_sightings) {
+            cli_send_tag_status(&g_tx, &g_mav, &tsum, t, &seq);
+            last_sightings = tsum.sightings;
+        }
         for (int k = 0; k < 10 && sfm_transport_pending(&g_tx) > 0; k++) sfm_transport_poll(&g_tx);
         double te = cli_now_ms();
         sfm_histo_add(&g_timing.h[SFM_STAGE_SEND], te - ts);
@@ -220,6 +253,12 @@ int sfm_cmd_run(int argc, char **argv)
     sfm_capture_stats_t cs;
     sfm_capture_get_stats(&g_cap, &cs);
     sfm_capture_stop(&g_cap);
+    if (tags_on) {
+        sfm_tagcheck_close(&g_tc);
+        tsum = g_tc.sum;
+        fprintf(stderr, "sfm run: tag check: %d sightings (%d inliers), scale %.4f m/unit, ATE %.4f m (%.2f %%)%s\n",
+                tsum.sightings, tsum.inliers, tsum.s, tsum.ate_m, tsum.ate_pct, tsum.valid ? "" : " (not valid)");
+    }
     for (int k = 0; k < 100 && sfm_transport_pending(&g_tx) > 0; k++) sfm_transport_poll(&g_tx);
     g_timing.dropped_frames = cs.dropped;
     fprintf(stderr, "sfm run: %llu frames processed, %llu cycles without a new frame, camera: %llu frames, "
@@ -263,6 +302,7 @@ int sfm_cmd_run(int argc, char **argv)
             fprintf(f, "\"}, \"mavlink\": {\"bytes_sent\": %llu, \"bytes_dropped\": %llu, \"fc_heartbeats\": %llu}",
                     (unsigned long long)g_tx.bytes_sent, (unsigned long long)g_tx.bytes_dropped,
                     (unsigned long long)g_mav.rx.n_fc_heartbeats);
+            if (tags_on) cli_json_tags(f, &tsum, g_conf.scale_source);
             if (rec_path)
                 fprintf(f, ", \"record\": {\"written\": %lu, \"dropped\": %lu}", g_rec.written, g_rec.dropped);
             cli_json_budget(f, &g_timing);

@@ -52,6 +52,16 @@ size_t sfm_mavlink_heartbeat(uint8_t *buf, size_t cap, uint8_t sysid, uint8_t co
     return emit(&msg, buf, cap, seq);
 }
 
+size_t sfm_mavlink_named_float(uint8_t *buf, size_t cap, uint8_t sysid, uint8_t compid, uint32_t time_boot_ms,
+                               const char *name, float value, uint8_t *seq) {
+    mavlink_message_t msg;
+    char nm[10] = { 0 }; /* the field is char[10], not NUL-terminated when full */
+    for (int i = 0; i < 10 && name[i]; i++) nm[i] = name[i];
+    seq_begin(seq);
+    mavlink_msg_named_value_float_pack(sysid, comp_or_default(compid), &msg, time_boot_ms, nm, value);
+    return emit(&msg, buf, cap, seq);
+}
+
 size_t sfm_mavlink_odometry(uint8_t *buf, size_t cap, uint8_t sysid, uint8_t compid,
                             uint64_t time_usec, const double p_frd[3], const double q_wxyz[4],
                             const double v_frd[3], const double pose_cov21[21],

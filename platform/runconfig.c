@@ -29,7 +29,8 @@ void sfm_runconfig_default(sfm_runconfig_t *c)
     snprintf(c->mavlink_message, sizeof c->mavlink_message, "odometry");
     c->gpio_cycle_line = c->gpio_led_line = c->gpio_trigger_line = -1;
     snprintf(c->tag_family, sizeof c->tag_family, "tag36h11");
-    c->tag_size = 0.16;
+    c->tag_size = 0.0;      /* 0: no tag check */
+    c->tag_every = 3;
     c->tag_id = -1;
     snprintf(c->scale_source, sizeof c->scale_source, "none");
     c->reference_depth = 1.0;
@@ -77,7 +78,8 @@ static const keydef_t k_keys[] = {
     { "gpio", "trigger_line", K_INT, OFF(gpio_trigger_line), -1, 1023, NULL },
     { "gpio", "optional", K_BOOL, OFF(gpio_optional), 0, 1, NULL },
     { "apriltag", "family", K_STR, OFF(tag_family), 32, 0, "tag36h11|tag25h9|tag16h5|tagStandard41h12" },
-    { "apriltag", "size", K_DBL, OFF(tag_size), 1e-3, 10, NULL },
+    { "apriltag", "size", K_DBL, OFF(tag_size), 0, 10, NULL },
+    { "apriltag", "every", K_INT, OFF(tag_every), 1, 1000, NULL },
     { "apriltag", "id", K_INT, OFF(tag_id), -1, 100000, NULL },
     { "scale", "source", K_STR, OFF(scale_source), 32, 0, "none|reference_depth|apriltag" },
     { "scale", "reference_depth", K_DBL, OFF(reference_depth), 1e-3, 1e4, NULL },

@@ -1390,3 +1390,36 @@ void sfm_sequence_close(sfm_sequence_t *s)
         seq_reset(s);
     }
 }
+
+sfm_status_t sfm_image_load_file(sfm_sequence_t *s, const char *path, sfm_image_t *img, char *err,
+                                 size_t errlen)
+{
+    sfm_status_t st;
+    int w = 0, h = 0;
+
+    if (err != NULL && errlen > 0) {
+        err[0] = '\0';
+    }
+    if (s == NULL || path == NULL || img == NULL) {
+        return seq_fail(SFM_E_ARG, err, errlen, "sfm_image_load_file", 0, "NULL argument");
+    }
+    /* The reader is only storage here: closed first so that no sequence state
+     * refers to a buffer that now holds another image. The decoder checks the
+     * file against s->width / s->height, so the probed size goes there. */
+    seq_reset(s);
+    st = seq_probe(path, &w, &h, err, errlen);
+    if (st != SFM_OK) {
+        return st;
+    }
+    s->width = w;
+    s->height = h;
+    st = seq_decode(s, path, err, errlen);
+    if (st != SFM_OK) {
+        return st;
+    }
+    img->width = w;
+    img->height = h;
+    img->stride = w;
+    img->buf = s->gray;
+    return SFM_OK;
+}

@@ -56,6 +56,7 @@ static const sfm_cmd_t g_cmds[] = {
     { "replay", sfm_cmd_replay, "run the front end and the filter on an image sequence" },
     { "run", sfm_cmd_run, "live: camera -> estimator -> MAVLink" },
     { "record", sfm_cmd_record, "camera -> a sequence folder for replay" },
+    { "tags", sfm_cmd_tags, "AprilTags in one image: ids, corners, camera-from-tag poses" },
 };
 #define N_CMDS ((int)(sizeof g_cmds / sizeof g_cmds[0]))
 

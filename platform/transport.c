@@ -11,7 +11,9 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/socket.h>
+#include <sys/ioctl.h>
 #include <termios.h>
+#include <time.h>
 #include <unistd.h>
 
 static int fail(char *err, size_t errlen, const char *fmt, ...) {
@@ -143,6 +145,17 @@ static int open_serial(sfm_transport_t *t, const char *rest, char *err, size_t e
         int e = errno;
         close(fd);
         return fail(err, errlen, "transport '%s': cannot configure %s: %s", spec, dev, strerror(e));
+    }
+    /* tcsetattr succeeds when the driver changed anything: a UART that cannot
+     * make the rate (a 16550 tops out at 115200) silently runs slower, and the
+     * stream backs up. Read it back. */
+    struct termios got;
+    if (tcgetattr(fd, &got) == 0 && cfgetospeed(&got) != code) {
+        unsigned have = 0;
+        for (size_t i = 0; i < sizeof bauds / sizeof bauds[0]; i++)
+            if (bauds[i].code == cfgetospeed(&got)) have = bauds[i].baud;
+        close(fd);
+        return fail(err, errlen, "transport '%s': %s cannot run at %lu baud (the driver set %u)", spec, dev, b, have);
     }
     t->fd = fd;
     t->baud = (unsigned)b;
@@ -277,7 +290,18 @@ size_t sfm_transport_pending(const sfm_transport_t *t) { return t ? t->ring_len 
 void sfm_transport_close(sfm_transport_t *t) {
     if (!t) return;
     if (t->fd >= 0) {
-        if (t->kind == SFM_TRANSPORT_SERIAL) ring_flush(t);
+        if (t->kind == SFM_TRANSPORT_SERIAL) {
+            ring_flush(t);
+            /* let the UART send what the kernel holds (bounded: 2 s), so a
+             * clean stop does not cut the last messages */
+            for (int i = 0; i < 200; i++) {
+                int q = 0;
+                if (ioctl(t->fd, TIOCOUTQ, &q) != 0 || q <= 0) break;
+                struct timespec ts = { 0, 10000000 };
+                nanosleep(&ts, NULL);
+                if (t->ring_len) ring_flush(t);
+            }
+        }
         close(t->fd);
     }
     t->fd = -1;

@@ -45,6 +45,8 @@ def main():
     qerr = 0.0
     frames = set()
     positions = []
+    quality = []      # per ODOMETRY: (quality, reset_counter)
+    named = {}        # NAMED_VALUE_FLOAT name -> values
     sysids = set()
     last_reply = -1.0
     n_odo = 0
@@ -80,6 +82,10 @@ def main():
             frames.add((m.frame_id, m.child_frame_id))
             if len(positions) < a.max_positions:
                 positions.append([m.time_usec, m.x, m.y, m.z, list(m.q)])
+                quality.append([m.quality, m.reset_counter])
+        elif mtype == "NAMED_VALUE_FLOAT":
+            nm = m.name if isinstance(m.name, str) else m.name.decode(errors="replace")
+            named.setdefault(nm.rstrip("\x00"), []).append(float(m.value))
     # pymavlink counts the frames it dropped (bad CRC, ...) in total_receive_errors
     errors = max(bad, getattr(conn.mav, "total_receive_errors", 0))
     rate = 0.0
@@ -98,6 +104,8 @@ def main():
         "mavlink1_frames": v1,
         "elapsed_s": time.monotonic() - t0,
         "positions": positions,
+        "quality": quality,
+        "named": named,
     }
     text = json.dumps(summary)
     if a.out:

@@ -1,12 +1,12 @@
 #!/bin/sh
 # arm64-sysroot.sh - the arm64 libraries `make cross` links build-arm64/sfm with
-# (libyaml, libpng + zlib, libgpiod v1: Debian's -dev packages and their runtime
-# libraries), unpacked into a private sysroot. Nothing is installed: the .debs are
-# fetched with `apt-get download` through a private apt state (its own lists,
-# cache, empty dpkg status and APT::Architecture=arm64, all under DEBDIR/apt), so
-# the host's dpkg architectures, /var/lib/apt/lists and /var/cache/apt are not
-# touched and no root is needed. The .debs stay in DEBDIR: once they are there
-# the sysroot is rebuilt without network.
+# (libyaml, libpng + zlib, libgpiod v1, libapriltag 3: Debian's -dev packages and
+# their runtime libraries), unpacked into a private sysroot. Nothing is
+# installed: the .debs are fetched with `apt-get download` through a private apt
+# state (its own lists, cache, empty dpkg status and APT::Architecture=arm64, all
+# under DEBDIR/apt), so the host's dpkg architectures, /var/lib/apt/lists and
+# /var/cache/apt are not touched and no root is needed. The .debs stay in
+# DEBDIR: once they are there the sysroot is rebuilt without network.
 #
 #   sh tools/arm64-sysroot.sh SYSROOT DEBDIR
 #
@@ -16,7 +16,7 @@
 # is printed on stderr and `make cross` skips the sfm part.
 set -u
 [ $# -eq 2 ] || { echo "usage: $0 SYSROOT DEBDIR" >&2; exit 2; }
-PKGS="libyaml-dev libyaml-0-2 libpng-dev libpng16-16 zlib1g-dev zlib1g libgpiod-dev libgpiod2"
+PKGS="libyaml-dev libyaml-0-2 libpng-dev libpng16-16 zlib1g-dev zlib1g libgpiod-dev libgpiod2 libapriltag-dev libapriltag3"
 fail() { echo "arm64-sysroot: $*" >&2; exit 1; }
 
 mkdir -p "$1" "$2" || fail "cannot create $1 or $2"
@@ -98,10 +98,10 @@ find "$SYSROOT" -type l | while read -r l; do
     case $t in /*) ln -sfn "$SYSROOT$t" "$l" ;; esac
 done
 
-for f in usr/include/yaml.h usr/include/png.h usr/include/zlib.h usr/include/gpiod.h; do
+for f in usr/include/yaml.h usr/include/png.h usr/include/zlib.h usr/include/gpiod.h usr/include/apriltag/apriltag.h; do
     [ -f "$SYSROOT/$f" ] || fail "$f missing from the unpacked packages"
 done
-for l in yaml png z gpiod; do
+for l in yaml png z gpiod apriltag; do
     [ -e "$SYSROOT/usr/lib/aarch64-linux-gnu/lib$l.so" ] || [ -e "$SYSROOT/lib/aarch64-linux-gnu/lib$l.so" ] ||
         fail "lib$l.so (arm64) missing from the unpacked packages"
 done

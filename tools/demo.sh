@@ -1,7 +1,9 @@
 #!/bin/sh
 # make demo: render a default sequence with ground truth, run the estimator
 # on it (front end + filter, the same per-frame code as the live loop),
-# print its error against the ground truth and write a plot.
+# print its error against the ground truth and write a plot; then the evo
+# evaluation (ATE/RPE, scale over time) and the run report (timing budget,
+# innovation whiteness, tracking) with their plots.
 set -e
 B=${1:-build}
 D=$B/demo
@@ -11,5 +13,16 @@ echo "demo: rendering 150 frames (640x480, the camera starting at rest and movin
 "$B/sfm-render" --out "$D/seq" --traj sideways --frames 150 --supersample 2 --quiet
 echo "demo: running the estimator (sfm replay)"
 "$B/sfm" replay "$D/seq" --trajectory "$D/trajectory.tum" --points "$D/points.ply" \
-    --tracks "$D/tracks.csv" --summary-json "$D/summary.json"
+    --tracks "$D/tracks.csv" --summary-json "$D/summary.json" --log-csv "$D/log.csv"
 "$B/venv/bin/python" tools/demo_plot.py "$D"
+echo "demo: ATE/RPE against the ground truth (tools/evaluate.py, evo)"
+out=$("$B/venv/bin/python" tools/evaluate.py --gt "$D/seq/groundtruth.tum" --est "$D/trajectory.tum" --out "$D")
+printf '%s\n' "$out" | grep -v '^evaluate: plot '
+echo "demo: timing budget, innovation whiteness, tracking (tools/report.py)"
+out=$("$B/venv/bin/python" tools/report.py --summary "$D/summary.json" --log "$D/log.csv" --out "$D")
+printf '%s\n' "$out" | grep -v '^report: plot '
+echo "demo: plots written:"
+for p in demo trajectory error scale budget whiteness tracking; do
+    if [ ! -s "$D/$p.png" ]; then echo "demo: $D/$p.png was not written" >&2; exit 1; fi
+    echo "  $D/$p.png"
+done

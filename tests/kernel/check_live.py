@@ -177,6 +177,10 @@ def main():
     check(len(si) == 6 and si[1] == "0" and int(si[3]) > 0 and si[3] == si[5],
           f"sfm record stopped by SIGINT: exit 0, as many frames as times: {si}")
     check(get("LIVE_RECORD_REPLAY ") == ["exit 0 lines 15"], "sfm replay of the recording")
+    bd = get("LIVE_BAUD ")
+    print(f"live: serial at 921600 on the 16550: {bd}")
+    check(bd and bd[0].startswith("exit 3") and "921600" in bd[0] and "115200" in bd[0],
+          "a baud rate the UART cannot make is an error naming both rates")
     # MAVLink out of the guest
     from pymavlink import mavutil
     data = open(mav_path, "rb").read() if os.path.exists(mav_path) else b""

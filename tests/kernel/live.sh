@@ -68,3 +68,6 @@ echo "LIVE_RECORD_SIGINT exit $? pgm $(ls $L/rec3 | grep -c pgm) times $(wc -l <
 sed 's/^/  record| /' $L/record3.log
 /bin/sfm replay $L/rec2 --trajectory $L/rec2.tum 2>/dev/null
 echo "LIVE_RECORD_REPLAY exit $? lines $(wc -l < $L/rec2.tum)"
+# a baud rate the UART cannot make (a 16550 tops out at 115200): a clear error, not a slow stream
+sed 's|serial:/dev/ttyS1:115200|serial:/dev/ttyS1:921600|' /live.yaml >$L/baud.yaml
+/bin/sfm run --config $L/baud.yaml --frames 1 2>$L/baud.log; echo "LIVE_BAUD exit $? $(head -c 300 $L/baud.log)"

@@ -107,7 +107,7 @@ camera:
   fps: 30
   calibration: /seq/camera.yaml
 mavlink:
-  endpoint: serial:/dev/ttyS1:921600
+  endpoint: serial:/dev/ttyS1:115200
 YAML
 cp "$B/live.yaml" "$R/live.yaml"
 if [ -z "$GPIO_SKIP" ]; then
