@@ -6,6 +6,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/prctl.h>
 
 #include "sfm_align.h"
 #include "sfm_so3.h"
@@ -364,6 +365,9 @@ static void detect_job(sfm_tagcheck_t *tc)
 static void *thread_main(void *arg)
 {
     sfm_tagcheck_t *tc = arg;
+    /* named: the one thread that may use the heap after start-up (libapriltag
+     * allocates on every call); the kernel test's heap counter exempts it by name */
+    prctl(PR_SET_NAME, "sfm-tags", 0, 0, 0);
     pthread_mutex_lock(&tc->lock);
     for (;;) {
         while (!tc->busy && !tc->stop) pthread_cond_wait(&tc->cond_job, &tc->lock);

@@ -89,6 +89,9 @@ def main():
         check("/dev/video0" in cam["last_error"], "last camera error names the device: " + cam["last_error"])
         check(summary.get("record", {}).get("dropped", 1) == 0 and summary["record"]["written"] == n,
               f"recorded every processed frame: {summary.get('record')}")
+        print("live: tag check: %s sightings, valid %s, scale %s m/unit, ATE %s m" % (
+            summary.get("tag_sightings"), summary.get("tag_valid"), summary.get("scale"), summary.get("tag_ate_m")))
+        check(summary.get("tag_sightings", 0) >= 5, "the live tag check saw the rendered tag")
         check(all(k in b for k in ("pyramid", "track", "detect", "predict", "update", "subfilters", "send", "latency")),
               "budget stages in the summary JSON")
     check(n >= 40, f"{n} frames processed (want >= 40)")
@@ -149,7 +152,7 @@ def main():
     term = get("LIVE_TERM_AT ")
     if hc and term:
         parts = hc[0].split()
-        armed, calls, first = float(parts[3]), int(parts[5]), float(parts[-2])
+        armed, calls, first = float(parts[3]), int(parts[5]), float(parts[12])
         t_term = float(term[0])
         print(f"live: {hc[0]}; SIGTERM at {t_term:.2f} s")
         check(armed > 0, "the loop started (heap counter armed)")
@@ -193,6 +196,10 @@ def main():
     print(f"live: ttyS1: {len(data)} bytes, {len(odo)} ODOMETRY, {len(hb)} HEARTBEAT, {bad} bad")
     check(bad == 0, f"{bad} undecodable MAVLink chunks")
     check(len(hb) >= 5, f"{len(hb)} HEARTBEATs (1 Hz, also while the camera was gone)")
+    nvf = [x for x in msgs if x.get_type() == "NAMED_VALUE_FLOAT"]
+    print(f"live: {len(nvf)} NAMED_VALUE_FLOAT ({sorted(set(x.name for x in nvf))})")
+    check(summary is not None and len(nvf) >= 4 * min(summary.get("tag_sightings", 0), 1),
+          "the tag check's status on MAVLink")
     check(len(odo) == n, f"{len(odo)} ODOMETRY for {n} processed frames")
     worst_p = worst_t = worst_q = 0.0
     for o, row in zip(odo, traj):

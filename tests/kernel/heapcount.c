@@ -5,15 +5,19 @@
  * absolute-deadline wait of the estimator loop (clock_nanosleep with
  * TIMER_ABSTIME: platform/loop.c), which comes after all set-up. At exit it
  * prints one line:
- *   heapcount: armed at A s; N heap calls after arming; first at F s
+ *   heapcount: armed at A s; N heap calls after arming; first at F s; tag thread T
  * (CLOCK_MONOTONIC). The test compares F with the time it sent SIGTERM:
- * calls after that belong to the shutdown and are allowed. */
+ * calls after that belong to the shutdown and are allowed. The AprilTag
+ * thread ("sfm-tags": libapriltag allocates on every call, by design kept
+ * out of the loop) is counted apart, as "tag thread N". */
 #define _GNU_SOURCE 1
 #include <dlfcn.h>
 #include <errno.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 #include <time.h>
+#include <sys/prctl.h>
 #include <unistd.h>
 
 extern void *__libc_malloc(size_t);
@@ -23,7 +27,7 @@ extern void *__libc_memalign(size_t, size_t);
 extern void __libc_free(void *);
 
 static volatile int armed;
-static volatile long calls;
+static volatile long calls, tag_calls;
 static double t_armed = -1.0, t_first = -1.0;
 
 static double mono(void)
@@ -36,6 +40,11 @@ static double mono(void)
 static void count(void)
 {
     if (!armed) return;
+    char nm[17] = { 0 };
+    if (prctl(PR_GET_NAME, nm, 0, 0, 0) == 0 && !strcmp(nm, "sfm-tags")) {
+        __sync_fetch_and_add(&tag_calls, 1);
+        return;
+    }
     if (__sync_fetch_and_add(&calls, 1) == 0) t_first = mono();
 }
 
@@ -67,8 +76,8 @@ int clock_nanosleep(clockid_t clk, int flags, const struct timespec *req, struct
 __attribute__((destructor)) static void report(void)
 {
     char line[200];
-    int n = snprintf(line, sizeof line, "heapcount: armed at %.3f s; %ld heap calls after arming; first at %.3f s\n",
-                     t_armed, calls, t_first);
+    int n = snprintf(line, sizeof line, "heapcount: armed at %.3f s; %ld heap calls after arming; first at %.3f s; tag thread %ld\n",
+                     t_armed, calls, t_first, tag_calls);
     if (n > 0) {
         ssize_t w = write(2, line, (size_t)n);
         (void)w;

@@ -108,6 +108,9 @@ camera:
   calibration: /seq/camera.yaml
 mavlink:
   endpoint: serial:/dev/ttyS1:115200
+apriltag:
+  size: 0.16
+  every: 5
 YAML
 cp "$B/live.yaml" "$R/live.yaml"
 if [ -z "$GPIO_SKIP" ]; then
