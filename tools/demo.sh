@@ -13,7 +13,12 @@ echo "demo: rendering 150 frames (640x480, the camera starting at rest and movin
 "$B/sfm-render" --out "$D/seq" --traj sideways --frames 150 --supersample 2 --quiet
 echo "demo: running the estimator (sfm replay)"
 "$B/sfm" replay "$D/seq" --trajectory "$D/trajectory.tum" --points "$D/points.ply" \
-    --tracks "$D/tracks.csv" --summary-json "$D/summary.json" --log-csv "$D/log.csv"
+    --tracks "$D/tracks.csv" --summary-json "$D/summary.json" --log-csv "$D/log.csv" \
+    --tag-size 0.16 2>"$D/replay.log" || { cat "$D/replay.log" >&2; exit 1; }
+grep 'tag check' "$D/replay.log" | sed 's/^sfm: /demo: AprilTag (0.16 m, 3.5 m away) /'
+"$B/venv/bin/python" -c "import json,sys; s=json.load(open(sys.argv[1]))
+if s.get('tag_valid'): print('demo: metric scale from the tag %.4f m/unit, from the ground truth %.4f (%+.2f %%)' % (s['scale'], s['gt_scale'], 100 * (s['scale'] / s['gt_scale'] - 1)))
+else: print('demo: the tag check did not reach a valid scale')" "$D/summary.json"
 "$B/venv/bin/python" tools/demo_plot.py "$D"
 echo "demo: ATE/RPE against the ground truth (tools/evaluate.py, evo)"
 out=$("$B/venv/bin/python" tools/evaluate.py --gt "$D/seq/groundtruth.tum" --est "$D/trajectory.tum" --out "$D")
