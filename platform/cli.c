@@ -205,3 +205,27 @@ void cli_json_tags(FILE *f, const sfm_tagcheck_summary_t *ts, const char *source
         fprintf(f, "], \"t\": [%.9g, %.9g, %.9g]}", ts->t[0], ts->t[1], ts->t[2]);
     }
 }
+
+int cli_output_step(cli_mav_t *mav, int source, double ref_m, const sfm_tagcheck_summary_t *ts, const double R_wc[9],
+                    const double p_wc[3], double R_out[9], double p_out[3], int *was_metric, double *prev_t)
+{
+    int metric = cli_output_pose(mav, source, ref_m, ts, R_wc, p_wc, R_out, p_out);
+    if (metric != *was_metric && source == CLI_SCALE_APRILTAG) {
+        mav->reset_extra++; /* the output frame jumps to the tag's */
+        *prev_t = -1.0;
+    }
+    *was_metric = metric;
+    return metric;
+}
+
+int cli_tags_start(sfm_tagcheck_t *tc, const sfm_runconfig_t *c, const sfm_camera_t *cam, int deterministic,
+                   sfm_tagcheck_summary_t *tsum, char *err, size_t errlen)
+{
+    memset(tsum, 0, sizeof *tsum);
+    tsum->scale_drift_pct = NAN;
+    if (!(c->tag_size > 0)) return 0;
+    if (sfm_tagcheck_open(tc, c->tag_family, c->tag_size, c->tag_id, cam, cam->width, cam->height, c->tag_every,
+                          deterministic, err, errlen) != 0)
+        return -1;
+    return 1;
+}

@@ -57,6 +57,16 @@ int cli_scale_source(const char *name);
  * Sets mav's covariance transform and quality cap; returns 1 when metric. */
 int cli_output_pose(cli_mav_t *mav, int source, double ref_m, const sfm_tagcheck_summary_t *ts, const double R_wc[9],
                     const double p_wc[3], double R_out[9], double p_out[3]);
+/* cli_output_pose, and when the apriltag output switches frame (*was_metric
+ * changes): one more reset for the autopilot and no velocity across the
+ * jump (*prev_t = -1). */
+int cli_output_step(cli_mav_t *mav, int source, double ref_m, const sfm_tagcheck_summary_t *ts, const double R_wc[9],
+                    const double p_wc[3], double R_out[9], double p_out[3], int *was_metric, double *prev_t);
+#include "sfm_runconfig.h"
+/* Start the tag check when the configuration asks for it (tag_size > 0):
+ * 1 started, 0 off, -1 error (message in err); *tsum is zeroed either way. */
+int cli_tags_start(sfm_tagcheck_t *tc, const sfm_runconfig_t *c, const sfm_camera_t *cam, int deterministic,
+                   sfm_tagcheck_summary_t *tsum, char *err, size_t errlen);
 /* NAMED_VALUE_FLOAT status of the tag check: tag_err (m, latest sighting),
  * tag_errpct (% of distance), tag_scale (m per filter unit), tag_n. */
 void cli_send_tag_status(sfm_transport_t *tx, cli_mav_t *mav, const sfm_tagcheck_summary_t *ts, double t, uint8_t *seq);

@@ -336,15 +336,12 @@ int sfm_cmd_replay(int argc, char **argv)
         return EXIT_INPUT;
     }
 
-    int tags_on = conf.tag_size > 0;
-    if (tags_on && sfm_tagcheck_open(&g_tc, conf.tag_family, conf.tag_size, conf.tag_id, &cam, cam.width, cam.height,
-                                     conf.tag_every, 1, err, sizeof err) != 0) {
+    sfm_tagcheck_summary_t tsum;
+    int tags_on = cli_tags_start(&g_tc, &conf, &cam, 1, &tsum, err, sizeof err);
+    if (tags_on < 0) {
         fprintf(stderr, "sfm: %s\n", err);
         return EXIT_INPUT;
     }
-    sfm_tagcheck_summary_t tsum;
-    memset(&tsum, 0, sizeof tsum);
-    tsum.scale_drift_pct = NAN;
     int last_sightings = 0, was_metric = 0;
     memset(&g_timing, 0, sizeof g_timing);
     g_fe.timing = &g_timing;
@@ -404,12 +401,8 @@ int sfm_cmd_replay(int argc, char **argv)
             sfm_tagcheck_get(&g_tc, &tsum);
         }
         /* the pose that leaves the program: the scale source's frame */
-        int metric = cli_output_pose(&g_mav, scale_source, conf.reference_depth / conf.ekf.ref_depth, &tsum, Rf, p, R, po);
-        if (metric != was_metric && scale_source == CLI_SCALE_APRILTAG) {
-            g_mav.reset_extra++; /* the output frame jumps: a reset for the autopilot, no velocity across it */
-            prev_t = -1.0;
-        }
-        was_metric = metric;
+        cli_output_step(&g_mav, scale_source, conf.reference_depth / conf.ekf.ref_depth, &tsum, Rf, p, R, po,
+                        &was_metric, &prev_t);
         cli_rot_to_quat(R, q);
         fprintf(traj, "%.9f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", t, po[0], po[1], po[2], q[0], q[1], q[2], q[3]);
         if (mav_spec) {

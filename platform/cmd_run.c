@@ -149,14 +149,11 @@ int sfm_cmd_run(int argc, char **argv)
         return EXIT_INPUT;
     }
     /* live: detection never holds the loop (an offer while busy is skipped) */
-    if (tags_on && sfm_tagcheck_open(&g_tc, g_conf.tag_family, g_conf.tag_size, g_conf.tag_id, &cam, g_conf.width,
-                                     g_conf.height, g_conf.tag_every, 0, err, sizeof err) != 0) {
+    sfm_tagcheck_summary_t tsum;
+    if (cli_tags_start(&g_tc, &g_conf, &cam, 0, &tsum, err, sizeof err) < 0) {
         fprintf(stderr, "sfm: %s\n", err);
         return EXIT_INPUT;
     }
-    sfm_tagcheck_summary_t tsum;
-    memset(&tsum, 0, sizeof tsum);
-    tsum.scale_drift_pct = NAN;
     int last_sightings = 0, was_metric = 0;
     g_conf.ekf.meas_var = (g_conf.sigma_px / cam.fx) * (g_conf.sigma_px / cam.fx);
     if (sfm_frontend_init(&g_fe, &g_conf.fe, &cam) != SFM_OK || sfm_ekf_init(&g_ekf, &g_conf.ekf) != SFM_OK) {
@@ -223,13 +220,8 @@ int sfm_cmd_run(int argc, char **argv)
             sfm_tagcheck_offer(&g_tc, &img, t, (int)frames, Rf, pf);
             sfm_tagcheck_get(&g_tc, &tsum);
         }
-        int metric = cli_output_pose(&g_mav, scale_source, g_conf.reference_depth / g_conf.ekf.ref_depth, &tsum, Rf, pf,
-                                     R, p);
-        if (metric != was_metric && scale_source == CLI_SCALE_APRILTAG) {
-            g_mav.reset_extra++; /* the output frame jumps to the tag's: a reset for the autopilot */
-            prev_t = -1.0;
-        }
-        was_metric = metric;
+        cli_output_step(&g_mav, scale_source, g_conf.reference_depth / g_conf.ekf.ref_depth, &tsum, Rf, pf, R, p,
+                        &was_metric, &prev_t);
         if (traj) {
             double q[4];
             cli_rot_to_quat(R, q);

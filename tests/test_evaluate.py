@@ -13,6 +13,8 @@ import json
 import os
 import subprocess
 import sys
+
+from pycheck import check, counts, summary  # noqa: E402  (tests/pycheck.py)
 import tempfile
 
 import numpy as np
@@ -23,16 +25,6 @@ if not os.path.isdir(B):
     B = os.path.join(ROOT, B)
 TOOLS = os.path.join(ROOT, "tools")
 sys.path.insert(0, TOOLS)
-ok = fail = 0
-
-
-def check(cond, msg):
-    global ok, fail
-    if cond:
-        ok += 1
-    else:
-        fail += 1
-        print("FAIL", msg)
 
 
 def run(args):
@@ -54,8 +46,7 @@ def evaluate(gt, est, out, *extra):
 
 
 def finish():
-    print(f"test_evaluate: {ok} passed, {fail} failed")
-    sys.exit(1 if fail else 0)
+    sys.exit(summary("test_evaluate"))
 
 
 with tempfile.TemporaryDirectory() as d:
@@ -65,7 +56,7 @@ with tempfile.TemporaryDirectory() as d:
     r = run([f"{B}/sfm", "replay", f"{d}/seq", "--trajectory", f"{d}/t.tum", "--summary-json", f"{d}/s.json",
              "--log-csv", f"{d}/log.csv"])
     check(r.returncode == 0, "sfm replay failed: " + r.stderr[-500:])
-    if fail:
+    if counts["fail"]:
         finish()
     summ = json.load(open(f"{d}/s.json"))
     gt = f"{d}/seq/groundtruth.tum"

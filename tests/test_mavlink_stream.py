@@ -9,6 +9,8 @@ import json
 import os
 import subprocess
 import sys
+
+from pycheck import check, summary  # noqa: E402  (tests/pycheck.py)
 import tempfile
 import time
 
@@ -16,16 +18,6 @@ os.environ.setdefault("MAVLINK20", "1")
 os.environ.setdefault("MAVLINK_DIALECT", "common")
 
 B = sys.argv[1] if len(sys.argv) > 1 else "build"
-ok = fail = 0
-
-
-def check(cond, msg):
-    global ok, fail
-    if cond:
-        ok += 1
-    else:
-        fail += 1
-        print("FAIL", msg)
 
 
 with tempfile.TemporaryDirectory() as d:
@@ -115,5 +107,4 @@ with tempfile.TemporaryDirectory() as d:
     check(worst < 1e-5, "serial positions differ from the trajectory by %g" % worst)
     os.close(master)
     os.close(slave)
-print(f"test_mavlink_stream: {ok} passed, {fail} failed")
-sys.exit(1 if fail else 0)
+sys.exit(summary("test_mavlink_stream"))

@@ -19,6 +19,8 @@ import math
 import os
 import subprocess
 import sys
+
+from pycheck import check, summary  # noqa: E402  (tests/pycheck.py)
 import tempfile
 import time
 
@@ -26,16 +28,6 @@ import numpy as np
 
 B = sys.argv[1] if len(sys.argv) > 1 else "build"
 HERE = os.path.dirname(os.path.abspath(__file__))
-ok = fail = 0
-
-
-def check(cond, msg):
-    global ok, fail
-    if cond:
-        ok += 1
-    else:
-        fail += 1
-        print("FAIL", msg)
 
 
 def quat_to_R(qx, qy, qz, qw):
@@ -175,5 +167,4 @@ with tempfile.TemporaryDirectory() as d:
     r = subprocess.run([f"{B}/sfm", "replay", seq, "--trajectory", f"{d}/x.tum", "--tag-size", "0.3",
                         "--tag-family", "tag99h99"], stderr=subprocess.PIPE, text=True)
     check(r.returncode != 0 and "tag99h99" in r.stderr, "unknown family: " + r.stderr[-200:])
-print(f"test_tag_check: {ok} passed, {fail} failed")
-sys.exit(1 if fail else 0)
+sys.exit(summary("test_tag_check"))

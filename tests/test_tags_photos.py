@@ -48,6 +48,8 @@ import os
 import re
 import subprocess
 import sys
+
+from pycheck import check, summary  # noqa: E402  (tests/pycheck.py)
 import tempfile
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -62,22 +64,8 @@ CROSS_PX = 2.5
 BIAS_PX = 0.15
 STRICT_FROM = (3, 4, 3)
 
-passed = failed = 0
-
-
-def check(ok, msg):
-    global passed, failed
-    if ok:
-        passed += 1
-    else:
-        failed += 1
-        print("FAIL " + msg)
-    return ok
-
-
 def done():
-    print("test_tags_photos: %d passed, %d failed" % (passed, failed))
-    sys.exit(1 if failed else 0)
+    sys.exit(summary("test_tags_photos"))
 
 
 LINE = re.compile(r"^\s*(\d+)\s*," + r"\s*\(\s*(\S+)\s+(\S+)\s*\)\s*,?" * 4 + r"\s*$")

@@ -24,21 +24,14 @@ import math
 import os
 import sys
 
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from pycheck import check, summary as check_summary  # noqa: E402  (tests/pycheck.py)
+
 import numpy as np
 
 os.environ.setdefault("MAVLINK20", "1")
 os.environ.setdefault("MAVLINK_DIALECT", "common")
 
-ok = fail = 0
-
-
-def check(cond, msg):
-    global ok, fail
-    if cond:
-        ok += 1
-    else:
-        fail += 1
-        print("FAIL", msg)
 
 
 def sim3_rmse(a, b):
@@ -233,8 +226,7 @@ def main():
             run_hb = 0
     print(f"live: most HEARTBEATs between two ODOMETRY: {max(gaps, default=0)}")
     check(max(gaps, default=0) >= 2, "HEARTBEAT kept going while no frame came (camera unbound)")
-    print(f"kernel_live: {ok} passed, {fail} failed")
-    return 1 if fail else 0
+    return check_summary("kernel_live")
 
 
 if __name__ == "__main__":
