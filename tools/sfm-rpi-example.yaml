@@ -43,11 +43,16 @@ gpio:
   trigger_line: -1             # camera trigger output at the frame rate (-1: unused)
   optional: true               # a missing chip or busy line is a warning, not an error
 
+# The ground-truth check: an AprilTag of known size in view gives the metric scale and the
+# estimator's error (summary JSON, NAMED_VALUE_FLOAT tag_err/tag_scale on MAVLink). Detection
+# runs in its own thread and never holds the 33 ms loop.
 apriltag:
   family: tag36h11
-  size: 0.16                   # metres, black square edge
-  id: -1                       # -1: any id
+  size: 0.16                   # metres, black square edge; 0 turns the check off
+  id: -1                       # -1: the first id seen defines the frame
+  every: 3                     # detect on every 3rd frame (10 Hz at 30 fps)
 
 scale:
-  source: none                 # none | reference_depth | apriltag
+  source: none                 # none (filter units) | reference_depth | apriltag (metres in the
+                               # tag frame once converged; quality 0 until then)
   reference_depth: 1.0         # metres, with source reference_depth
