@@ -142,6 +142,20 @@ static int corners_R(const sfm_tag_sighting_t *sg, const double *w, int n, doubl
     return 0;
 }
 
+/* Huber weights on the position residuals (1 inside 2 sigma, 2 sigma / r
+ * to 4 sigma, 0 beyond), sigma from the median residual (floor 2 mm);
+ * tmp: n scratch values. Returns sigma. */
+static double reweight(const sfm_tag_sighting_t *sg, int n, const double o[3], double s, double *w, double *tmp)
+{
+    for (int i = 0; i < n; i++) tmp[i] = pos_err(&sg[i], o, s);
+    double sigma = fmax(1.4826 * median_of(tmp, n), 0.002);
+    for (int i = 0; i < n; i++) {
+        double r = pos_err(&sg[i], o, s);
+        w[i] = r <= 2.0 * sigma ? 1.0 : r <= 4.0 * sigma ? 2.0 * sigma / r : 0.0;
+    }
+    return sigma;
+}
+
 int sfm_tagcheck_fit(sfm_tag_sighting_t *sg, int n, sfm_tagcheck_summary_t *out)
 {
     double size_m = out->tag_size_m;
@@ -190,7 +204,7 @@ int sfm_tagcheck_fit(sfm_tag_sighting_t *sg, int n, sfm_tagcheck_summary_t *out)
     for (int i = 0; i < n; i++) ang[i] = rot_dist(R, A[i]);
     /* scale and the tag's position from t_ct, iteratively reweighted; the
      * attitude is not a reason to drop a sighting here (it is poorly known) */
-    double o[3] = { 0, 0, 0 }, kinv = 0.0, sd_rel = INFINITY, sigma = 0.0;
+    double o[3] = { 0, 0, 0 }, kinv = 0.0, sd_rel = INFINITY;
     /* robust start (least median of squares): pairs of sightings far apart
      * in the sequence (most parallax), at most 64 of them, deterministic */
     {
@@ -208,23 +222,11 @@ int sfm_tagcheck_fit(sfm_tag_sighting_t *sg, int n, sfm_tagcheck_summary_t *out)
             if (med < best_med) { best_med = med; memcpy(o, oq, sizeof o); kinv = kq; }
         }
         if (!isfinite(best_med)) return -1;
-        double s0 = 1.0 / kinv;
-        for (int c = 0; c < n; c++) tmp[c] = pos_err(&sg[c], o, s0);
-        sigma = fmax(1.4826 * median_of(tmp, n), 0.002);
-        for (int c = 0; c < n; c++) {
-            double r = pos_err(&sg[c], o, s0);
-            w[c] = r <= 2.0 * sigma ? 1.0 : r <= 4.0 * sigma ? 2.0 * sigma / r : 0.0;
-        }
+        reweight(sg, n, o, 1.0 / kinv, w, tmp);
     }
     for (int it = 0; it < 10; it++) {
         if (fit_ok(sg, w, n, o, &kinv, &sd_rel) != 0) return -1;
-        double s = 1.0 / kinv;
-        for (int i = 0; i < n; i++) tmp[i] = pos_err(&sg[i], o, s);
-        sigma = fmax(1.4826 * median_of(tmp, n), 0.002);
-        for (int i = 0; i < n; i++) {
-            double r = pos_err(&sg[i], o, s);
-            w[i] = r <= 2.0 * sigma ? 1.0 : r <= 4.0 * sigma ? 2.0 * sigma / r : 0.0;
-        }
+        reweight(sg, n, o, 1.0 / kinv, w, tmp);
     }
     double s = 1.0 / kinv;
     /* the orientation from the corners when the track has the baseline */
