@@ -84,6 +84,7 @@ typedef struct {
     double o_w[3];          /* tag origin in the filter's world, filter units */
     double ate_m;           /* RMS position error of the filter after alignment, inliers, m */
     double ate_pct;         /* the same in % of the mean camera-tag distance */
+    double mean_dist_m;     /* mean camera-tag distance of the inliers, m */
     double rot_err_rad;     /* RMS attitude error after alignment, inliers */
     double scale_drift_pct; /* local scale (metres per filter unit of motion, each half with its own
                                translation) of the later half of the sightings against the earlier,

@@ -2,6 +2,7 @@
 #include "cli.h"
 
 #include <errno.h>
+#include <linux/videodev2.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -228,4 +229,24 @@ int cli_tags_start(sfm_tagcheck_t *tc, const sfm_runconfig_t *c, const sfm_camer
                           deterministic, err, errlen) != 0)
         return -1;
     return 1;
+}
+
+sfm_status_t cli_capture_open(sfm_capture_t *cap, const sfm_runconfig_t *c, char *err, size_t errlen)
+{
+    uint32_t fourcc = !strcmp(c->pixel_format, "GREY") ? V4L2_PIX_FMT_GREY
+                    : !strcmp(c->pixel_format, "UYVY") ? V4L2_PIX_FMT_UYVY : V4L2_PIX_FMT_YUYV;
+    sfm_capture_params_t cp = { c->camera_device, c->width, c->height, fourcc, c->fps, 4 };
+    return sfm_capture_open(cap, &cp, err, errlen);
+}
+
+void cli_send_frame(sfm_transport_t *tx, cli_mav_t *mav, const sfm_ekf_t *e, double t, const double R[9],
+                    const double p[3], double prev_p[3], double *prev_t, const sfm_tagcheck_summary_t *ts,
+                    int *last_sightings, uint8_t *seq)
+{
+    cli_send_odometry(tx, mav, e, t, R, p, prev_p, prev_t, seq);
+    if (ts && ts->sightings != *last_sightings) {
+        cli_send_tag_status(tx, mav, ts, t, seq);
+        *last_sightings = ts->sightings;
+    }
+    for (int k = 0; k < 10 && sfm_transport_pending(tx) > 0; k++) sfm_transport_poll(tx);
 }

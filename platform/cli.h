@@ -63,6 +63,15 @@ int cli_output_pose(cli_mav_t *mav, int source, double ref_m, const sfm_tagcheck
 int cli_output_step(cli_mav_t *mav, int source, double ref_m, const sfm_tagcheck_summary_t *ts, const double R_wc[9],
                     const double p_wc[3], double R_out[9], double p_out[3], int *was_metric, double *prev_t);
 #include "sfm_runconfig.h"
+#include "sfm_capture.h"
+/* Open the configured camera (device, pixel format, size, rate; 4 buffers). */
+sfm_status_t cli_capture_open(sfm_capture_t *cap, const sfm_runconfig_t *c, char *err, size_t errlen);
+/* One processed frame on MAVLink: ODOMETRY, the tag check's status when a
+ * sighting came since the last call (ts may be NULL), then the transport
+ * pushed a few times (never blocking). */
+void cli_send_frame(sfm_transport_t *tx, cli_mav_t *mav, const sfm_ekf_t *e, double t, const double R[9],
+                    const double p[3], double prev_p[3], double *prev_t, const sfm_tagcheck_summary_t *ts,
+                    int *last_sightings, uint8_t *seq);
 /* Start the tag check when the configuration asks for it (tag_size > 0):
  * 1 started, 0 off, -1 error (message in err); *tsum is zeroed either way. */
 int cli_tags_start(sfm_tagcheck_t *tc, const sfm_runconfig_t *c, const sfm_camera_t *cam, int deterministic,

@@ -3,7 +3,6 @@
  * the kernel timestamps in seconds, camera.yaml copied from the
  * calibration), which `sfm replay` reads back. */
 #include <errno.h>
-#include <linux/videodev2.h>
 #include <signal.h>
 #include <stdio.h>
 #include <string.h>
@@ -55,10 +54,7 @@ int sfm_cmd_record(int argc, char **argv)
         }
         camp = &cam;
     }
-    uint32_t fourcc = !strcmp(g_conf.pixel_format, "GREY") ? V4L2_PIX_FMT_GREY
-                    : !strcmp(g_conf.pixel_format, "UYVY") ? V4L2_PIX_FMT_UYVY : V4L2_PIX_FMT_YUYV;
-    sfm_capture_params_t cp = { g_conf.camera_device, g_conf.width, g_conf.height, fourcc, g_conf.fps, 4 };
-    if (sfm_capture_open(&g_cap, &cp, err, sizeof err) != SFM_OK) {
+    if (cli_capture_open(&g_cap, &g_conf, err, sizeof err) != SFM_OK) {
         fprintf(stderr, "sfm: %s\n", err);
         return EXIT_INPUT;
     }

@@ -412,12 +412,8 @@ int sfm_cmd_replay(int argc, char **argv)
                 next_hb += 1.0;
             }
             double ts = cli_now_ms();
-            cli_send_odometry(&g_tx, &g_mav, &g_ekf, t, R, po, prev_p, &prev_t, &mav_seq);
-            if (tags_on && tsum.sightings != last_sightings) {
-                cli_send_tag_status(&g_tx, &g_mav, &tsum, t, &mav_seq);
-                last_sightings = tsum.sightings;
-            }
-            for (int k = 0; k < 10 && sfm_transport_pending(&g_tx) > 0; k++) sfm_transport_poll(&g_tx);
+            cli_send_frame(&g_tx, &g_mav, &g_ekf, t, R, po, prev_p, &prev_t, tags_on ? &tsum : NULL, &last_sightings,
+                           &mav_seq);
             double te = cli_now_ms();
             sfm_histo_add(&g_timing.h[SFM_STAGE_SEND], te - ts);
             sfm_histo_add(&g_timing.h[SFM_STAGE_LATENCY], te - t0);

@@ -5,7 +5,6 @@
  * comes it keeps sending HEARTBEAT. SIGINT/SIGTERM stop it cleanly. */
 #include <errno.h>
 #include <math.h>
-#include <linux/videodev2.h>
 #include <signal.h>
 #include <stdio.h>
 #include <string.h>
@@ -35,7 +34,7 @@ static cli_mav_t g_mav;
 static sfm_gpio_t g_gpio;
 static sfm_recorder_t g_rec;
 static sfm_tagcheck_t g_tc;
-static char g_traj_buf[1 << 16];
+static char g_traj_buf[1 << 16]; /* stdio buffer of the trajectory file: no heap in the loop */
 /* the last processed frame: a byte-identical successor is the same exposure
  * delivered again (vivid's loopback, some UVC cameras when the exposure is
  * longer than the frame interval); a real sensor's noise makes two
@@ -55,7 +54,7 @@ static int repeated_frame(const sfm_image_t *img)
         g_prev_valid = 1;
     }
     return same;
-} /* stdio buffer of the trajectory file: no heap in the loop */
+}
 
 static double clock_ms(void *ctx) { (void)ctx; return cli_now_ms(); }
 
@@ -107,10 +106,7 @@ int sfm_cmd_run(int argc, char **argv)
                 cam.width, cam.height, g_conf.width, g_conf.height);
         return EXIT_INPUT;
     }
-    uint32_t fourcc = !strcmp(g_conf.pixel_format, "GREY") ? V4L2_PIX_FMT_GREY
-                    : !strcmp(g_conf.pixel_format, "UYVY") ? V4L2_PIX_FMT_UYVY : V4L2_PIX_FMT_YUYV;
-    sfm_capture_params_t cp = { g_conf.camera_device, g_conf.width, g_conf.height, fourcc, g_conf.fps, 4 };
-    if (sfm_capture_open(&g_cap, &cp, err, sizeof err) != SFM_OK) {
+    if (cli_capture_open(&g_cap, &g_conf, err, sizeof err) != SFM_OK) {
         fprintf(stderr, "sfm: %s\n", err);
         return EXIT_INPUT;
     }
@@ -228,12 +224,8 @@ int sfm_cmd_run(int argc, char **argv)
             fprintf(traj, "%.9f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", t, p[0], p[1], p[2], q[0], q[1], q[2], q[3]);
         }
         double ts = cli_now_ms();
-        cli_send_odometry(&g_tx, &g_mav, &g_ekf, t, R, p, prev_p, &prev_t, &seq);
-        if (tags_on && tsum.sightings != last_sightings) {
-            cli_send_tag_status(&g_tx, &g_mav, &tsum, t, &seq);
-            last_sightings = tsum.sightings;
-        }
-        for (int k = 0; k < 10 && sfm_transport_pending(&g_tx) > 0; k++) sfm_transport_poll(&g_tx);
+        cli_send_frame(&g_tx, &g_mav, &g_ekf, t, R, p, prev_p, &prev_t, tags_on ? &tsum : NULL, &last_sightings,
+                       &seq);
         double te = cli_now_ms();
         sfm_histo_add(&g_timing.h[SFM_STAGE_SEND], te - ts);
         /* from the frame's kernel timestamp (CLOCK_MONOTONIC) to the last byte written */

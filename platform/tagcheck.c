@@ -31,28 +31,26 @@ static double rot_dist(const double A[9], const double B[9])
     return sfm_so3_angle(D);
 }
 
-/* o_w, k = 1/s: least squares of o_w - k d_i = c_i, d_i = R_wc t_ct (m),
- * weights w. Returns -1 without parallax (d_i constant: k unobservable). */
-static int fit_ok(const sfm_tag_sighting_t *sg, const double *w, int n, double o[3], double *k, double *sd_rel)
+/* o_w, k = 1/s: least squares of o_w - k d_i = c_i, d_i = R_wc t_ct (m,
+ * precomputed by the caller), weights w. Returns -1 without parallax (d_i
+ * constant: k unobservable). */
+static int fit_ok(const sfm_tag_sighting_t *sg, const double (*d)[3], const double *w, int n, double o[3], double *k,
+                  double *sd_rel)
 {
     double W = 0.0, mc[3] = { 0, 0, 0 }, md[3] = { 0, 0, 0 };
     for (int i = 0; i < n; i++) {
         if (w[i] <= 0.0) continue;
-        double d[3];
-        sfm_mat3_vec(sg[i].R_wc, sg[i].t_ct, d);
         W += w[i];
-        for (int c = 0; c < 3; c++) { mc[c] += w[i] * sg[i].c_w[c]; md[c] += w[i] * d[c]; }
+        for (int c = 0; c < 3; c++) { mc[c] += w[i] * sg[i].c_w[c]; md[c] += w[i] * d[i][c]; }
     }
     if (!(W > 0.0)) return -1;
     for (int c = 0; c < 3; c++) { mc[c] /= W; md[c] /= W; }
     double num = 0.0, den = 0.0;
     for (int i = 0; i < n; i++) {
         if (w[i] <= 0.0) continue;
-        double d[3];
-        sfm_mat3_vec(sg[i].R_wc, sg[i].t_ct, d);
         for (int c = 0; c < 3; c++) {
-            num += w[i] * (d[c] - md[c]) * (sg[i].c_w[c] - mc[c]);
-            den += w[i] * (d[c] - md[c]) * (d[c] - md[c]);
+            num += w[i] * (d[i][c] - md[c]) * (sg[i].c_w[c] - mc[c]);
+            den += w[i] * (d[i][c] - md[c]) * (d[i][c] - md[c]);
         }
     }
     if (!(den > 0.0)) return -1;
@@ -62,9 +60,7 @@ static int fit_ok(const sfm_tag_sighting_t *sg, const double *w, int n, double o
     double r2 = 0.0;
     for (int i = 0; i < n; i++) {
         if (w[i] <= 0.0) continue;
-        double d[3];
-        sfm_mat3_vec(sg[i].R_wc, sg[i].t_ct, d);
-        for (int c = 0; c < 3; c++) { double e = o[c] - *k * d[c] - sg[i].c_w[c]; r2 += w[i] * e * e; }
+        for (int c = 0; c < 3; c++) { double e = o[c] - *k * d[i][c] - sg[i].c_w[c]; r2 += w[i] * e * e; }
     }
     double dof = 3.0 * W - 4.0;
     *sd_rel = dof > 0.0 && *k != 0.0 ? sqrt(r2 / dof / den) / fabs(*k) : INFINITY;
@@ -104,7 +100,7 @@ static int corners_R(const sfm_tag_sighting_t *sg, const double *w, int n, doubl
     double Xw[4][3], Xt[4][3], h = 0.5 * size_m;
     static const double sx[4] = { -1, 1, 1, -1 }, sy[4] = { 1, 1, -1, -1 };
     for (int j = 0; j < 4; j++) {
-        double A[9] = { 0 }, b[3] = { 0 }, lmin = INFINITY, lmax = 0.0;
+        double A[9] = { 0 }, b[3] = { 0 };
         int m = 0;
         for (int i = 0; i < n; i++) {
             if (w[i] <= 0.0 || !sg[i].has_rays) continue;
@@ -126,8 +122,7 @@ static int corners_R(const sfm_tag_sighting_t *sg, const double *w, int n, doubl
          * rays' angle to their mean direction; require 1e-4 (0.01 rad) */
         double tr = A[0] + A[4] + A[8], det = A[0] * (A[4] * A[8] - A[5] * A[7]) - A[1] * (A[3] * A[8] - A[5] * A[6]) +
                                           A[2] * (A[3] * A[7] - A[4] * A[6]);
-        (void)lmax;
-        lmin = det / (tr * tr / 4.0); /* ~ product of the two large (about m each) times the small */
+        double lmin = det / (tr * tr / 4.0); /* ~ product of the two large (about m each) times the small */
         if (!(lmin / m > 1e-4)) return -1;
         for (int c = 0; c < 3; c++) Xw[j][c] *= s; /* metres */
         Xt[j][0] = sx[j] * h;
@@ -147,10 +142,10 @@ static int corners_R(const sfm_tag_sighting_t *sg, const double *w, int n, doubl
  * tmp: n scratch values. Returns sigma. */
 static double reweight(const sfm_tag_sighting_t *sg, int n, const double o[3], double s, double *w, double *tmp)
 {
-    for (int i = 0; i < n; i++) tmp[i] = pos_err(&sg[i], o, s);
+    for (int i = 0; i < n; i++) tmp[i] = w[i] = pos_err(&sg[i], o, s); /* w holds r until weighted */
     double sigma = fmax(1.4826 * median_of(tmp, n), 0.002);
     for (int i = 0; i < n; i++) {
-        double r = pos_err(&sg[i], o, s);
+        double r = w[i];
         w[i] = r <= 2.0 * sigma ? 1.0 : r <= 4.0 * sigma ? 2.0 * sigma / r : 0.0;
     }
     return sigma;
@@ -160,6 +155,7 @@ int sfm_tagcheck_fit(sfm_tag_sighting_t *sg, int n, sfm_tagcheck_summary_t *out)
 {
     double size_m = out->tag_size_m;
     static double A[SFM_TAGCHECK_MAX][9], ang[SFM_TAGCHECK_MAX], tmp[SFM_TAGCHECK_MAX], w[SFM_TAGCHECK_MAX];
+    static double d[SFM_TAGCHECK_MAX][3]; /* R_wc t_ct: the tag's offset from the camera, world axes, m */
     memset(out, 0, sizeof *out);
     out->tag_size_m = size_m;
     out->scale_drift_pct = NAN;
@@ -168,7 +164,11 @@ int sfm_tagcheck_fit(sfm_tag_sighting_t *sg, int n, sfm_tagcheck_summary_t *out)
     for (int i = 0; i < n; i++) sg[i].inlier = 0;
     if (n < 2) return -1;
     /* the frame's orientation, first estimate: A_i = R_tc R_wc^T, one estimate of R each */
-    for (int i = 0; i < n; i++) sfm_mat3_mul_nt(sg[i].R_tc, sg[i].R_wc, A[i]);
+    for (int i = 0; i < n; i++) {
+        sfm_mat3_mul_nt(sg[i].R_tc, sg[i].R_wc, A[i]);
+        sfm_mat3_vec(sg[i].R_wc, sg[i].t_ct, d[i]);
+    }
+    const double (*dd)[3] = (const double (*)[3])d;
     /* medoid over a bounded subset (stride) as the robust start */
     int stride = n > 64 ? n / 64 : 1, best = 0;
     double best_cost = INFINITY;
@@ -216,7 +216,7 @@ int sfm_tagcheck_fit(sfm_tag_sighting_t *sg, int n, sfm_tagcheck_summary_t *out)
             for (int c = 0; c < n; c++) w[c] = 0.0;
             w[i] = w[j] = 1.0;
             double oq[3], kq, sdq;
-            if (fit_ok(sg, w, n, oq, &kq, &sdq) != 0) continue;
+            if (fit_ok(sg, dd, w, n, oq, &kq, &sdq) != 0) continue;
             for (int c = 0; c < n; c++) tmp[c] = pos_err(&sg[c], oq, 1.0 / kq);
             double med = median_of(tmp, n);
             if (med < best_med) { best_med = med; memcpy(o, oq, sizeof o); kinv = kq; }
@@ -225,7 +225,7 @@ int sfm_tagcheck_fit(sfm_tag_sighting_t *sg, int n, sfm_tagcheck_summary_t *out)
         reweight(sg, n, o, 1.0 / kinv, w, tmp);
     }
     for (int it = 0; it < 10; it++) {
-        if (fit_ok(sg, w, n, o, &kinv, &sd_rel) != 0) return -1;
+        if (fit_ok(sg, dd, w, n, o, &kinv, &sd_rel) != 0) return -1;
         reweight(sg, n, o, 1.0 / kinv, w, tmp);
     }
     double s = 1.0 / kinv;
@@ -262,7 +262,8 @@ int sfm_tagcheck_fit(sfm_tag_sighting_t *sg, int n, sfm_tagcheck_summary_t *out)
     }
     out->inliers = k;
     out->ate_m = k ? sqrt(e2 / k) : NAN;
-    out->ate_pct = k && dsum > 0.0 ? 100.0 * out->ate_m / (dsum / k) : NAN;
+    out->mean_dist_m = k ? dsum / k : NAN;
+    out->ate_pct = k && dsum > 0.0 ? 100.0 * out->ate_m / out->mean_dist_m : NAN;
     out->rot_err_rad = k ? sqrt(r2sum / k) : NAN;
     for (int i = 0; k && i < n; i++) {
         if (!sg[i].inlier) continue;
@@ -280,7 +281,7 @@ int sfm_tagcheck_fit(sfm_tag_sighting_t *sg, int n, sfm_tagcheck_summary_t *out)
             else tmp[i] = 1.0;
         }
         double o1[3], k1, k2, sd1, sd2;
-        if (fit_ok(sg, w1, n, o1, &k1, &sd1) == 0 && fit_ok(sg, tmp, n, o1, &k2, &sd2) == 0 && sd1 < 0.05 &&
+        if (fit_ok(sg, dd, w1, n, o1, &k1, &sd1) == 0 && fit_ok(sg, dd, tmp, n, o1, &k2, &sd2) == 0 && sd1 < 0.05 &&
             sd2 < 0.05)
             out->scale_drift_pct = 100.0 * (1.0 / k2 - 1.0 / k1) / s;
     }
@@ -313,7 +314,7 @@ void sfm_tagcheck_add(sfm_tagcheck_t *tc, const sfm_tag_sighting_t *s)
      * orientation from the triangulated corners when the detections have them */
     if (sum.valid && sum.inliers >= SFM_TAGCHECK_CONVERGE_N && tc->fits > 5 &&
         sum.scale_sd_pct < 100.0 * SFM_TAGCHECK_CONVERGE_REL && (sum.R_from_corners || !s->has_rays) &&
-        sum.spread_m >= SFM_TAGCHECK_CONVERGE_BASELINE * (100.0 * sum.ate_m / sum.ate_pct)) {
+        sum.spread_m >= SFM_TAGCHECK_CONVERGE_BASELINE * sum.mean_dist_m) {
         double s5 = tc->s_hist[(tc->fits - 6) % 8];
         sum.converged = isfinite(s5) && fabs(sum.s - s5) <= SFM_TAGCHECK_CONVERGE_REL * sum.s;
     }
