@@ -75,7 +75,7 @@ $(BUILD)/plat/sfm_main.o: platform/sfm_main.c $(wildcard include/*.h)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_PLAT) -c $< -o $@
 
-$(BUILD)/tests/%: tests/unit/%.c $(BUILD)/tools/sim.o $(PLIB) $(LIB) tests/unit/check.h
+$(BUILD)/tests/%: tests/unit/%.c $(BUILD)/tools/sim.o $(PLIB) $(LIB) $(wildcard tests/unit/*.h)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_PLAT) -Itests/unit $< $(BUILD)/tools/sim.o $(PLIB) $(LIB) -lyaml -lapriltag -lpng -lgpiod -ldl $(LDLIBS) -o $@
 

@@ -34,21 +34,7 @@
 #include "sfm_capture.h"
 
 /* heap calls from threads other than main (the capture thread) while armed */
-extern void *__libc_malloc(size_t);
-extern void *__libc_calloc(size_t, size_t);
-extern void *__libc_realloc(void *, size_t);
-extern void __libc_free(void *);
-static volatile int armed;
-static volatile long heap_calls;
-static pthread_t main_thread;
-static void count_call(void)
-{
-    if (armed && !pthread_equal(pthread_self(), main_thread)) __sync_fetch_and_add(&heap_calls, 1);
-}
-void *malloc(size_t n) { count_call(); return __libc_malloc(n); }
-void *calloc(size_t a, size_t b) { count_call(); return __libc_calloc(a, b); }
-void *realloc(void *p, size_t n) { count_call(); return __libc_realloc(p, n); }
-void free(void *p) { if (p) count_call(); __libc_free(p); }
+#include "alloc_count.h"
 
 /* set a control by name on a second file descriptor of the node */
 static int set_ctrl(const char *dev, const char *name, int val)
@@ -149,7 +135,7 @@ int main(int argc, char **argv)
     sfm_capture_get_stats(&c, &s);
     printf("  opened %s, driver frame rate %.1f fps\n", p.device, s.fps_actual);
 
-    main_thread = pthread_self();
+    alloc_exempt(pthread_self());
     armed = 1; /* from here to the last frame: the capture thread must not touch the heap */
     CHECK(sfm_capture_start(&c) == SFM_OK, "start");
     grab(&c, 20, 30.0, "capture");
