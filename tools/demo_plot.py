@@ -12,18 +12,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 
-def umeyama(a, b):
-    """s, R, t minimizing |b - (s R a + t)|^2 over corresponding rows."""
-    ma, mb = a.mean(0), b.mean(0)
-    A, Bc = a - ma, b - mb
-    U, S, Vt = np.linalg.svd(Bc.T @ A / len(a))
-    D = np.eye(3)
-    if np.linalg.det(U) * np.linalg.det(Vt) < 0:
-        D[2, 2] = -1
-    R = U @ D @ Vt
-    s = np.trace(np.diag(S) @ D) / (A ** 2).sum(1).mean()
-    return s, R, mb - s * R @ ma
-
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from sim3 import umeyama  # noqa: E402  (tools/sim3.py)
 
 d = sys.argv[1]
 est = np.loadtxt(os.path.join(d, "trajectory.tum"))
@@ -31,7 +21,7 @@ gt = np.loadtxt(os.path.join(d, "seq", "groundtruth.tum"))
 n = min(len(est), len(gt))
 if n < 3 or not np.allclose(est[:n, 0], gt[:n, 0], atol=1e-3):
     sys.exit("demo: trajectory and ground truth timestamps do not match")
-s, R, t = umeyama(est[:n, 1:4], gt[:n, 1:4])
+R, t, s = umeyama(est[:n, 1:4].T, gt[:n, 1:4].T)
 al = (s * (R @ est[:n, 1:4].T)).T + t
 err = np.linalg.norm(al - gt[:n, 1:4], axis=1)
 summ = json.load(open(os.path.join(d, "summary.json")))

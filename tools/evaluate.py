@@ -56,6 +56,9 @@ from evo.core import lie_algebra as lie  # noqa: E402
 from evo.core import trajectory as evo_traj  # noqa: E402
 from evo.tools import file_interface  # noqa: E402
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from sim3 import umeyama  # noqa: E402  (tools/sim3.py: also takes a straight-line ground truth)
+
 EXIT_OK, EXIT_FAIL, EXIT_USAGE, EXIT_INPUT, EXIT_OUTPUT = 0, 1, 2, 3, 4
 STATS = ("rmse", "mean", "median", "max", "std")
 
@@ -143,29 +146,6 @@ def metric_stats(metric):
     return st
 
 
-def umeyama_rank_deficient(x, y, with_scale):
-    """Umeyama (as evo.core.geometry.umeyama_alignment, x and y 3xn) without its rank check.
-
-    evo refuses a cross-covariance of rank < 2, which is the case whenever the ground truth is a
-    straight line (the renderer's sideways path): the rotation about that line is then undetermined,
-    and any choice gives the same residual (every distance to a point on the line is kept) and the
-    same scale, so the SVD's completion of the basis is as good as any (Horn's quaternion method
-    of platform/align.c picks one too). Needs the rank >= 1 (the ground truth moves)."""
-    mx, my = x.mean(1), y.mean(1)
-    n = x.shape[1]
-    sigma_x = ((x - mx[:, None]) ** 2).sum() / n
-    cov = (y - my[:, None]) @ (x - mx[:, None]).T / n
-    u, d, v = np.linalg.svd(cov)
-    if not (d[0] > np.finfo(float).eps) or not (sigma_x > 0):
-        raise ValueError("the ground truth or the estimate does not move: no alignment")
-    S = np.eye(3)
-    if np.linalg.det(u) * np.linalg.det(v) < 0:
-        S[2, 2] = -1
-    r = u @ S @ v
-    c = np.trace(np.diag(d) @ S) / sigma_x if with_scale else 1.0
-    return r, my - c * r @ mx, c
-
-
 def align(gt, est, mode):
     """A copy of est aligned to gt (evo's Umeyama) and (R, t, s, degenerate)."""
     e = evo_traj.PoseTrajectory3D(poses_se3=[p.copy() for p in est.poses_se3],
@@ -176,7 +156,7 @@ def align(gt, est, mode):
     except geometry.GeometryException as ex:
         if "degenerate" not in str(ex).lower():
             raise
-        r, t, s = umeyama_rank_deficient(e.positions_xyz.T, gt.positions_xyz.T, mode == "sim3")
+        r, t, s = umeyama(e.positions_xyz.T, gt.positions_xyz.T, mode == "sim3")
         if mode == "sim3":
             e.scale(s)
         e.transform(lie.se3(r, t))

@@ -26,6 +26,8 @@ import sys
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from pycheck import check, summary as check_summary  # noqa: E402  (tests/pycheck.py)
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "tools"))
+from sim3 import umeyama  # noqa: E402  (tools/sim3.py)
 
 import numpy as np
 
@@ -36,17 +38,10 @@ os.environ.setdefault("MAVLINK_DIALECT", "common")
 
 def sim3_rmse(a, b):
     """RMSE of a after the similarity (Umeyama) that best maps it onto b; also the scale."""
-    a, b = np.asarray(a), np.asarray(b)
-    ma, mb = a.mean(0), b.mean(0)
-    A, Bc = a - ma, b - mb
-    U, S, Vt = np.linalg.svd(Bc.T @ A / len(a))
-    D = np.eye(3)
-    if np.linalg.det(U) * np.linalg.det(Vt) < 0:
-        D[2, 2] = -1
-    R = U @ D @ Vt
-    s = np.trace(np.diag(S) @ D) / (A ** 2).sum(1).mean()
-    e = (s * (R @ A.T)).T - Bc
-    return math.sqrt((e ** 2).sum(1).mean()), s
+    a, b = np.asarray(a).T, np.asarray(b).T
+    R, t, s = umeyama(a, b)
+    e = s * R @ a + t[:, None] - b
+    return math.sqrt((e ** 2).sum(0).mean()), s
 
 
 def main():
