@@ -21,5 +21,18 @@ int sfm_is_spd(const double *A, int n, int ld, double *work);
 /* Dot product of two contiguous vectors, four accumulators (fixed order, so
  * results are bit-identical from run to run). */
 double sfm_dot(const double *a, const double *b, int n);
+/* Eigen-decomposition of a symmetric n x n matrix (n <= SFM_EIG_MAX) by the
+ * cyclic Jacobi method: a fixed maximum number of sweeps (bounded work), no
+ * allocation. A (ld) is destroyed. On return w[i] are the eigenvalues in
+ * ascending order and column i of V (row-major n x n, contiguous) is the
+ * unit eigenvector of w[i]. SFM_E_NUMERIC on non-finite input. */
+#define SFM_EIG_MAX 9
+sfm_status_t sfm_sym_eig(double *A, int n, int ld, double *w, double *V);
+/* Singular value decomposition of a 3x3 matrix: A = U diag(s) V^T with
+ * s[0] >= s[1] >= s[2] >= 0, U and V orthogonal (row-major). From the
+ * eigenvectors of A^T A; the left vector of the smallest singular value is
+ * completed by a cross product, so U is orthogonal even when A is singular
+ * (an essential matrix). */
+sfm_status_t sfm_svd3(const double A[9], double U[9], double s[3], double V[9]);
 
 #endif
