@@ -849,8 +849,8 @@ sfm_status_t sfm_twoview_solve(const sfm_tv_pair_t *pr, int n, int ref, const sf
         tv->lambda[i] = s->lam[i];
         if (!act[i]) continue;
         tv->n_inliers++;
-        double h[2];
-        project_k(s, i, R, NULL, h, NULL, NULL);
+        double h[2] = { 0.0, 0.0 };
+        if (!project_k(s, i, R, NULL, h, NULL, NULL)) { tv->inlier[i] = 0; tv->n_inliers--; continue; }
         double e0 = pr[i].zk[0] - h[0], e1 = pr[i].zk[1] - h[1];
         double a0 = pr[i].za[0] - s->y0[i][0], a1 = pr[i].za[1] - s->y0[i][1];
         rss += (e0 * e0 + e1 * e1 + a0 * a0 + a1 * a1) / pr[i].var;
