@@ -27,8 +27,14 @@
  *   delta * Z / sqrt(|n . d|), delta the sub-pixel size in normalized
  *   coordinates, d = R (x, y, 1)); the tag pattern is box-filtered exactly over
  *   the same footprint.
- * Trajectories (t = k / fps seconds; C0 = (0, 0, 1.2); the base orientation
- *   R0 looks along +y, pitched 10 degrees down; a = optical axis of R0):
+ * Trajectories (t = S + k / fps seconds, S = --start-time, default 0; the
+ *   pose is computed at the frame index f = k + S fps (k in the formulas
+ *   below), so a start time S is exactly frame k + S fps of the sequence with
+ *   S = 0; C0 = (0, 0, 1.2); the base orientation R0 = Rx(-10 deg) Rb looks
+ *   along +y, pitched 10 degrees down, Rb the level camera looking along +y
+ *   (camera x, y, z = world x, -z, y); Rz, Rx rotations
+ *   about the world z, x axes (Rz(psi) turns the view left by psi); a = optical
+ *   axis of R0; N = frames):
  *   forward   p = C0 + 0.35 (1 - cos(2 pi t / 5)) a, R = R0
  *   sideways  p = C0 + 0.35 (1 - cos(2 pi t / 5)) x, R = R0
  *   fixating  rotation by 0.25 (1 - cos(2 pi t / 5)) rad about the vertical
@@ -40,6 +46,29 @@
  *             acceleration + g (a drone)
  *   yaw360    p = (0, 1, 1.2), yaw pi (1 - cos(pi k / (N - 1))): 360 degrees,
  *             starting and ending at rest
+ *   orbit-in  th = -pi/2 + 2 pi t / 14 s, p = (0.2 + 1.1 cos th, 1.6 + 1.1 sin th,
+ *             1.2), R = Rz(th + pi/2) Rx(-atan(0.4 / 1.1)) Rb: a horizontal circle of
+ *             radius 1.1 m around the furniture, looking at P = (0.2, 1.6, 0.8)
+ *             (pitched 20 deg down), constant speed 2 pi 1.1 / 14 = 0.494 m/s from
+ *             frame 0, starting in front of P looking along +y; one orbit =
+ *             14 s = 420 frames at 30 fps (--frames 421 ends where it started)
+ *   orbit-out psi = 2 pi t / 20 s, p = (-0.4 sin psi, 0.8 + 0.4 cos psi, 1.2),
+ *             R = Rz(psi) R0: a circle of radius 0.4 m around the free centre
+ *             (0, 0.8), looking radially outward (10 deg down), constant rate
+ *             18 deg/s, 0.126 m/s; one turn = 20 s = 600 frames (--frames 601)
+ *   yaw360t   psi = 2 pi k / (N - 1), p = (0.5 sin(2 pi t / 8 s), 1, 1.2),
+ *             R = Rz(psi) R0: one turn at a constant rate over frames 0..N-1
+ *             while moving +-0.5 m along x, 0.39 m/s at t = 0
+ *   arc       s(t) arc length: 14 s periodic, starting at s = -1.5 m with
+ *             ds/dt = 0.5 m/s: 6 s at +0.5 m/s to s = 1.5, a 1 s turn with
+ *             constant deceleration (to s = 1.625 and back, ds/dt -> -0.5), 6 s
+ *             back at -0.5 m/s, a 1 s turn at s = -1.5; phi = s / Rc, Rc = 3 m /
+ *             25 deg = 6.875 m, p = (Rc sin phi, 0.9 + Rc (1 - cos phi), 1.2),
+ *             R = Rz(phi) Rx(-15 deg) Rb: a 3 m lateral arc across the room
+ *             (x -1.49..1.49, y 0.90..1.06; x -1.61..1.61, y up to 1.09 with
+ *             the turns) looking at the furniture and the back wall, towards
+ *             the arc's centre (0, 7.78), 25 deg of yaw per pass; one pass =
+ *             180 frames, there and back = 420 frames
  * Image formation: per sub-pixel ray from a table of sfm_camera_undistort'ed
  *   sub-pixel centres, nearest hit among the room and the (yawed) boxes, s x s
  *   box filter, optional motion blur (the mean of B sub-frames at
@@ -256,11 +285,13 @@ void sfm_render_default_config(render_config_t *c)
     c->quiet = 0;
 }
 
-static const char *const k_traj_names[] = { "forward", "sideways", "fixating", "hover", "figure8", "yaw360" };
+static const char *const k_traj_names[] = { "forward",  "sideways",  "fixating", "hover", "figure8",
+                                             "yaw360",   "orbit-in",  "orbit-out", "yaw360t", "arc" };
+#define R_NTRAJ ((int)(sizeof k_traj_names / sizeof k_traj_names[0]))
 
 int sfm_render_parse_traj(const char *name, render_traj_t *t)
 {
-    for (int i = 0; i < 6; i++)
+    for (int i = 0; i < R_NTRAJ; i++)
         if (name != NULL && strcmp(name, k_traj_names[i]) == 0) {
             *t = (render_traj_t)i;
             return 1;
@@ -271,7 +302,7 @@ int sfm_render_parse_traj(const char *name, render_traj_t *t)
 const char *sfm_render_traj_name(render_traj_t t)
 {
     int i = (int)t;
-    return i >= 0 && i < 6 ? k_traj_names[i] : "?";
+    return i >= 0 && i < R_NTRAJ ? k_traj_names[i] : "?";
 }
 
 const render_config_t *sfm_render_scene_config(const render_scene_t *sc) { return &sc->cfg; }
@@ -743,12 +774,37 @@ static int build_rays(render_scene_t *sc, char *err, size_t errlen)
     return 0;
 }
 
+static const double k_Rbase[9] = { 1, 0, 0, 0, 0, 1, 0, -1, 0 }; /* camera x = +x, y = -z, z = +y */
+
+/* R = Rz(psi) Rx(-pitch) Rb: the camera looking at yaw psi (0: along +y,
+ * horizontal optical axis (-sin psi, cos psi)), pitched down by `pitch`. */
+static void yaw_pitch(double psi, double pitch, double R[9])
+{
+    double Rx[9], Rz[9], T[9];
+    mat_rx(-pitch, Rx);
+    mat_mul(Rx, k_Rbase, T);
+    mat_rz(psi, Rz);
+    mat_mul(Rz, T, R);
+}
+
+/* The arc's arc length s(t), metres: period 14 s, s(0) = -1.5, ds/dt(0) = 0.5
+ * (see the header comment). C1: velocity continuous, acceleration 0 or +-1 m/s^2. */
+static double arc_s(double t)
+{
+    const double v = 0.5, L = 3.0, Tt = 1.0, Ta = L / v, P = 2.0 * (Ta + Tt);
+    double tau = t - P * floor(t / P), u;
+    if (tau < Ta) return -0.5 * L + v * tau;
+    if (tau < Ta + Tt) { u = tau - Ta; return 0.5 * L + v * u - v / Tt * u * u; }
+    if (tau < 2.0 * Ta + Tt) return 0.5 * L - v * (tau - Ta - Tt);
+    u = tau - 2.0 * Ta - Tt;
+    return -0.5 * L - v * u + v / Tt * u * u;
+}
+
 static void build_trajectory(render_scene_t *sc)
 {
-    static const double Rbase[9] = { 1, 0, 0, 0, 0, 1, 0, -1, 0 }; /* camera x = +x, y = -z, z = +y */
     double Rp[9];
     mat_rx(-10.0 * RPI / 180.0, Rp);
-    mat_mul(Rp, Rbase, sc->R0);
+    mat_mul(Rp, k_Rbase, sc->R0);
     sc->C0[0] = 0.0; sc->C0[1] = 0.0; sc->C0[2] = 1.2;
     sc->axis[0] = sc->R0[2]; sc->axis[1] = sc->R0[5]; sc->axis[2] = sc->R0[8];
     rng_t r = { mix64(sc->cfg.seed * 0x2545F4914F6CDD1Dull + 77) };
@@ -761,8 +817,10 @@ static void build_trajectory(render_scene_t *sc)
         }
 }
 
-void sfm_render_pose_at(const render_scene_t *sc, double f, double R[9], double p[3])
+void sfm_render_pose_at(const render_scene_t *sc, double f_seq, double R[9], double p[3])
 {
+    /* the start time shifts the frame index (f = f_seq exactly when it is 0) */
+    double f = f_seq + sc->cfg.start_time * sc->cfg.fps;
     double t = f / sc->cfg.fps;
     double ph = 2.0 * RPI * t / 5.0, s = 1.0 - cos(ph);
     memcpy(R, sc->R0, sizeof sc->R0);
@@ -823,6 +881,41 @@ void sfm_render_pose_at(const render_scene_t *sc, double f, double R[9], double 
         mat_mul(Rz, sc->R0, R);
         break;
     }
+    case RENDER_TRAJ_ORBIT_IN: {
+        double th = -0.5 * RPI + 2.0 * RPI * t / 14.0;
+        p[0] = 0.2 + 1.1 * cos(th);
+        p[1] = 1.6 + 1.1 * sin(th);
+        p[2] = 1.2;
+        yaw_pitch(th + 0.5 * RPI, atan2(1.2 - 0.8, 1.1), R);
+        break;
+    }
+    case RENDER_TRAJ_ORBIT_OUT: {
+        double psi = 2.0 * RPI * t / 20.0, Rz[9];
+        p[0] = -0.4 * sin(psi);
+        p[1] = 0.8 + 0.4 * cos(psi);
+        p[2] = 1.2;
+        mat_rz(psi, Rz);
+        mat_mul(Rz, sc->R0, R);
+        break;
+    }
+    case RENDER_TRAJ_YAW360T: {
+        int N = sc->cfg.frames;
+        double psi = N > 1 ? 2.0 * RPI * f / (N - 1) : 0.0, Rz[9];
+        p[0] = 0.5 * sin(2.0 * RPI * t / 8.0);
+        p[1] = 1.0;
+        p[2] = 1.2;
+        mat_rz(psi, Rz);
+        mat_mul(Rz, sc->R0, R);
+        break;
+    }
+    case RENDER_TRAJ_ARC: {
+        double Rc = 3.0 / (25.0 * RPI / 180.0), phi = arc_s(t) / Rc;
+        p[0] = Rc * sin(phi);
+        p[1] = 0.9 + Rc * (1.0 - cos(phi));
+        p[2] = 1.2;
+        yaw_pitch(phi, 15.0 * RPI / 180.0, R);
+        break;
+    }
     }
 }
 
@@ -857,7 +950,11 @@ render_scene_t *sfm_render_scene_create(const render_config_t *cfg, char *err, s
         set_err(err, errlen, "tag size must be in (0, 1] m");
         return NULL;
     }
-    if ((int)cfg->traj < 0 || (int)cfg->traj > 5) { set_err(err, errlen, "unknown trajectory"); return NULL; }
+    if ((int)cfg->traj < 0 || (int)cfg->traj >= R_NTRAJ) { set_err(err, errlen, "unknown trajectory"); return NULL; }
+    if (!isfinite(cfg->start_time) || fabs(cfg->start_time) > 1e6) {
+        set_err(err, errlen, "start time must be finite, -1e6..1e6 s");
+        return NULL;
+    }
     if (cfg->texture != RENDER_TEX_PHOTO && cfg->texture != RENDER_TEX_NOISE) {
         set_err(err, errlen, "unknown texture");
         return NULL;
@@ -1290,6 +1387,9 @@ static int write_text_files(const render_scene_t *sc, const char *dir, char *err
         for (int g = 0; g < R_NGROUP; g++) fprintf(fs, "texture %s: %s\n", k_groups[g].name, sc->tex[g].source);
         fprintf(fs, "trajectory: %s, %d frames at %g Hz (groundtruth.tum: camera-to-world)\n",
                 sfm_render_traj_name(c->traj), c->frames, c->fps);
+        if (c->start_time != 0.0)
+            fprintf(fs, "start time: %.9g s (frame k is the trajectory at t = %.9g + k / %g s; timestamps k / %g)\n",
+                    c->start_time, c->start_time, c->fps, c->fps);
         fprintf(fs, "camera: %dx%d fx %.6g fy %.6g cx %.6g cy %.6g k1 %.6g k2 %.6g p1 %.6g p2 %.6g k3 %.6g\n",
                 c->cam.width, c->cam.height, c->cam.fx, c->cam.fy, c->cam.cx, c->cam.cy, c->cam.k1, c->cam.k2,
                 c->cam.p1, c->cam.p2, c->cam.k3);
@@ -1369,12 +1469,16 @@ int sfm_render_write_sequence(const render_scene_t *sc, const char *dir, int png
 static void usage(FILE *f)
 {
     fprintf(f,
-            "usage: sfm-render --out DIR [--traj forward|sideways|fixating|hover|figure8|yaw360] [--frames N]\n"
+            "usage: sfm-render --out DIR [--traj forward|sideways|fixating|hover|figure8|yaw360|orbit-in|orbit-out|\n"
+            "                  yaw360t|arc] [--frames N] [--start-time 0]\n"
             "                  [--width 640 --height 480] [--fx 500 --fy 500 --cx 319.5 --cy 239.5]\n"
             "                  [--k1 0 --k2 0 --p1 0 --p2 0 --k3 0] [--texture photo|noise] [--photo-dir DIR]\n"
             "                  [--supersample 3] [--noise-sigma 1.0] [--blur 0] [--seed 1] [--tag-size 0.16]\n"
             "                  [--tag-id 0] [--png] [--flow] [--quiet]\n"
             "--cx, --cy default to the image centre ((width-1)/2, (height-1)/2).\n"
+            "--start-time S: frame k is the trajectory at t = S + k / 30 s (timestamps stay k / 30).\n"
+            "One full turn: orbit-in 420 frames, orbit-out 600, yaw360 and yaw360t frames 0..N-1;\n"
+            "arc: 180 frames per 3 m pass (420 there and back). Formulas: tools/render.c.\n"
             "Writes DIR/000000.pgm ... (.png with --png), times.txt (30 Hz), camera.yaml, groundtruth.tum\n"
             "(t tx ty tz qx qy qz qw, camera-to-world), groundtruth_cam0.tum (relative to the first camera),\n"
             "tag.txt, tag_poses.txt (camera-from-tag, libapriltag frame), scene.txt.\n"
@@ -1454,6 +1558,7 @@ int main(int argc, char **argv)
             else if (!strcmp(a, "--p2")) c.cam.p2 = d;
             else if (!strcmp(a, "--noise-sigma")) { c.noise_sigma = d; ok = ok && d >= 0; }
             else if (!strcmp(a, "--tag-size")) { c.tag_size = d; ok = ok && d > 0 && d <= 1.0; }
+            else if (!strcmp(a, "--start-time")) { c.start_time = d; ok = ok && fabs(d) <= 1e6; }
             else {
                 fprintf(stderr, "sfm-render: unknown option %s\n", a);
                 usage(stderr);

@@ -13,7 +13,8 @@
  *   Camera: x right, y down, z forward (OpenCV); pixel (u, v) with (0, 0) at
  *   the centre of the top-left pixel (sfm_camera.h). Poses are camera-to-world:
  *   X_world = R_wc X_cam + p_wc, R row-major.
- *   Frame k is at t = k / fps seconds (fps = 30).
+ *   Frame k is at t = k / fps seconds (fps = 30) in the files; the trajectory
+ *   is evaluated at S + k / fps with S = start_time (default 0).
  *   Tag frame (libapriltag, estimate_tag_pose): origin at the tag centre,
  *   x right and y down as the tag is seen from the front (upright), z into the
  *   tag (away from a viewer who faces it); corners in libapriltag's detection
@@ -41,7 +42,11 @@ typedef enum {
     RENDER_TRAJ_FIXATING,  /* rotation about a vertical axis through the scene centre */
     RENDER_TRAJ_HOVER,     /* hovering: few cm, few degrees of smooth drift */
     RENDER_TRAJ_FIGURE8,   /* drone-like horizontal figure eight, tilting with acceleration */
-    RENDER_TRAJ_YAW360     /* rotation in place, 360 degrees of yaw over the sequence */
+    RENDER_TRAJ_YAW360,    /* rotation in place, 360 degrees of yaw over the sequence */
+    RENDER_TRAJ_ORBIT_IN,  /* constant-speed orbit around the furniture, looking inward */
+    RENDER_TRAJ_ORBIT_OUT, /* small constant-rate orbit around the free centre, looking outward */
+    RENDER_TRAJ_YAW360T,   /* 360 degrees of yaw at a constant rate while translating along x */
+    RENDER_TRAJ_ARC        /* lateral arc at 0.5 m/s across the room, 25 degrees of yaw, facing the back wall */
 } render_traj_t;
 
 typedef enum { RENDER_TEX_PHOTO, RENDER_TEX_NOISE } render_texture_t;
@@ -51,6 +56,8 @@ typedef struct {
     render_traj_t traj;
     int frames;                /* >= 1 */
     double fps;                /* > 0, 30 */
+    double start_time;         /* S, seconds (finite, |S| <= 1e6): frame k is the trajectory at
+                                  t = S + k / fps (0: unchanged); the files' timestamps stay k / fps */
     render_texture_t texture;
     const char *photo_dir;     /* NULL: /usr/share/visp-images-data/ViSP-images (copied) */
     int supersample;           /* s: s x s sub-pixels per pixel, box filter; 1..8 */
@@ -65,10 +72,11 @@ typedef struct {
 typedef struct render_scene render_scene_t;
 
 /* Defaults: 640x480, fx = fy = 500, cx = 319.5, cy = 239.5, no distortion,
- * forward, 300 frames, 30 fps, photo, supersample 3, noise 1.0, blur 0,
- * seed 1, tag 0.16 m, id 0. */
+ * forward, 300 frames, 30 fps, start time 0, photo, supersample 3, noise 1.0,
+ * blur 0, seed 1, tag 0.16 m, id 0. */
 void sfm_render_default_config(render_config_t *c);
-/* 1 and *t set when name is one of forward sideways fixating hover figure8 yaw360. */
+/* 1 and *t set when name is one of forward sideways fixating hover figure8 yaw360
+ * orbit-in orbit-out yaw360t arc. */
 int sfm_render_parse_traj(const char *name, render_traj_t *t);
 const char *sfm_render_traj_name(render_traj_t t);
 
@@ -80,7 +88,10 @@ render_scene_t *sfm_render_scene_create(const render_config_t *cfg, char *err, s
 void sfm_render_scene_destroy(render_scene_t *sc);
 const render_config_t *sfm_render_scene_config(const render_scene_t *sc);
 
-/* Ground-truth camera-to-world pose at (fractional) frame index f. */
+/* Ground-truth camera-to-world pose at (fractional) frame index f, i.e. at
+ * trajectory time t = S + f / fps (S = start_time; computed as the frame
+ * index f + S fps, so a start time of S is exactly frame f + S fps of S = 0
+ * whenever S fps is an integer). */
 void sfm_render_pose_at(const render_scene_t *sc, double f, double R_wc[9], double p_wc[3]);
 void sfm_render_pose(const render_scene_t *sc, int frame, double R_wc[9], double p_wc[3]);
 
