@@ -1,5 +1,8 @@
-/* sim.c - the point-level simulator of the paper's section 4.
+/* sim.c - the point-level simulator of the paper's section 4, and harder
+ * drone-like scenes for evaluating the estimator.
  *
+ * == The paper's experiments (scene "sphere", the default for the paper's
+ * motions; unchanged, bit for bit, by the scenes added below) ==
  * Scene (4.1): points uniform in a sphere of radius 0.25 m centred 1 m in
  * front of the first camera; point 0 sits at depth exactly 1 m and is
  * measured first, so it becomes reference feature 1 and fixes the scale in
@@ -15,9 +18,112 @@
  * Defaults: A = 0.25 m forward and sideways (peak displacement 2A = 0.5 m;
  * forward, the nearest points come to 0.25 m), 0.15 m for general,
  * Theta = 0.35 rad (peak 0.7 rad), P = 200 frames.
+ * Sphere points have no image bounds (every point in front is measured).
+ *
+ * == Drone-like motions ==
+ * Defined in the scene frame S: metres, z up, the floor at z = 0, the
+ * camera's nominal height h = 1.5 m, the scene centre C = (0, 0, 0.6) (a
+ * table top). Time t in frames, s = t / 30 seconds; D = the frames of one
+ * cycle (--period; default: the whole sequence, D = frames - 1 so that the
+ * last frame closes the cycle, unless given below), tau = t / D. The camera orientation is given by yaw psi (about z,
+ * 0 = looking along +x), pitch theta (> 0 looks down) and roll phi of a
+ * forward-looking camera on a body x forward, y left, z up:
+ * R_Sb = Rz(psi) Ry(theta) Rx(phi), camera axes (right, down, forward) =
+ * (-y_b, -z_b, x_b). Positions p = (x, y, z):
+ *   arc       a lateral arc, 3.2 m long with 24 deg of yaw over D frames,
+ *             constant speed 3.2 / D m per frame from frame 0: rho = 3.2 /
+ *             (24 deg) = 7.64 m, a = (24 deg) (tau - 1/2),
+ *             p = (rho sin a, rho (1 - cos a), h), psi = a - 90 deg (looking
+ *             perpendicular to the travel, to the outside of the arc).
+ *   hover     a few cm and degrees of periodic drift, w = 2 pi tau, D = 300:
+ *             x = .030 sin(w+.4) + .012 sin(3w+1.7)
+ *             y = .025 sin(2w+2.1) + .010 sin(5w+.3)
+ *             z = h + .020 sin(w+1) + .008 sin(4w+2.6)
+ *             psi = .05 sin(w+.2) + .02 sin(3w+1.9), theta = .03 sin(2w+.9)
+ *             + .01 sin(5w+.5), phi = .03 sin(w+2.4) + .01 sin(4w+1.2) (rad)
+ *   figure8   w = 2 pi tau, D = 240 (8 s per eight):
+ *             p = (0.8 sin w, 0.35 sin 2w, h + 0.08 sin(w + 1)),
+ *             psi = 0.4 sin(w + 0.5) (+-23 deg); the body z axis along the
+ *             thrust a + g z (a = p'' analytic, g = 9.81), body x the
+ *             projection of (cos psi, sin psi, 0) (tilts up to ~5 deg);
+ *             0.63 m/s at frame 0.
+ *   yaw360    pure rotation in place: p = (0, 0, h),
+ *             psi = 2 pi tau - sin(2 pi tau): one full turn per D frames,
+ *             starting and ending at rest (peak 2 x 360 deg / D per frame).
+ *   yaw360t   psi = 2 pi tau (constant rate from frame 0) while the centre
+ *             moves 1 m along x and back: p = (sin(pi tau), 0,
+ *             h + 0.05 sin(2 pi tau)); pi / D m per frame at frame 0.
+ *   orbit-in  a full orbit per D frames on a circle of radius 2 m around
+ *             the scene centre, looking at C: w = 2 pi tau,
+ *             p = (-2 cos w, -2 sin w, h), psi = w, theta = atan(0.9 / 2)
+ *             = 24 deg (C is 0.9 m below the camera); constant speed
+ *             4 pi / D m per frame (0.63 m/s at D = 600).
+ *   orbit-out a full orbit per D frames on a circle of radius 0.5 m looking
+ *             outward: p = (0.5 cos w, 0.5 sin w, h), psi = w.
+ *   moving    0.5 m/s from frame 0 to the camera's right on a gentle left
+ *             curve of radius 40 m, looking to the inside of the curve:
+ *             b = -90 deg + 0.5 s / 40, p = (40 (sin b + 1), -40 cos b,
+ *             h + 0.1 cos(2 pi s / 5)), psi = b + 90 deg + 0.08 sin(2 pi s / 6),
+ *             theta = 0.05 sin(2 pi s / 4.3 + 0.7), phi = 0.03 sin(2 pi s / 3.1)
+ *             (5 m per 300 frames).
+ * With the shell and room scenes the paper's motions are placed at
+ * (0, 0, h) looking along +x. --start-frame K evaluates every motion from
+ * frame K on (the sequence's frame 0 is the motion's frame K), so any motion
+ * can start moving; the world frame is always the first camera of the
+ * sequence. Default cycles: arc, yaw360, yaw360t and the orbits over the
+ * whole sequence (a full turn / orbit at any --frames; 600 frames = 20 s
+ * gives 18 deg/s, 0.63 m/s for orbit-in, 0.16 m/s for orbit-out; 300 frames
+ * twice that), figure8 240 frames, hover 300. With --period the cycle
+ * repeats (arc and moving go on along their curve).
+ *
+ * == Scenes shell and room (the default for the drone-like motions) ==
+ * Built per trial around the sequence's camera path (sampled at every frame),
+ * so that every camera sees plenty of points at depth_min..depth_max
+ * (--depth-min/--depth-max, default 1.5 and 4 m); --points N scene points
+ * (default 3000). No occlusion.
+ *   shell     points uniform in the volume of all places whose distance to
+ *             the camera path is in [depth_min, depth_max] and that some
+ *             camera of the sequence sees (pinhole bounds) at a depth in
+ *             [depth_min, depth_max]: the part of a spherical shell a camera
+ *             in place sweeps with its view, a tube around a long path; for
+ *             orbit-in, C and what lies below and around it.
+ *   room      a box around the path: its walls m = depth_min + 0.3
+ *             (depth_max - depth_min) (2.25 m) beyond the path's horizontal
+ *             extent, the floor at z = min(0, lowest - depth_min), the ceiling
+ *             at max(3, highest + depth_min) (a 4.5 x 4.5 x 3 m room for
+ *             yaw360, 8.5 x 8.5 x 3 for orbit-in), 85 % of the points uniform
+ *             on its surfaces, 15 % in a table-sized box 1.2 x 1.2 x 0.9 m
+ *             around C. In both, no point closer than depth_min to the path.
+ * Camera: --width x --height (640 x 480), focal --focal-px, principal point
+ * (width/2, height/2), plumb_bob radial distortion --k1, --k2 (the model of
+ * src/camera.c). A point is visible when Z > 0.1 m, its undistorted radius
+ * is inside the distortion's monotonic range, and its distorted pixel lies
+ * at least 3 px inside the image.
+ * Tracker: at most --tracks N live tracks (64); each frame, when fewer are
+ * live, new tracks start on visible untracked points, chosen at random and
+ * spread over an 8 x 6 grid of the image (cells with the fewest live tracks
+ * first); each track lives a number of frames drawn uniformly from --lifetime
+ * MIN:MAX (default unlimited) and ends earlier when its point leaves the
+ * image (or its measurement does). A point may be tracked again later under
+ * a new id (ids increase, never reused). Frame 0's first track (id 0) is the
+ * visible point nearest the image centre: the filter's reference 1, whose
+ * depth is 1 reference unit, so the filter's units are true_scale_m metres
+ * (the depth of that point); sim_run converts its estimates with that
+ * factor, `sfm tracks` on the written files gives reference units.
+ * Measurements: the true distorted pixel plus N(0, noise_px^2) per axis plus
+ * the outlier offset, undistorted with sfm_camera_undistort (nominal focal)
+ * as the front end does. --outliers F: that fraction of tracks (never id 0)
+ * are outliers, half "slip" (at a random frame of their life, within the
+ * first 90 frames when unlimited, the measurement jumps by 3..15 px in a
+ * random direction and keeps that offset), half "drift" (a random walk of
+ * N(0, 0.35^2) px per axis per frame is added, ~0.5 px per frame).
+ * Random streams: the sphere scene uses the original generator only; the
+ * camera scenes use separate generators for the scene, the tracker, the
+ * noise and the outliers (all derived from --seed and the trial).
  */
 #include "sim.h"
 
+#include <limits.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -48,24 +154,66 @@ static double rng_gauss(rng_t *r)
     if (u1 < 1e-300) u1 = 1e-300;
     return sqrt(-2.0 * log(u1)) * cos(2.0 * PI * u2);
 }
+/* A separate stream for the camera scenes: the state hashed from the seed,
+ * the trial and a stream number (never the sphere scene's stream). */
+static rng_t rng_stream(uint64_t seed, int trial, uint64_t stream)
+{
+    rng_t h = { seed * (uint64_t)0xD1B54A32D192ED03u ^ ((uint64_t)trial * (uint64_t)0x8CB92BA72F3D8DD7u) ^
+                (stream * (uint64_t)0xA0761D6478BD642Fu) };
+    rng_t r = { rng_u64(&h) };
+    return r;
+}
+
+static const struct { const char *name; sim_motion_t m; } k_motions[SIM_N_MOTIONS] = {
+    { "forward", SIM_FORWARD }, { "sideways", SIM_SIDEWAYS }, { "fixating", SIM_FIXATING },
+    { "general", SIM_GENERAL }, { "arc", SIM_ARC }, { "hover", SIM_HOVER }, { "figure8", SIM_FIGURE8 },
+    { "yaw360", SIM_YAW360 }, { "yaw360t", SIM_YAW360T }, { "orbit-in", SIM_ORBIT_IN },
+    { "orbit-out", SIM_ORBIT_OUT }, { "moving", SIM_MOVING },
+};
 
 const char *sim_motion_name(sim_motion_t m)
 {
-    switch (m) {
-    case SIM_FORWARD: return "forward";
-    case SIM_SIDEWAYS: return "sideways";
-    case SIM_FIXATING: return "fixating";
-    case SIM_GENERAL: return "general";
+    for (int i = 0; i < SIM_N_MOTIONS; i++)
+        if (k_motions[i].m == m) return k_motions[i].name;
+    return "?";
+}
+
+int sim_motion_parse(const char *name, sim_motion_t *m)
+{
+    for (int i = 0; i < SIM_N_MOTIONS; i++)
+        if (!strcmp(k_motions[i].name, name)) { *m = k_motions[i].m; return 1; }
+    return 0;
+}
+
+const char *sim_scene_name(sim_scene_t s)
+{
+    switch (s) {
+    case SIM_SCENE_AUTO: return "auto";
+    case SIM_SCENE_SPHERE: return "sphere";
+    case SIM_SCENE_SHELL: return "shell";
+    case SIM_SCENE_ROOM: return "room";
     }
     return "?";
 }
+
+int sim_scene_parse(const char *name, sim_scene_t *s)
+{
+    if (!strcmp(name, "sphere")) *s = SIM_SCENE_SPHERE;
+    else if (!strcmp(name, "shell")) *s = SIM_SCENE_SHELL;
+    else if (!strcmp(name, "room")) *s = SIM_SCENE_ROOM;
+    else return 0;
+    return 1;
+}
+
+static int is_paper_motion(sim_motion_t m) { return m <= SIM_GENERAL; }
 
 void sim_default_config(sim_config_t *c)
 {
     memset(c, 0, sizeof *c);
     c->motion = SIM_FORWARD;
+    c->scene = SIM_SCENE_AUTO;
     c->frames = 800;
-    c->points = 40;
+    c->points = 0;           /* 0: per-scene default (sphere 40, shell / room 3000) */
     c->trials = 10;
     c->noise_px = 0.5;
     c->focal_px = 500.0;
@@ -73,6 +221,10 @@ void sim_default_config(sim_config_t *c)
     c->amplitude_m = 0;      /* 0: per-motion default (0.25 m, general 0.15 m) */
     c->amplitude_rad = 0.35;
     c->period = 200;
+    c->width = 640;
+    c->height = 480;
+    c->depth_min = 1.5;
+    c->depth_max = 4.0;
 }
 
 /* True world->camera motion at frame t: X_cam = R X_w + T. */
@@ -93,6 +245,7 @@ static void true_motion(const sim_config_t *c, int t, double R[9], double T[3])
         w[1] = 0.5 * c->amplitude_rad * s;
         w[2] = 0.3 * c->amplitude_rad * sin(2.0 * PI * t / (1.1 * c->period));
         break;
+    default: break;   /* the drone-like motions: see scene_pose */
     }
     if (c->motion == SIM_FIXATING) {
         /* rotate the scene about its centre: X_cam = R (X - ctr) + ctr */
@@ -154,18 +307,627 @@ static double now_ms(void)
     return (double)ts.tv_sec * 1e3 + (double)ts.tv_nsec * 1e-6;
 }
 
+
+/* ---- drone-like motions (scene frame, see the header) --------------------- */
+
+#define CAM_H 1.5                 /* nominal camera height, m */
+static const double k_centre[3] = { 0.0, 0.0, 0.6 };  /* the scene centre C */
+
+/* R_Sb = Rz(yaw) Ry(pitch) Rx(roll), body x forward, y left, z up. */
+static void body_ypr(double yaw, double pitch, double roll, double Rb[9])
+{
+    double cy = cos(yaw), sy = sin(yaw), cp = cos(pitch), sp = sin(pitch), cr = cos(roll), sr = sin(roll);
+    double Rz[9] = { cy, -sy, 0, sy, cy, 0, 0, 0, 1 };
+    double Ry[9] = { cp, 0, sp, 0, 1, 0, -sp, 0, cp };
+    double Rx[9] = { 1, 0, 0, 0, cr, -sr, 0, sr, cr };
+    double Rzy[9];
+    sfm_mat3_mul(Rz, Ry, Rzy);
+    sfm_mat3_mul(Rzy, Rx, Rb);
+}
+
+/* Camera-to-scene rotation of a forward-looking camera on the body:
+ * camera (right, down, forward) = (-y_b, -z_b, x_b). */
+static void body_to_cam(const double Rb[9], double Rsc[9])
+{
+    for (int r = 0; r < 3; r++) {
+        Rsc[r * 3 + 0] = -Rb[r * 3 + 1];
+        Rsc[r * 3 + 1] = -Rb[r * 3 + 2];
+        Rsc[r * 3 + 2] = Rb[r * 3 + 0];
+    }
+}
+
+static void vec3_normalize(double v[3])
+{
+    double n = sfm_vec3_norm(v);
+    if (n > 0) for (int i = 0; i < 3; i++) v[i] /= n;
+}
+
+/* Frames of one cycle of the motion (0: not periodic). */
+static int motion_cycle(const sim_config_t *c)
+{
+    if (is_paper_motion(c->motion)) return c->period;
+    if (c->cycle_frames > 0) return c->cycle_frames;
+    switch (c->motion) {
+    case SIM_FIGURE8: return 240;
+    case SIM_HOVER: return 300;
+    default: return c->frames > 2 ? c->frames - 1 : 2;   /* the last frame closes the cycle */
+    }
+}
+
+/* Frames after which the motion is back at its start (for the repositioning
+ * error), 0 when it never is. */
+static int motion_return(const sim_config_t *c)
+{
+    if (is_paper_motion(c->motion)) return c->period;
+    if (c->motion == SIM_ARC || c->motion == SIM_MOVING) return 0;
+    return motion_cycle(c);
+}
+
+/* Camera-to-scene pose at motion frame tm: X_S = Rsc X_cam + p. */
+static void scene_pose(const sim_config_t *c, int tm, double Rsc[9], double p[3])
+{
+    double Rb[9];
+    if (is_paper_motion(c->motion)) {
+        /* the paper's motion, its first camera at (0, 0, h) looking along +x */
+        double R[9], T[3], Rt[9], cp[3], E[9], I[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 };
+        true_motion(c, tm, R, T);
+        for (int a = 0; a < 3; a++) for (int b = 0; b < 3; b++) Rt[a * 3 + b] = R[b * 3 + a];
+        sfm_mat3_vec(Rt, T, cp);
+        body_to_cam(I, E);
+        sfm_mat3_mul(E, Rt, Rsc);
+        double Ec[3];
+        sfm_mat3_vec(E, cp, Ec);
+        p[0] = -Ec[0]; p[1] = -Ec[1]; p[2] = CAM_H - Ec[2];
+        return;
+    }
+    const double D = (double)motion_cycle(c), t = (double)tm, tau = t / D, s = t / 30.0;
+    const double w = 2.0 * PI * tau;
+    switch (c->motion) {
+    case SIM_ARC: {
+        const double L = 3.2, th = 24.0 * PI / 180.0, rho = L / th, a = th * (tau - 0.5);
+        p[0] = rho * sin(a); p[1] = rho * (1.0 - cos(a)); p[2] = CAM_H;
+        body_ypr(a - 0.5 * PI, 0.0, 0.0, Rb);
+        break;
+    }
+    case SIM_HOVER:
+        p[0] = 0.030 * sin(w + 0.4) + 0.012 * sin(3 * w + 1.7);
+        p[1] = 0.025 * sin(2 * w + 2.1) + 0.010 * sin(5 * w + 0.3);
+        p[2] = CAM_H + 0.020 * sin(w + 1.0) + 0.008 * sin(4 * w + 2.6);
+        body_ypr(0.05 * sin(w + 0.2) + 0.02 * sin(3 * w + 1.9), 0.03 * sin(2 * w + 0.9) + 0.01 * sin(5 * w + 0.5),
+                 0.03 * sin(w + 2.4) + 0.01 * sin(4 * w + 1.2), Rb);
+        break;
+    case SIM_FIGURE8: {
+        const double ws = 2.0 * PI * 30.0 / D, w2 = ws * ws;   /* rad/s */
+        p[0] = 0.8 * sin(w); p[1] = 0.35 * sin(2 * w); p[2] = CAM_H + 0.08 * sin(w + 1.0);
+        double b3[3] = { -0.8 * w2 * sin(w), -1.4 * w2 * sin(2 * w), -0.08 * w2 * sin(w + 1.0) + 9.81 };
+        vec3_normalize(b3);
+        double psi = 0.4 * sin(w + 0.5), xc[3] = { cos(psi), sin(psi), 0 }, b2[3], b1[3];
+        sfm_vec3_cross(b3, xc, b2);
+        vec3_normalize(b2);
+        sfm_vec3_cross(b2, b3, b1);
+        for (int r = 0; r < 3; r++) { Rb[r * 3 + 0] = b1[r]; Rb[r * 3 + 1] = b2[r]; Rb[r * 3 + 2] = b3[r]; }
+        break;
+    }
+    case SIM_YAW360:
+        p[0] = 0; p[1] = 0; p[2] = CAM_H;
+        body_ypr(w - sin(w), 0.0, 0.0, Rb);
+        break;
+    case SIM_YAW360T:
+        p[0] = sin(PI * tau); p[1] = 0; p[2] = CAM_H + 0.05 * sin(w);
+        body_ypr(w, 0.0, 0.0, Rb);
+        break;
+    case SIM_ORBIT_IN:
+        p[0] = -2.0 * cos(w); p[1] = -2.0 * sin(w); p[2] = CAM_H;
+        body_ypr(w, atan2(CAM_H - k_centre[2], 2.0), 0.0, Rb);
+        break;
+    case SIM_ORBIT_OUT:
+        p[0] = 0.5 * cos(w); p[1] = 0.5 * sin(w); p[2] = CAM_H;
+        body_ypr(w, 0.0, 0.0, Rb);
+        break;
+    case SIM_MOVING:
+    default: {
+        const double Rm = 40.0, b = -0.5 * PI + 0.5 * s / Rm;
+        p[0] = Rm * (sin(b) + 1.0); p[1] = -Rm * cos(b); p[2] = CAM_H + 0.1 * cos(2 * PI * s / 5.0);
+        body_ypr(b + 0.5 * PI + 0.08 * sin(2 * PI * s / 6.0), 0.05 * sin(2 * PI * s / 4.3 + 0.7),
+                 0.03 * sin(2 * PI * s / 3.1), Rb);
+        break;
+    }
+    }
+    body_to_cam(Rb, Rsc);
+}
+
+/* Robust rotation -> unit quaternion (x, y, z, w), w >= 0 (Shepperd). */
+static void rot_to_quat(const double R[9], double q[4])
+{
+    double tr = R[0] + R[4] + R[8];
+    if (tr > 0) {
+        double s = 2.0 * sqrt(1.0 + tr);
+        q[3] = 0.25 * s; q[0] = (R[7] - R[5]) / s; q[1] = (R[2] - R[6]) / s; q[2] = (R[3] - R[1]) / s;
+    } else if (R[0] > R[4] && R[0] > R[8]) {
+        double s = 2.0 * sqrt(1.0 + R[0] - R[4] - R[8]);
+        q[3] = (R[7] - R[5]) / s; q[0] = 0.25 * s; q[1] = (R[1] + R[3]) / s; q[2] = (R[2] + R[6]) / s;
+    } else if (R[4] > R[8]) {
+        double s = 2.0 * sqrt(1.0 + R[4] - R[0] - R[8]);
+        q[3] = (R[2] - R[6]) / s; q[0] = (R[1] + R[3]) / s; q[1] = 0.25 * s; q[2] = (R[5] + R[7]) / s;
+    } else {
+        double s = 2.0 * sqrt(1.0 + R[8] - R[0] - R[4]);
+        q[3] = (R[3] - R[1]) / s; q[0] = (R[2] + R[6]) / s; q[1] = (R[5] + R[7]) / s; q[2] = 0.25 * s;
+    }
+    double n = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+    double sg = q[3] < 0 ? -1.0 : 1.0;
+    for (int i = 0; i < 4; i++) q[i] *= sg / n;
+}
+
+/* ---- camera scenes (shell, room) and the tracker -------------------------- */
+
+#define GRID_X 8
+#define GRID_Y 6
+#define MARGIN_PX 3.0
+#define SLIP_HORIZON 90           /* slip frame range when the lifetime is unlimited */
+#define DRIFT_SIGMA_PX 0.35       /* per axis per frame: ~0.5 px per frame */
+#define MAX_PATH 4096
+enum { TRK_INLIER = 0, TRK_SLIP = 1, TRK_DRIFT = 2 };
+
+typedef struct {
+    int pt;                       /* scene point */
+    int start, end;               /* measured in frames [start, end) at most */
+    int len, life, kind, slip_at;
+    double slip[2], drift[2];
+    double Xw[3];                 /* true point, world = first camera */
+} cam_track_t;
+
+typedef struct {
+    const sim_config_t *c;
+    sim_scene_t scene;
+    int W, H, np, max_tracks;
+    double dmin, dmax, r2_fold;
+    sfm_camera_t cam, cam_nom;    /* true and nominal (the written YAML) */
+    double *X;                    /* scene points, scene frame, 3 per point */
+    double *path, *path_R; int npath; /* cameras along the sequence (deduplicated) */
+    double R_S0[9], p_S0[3];      /* the first camera in the scene */
+    double Rsc[9], psc[3];        /* this frame's camera in the scene */
+    cam_track_t *tr; int ntr, cap;
+    int *live, nlive;
+    int *pt_track, *ended_at;     /* per point: its live track or -1; frame its track ended */
+    unsigned char *vis;
+    double *px, *zc;
+    int *cand;
+    int nvis;
+    rng_t rs, rt, rn, ro;         /* scene, tracker, noise, outliers */
+    double true_scale;
+} cam_state_t;
+
+static void cam_free(cam_state_t *s)
+{
+    free(s->X); free(s->path); free(s->path_R); free(s->tr); free(s->live); free(s->pt_track); free(s->ended_at);
+    free(s->vis); free(s->px); free(s->zc); free(s->cand);
+    memset(s, 0, sizeof *s);
+}
+
+/* Smallest r^2 where the radial distortion stops being monotonic
+ * (d(r (1 + k1 r^2 + k2 r^4))/dr = 0), with a 10 % margin; huge if never. */
+static double distortion_fold(double k1, double k2)
+{
+    double r2 = 1e30;
+    /* 1 + 3 k1 s + 5 k2 s^2 = 0 */
+    if (k2 == 0.0) {
+        if (k1 < 0) r2 = -1.0 / (3.0 * k1);
+    } else {
+        double a = 5.0 * k2, b = 3.0 * k1, disc = b * b - 4.0 * a;
+        if (disc >= 0) {
+            double sq = sqrt(disc), s1 = (-b - sq) / (2 * a), s2 = (-b + sq) / (2 * a);
+            if (s1 > 0 && s1 < r2) r2 = s1;
+            if (s2 > 0 && s2 < r2) r2 = s2;
+        }
+    }
+    return r2 < 1e30 ? 0.9 * r2 : r2;
+}
+
+static int cam_alloc(cam_state_t *s, const sim_config_t *c, sim_scene_t scene, int np, double f_nom)
+{
+    memset(s, 0, sizeof *s);
+    s->c = c;
+    s->scene = scene;
+    s->W = c->width; s->H = c->height; s->np = np;
+    s->max_tracks = c->max_tracks > 0 ? c->max_tracks : 64;
+    s->dmin = c->depth_min; s->dmax = c->depth_max;
+    sfm_camera_t cam = { s->W, s->H, c->focal_px, c->focal_px, 0.5 * s->W, 0.5 * s->H, c->k1, c->k2, 0, 0, 0 };
+    s->cam = cam;
+    s->cam_nom = cam;
+    s->cam_nom.fx = s->cam_nom.fy = f_nom;
+    s->r2_fold = distortion_fold(c->k1, c->k2);
+    size_t n = (size_t)np;
+    s->X = malloc(sizeof(double) * 3 * n);
+    s->path = malloc(sizeof(double) * 3 * MAX_PATH);
+    s->path_R = malloc(sizeof(double) * 9 * MAX_PATH);
+    s->live = malloc(sizeof(int) * (size_t)s->max_tracks);
+    s->pt_track = malloc(sizeof(int) * n);
+    s->ended_at = malloc(sizeof(int) * n);
+    s->vis = malloc(n);
+    s->px = malloc(sizeof(double) * 2 * n);
+    s->zc = malloc(sizeof(double) * n);
+    s->cand = malloc(sizeof(int) * n);
+    s->cap = 1024;
+    s->tr = malloc(sizeof(cam_track_t) * (size_t)s->cap);
+    if (!s->X || !s->path || !s->path_R || !s->live || !s->pt_track || !s->ended_at || !s->vis || !s->px || !s->zc ||
+        !s->cand || !s->tr) {
+        cam_free(s);
+        return -1;
+    }
+    return 0;
+}
+
+/* Squared distance from X to the nearest path sample; stops early below stop2. */
+static double path_d2(const cam_state_t *s, const double X[3], double stop2)
+{
+    double best = 1e300;
+    for (int i = 0; i < s->npath; i++) {
+        const double *q = s->path + 3 * i;
+        double dx = X[0] - q[0], dy = X[1] - q[1], dz = X[2] - q[2], d2 = dx * dx + dy * dy + dz * dz;
+        if (d2 < best) { best = d2; if (best < stop2) break; }
+    }
+    return best;
+}
+
+static double urange(rng_t *r, double a, double b) { return a + (b - a) * rng_uniform(r); }
+
+static void build_room(cam_state_t *s, const double lo[3], const double hi[3])
+{
+    const double m = s->dmin + 0.3 * (s->dmax - s->dmin), d2min = s->dmin * s->dmin;
+    const double x0 = lo[0] - m, x1 = hi[0] + m, y0 = lo[1] - m, y1 = hi[1] + m;
+    const double z0 = fmin(0.0, lo[2] - s->dmin), z1 = fmax(3.0, hi[2] + s->dmin);
+    const double ax = (y1 - y0) * (z1 - z0), ay = (x1 - x0) * (z1 - z0), af = (x1 - x0) * (y1 - y0);
+    const double atot = 2 * ax + 2 * ay + 2 * af;
+    const int ncl = (int)(0.15 * s->np);
+    rng_t *r = &s->rs;
+    for (int i = 0; i < s->np; i++) {
+        double *X = s->X + 3 * i;
+        int ok = 0;
+        for (int it = 0; it < 50 && i < ncl && !ok; it++) {
+            X[0] = k_centre[0] + urange(r, -0.6, 0.6);
+            X[1] = k_centre[1] + urange(r, -0.6, 0.6);
+            X[2] = k_centre[2] + urange(r, -0.45, 0.45);
+            ok = path_d2(s, X, d2min) >= d2min;
+        }
+        for (int it = 0; it < 50 && !ok; it++) {
+            double a = rng_uniform(r) * atot, u = rng_uniform(r), v = rng_uniform(r);
+            if (a < 2 * ax) { X[0] = a < ax ? x0 : x1; X[1] = y0 + u * (y1 - y0); X[2] = z0 + v * (z1 - z0); }
+            else if (a < 2 * ax + 2 * ay) { X[1] = a < 2 * ax + ay ? y0 : y1; X[0] = x0 + u * (x1 - x0); X[2] = z0 + v * (z1 - z0); }
+            else { X[2] = a < 2 * ax + 2 * ay + af ? z0 : z1; X[0] = x0 + u * (x1 - x0); X[1] = y0 + v * (y1 - y0); }
+            ok = path_d2(s, X, d2min) >= d2min;
+        }
+    }
+}
+
+/* Whether some camera of the path sees X (pinhole bounds) at depth_min..depth_max. */
+static int path_sees(const cam_state_t *s, const double X[3])
+{
+    const double xm = s->cam.cx / s->cam.fx, ym = s->cam.cy / s->cam.fy;
+    for (int i = 0; i < s->npath; i++) {
+        const double *q = s->path + 3 * i;
+        double d[3] = { X[0] - q[0], X[1] - q[1], X[2] - q[2] }, Xc[3];
+        sfm_mat3_tvec(s->path_R + 9 * i, d, Xc);
+        if (Xc[2] < s->dmin || Xc[2] > s->dmax) continue;
+        if (fabs(Xc[0]) <= xm * Xc[2] && fabs(Xc[1]) <= ym * Xc[2]) return 1;
+    }
+    return 0;
+}
+
+static void build_shell(cam_state_t *s, const double lo[3], const double hi[3])
+{
+    const double d2min = s->dmin * s->dmin, d2max = s->dmax * s->dmax;
+    rng_t *r = &s->rs;
+    for (int i = 0; i < s->np; i++) {
+        double *X = s->X + 3 * i;
+        int ok = 0;
+        for (int it = 0; it < 5000 && !ok; it++) {
+            for (int k = 0; k < 3; k++) X[k] = urange(r, lo[k] - s->dmax, hi[k] + s->dmax);
+            double d2 = path_d2(s, X, d2min);
+            ok = d2 >= d2min && d2 <= d2max && path_sees(s, X);
+        }
+        if (!ok) {
+            /* fallback (not reached for ordinary paths): mid-range ahead of a path camera */
+            int k = (int)(rng_uniform(r) * s->npath);
+            double Xc[3] = { urange(r, -0.5, 0.5), urange(r, -0.4, 0.4), 1.0 }, Xs[3];
+            for (int j = 0; j < 3; j++) Xc[j] *= 0.5 * (s->dmin + s->dmax);
+            sfm_mat3_vec(s->path_R + 9 * k, Xc, Xs);
+            for (int j = 0; j < 3; j++) X[j] = s->path[3 * k + j] + Xs[j];
+        }
+    }
+}
+
+/* World (first camera) -> camera at sequence frame t; sets Rsc, psc. */
+static void cam_pose(cam_state_t *s, int t, double R[9], double T[3], double Rwc[9], double pwc[3])
+{
+    scene_pose(s->c, t + s->c->start_frame, s->Rsc, s->psc);
+    double d[3] = { s->psc[0] - s->p_S0[0], s->psc[1] - s->p_S0[1], s->psc[2] - s->p_S0[2] };
+    sfm_mat3_mul_tn(s->R_S0, s->Rsc, Rwc);
+    sfm_mat3_tvec(s->R_S0, d, pwc);
+    for (int a = 0; a < 3; a++) for (int b = 0; b < 3; b++) R[a * 3 + b] = Rwc[b * 3 + a];
+    double Rp[3];
+    sfm_mat3_vec(R, pwc, Rp);
+    for (int k = 0; k < 3; k++) T[k] = -Rp[k];
+}
+
+/* Scene frame -> world (first camera). */
+static void cam_to_world(const cam_state_t *s, const double XS[3], double Xw[3])
+{
+    double d[3] = { XS[0] - s->p_S0[0], XS[1] - s->p_S0[1], XS[2] - s->p_S0[2] };
+    sfm_mat3_tvec(s->R_S0, d, Xw);
+}
+
+static void cam_trial_begin(cam_state_t *s, int trial)
+{
+    const sim_config_t *c = s->c;
+    s->rs = rng_stream(c->seed, trial, 1);
+    s->rt = rng_stream(c->seed, trial, 2);
+    s->rn = rng_stream(c->seed, trial, 3);
+    s->ro = rng_stream(c->seed, trial, 4);
+    /* the camera path of the sequence, bounding box and samples */
+    double lo[3] = { 1e300, 1e300, 1e300 }, hi[3] = { -1e300, -1e300, -1e300 };
+    s->npath = 0;
+    int stride = c->frames / MAX_PATH + 1;
+    for (int t = 0; t < c->frames; t++) {
+        double Rsc[9], p[3];
+        scene_pose(c, t + c->start_frame, Rsc, p);
+        for (int k = 0; k < 3; k++) { lo[k] = fmin(lo[k], p[k]); hi[k] = fmax(hi[k], p[k]); }
+        if (t == 0) { memcpy(s->R_S0, Rsc, sizeof Rsc); memcpy(s->p_S0, p, sizeof p); }
+        if (t % stride && t != c->frames - 1) continue;
+        if (s->npath > 0) {
+            /* skip a camera within 2 cm and 2 deg of the last one kept */
+            const double *q = s->path + 3 * (s->npath - 1);
+            double dx = p[0] - q[0], dy = p[1] - q[1], dz = p[2] - q[2], dR[9];
+            sfm_mat3_mul_tn(s->path_R + 9 * (s->npath - 1), Rsc, dR);
+            if (dx * dx + dy * dy + dz * dz < 0.02 * 0.02 && sfm_so3_angle(dR) < 2.0 * PI / 180.0) continue;
+        }
+        if (s->npath < MAX_PATH) {
+            memcpy(s->path + 3 * s->npath, p, sizeof p);
+            memcpy(s->path_R + 9 * s->npath, Rsc, sizeof Rsc);
+            s->npath++;
+        }
+    }
+    if (s->scene == SIM_SCENE_ROOM) build_room(s, lo, hi);
+    else build_shell(s, lo, hi);
+    s->ntr = 0;
+    s->nlive = 0;
+    for (int i = 0; i < s->np; i++) { s->pt_track[i] = -1; s->ended_at[i] = -1; }
+    s->true_scale = NAN;
+}
+
+/* Visibility and true pixels of every scene point for the current camera. */
+static void cam_visibility(cam_state_t *s)
+{
+    const double lo_u = MARGIN_PX, hi_u = s->W - 1 - MARGIN_PX, lo_v = MARGIN_PX, hi_v = s->H - 1 - MARGIN_PX;
+    s->nvis = 0;
+    for (int i = 0; i < s->np; i++) {
+        const double *X = s->X + 3 * i;
+        double d[3] = { X[0] - s->psc[0], X[1] - s->psc[1], X[2] - s->psc[2] }, Xc[3];
+        sfm_mat3_tvec(s->Rsc, d, Xc);
+        s->vis[i] = 0;
+        s->zc[i] = Xc[2];
+        if (Xc[2] <= 0.1) continue;
+        double x = Xc[0] / Xc[2], y = Xc[1] / Xc[2];
+        if (x * x + y * y >= s->r2_fold) continue;
+        double u, v;
+        sfm_camera_project(&s->cam, x, y, &u, &v);
+        s->px[2 * i] = u; s->px[2 * i + 1] = v;
+        if (u >= lo_u && u <= hi_u && v >= lo_v && v <= hi_v) { s->vis[i] = 1; s->nvis++; }
+    }
+}
+
+static int grid_cell(const cam_state_t *s, int pt)
+{
+    int gx = (int)(s->px[2 * pt] / s->W * GRID_X), gy = (int)(s->px[2 * pt + 1] / s->H * GRID_Y);
+    gx = gx < 0 ? 0 : gx >= GRID_X ? GRID_X - 1 : gx;
+    gy = gy < 0 ? 0 : gy >= GRID_Y ? GRID_Y - 1 : gy;
+    return gy * GRID_X + gx;
+}
+
+/* The measurement of track id at frame t; 0 when it leaves the image or
+ * cannot be undistorted (the track then ends). */
+static int cam_emit(cam_state_t *s, int t, int id, sfm_meas_t *m, sim_obs_t *o)
+{
+    cam_track_t *k = &s->tr[id];
+    const sim_config_t *c = s->c;
+    double g0 = rng_gauss(&s->rn), g1 = rng_gauss(&s->rn);
+    if (k->kind == TRK_DRIFT && t > k->start) {
+        k->drift[0] += DRIFT_SIGMA_PX * rng_gauss(&s->ro);
+        k->drift[1] += DRIFT_SIGMA_PX * rng_gauss(&s->ro);
+    }
+    double ut = s->px[2 * k->pt], vt = s->px[2 * k->pt + 1];
+    double u = ut + c->noise_px * g0 + k->drift[0], v = vt + c->noise_px * g1 + k->drift[1];
+    if (k->kind == TRK_SLIP && t >= k->slip_at) { u += k->slip[0]; v += k->slip[1]; }
+    if (!(u >= 0 && u <= s->W - 1 && v >= 0 && v <= s->H - 1)) return 0;
+    double x, y;
+    if (sfm_camera_undistort(&s->cam_nom, u, v, &x, &y) != SFM_OK || !isfinite(x) || !isfinite(y)) return 0;
+    m->id = (uint32_t)id; m->x = x; m->y = y; m->var = 0.0;
+    o->id = (uint32_t)id; o->u = u; o->v = v; o->u_true = ut; o->v_true = vt; o->x = x; o->y = y;
+    memcpy(o->Xw, k->Xw, sizeof k->Xw);
+    o->depth = s->zc[k->pt];
+    o->outlier = k->kind;
+    o->life = k->life;
+    k->len++;
+    return 1;
+}
+
+/* Start a track on point pt at frame t; its id, or -1 when out of memory. */
+static int cam_new_track(cam_state_t *s, int t, int pt)
+{
+    const sim_config_t *c = s->c;
+    if (s->ntr == s->cap) {
+        cam_track_t *n = realloc(s->tr, sizeof(cam_track_t) * (size_t)s->cap * 2);
+        if (!n) return -1;
+        s->tr = n;
+        s->cap *= 2;
+    }
+    int id = s->ntr++;
+    cam_track_t *k = &s->tr[id];
+    memset(k, 0, sizeof *k);
+    k->pt = pt;
+    k->start = t;
+    k->life = c->life_max > 0 ? c->life_min + (int)(rng_uniform(&s->rt) * (c->life_max - c->life_min + 1)) : 0;
+    if (k->life > c->life_max && c->life_max > 0) k->life = c->life_max;
+    k->end = k->life > 0 ? t + k->life : INT_MAX;
+    double o0 = rng_uniform(&s->ro), o1 = rng_uniform(&s->ro), o2 = rng_uniform(&s->ro);
+    double o3 = rng_uniform(&s->ro), o4 = rng_uniform(&s->ro);
+    if (id > 0 && o0 < c->outliers) {
+        k->kind = o1 < 0.5 ? TRK_SLIP : TRK_DRIFT;
+        int lh = k->life > 0 ? k->life : SLIP_HORIZON;
+        k->slip_at = t + 1 + (lh > 1 ? (int)(o2 * (lh - 1)) : 0);
+        double mag = 3.0 + 12.0 * o3, ang = 2.0 * PI * o4;
+        k->slip[0] = mag * cos(ang);
+        k->slip[1] = mag * sin(ang);
+    }
+    cam_to_world(s, s->X + 3 * pt, k->Xw);
+    s->pt_track[pt] = id;
+    return id;
+}
+
+/* One frame of the tracker: this frame's measurements in increasing id order. */
+static int cam_measure(cam_state_t *s, int t, sfm_meas_t *meas, sim_obs_t *obs, int *oom)
+{
+    cam_visibility(s);
+    int nm = 0, keep = 0;
+    for (int i = 0; i < s->nlive; i++) {
+        int id = s->live[i];
+        cam_track_t *k = &s->tr[id];
+        int ok = t < k->end && s->vis[k->pt] && nm < SFM_MAX_FRAME_MEAS;
+        if (ok) ok = cam_emit(s, t, id, meas + nm, obs + nm);
+        if (ok) { s->live[keep++] = id; nm++; }
+        else { s->pt_track[k->pt] = -1; s->ended_at[k->pt] = t; }
+    }
+    s->nlive = keep;
+    if (s->nlive >= s->max_tracks) return nm;
+    int nc = 0;
+    for (int i = 0; i < s->np; i++)
+        if (s->vis[i] && s->pt_track[i] < 0 && s->ended_at[i] != t) s->cand[nc++] = i;
+    /* Fisher-Yates, then the grid passes: cells with the fewest tracks first */
+    for (int i = nc - 1; i > 0; i--) {
+        int j = (int)(rng_uniform(&s->rt) * (i + 1));
+        if (j > i) j = i;
+        int tmp = s->cand[i]; s->cand[i] = s->cand[j]; s->cand[j] = tmp;
+    }
+    if (t == 0 && s->ntr == 0 && nc > 0) {
+        /* the scale point: nearest the image centre, first measurement of frame 0 */
+        int best = 0;
+        double bd = 1e300;
+        for (int i = 0; i < nc; i++) {
+            int p = s->cand[i];
+            double du = s->px[2 * p] - s->cam.cx, dv = s->px[2 * p + 1] - s->cam.cy, d = du * du + dv * dv;
+            if (d < bd) { bd = d; best = i; }
+        }
+        int tmp = s->cand[0]; s->cand[0] = s->cand[best]; s->cand[best] = tmp;
+        s->true_scale = s->zc[s->cand[0]];
+    }
+    int cnt[GRID_X * GRID_Y] = { 0 };
+    for (int i = 0; i < s->nlive; i++) cnt[grid_cell(s, s->tr[s->live[i]].pt)]++;
+    int left = nc;
+    for (int pass = 0; left > 0 && s->nlive < s->max_tracks && nm < SFM_MAX_FRAME_MEAS; pass++) {
+        for (int i = 0; i < nc && s->nlive < s->max_tracks && nm < SFM_MAX_FRAME_MEAS; i++) {
+            int p = s->cand[i];
+            if (p < 0) continue;
+            int cell = grid_cell(s, p);
+            if (cnt[cell] > pass && !(t == 0 && s->ntr == 0 && i == 0)) continue;
+            s->cand[i] = -1;
+            left--;
+            int id = cam_new_track(s, t, p);
+            if (id < 0) { *oom = 1; return nm; }
+            if (cam_emit(s, t, id, meas + nm, obs + nm)) {
+                s->live[s->nlive++] = id;
+                cnt[cell]++;
+                nm++;
+            } else {
+                s->pt_track[p] = -1;   /* pushed out of the image at once: drop it */
+                s->ntr--;
+            }
+        }
+    }
+    return nm;
+}
+
+static sim_scene_t resolve_scene(const sim_config_t *c)
+{
+    if (c->scene != SIM_SCENE_AUTO) return c->scene;
+    return is_paper_motion(c->motion) ? SIM_SCENE_SPHERE : SIM_SCENE_ROOM;
+}
+
+/* The paper's motion from frame start_frame on, relative to the camera there. */
+static void sphere_motion(const sim_config_t *c, int t, double R[9], double T[3])
+{
+    if (c->start_frame == 0) {
+        true_motion(c, t, R, T);
+        return;
+    }
+    double Ra[9], Ta[3], Rb[9], Tb[3], RTb[3];
+    true_motion(c, t + c->start_frame, Ra, Ta);
+    true_motion(c, c->start_frame, Rb, Tb);
+    sfm_mat3_mul_nt(Ra, Rb, R);
+    sfm_mat3_vec(R, Tb, RTb);
+    for (int k = 0; k < 3; k++) T[k] = Ta[k] - RTb[k];
+}
+
+static int validate(const sim_config_t *c, sim_scene_t scene, int npts, char *err, size_t errlen)
+{
+    if (c->frames < 1 || c->trials < 1 || c->noise_px < 0 || c->focal_px <= 0 || c->period < 2 ||
+        c->cycle_frames < 0 || c->cycle_frames == 1 || c->start_frame < 0 || c->width < 16 || c->height < 16) {
+        snprintf(err, errlen, "sim: invalid configuration (frames >= 1, trials >= 1, noise >= 0, focal > 0, "
+                 "period >= 2, start frame >= 0, image >= 16 x 16)");
+        return -1;
+    }
+    if (scene == SIM_SCENE_SPHERE) {
+        if (npts < 8 || npts > SFM_MAX_FEATURES) {
+            snprintf(err, errlen, "sim: invalid configuration (frames >= 1, 8 <= points <= %d, trials >= 1)",
+                     SFM_MAX_FEATURES);
+            return -1;
+        }
+        if (!is_paper_motion(c->motion)) {
+            snprintf(err, errlen, "sim: the sphere scene is for the paper's motions (forward, sideways, fixating, "
+                     "general); use --scene shell or room for %s", sim_motion_name(c->motion));
+            return -1;
+        }
+        if (c->k1 != 0 || c->k2 != 0 || c->outliers != 0 || c->life_max != 0 || c->max_tracks != 0) {
+            snprintf(err, errlen, "sim: distortion, outliers, lifetimes and --tracks need --scene shell or room");
+            return -1;
+        }
+        return 0;
+    }
+    if (npts < 8 || npts > SFM_SIM_MAX_POINTS) {
+        snprintf(err, errlen, "sim: 8 <= points <= %d for the %s scene", SFM_SIM_MAX_POINTS, sim_scene_name(scene));
+        return -1;
+    }
+    if (c->max_tracks != 0 && (c->max_tracks < 8 || c->max_tracks > SFM_MAX_FRAME_MEAS)) {
+        snprintf(err, errlen, "sim: 8 <= tracks <= %d", SFM_MAX_FRAME_MEAS);
+        return -1;
+    }
+    if (c->life_max < 0 || (c->life_max > 0 && (c->life_min < 1 || c->life_min > c->life_max))) {
+        snprintf(err, errlen, "sim: lifetime MIN:MAX needs 1 <= MIN <= MAX");
+        return -1;
+    }
+    if (!(c->outliers >= 0 && c->outliers <= 1) || !(c->depth_min >= 0.2 && c->depth_max > c->depth_min) ||
+        !isfinite(c->k1) || !isfinite(c->k2) || !isfinite(c->depth_max)) {
+        snprintf(err, errlen, "sim: outliers in [0, 1], 0.2 <= depth_min < depth_max");
+        return -1;
+    }
+    if (c->insert_rate > 0 || c->switch_back_at > 0) {
+        snprintf(err, errlen, "sim: --insert-rate and --switch-back-at are for the sphere scene "
+                 "(the camera scenes' tracks come and go with --lifetime)");
+        return -1;
+    }
+    return 0;
+}
+
 int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
 {
     memset(res, 0, sizeof *res);
-    if (c->frames < 1 || c->points < 8 || c->points > SFM_MAX_FEATURES || c->trials < 1 ||
-        c->noise_px < 0 || c->focal_px <= 0 || c->period < 2) {
-        snprintf(err, errlen, "sim: invalid configuration (frames >= 1, 8 <= points <= %d, trials >= 1)",
-                 SFM_MAX_FEATURES);
-        return -1;
-    }
+    const sim_scene_t scene = resolve_scene(c);
+    const int sphere = scene == SIM_SCENE_SPHERE;
+    const int npts = c->points > 0 ? c->points : sphere ? 40 : 3000;
+    if (validate(c, scene, npts, err, errlen)) return -1;
     static sfm_ekf_t ekf;                 /* ~2 MB: static, not on the stack */
     static sim_point_t pts[SFM_SIM_MAX_POINTS];
     static sfm_meas_t meas[SFM_MAX_FRAME_MEAS];
+    static sim_obs_t obs[SFM_MAX_FRAME_MEAS];
+    static int meas_count[SFM_SIM_MAX_POINTS];   /* sphere: measurements per point, trial 0 */
     double *times = malloc(sizeof(double) * (size_t)c->frames * (size_t)c->trials);
     if (!times) { snprintf(err, errlen, "sim: out of memory"); return -1; }
     int ntimes = 0;
@@ -178,6 +940,18 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
     FILE *tracks = NULL, *truth = NULL;
     int window = c->frames / 2 < 400 ? c->frames / 2 : 400;
     if (window < 1) window = 1;
+    const int rp = motion_return(c);
+    cam_state_t cs;
+    memset(&cs, 0, sizeof cs);
+    int rc = -1;
+    if (!sphere && cam_alloc(&cs, c, scene, npts, f_nom)) { snprintf(err, errlen, "sim: out of memory"); goto done; }
+    /* scene figures (trial 0) */
+    double st_depth = 0, st_path = 0, st_rot = 0, st_vis = 0; long st_meas = 0;
+    int st_vis_min = INT_MAX;
+    res->scene = scene;
+    res->points = npts;
+    res->true_scale_m = sphere ? 1.0 : NAN;
+    if (sphere) for (int k = 0; k < 3; k++) res->scene_centre_w[k] = k == 2 ? 1.0 : 0.0;
 
     for (int trial = 0; trial < c->trials; trial++) {
         rng_t rng = { (uint64_t)c->seed * (uint64_t)1000003 + (uint64_t)trial };
@@ -190,110 +964,186 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
         for (int i = 0; i < c->nparams; i++)
             if (!sim_set_param(&p, c->params[i])) {
                 snprintf(err, errlen, "sim: unknown or malformed parameter '%s'", c->params[i]);
-                free(times);
-                return -1;
+                goto done;
             }
-        if (sfm_ekf_init(&ekf, &p) != SFM_OK) {
+        if (!c->no_filter && sfm_ekf_init(&ekf, &p) != SFM_OK) {
             snprintf(err, errlen, "sim: filter parameters rejected");
-            free(times);
-            return -1;
+            goto done;
         }
         int np = 0;
-        pts[np].X[0] = 0.25 * (2 * rng_uniform(&rng) - 1) * 0.7;
-        pts[np].X[1] = 0.25 * (2 * rng_uniform(&rng) - 1) * 0.7;
-        pts[np].X[2] = 1.0;                 /* the scale point: depth 1 m */
-        pts[np].alive = 1; pts[np].born = 0; np++;
-        while (np < c->points) {
-            random_point(&rng, pts[np].X);
+        double next_insert = 1e30;
+        if (sphere) {
+            pts[np].X[0] = 0.25 * (2 * rng_uniform(&rng) - 1) * 0.7;
+            pts[np].X[1] = 0.25 * (2 * rng_uniform(&rng) - 1) * 0.7;
+            pts[np].X[2] = 1.0;                 /* the scale point: depth 1 m */
             pts[np].alive = 1; pts[np].born = 0; np++;
+            while (np < npts) {
+                random_point(&rng, pts[np].X);
+                pts[np].alive = 1; pts[np].born = 0; np++;
+            }
+            next_insert = c->insert_rate > 0 ? -c->insert_rate * log(1.0 - rng_uniform(&rng)) : 1e30;
+            if (trial == 0) memset(meas_count, 0, sizeof meas_count);
+        } else {
+            cam_trial_begin(&cs, trial);
+            if (trial == 0) {
+                double Xw[3];
+                cam_to_world(&cs, k_centre, Xw);
+                memcpy(res->scene_centre_w, Xw, sizeof Xw);
+            }
         }
-        double next_insert = c->insert_rate > 0 ? -c->insert_rate * log(1.0 - rng_uniform(&rng)) : 1e30;
+        double s_m = 1.0;   /* camera scenes: metres per reference unit, set at frame 0 */
         int killed_ref = -1;
         if (trial == 0 && c->tracks_path) {
             tracks = fopen(c->tracks_path, "w");
-            if (!tracks) { snprintf(err, errlen, "%s: cannot write", c->tracks_path); free(times); return -1; }
+            if (!tracks) { snprintf(err, errlen, "%s: cannot write", c->tracks_path); goto done; }
             fprintf(tracks, "frame,t,id,u,v\n");
         }
         if (trial == 0 && c->truth_path) {
             truth = fopen(c->truth_path, "w");
-            if (!truth) { snprintf(err, errlen, "%s: cannot write", c->truth_path); free(times); return -1; }
+            if (!truth) { snprintf(err, errlen, "%s: cannot write", c->truth_path); goto done; }
         }
+        double prev_R[9] = { 0 }, prev_c[3] = { 0 };
         for (int t = 0; t < c->frames; t++) {
             double R[9], T[3];
-            true_motion(c, t, R, T);
-            /* Poisson insertion: a new point replaces a random living one
-             * (never the scale point, so that the scale stays metric). */
-            while (t > 0 && t >= next_insert) {
-                next_insert += -c->insert_rate * log(1.0 - rng_uniform(&rng));
-                int alive_idx[SFM_SIM_MAX_POINTS], na = 0;
-                for (int i = 1; i < np; i++) if (pts[i].alive) alive_idx[na++] = i;
-                if (na > 0) pts[alive_idx[(int)(rng_uniform(&rng) * na) % na]].alive = 0;
-                if (np < SFM_SIM_MAX_POINTS) {
-                    /* new point somewhere the current camera sees */
-                    double Xc[3], Xw[3], d[3];
-                    random_point(&rng, Xc);
-                    for (int i = 0; i < 3; i++) d[i] = Xc[i] - T[i];
-                    sfm_mat3_tvec(R, d, Xw);
-                    memcpy(pts[np].X, Xw, sizeof Xw);
-                    pts[np].alive = 1; pts[np].born = t; np++;
+            int nm = 0;
+            if (sphere) {
+                sphere_motion(c, t, R, T);
+                /* Poisson insertion: a new point replaces a random living one
+                 * (never the scale point, so that the scale stays metric). */
+                while (t > 0 && t >= next_insert) {
+                    next_insert += -c->insert_rate * log(1.0 - rng_uniform(&rng));
+                    int alive_idx[SFM_SIM_MAX_POINTS], na = 0;
+                    for (int i = 1; i < np; i++) if (pts[i].alive) alive_idx[na++] = i;
+                    if (na > 0) pts[alive_idx[(int)(rng_uniform(&rng) * na) % na]].alive = 0;
+                    if (np < SFM_SIM_MAX_POINTS) {
+                        /* new point somewhere the current camera sees */
+                        double Xc[3], Xw[3], d[3];
+                        random_point(&rng, Xc);
+                        for (int i = 0; i < 3; i++) d[i] = Xc[i] - T[i];
+                        sfm_mat3_tvec(R, d, Xw);
+                        memcpy(pts[np].X, Xw, sizeof Xw);
+                        pts[np].alive = 1; pts[np].born = t; np++;
+                    }
+                }
+                /* Forced reference switch (Fig. 1 (d)): the depth reference dies. */
+                if (!c->no_filter && c->switch_every > 0 && t > c->switch_start &&
+                    (t - c->switch_start) % c->switch_every == 0 && ekf.st.initialized) {
+                    for (int k = 0; k < ekf.nf; k++)
+                        if (ekf.f[k].roles & SFM_ROLE_DEPTH) {
+                            uint32_t id = ekf.f[k].id;
+                            if (id < (uint32_t)np) {
+                                pts[id].alive = 0;
+                                if (killed_ref < 0) killed_ref = (int)id;
+                            }
+                            break;
+                        }
+                }
+                if (c->switch_back_at > 0 && t == c->switch_back_at && killed_ref >= 0)
+                    pts[killed_ref].alive = 1;
+                for (int i = 0; i < np && nm < SFM_MAX_FRAME_MEAS; i++) {
+                    if (!pts[i].alive) continue;
+                    double Xc[3];
+                    sfm_mat3_vec(R, pts[i].X, Xc);
+                    for (int k = 0; k < 3; k++) Xc[k] += T[k];
+                    if (Xc[2] < 0.05) continue;
+                    double u = c->focal_px * Xc[0] / Xc[2] + c->noise_px * rng_gauss(&rng);
+                    double v = c->focal_px * Xc[1] / Xc[2] + c->noise_px * rng_gauss(&rng);
+                    meas[nm].id = (uint32_t)i;
+                    meas[nm].x = u / f_nom;
+                    meas[nm].y = v / f_nom;
+                    meas[nm].var = 0.0;
+                    if (tracks)
+                        fprintf(tracks, "%d,%.6f,%d,%.6f,%.6f\n", t, t / 30.0, i, u + 0.5 * c->width,
+                                v + 0.5 * c->height);
+                    if (trial == 0) { st_depth += Xc[2]; meas_count[i]++; }
+                    nm++;
+                }
+                if (trial == 0) st_vis += nm;
+                if (trial == 0 && nm < st_vis_min) st_vis_min = nm;
+            } else {
+                double Rwc[9], pwc[3];
+                cam_pose(&cs, t, R, T, Rwc, pwc);
+                /* Forced reference switch: the depth reference's track ends. */
+                if (!c->no_filter && c->switch_every > 0 && t > c->switch_start &&
+                    (t - c->switch_start) % c->switch_every == 0 && ekf.st.initialized) {
+                    for (int k = 0; k < ekf.nf; k++)
+                        if (ekf.f[k].roles & SFM_ROLE_DEPTH) {
+                            uint32_t id = ekf.f[k].id;
+                            if (id < (uint32_t)cs.ntr && cs.tr[id].end > t) cs.tr[id].end = t;
+                            break;
+                        }
+                }
+                int oom = 0;
+                nm = cam_measure(&cs, t, meas, obs, &oom);
+                if (oom) { snprintf(err, errlen, "sim: out of memory"); goto done; }
+                if (t == 0) {
+                    s_m = isfinite(cs.true_scale) ? cs.true_scale / p.ref_depth : 1.0;
+                    if (trial == 0) res->true_scale_m = cs.true_scale;
+                }
+                if (tracks)
+                    for (int i = 0; i < nm; i++)
+                        fprintf(tracks, "%d,%.6f,%u,%.6f,%.6f\n", t, t / 30.0, obs[i].id, obs[i].u, obs[i].v);
+                if (trial == 0) {
+                    for (int i = 0; i < nm; i++) st_depth += obs[i].depth;
+                    st_vis += cs.nvis;
+                    if (cs.nvis < st_vis_min) st_vis_min = cs.nvis;
+                    if (c->observer) {
+                        sim_frame_t fr;
+                        fr.t = t;
+                        memcpy(fr.R_wc, Rwc, sizeof Rwc);
+                        memcpy(fr.p_wc, pwc, sizeof pwc);
+                        fr.visible = cs.nvis;
+                        fr.n = nm;
+                        fr.obs = obs;
+                        c->observer(c->observer_ctx, &fr);
+                    }
                 }
             }
-            /* Forced reference switch (Fig. 1 (d)): the depth reference dies. */
-            if (c->switch_every > 0 && t > c->switch_start && (t - c->switch_start) % c->switch_every == 0 &&
-                ekf.st.initialized) {
-                for (int k = 0; k < ekf.nf; k++)
-                    if (ekf.f[k].roles & SFM_ROLE_DEPTH) {
-                        uint32_t id = ekf.f[k].id;
-                        if (id < (uint32_t)np) {
-                            pts[id].alive = 0;
-                            if (killed_ref < 0) killed_ref = (int)id;
-                        }
-                        break;
-                    }
-            }
-            if (c->switch_back_at > 0 && t == c->switch_back_at && killed_ref >= 0)
-                pts[killed_ref].alive = 1;
-            int nm = 0;
-            for (int i = 0; i < np && nm < SFM_MAX_FRAME_MEAS; i++) {
-                if (!pts[i].alive) continue;
-                double Xc[3];
-                sfm_mat3_vec(R, pts[i].X, Xc);
-                for (int k = 0; k < 3; k++) Xc[k] += T[k];
-                if (Xc[2] < 0.05) continue;
-                double u = c->focal_px * Xc[0] / Xc[2] + c->noise_px * rng_gauss(&rng);
-                double v = c->focal_px * Xc[1] / Xc[2] + c->noise_px * rng_gauss(&rng);
-                meas[nm].id = (uint32_t)i;
-                meas[nm].x = u / f_nom;
-                meas[nm].y = v / f_nom;
-                meas[nm].var = 0.0;
-                if (tracks)
-                    fprintf(tracks, "%d,%.6f,%d,%.6f,%.6f\n", t, t / 30.0, i, u + 320.0, v + 240.0);
-                nm++;
+            if (trial == 0) {
+                /* true path length and rotation */
+                double Rt[9], cc[3];
+                for (int a = 0; a < 3; a++) for (int b = 0; b < 3; b++) Rt[a * 3 + b] = R[b * 3 + a];
+                sfm_mat3_vec(Rt, T, cc);
+                for (int k = 0; k < 3; k++) cc[k] = -cc[k];
+                if (t > 0) {
+                    double d[3] = { cc[0] - prev_c[0], cc[1] - prev_c[1], cc[2] - prev_c[2] }, dR[9];
+                    st_path += sfm_vec3_norm(d);
+                    sfm_mat3_mul_tn(prev_R, R, dR);
+                    st_rot += sfm_so3_angle(dR);
+                }
+                memcpy(prev_R, R, sizeof prev_R);
+                memcpy(prev_c, cc, sizeof prev_c);
+                st_meas += nm;
             }
             if (truth) {
                 double Rwc[9], pwc[3], q[4];
                 for (int a = 0; a < 3; a++) for (int b = 0; b < 3; b++) Rwc[a * 3 + b] = R[b * 3 + a];
                 sfm_mat3_vec(Rwc, T, pwc);
                 for (int k = 0; k < 3; k++) pwc[k] = -pwc[k];
-                double tr = Rwc[0] + Rwc[4] + Rwc[8];
-                /* rotation matrix -> quaternion (Shepperd, trace branch; angles here are small) */
-                q[3] = 0.5 * sqrt(fmax(0.0, 1.0 + tr));
-                q[0] = (Rwc[7] - Rwc[5]) / (4 * q[3]);
-                q[1] = (Rwc[2] - Rwc[6]) / (4 * q[3]);
-                q[2] = (Rwc[3] - Rwc[1]) / (4 * q[3]);
+                if (sphere) {
+                    double tr = Rwc[0] + Rwc[4] + Rwc[8];
+                    /* rotation matrix -> quaternion (Shepperd, trace branch; angles here are small) */
+                    q[3] = 0.5 * sqrt(fmax(0.0, 1.0 + tr));
+                    q[0] = (Rwc[7] - Rwc[5]) / (4 * q[3]);
+                    q[1] = (Rwc[2] - Rwc[6]) / (4 * q[3]);
+                    q[2] = (Rwc[3] - Rwc[1]) / (4 * q[3]);
+                } else {
+                    rot_to_quat(Rwc, q);
+                }
                 fprintf(truth, "%.6f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", t / 30.0, pwc[0], pwc[1], pwc[2], q[0], q[1], q[2], q[3]);
             }
+            if (c->no_filter) continue;
             double t0 = now_ms();
             sfm_status_t st = sfm_ekf_process(&ekf, t / 30.0, meas, nm);
             times[ntimes++] = now_ms() - t0;
             if (st != SFM_OK) {
                 snprintf(err, errlen, "sim: filter error at frame %d: %s", t, sfm_status_str(st));
-                free(times);
-                return -1;
+                goto done;
             }
             /* errors */
             double Rwc[9], pwc[3], Rt_wc[9], pt[3];
             sfm_ekf_pose(&ekf, Rwc, pwc);
+            if (!sphere) for (int k = 0; k < 3; k++) pwc[k] *= s_m;
             for (int a = 0; a < 3; a++) for (int b = 0; b < 3; b++) Rt_wc[a * 3 + b] = R[b * 3 + a];
             sfm_mat3_vec(Rt_wc, T, pt);
             for (int k = 0; k < 3; k++) pt[k] = -pt[k];
@@ -311,15 +1161,19 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                     uint32_t ia = ekf.f[a].id;
                     double Xa[3];
                     sfm_ekf_point(&ekf, a, Xa);
+                    const double *TXa = sphere ? pts[ia].X : cs.tr[ia].Xw;
                     for (int b = a + 1; b < ekf.nf; b++) {
                         uint32_t ib = ekf.f[b].id;
+                        const double *TXb = sphere ? pts[ib].X : cs.tr[ib].Xw;
                         double Xb[3], de[3], dt[3];
                         sfm_ekf_point(&ekf, b, Xb);
                         for (int k = 0; k < 3; k++) {
                             de[k] = Xa[k] - Xb[k];
-                            dt[k] = pts[ia].X[k] - pts[ib].X[k];
+                            dt[k] = TXa[k] - TXb[k];
                         }
-                        double eabs = fabs(sfm_vec3_norm(de) - sfm_vec3_norm(dt)) * 1000.0;
+                        double nde = sfm_vec3_norm(de);
+                        if (!sphere) nde *= s_m;
+                        double eabs = fabs(nde - sfm_vec3_norm(dt)) * 1000.0;
                         if (in_window) { w_sum += eabs; w_sq += eabs * eabs; w_n++; tw_sum += eabs; tw_n++; }
                         s += eabs; n++;
                     }
@@ -327,7 +1181,7 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                 se_frame = n ? s / (double)n : NAN;
             }
             feat_sum += ekf.nf; feat_n++;
-            if (t > 0 && t % c->period == 0) {
+            if (t > 0 && rp > 0 && t % rp == 0) {
                 te_sum += te; re_sum += re; rf_sum += frob; te_n++;
             }
             if (t == c->frames - 1) {
@@ -340,29 +1194,69 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                         ekf.nf, ekf.st.n_subfilters, ekf.st.resets, ekf.st.switches, ekf.st.nis,
                         ekf.st.quality);
         }
-        if (n_trial_err < 1000) trial_err[n_trial_err++] = tw_n ? tw_sum / (double)tw_n : NAN;
-        tw_sum = 0; tw_n = 0;
+        if (!c->no_filter) {
+            if (n_trial_err < 1000) trial_err[n_trial_err++] = tw_n ? tw_sum / (double)tw_n : NAN;
+            tw_sum = 0; tw_n = 0;
+        }
         if (tracks) { fclose(tracks); tracks = NULL; }
         if (truth) { fclose(truth); truth = NULL; }
-        res->resets += (int)ekf.st.resets;
-        res->switches += (int)ekf.st.switches;
-        res->switch_backs += (int)ekf.st.switch_backs;
-        res->inserted += (int)ekf.st.inserted;
+        if (trial == 0) {
+            /* scene figures and the true points of trial 0 */
+            FILE *pf = NULL;
+            if (c->points_path) {
+                pf = fopen(c->points_path, "w");
+                if (!pf) { snprintf(err, errlen, "%s: cannot write", c->points_path); goto done; }
+                fprintf(pf, "id,x,y,z\n");
+            }
+            if (sphere) {
+                int ntot = 0;
+                for (int i = 0; i < np; i++) {
+                    if (meas_count[i] > 0) ntot++;
+                    if (pf) fprintf(pf, "%d,%.9f,%.9f,%.9f\n", i, pts[i].X[0], pts[i].X[1], pts[i].X[2]);
+                }
+                res->tracks_total = ntot;
+            } else {
+                int nout = 0;
+                for (int i = 0; i < cs.ntr; i++) {
+                    if (cs.tr[i].kind != TRK_INLIER) nout++;
+                    if (pf) fprintf(pf, "%d,%.9f,%.9f,%.9f\n", i, cs.tr[i].Xw[0], cs.tr[i].Xw[1], cs.tr[i].Xw[2]);
+                }
+                res->tracks_total = cs.ntr;
+                res->outlier_tracks = nout;
+            }
+            if (pf && fclose(pf) != 0) { snprintf(err, errlen, "%s: cannot write", c->points_path); goto done; }
+            res->mean_track_length = res->tracks_total ? (double)st_meas / res->tracks_total : 0.0;
+            res->mean_depth_m = st_meas ? st_depth / (double)st_meas : NAN;
+            res->path_length_m = st_path;
+            res->rotation_total_rad = st_rot;
+            res->visible_mean = st_vis / c->frames;
+            res->visible_min = st_vis_min;
+            res->tracks_live_mean = (double)st_meas / c->frames;
+        }
+        if (!c->no_filter) {
+            res->resets += (int)ekf.st.resets;
+            res->switches += (int)ekf.st.switches;
+            res->switch_backs += (int)ekf.st.switch_backs;
+            res->inserted += (int)ekf.st.inserted;
+        }
     }
     if (c->camera_path) {
-        sfm_camera_t cam = { 640, 480, f_nom, f_nom, 320.0, 240.0, 0, 0, 0, 0, 0 };
+        sfm_camera_t cam = { c->width, c->height, f_nom, f_nom, 0.5 * c->width, 0.5 * c->height,
+                             sphere ? 0.0 : c->k1, sphere ? 0.0 : c->k2, 0, 0, 0 };
         char e2[256];
         if (sfm_camera_yaml_write(c->camera_path, &cam, e2, sizeof e2) != SFM_OK) {
             snprintf(err, errlen, "%s", e2);
-            free(times);
-            return -1;
+            goto done;
         }
     }
     res->frames = c->frames;
     res->trials = c->trials;
     res->structure_error_mm_mean = w_n ? w_sum / (double)w_n : NAN;
     res->structure_error_mm_std = w_n ? sqrt(fmax(0.0, w_sq / (double)w_n - res->structure_error_mm_mean * res->structure_error_mm_mean)) : NAN;
-    if (te_n) {
+    if (c->no_filter) {
+        res->translation_error_m = res->rotation_error_rad = res->rotation_error_frob = NAN;
+        res->translation_error_final_m = res->rotation_error_final_rad = NAN;
+    } else if (te_n) {
         res->translation_error_m = te_sum / te_n;
         res->rotation_error_rad = re_sum / te_n;
         res->rotation_error_frob = rf_sum / te_n;
@@ -370,15 +1264,22 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
         res->translation_error_m = tef_sum / c->trials;
         res->rotation_error_rad = ref_sum / c->trials;
     }
-    res->translation_error_final_m = tef_sum / c->trials;
-    res->rotation_error_final_rad = ref_sum / c->trials;
-    res->focal_error_pct = c->estimate_focal ? fe_sum / c->trials : NAN;
+    if (!c->no_filter) {
+        res->translation_error_final_m = tef_sum / c->trials;
+        res->rotation_error_final_rad = ref_sum / c->trials;
+    }
+    res->focal_error_pct = c->estimate_focal && !c->no_filter ? fe_sum / c->trials : NAN;
     qsort(trial_err, (size_t)n_trial_err, sizeof(double), cmp_double);
     res->structure_error_mm_median_trial = n_trial_err ? (n_trial_err % 2 ? trial_err[n_trial_err / 2] : 0.5 * (trial_err[n_trial_err / 2 - 1] + trial_err[n_trial_err / 2])) : NAN;
     res->structure_error_mm_worst_trial = n_trial_err ? trial_err[n_trial_err - 1] : NAN;
     res->features_mean = feat_n ? feat_sum / (double)feat_n : 0;
     qsort(times, (size_t)ntimes, sizeof(double), cmp_double);
     res->ms_per_frame_median = ntimes ? times[ntimes / 2] : 0;
+    rc = 0;
+done:
+    if (tracks) fclose(tracks);
+    if (truth) fclose(truth);
+    cam_free(&cs);
     free(times);
-    return 0;
+    return rc;
 }
