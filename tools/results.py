@@ -358,7 +358,7 @@ def fig3(runs, img):
 # ---------------------------------------------------------------- report
 
 def sim_header(repo_tools):
-    """The header comment of tools/sim.c, which documents the scene and motions."""
+    """The header comment of tools/sim.c up to its drone-like scenes: the paper's scene and motions."""
     path = os.path.join(repo_tools, "sim.c")
     try:
         with open(path) as f:
@@ -369,6 +369,11 @@ def sim_header(repo_tools):
     if not m:
         return None
     lines = [re.sub(r"^\s*\* ?", "", ln) for ln in m.group(1).splitlines()]
+    # only the paper's part: the drone-like scenes that follow are not used here
+    for i, ln in enumerate(lines):
+        if ln.startswith("== Drone-like"):
+            lines = lines[:i]
+            break
     return "\n".join(lines).strip()
 
 

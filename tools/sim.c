@@ -817,7 +817,6 @@ static int cam_measure(cam_state_t *s, int t, sfm_meas_t *meas, sim_obs_t *obs, 
             if (d < bd) { bd = d; best = i; }
         }
         int tmp = s->cand[0]; s->cand[0] = s->cand[best]; s->cand[best] = tmp;
-        s->true_scale = s->zc[s->cand[0]];
     }
     int cnt[GRID_X * GRID_Y] = { 0 };
     for (int i = 0; i < s->nlive; i++) cnt[grid_cell(s, s->tr[s->live[i]].pt)]++;
@@ -833,6 +832,7 @@ static int cam_measure(cam_state_t *s, int t, sfm_meas_t *meas, sim_obs_t *obs, 
             int id = cam_new_track(s, t, p);
             if (id < 0) { *oom = 1; return nm; }
             if (cam_emit(s, t, id, meas + nm, obs + nm)) {
+                if (id == 0 && nm == 0) s->true_scale = obs[0].depth;   /* frame 0's first measurement */
                 s->live[s->nlive++] = id;
                 cnt[cell]++;
                 nm++;
