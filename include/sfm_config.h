@@ -32,9 +32,15 @@
 /* Bounded store of last estimates of lost features (section 3.1). Oldest
  * entries are overwritten first. */
 #define SFM_MAX_STORE 512
-/* Frames buffered during the transient for the ambiguity check (must
- * exceed the transient length, 30 frames by default). */
+/* Longest wait for parallax at a start (frames): sfm_ekf_params_t's
+ * init_max_frames must be below it. Nothing is buffered per frame (the start
+ * keeps the anchor and the previous frame only); the bound is the promise
+ * that a camera that never translates still gets a rotation-only start. */
 #define SFM_INIT_FRAMES 64
+/* Frames kept between the anchor and the start to weigh the relief
+ * ambiguity (start.c); spaced evenly, the spacing doubling as the wait
+ * grows. */
+#define SFM_START_KEYFRAMES 8
 /* Frames of innovation statistics kept for divergence detection. */
 #define SFM_NIS_WINDOW 30
 

@@ -22,15 +22,33 @@
  *                         the reference points, not by P0 of T and Omega)
  *   then per feature, in the order they were inserted:
  *                y0 (2)   normalized direction of the point in the world frame
- *                         (the camera at the first frame): X_w = rho [y0; 1]
- *                rho (1)  depth of the point in the world frame (X_w,z)
+ *                         (the anchor camera): X_w = [y0; 1] / lambda
+ *                lambda   inverse depth of the point in the world frame,
+ *                         1 / X_w,z, 1 / reference units
  *   The gauge (paper, Proposition 4 and Remark 1): features 1-3 have no y0
- *   state and feature 1 no rho, so the filter's dimension is 3N+5 (3N+6 with
- *   focal), plus the 6 output-frame copies.
+ *   state and feature 1 no lambda, so the filter's dimension is 3N+5 (3N+6
+ *   with focal), plus the 6 output-frame copies.
+ *
+ * Depth as inverse depth. Model (2) writes the point as y0 rho; with
+ * lambda = 1 / rho and pi's invariance to scale, its measurement is
+ *   h_i = kappa * pi(exp(Omega^) [y0_i; 1] + lambda_i T),
+ * the same model with the same states and gauge, but one the extended Kalman
+ * filter linearizes far better: h is nearly linear in lambda over a wide
+ * uncertainty, and a point at infinity (lambda = 0) or of unknown depth seen
+ * without parallax (pure rotation) has a finite, harmless state. Features
+ * can then enter the main filter as soon as their measurement is linear
+ * enough in them (insertion rule in subfilter.c), not only once their depth
+ * has converged (Civera, Davison, Montiel, IEEE T-RO 2008, made the same
+ * point for monocular SLAM).
+ *
+ * The world is the anchor camera: the first camera of the start (the
+ * two-view initialization in twoview.c), moved to a recent camera when the
+ * motion since it makes the (y0, lambda) chart ill-conditioned
+ * (re-anchoring, anchor.c). The output frame (sfm_ekf_pose) stays the first
+ * camera across both, and across re-initializations.
  *
  * Measurements are normalized image coordinates z = ((u-cx)/f0, (v-cy)/f0)
- * (undistorted), so h_i = kappa * pi(exp(Omega^) rho_i [y0_i;1] + T).
- * The time step is one frame: velocities are per frame.
+ * (undistorted). The time step is one frame: velocities are per frame.
  */
 #ifndef SFM_EKF_H
 #define SFM_EKF_H
@@ -40,6 +58,7 @@
 #include "sfm_config.h"
 #include "sfm_status.h"
 #include "sfm_timing.h"
+#include "sfm_twoview.h"
 
 /* One measured feature in one frame. */
 typedef struct {
@@ -55,10 +74,13 @@ typedef struct {
     /* Sigma_w diagonal (paper 3.4). All in state units squared per frame. */
     double q_T, q_Omega;   /* 1e-8 in the paper */
     double q_V, q_omega;   /* sigma_v */
-    double q_rho;          /* sigma_rho */
+    double q_rho;          /* sigma_rho: random walk of lambda, relative (per frame, (dlambda/lambda)^2) */
     double q_y0;           /* y0 random walk */
     double q_kappa;        /* focal random walk (section 2.2) */
-    /* P0 (paper 3.3): y0 blocks get meas_var, rho gets M, V and omega W. */
+    /* P0 (paper 3.3): y0 blocks get meas_var, the depth gets M, V and omega
+     * W. p0_rho is the relative variance of a new point's inverse depth
+     * before any parallax ((sigma_lambda / lambda)^2; 1: a depth anywhere
+     * from a third of the typical one to infinity at 2 sigma). */
     double p0_rho, p0_V, p0_omega, p0_kappa;
     /* P0 of T and Omega: 0 in the paper (the world is the first camera);
      * > 0 lets the three reference directions alone fix the rotation. */
@@ -68,10 +90,7 @@ typedef struct {
     int estimate_focal;    /* add kappa to the state */
     double kappa_init;     /* initial focal scale (1: trust the nominal focal) */
     int subminimal;        /* section 2.3: y0 fixed to first measurement */
-    int transient_frames;  /* no new features before this (paper: 30) */
-    /* At the end of the transient, also run the depth-mirrored structure on
-     * the buffered frames and keep the better (see ekf_necker_check). */
-    int necker_check;
+    int transient_frames;  /* after a start: no gating, camera-fixed gauge (paper: 30) */
     /* Gauge. Always: the depth of reference feature 1 (the scale).
      * SFM_GAUGE_DEFERRED (default): during the transient and the ambiguity
      *   window the first camera is fixed (T0 = Omega0 = 0, P0 zero, as in
@@ -82,7 +101,16 @@ typedef struct {
      *   noisy measurements from frame 0 (the paper read literally).
      * SFM_GAUGE_FIRST_CAMERA: never freeze a direction. */
     int fix_ref_directions;
-    int necker_frames;     /* frames after the start when it is decided */
+    /* Start (twoview.c): an anchor frame, then the first frame whose
+     * two-view solution gives the median point an inverse depth known to
+     * init_rel_sigma (relative standard deviation); a rotation-only start
+     * when none does within init_max_frames (pure rotation, hover). */
+    double init_rel_sigma;
+    int init_max_frames;   /* < SFM_INIT_FRAMES */
+    int init_ransac_iters; /* hypotheses per RANSAC candidate */
+    /* the relief (Necker / bas-relief) alternative's extra cost, squared
+     * sigmas, before a start is taken without waiting for init_max_frames */
+    double init_min_evidence;
     int min_features;      /* fewer visible than this: diverged (paper: N >= 5) */
     int min_init_features; /* features needed to start */
     /* Innovation gate: per-feature Mahalanobis distance, chi-square 2 dof. */
@@ -90,11 +118,22 @@ typedef struct {
     int gate_max_misses;   /* consecutive gated frames before a feature is dropped */
     /* Divergence: mean normalized innovation squared per dof over the window. */
     double nis_diverge;    /* e.g. 25: sustained NIS 25x its expectation */
-    /* Subfilters (model (3)). */
+    /* Subfilters (model (3)). Insertion (paper 3.3: when the subfilter's
+     * depth is as good as the filter needs): what the main filter needs is a
+     * linear measurement over the new state's uncertainty, since the
+     * extended Kalman filter's only approximation is the linearization (11).
+     * So a subfilter is inserted once, at the current camera, the
+     * second-order term of h over +-2 sigma of the new (y0, lambda) is below
+     * sub_linearity measurement standard deviations. */
     int sub_min_frames;    /* probation: minimum updates before insertion */
-    int sub_max_frames;    /* dropped if not converged by then */
-    double sub_insert_ratio; /* insert when var(rho_tau) <= ratio * median var(rho) main */
-    double sub_min_parallax; /* rad, for the two-view triangulation */
+    int sub_max_frames;    /* dropped if not linear enough by then */
+    double sub_linearity;  /* in measurement sigmas (1) */
+    /* Re-anchoring (anchor.c): when a feature's ray or the camera's optical
+     * axis is more than anchor_max_angle (rad) off the anchor's axis, or the
+     * camera centre more than anchor_max_dist median scene depths from the
+     * anchor, at most every anchor_min_frames frames. */
+    double anchor_max_angle, anchor_max_dist;
+    int anchor_min_frames;
     int max_features;      /* <= SFM_MAX_FEATURES */
     int max_subfilters;    /* <= SFM_MAX_SUBFILTERS */
     int joseph;            /* 1: Joseph form (9); 0: P - B B^T (same in exact arithmetic) */
@@ -109,13 +148,13 @@ enum { SFM_GAUGE_FIRST_CAMERA = 0, SFM_GAUGE_FIRST_MEASUREMENT = 1, SFM_GAUGE_DE
 
 typedef struct {
     uint32_t id;
-    int iy, ir;           /* state indices of y0 (2) and rho, -1 when fixed */
+    int iy, il;           /* state indices of y0 (2) and lambda, -1 when fixed */
     double y0[2];         /* fixed y0 when iy < 0 (world, normalized), or the
                              first image point z0 when y0_img (then y0 = z0 / kappa) */
     int y0_img;           /* fixed direction held as an image point: with the focal
                              state, a direction fixed in normalized units would pin
                              kappa to its initial value (the gauge must not fix f) */
-    double rho;           /* fixed rho when ir < 0 (world depth, ref units) */
+    double lambda;        /* fixed inverse depth when il < 0 (world, 1 / ref units) */
     unsigned roles;       /* SFM_ROLE_* it holds */
     int frozen;           /* states kept but saturated (rows of P, Sigma_w zero) */
     double frozen_var[3]; /* variances it had when frozen (for switch-back) */
@@ -126,11 +165,11 @@ typedef struct {
 
 typedef struct {
     uint32_t id;
-    int state;            /* 0 free, 1 waiting for parallax, 2 filtering */
+    int state;            /* 0 free, 2 filtering */
     int frames;           /* frames since it started */
-    int updates;          /* updates since triangulation */
+    int updates;          /* updates since it started */
     int meas;             /* this frame's measurement index, -1 if unseen */
-    double s[3];          /* y_tau (x, y) normalized in camera tau, rho_tau depth in camera tau */
+    double s[3];          /* y_tau (x, y) normalized in camera tau, lambda_tau inverse depth in camera tau */
     double P[9];          /* covariance of s */
     double R_tau[9];      /* world->camera rotation at tau */
     double T_tau[3];      /* world->camera translation at tau, ref units */
@@ -142,9 +181,9 @@ typedef struct {
     uint32_t id;
     int valid;
     unsigned roles;       /* roles it held when lost (for switch-back) */
-    double X[3];          /* last estimate, world frame, ref units */
-    double y0[2], rho;
-    double rho_var;       /* variance of rho when lost (0 when it was fixed) */
+    double X[3];          /* last estimate, world frame, ref units (when lambda > 0) */
+    double y0[2], lambda;
+    double lambda_var;    /* variance of lambda when lost (0 when it was fixed) */
     int gated;            /* removed by the innovation gate, not by occlusion */
     int frame;            /* frame it was lost */
 } sfm_stored_t;
@@ -157,7 +196,11 @@ typedef struct {
     uint32_t inserted;      /* features inserted from subfilters */
     uint32_t removed;       /* features removed (lost, gated, behind camera) */
     uint32_t gated;         /* feature measurements rejected by the gate */
-    uint32_t necker_flips;  /* transients where the mirrored structure won */
+    uint32_t starts;        /* filter starts (the first one and every re-initialization) */
+    uint32_t reanchors;     /* world frame moved to a recent camera (anchor.c) */
+    int start_frames;       /* frames the last start waited for parallax */
+    int start_kind;         /* 0 none, 1 two-view, 2 rotation-only */
+    double start_scale;     /* output units per filter unit carried into the last start */
     double nis;             /* last frame's NIS per degree of freedom */
     double nis_mean;        /* mean over SFM_NIS_WINDOW frames */
     /* last frame's whitened innovation: sum over the features of the two
@@ -169,7 +212,7 @@ typedef struct {
     int quality;            /* 0..100 */
     int n_features, n_subfilters, n_measured;
     int initialized;
-    int last_reset_frame;
+    int last_reset_frame;   /* frame of the last start */
     int reset_reason;       /* SFM_RESET_* of the last reset */
 } sfm_ekf_stats_t;
 
@@ -182,6 +225,35 @@ enum {
     SFM_RESET_INNOVATION    /* sustained normalized innovation far above 1 */
 };
 const char *sfm_ekf_reset_reason_str(int reason);
+
+/* The start's working state (start.c): the anchor frame's measurements and
+ * its pose in the output frame, the previous frame's measurements (the
+ * resection that gives the velocities), and, after a divergence, what
+ * carries the scale and the pose across it: the last healthy frame's
+ * features with their depths in that camera (output units) and the
+ * output-frame velocity (camera centre per frame; rotation, rad per frame). */
+typedef struct {
+    int have_anchor, anchor_frame, n_anchor;
+    sfm_meas_t anchor[SFM_MAX_FRAME_MEAS];
+    double R_oa[9], p_oa[3];     /* anchor camera -> output frame */
+    int n_prev, prev_frame;
+    sfm_meas_t prev[SFM_MAX_FRAME_MEAS];
+    int n_snap, snap_frame, have_snap;
+    uint32_t snap_id[SFM_MAX_FEATURES];
+    double snap_depth[SFM_MAX_FEATURES]; /* output units, camera at snap_frame */
+    double snap_scale;           /* s_o of the filter that made the snapshot */
+    double v_out[3], w_out[3];       /* output-frame velocity at the last healthy frame */
+    double last_good_R[9], last_good_p[3];
+    int last_good_frame;
+    sfm_tv_pair_t pairs[SFM_MAX_FRAME_MEAS];
+    int pair_meas[SFM_MAX_FRAME_MEAS];
+    sfm_twoview_t tv;
+    /* frames between the anchor and now, for the relief's evidence */
+    sfm_meas_t kf[SFM_START_KEYFRAMES][SFM_MAX_FRAME_MEAS];
+    int kf_n[SFM_START_KEYFRAMES], n_kf, kf_step;
+    sfm_tv_view_t views[SFM_START_KEYFRAMES];
+    double evidence;                 /* relief evidence of the last start (squared sigmas) */
+} sfm_ekf_start_t;
 
 typedef struct {
     sfm_ekf_params_t p;
@@ -205,12 +277,10 @@ typedef struct {
     double nis_hist[SFM_NIS_WINDOW];
     int nis_count;
     sfm_ekf_stats_t st;
-    /* optional stage timing (set after init; NULL: off); replays of the
-     * ambiguity check are not timed per stage */
+    /* optional stage timing (set after init; NULL: off) */
     sfm_timing_t *timing;
     sfm_clock_fn clock;
     void *clock_ctx;
-    int replaying;
     /* Scratch for the update, sized at compile time. */
     int hcol[SFM_MAX_FEATURES][10];
     double hval[SFM_MEAS_MAX][10];
@@ -222,12 +292,9 @@ typedef struct {
     double gain_max[SFM_STATE_MAX];           /* max |L| per state in the last update */
     double W[SFM_STATE_MAX * SFM_STATE_MAX];  /* SPD test scratch */
     int meas_used[SFM_MAX_FRAME_MEAS];
-    /* The transient's measurements, for the ambiguity check. */
-    sfm_meas_t buf_m[SFM_INIT_FRAMES][SFM_MAX_FRAME_MEAS];
-    int buf_n[SFM_INIT_FRAMES];
-    int buf_count, buf_frame0;
     int dirs_fixed;              /* deferred gauge: directions frozen */
-    double buf_nis;
+    int last_anchor_frame;       /* frame of the last start or re-anchoring */
+    sfm_ekf_start_t start;
 } sfm_ekf_t;
 
 void sfm_ekf_default_params(sfm_ekf_params_t *p);
@@ -254,7 +321,8 @@ void sfm_ekf_motion_f(const double xm[12], double xm_next[12], double Fm[144]);
 /* Measurement of feature k at the current state, and the nonzero Jacobian
  * entries: cols[10], vals[2][10]; returns the count (<= 10). */
 int sfm_ekf_measure(const sfm_ekf_t *e, int k, double h[2], int cols[10], double vals[2][10]);
-void sfm_ekf_feature_y0rho(const sfm_ekf_t *e, int k, double y0[2], double *rho);
+/* Direction and inverse depth of feature k in the world (anchor) frame. */
+void sfm_ekf_feature_y0lambda(const sfm_ekf_t *e, int k, double y0[2], double *lambda);
 /* Remove feature k (3.1): its states and rows/columns of P go away, its last
  * estimate goes to the store, a lost reference is switched (3.2). */
 void sfm_ekf_remove_feature(sfm_ekf_t *e, int k);

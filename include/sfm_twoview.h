@@ -81,17 +81,26 @@ typedef struct {
     double rms_sigma;               /* RMS residual of the inliers, in sigmas */
     double parallax_median;         /* rad, after the rotation-only fit */
     double lambda_rel_sigma_median; /* median sigma(lambda) / lambda over inliers */
-    int candidate;                  /* 0: rotation + 2-point, 1: essential matrix */
+    int candidate;                  /* 0: rotation + 2-point, 1: essential matrix, 2-3: homography */
+    /* cost of the best mirrored-relief alternative minus the solution's
+     * (squared sigmas: a log-likelihood ratio); INFINITY when none exists */
+    double ambiguity;
+    /* the empirical depth prior the solution used (inverse depth, relative sd) */
+    double lambda_prior_used, lambda_prior_rel_used;
     /* covariance pieces (the information matrix's Schur form):
      * Cov(pose) = Sinv, Cov(pose, p_i) = -Sinv B_i^T, Cov(p_i, p_j) =
      * Hii^-1 delta_ij + B_i Sinv B_j^T, p_i = (y0 x, y0 y, lambda). */
     double Sinv[36];
     double B[SFM_MAX_FRAME_MEAS][18];  /* H_ii^-1 H_ip, 3x6 */
     double Hinv[SFM_MAX_FRAME_MEAS][9];
+    /* the solution and its relief alternative, in the bundle adjustment's
+     * scale gauge (pair ba_ref); the caller's preferred reference */
+    sfm_tv_sol_t best, alt;
+    int has_alt, flipped, ba_ref, caller_ref;
     /* scratch (the caller owns all memory) */
-    sfm_tv_sol_t sol[2], trial, work;
+    sfm_tv_sol_t sol[4], trial, work;
     double Hpi[SFM_MAX_FRAME_MEAS][18], gi[SFM_MAX_FRAME_MEAS][3], dpt[SFM_MAX_FRAME_MEAS][3];
-    int inl[2][SFM_MAX_FRAME_MEAS], act[SFM_MAX_FRAME_MEAS];
+    int inl[4][SFM_MAX_FRAME_MEAS], act[SFM_MAX_FRAME_MEAS];
     double cvec[SFM_MAX_FRAME_MEAS][3];
 } sfm_twoview_t;
 
@@ -107,6 +116,22 @@ double sfm_twoview_parallax(const sfm_tv_pair_t *pr, int n, double R[9]);
  * gives a consistent solution (too few inliers, points behind a camera). */
 sfm_status_t sfm_twoview_solve(const sfm_tv_pair_t *pr, int n, int ref, const sfm_tv_params_t *p,
                                sfm_twoview_t *tv);
+
+/* More views of the same tracks between the anchor and k (z[i] for pair i
+ * when seen[i]). */
+typedef struct {
+    double z[SFM_MAX_FRAME_MEAS][2];
+    unsigned char seen[SFM_MAX_FRAME_MEAS];
+} sfm_tv_view_t;
+
+/* Weigh a solution against its relief alternative with nv more views: each
+ * is resected on both structures and the costs are summed with the
+ * two-view margin. When the alternative explains the views better, it
+ * becomes the solution (tv->flipped, covariance recomputed). *evidence is
+ * the final margin (squared sigmas; INFINITY when there is no
+ * alternative). O(nv N). */
+sfm_status_t sfm_twoview_views(const sfm_tv_pair_t *pr, int n, const sfm_tv_params_t *p, sfm_twoview_t *tv,
+                               const sfm_tv_view_t *views, int nv, double *evidence);
 
 /* Covariance of inlier i's (y0, lambda) with inlier j's (3x3, row-major),
  * of the pose [T; Omega] with inlier i's (6x3), and of the pose (6x6). */

@@ -29,6 +29,7 @@ static sfm_ekf_t g_ekf;
 static sfm_meas_t g_meas[SFM_MAX_TRACKS];
 static float g_ms[REPLAY_MAX_FRAMES];
 static double g_est[REPLAY_MAX_FRAMES][3], g_t[REPLAY_MAX_FRAMES];
+static unsigned char g_valid[REPLAY_MAX_FRAMES];   /* the filter had a pose (initialized) */
 static sfm_pose_stamped_t g_gt[REPLAY_MAX_GT];
 static sfm_timing_t g_timing;
 static sfm_transport_t g_tx;
@@ -396,7 +397,7 @@ int sfm_cmd_replay(int argc, char **argv)
         }
         double Rf[9], p[3], q[4], R[9], po[3];
         sfm_ekf_pose(&g_ekf, Rf, p);
-        if (tags_on) {
+        if (tags_on && g_ekf.st.initialized) {   /* a sighting needs the filter's pose */
             sfm_tagcheck_offer(&g_tc, &img, t, i, Rf, p);
             sfm_tagcheck_get(&g_tc, &tsum);
         }
@@ -404,7 +405,10 @@ int sfm_cmd_replay(int argc, char **argv)
         cli_output_step(&g_mav, scale_source, conf.reference_depth / conf.ekf.ref_depth, &tsum, Rf, p, R, po,
                         &was_metric, &prev_t);
         cli_rot_to_quat(R, q);
-        fprintf(traj, "%.9f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", t, po[0], po[1], po[2], q[0], q[1], q[2], q[3]);
+        /* only frames with an estimate: before the start (and while a
+         * restart waits for parallax) the filter has none to give */
+        if (g_ekf.st.initialized)
+            fprintf(traj, "%.9f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", t, po[0], po[1], po[2], q[0], q[1], q[2], q[3]);
         if (mav_spec) {
             if (i == 0) next_hb = t;
             if (t >= next_hb) {
@@ -421,6 +425,7 @@ int sfm_cmd_replay(int argc, char **argv)
         }
         g_t[i] = t;
         memcpy(g_est[i], p, sizeof p);
+        g_valid[i] = g_ekf.st.initialized != 0;
         feat_sum += g_ekf.st.n_measured;
         /* reprojection residual of the filter's features after the update */
         for (int k = 0; k < g_ekf.nf; k++) {
@@ -493,15 +498,22 @@ int sfm_cmd_replay(int argc, char **argv)
             const sfm_ekf_stats_t *st = sfm_ekf_stats(&g_ekf);
             int full = 0;
             for (int k = 0; k < g_fe.ntr; k++) full += g_fe.tr[k].age >= done - 1;
-            fprintf(f, "{\"frames\": %d, \"tracked_features_mean\": %.3f, \"tracks_full_length\": %d, "
+            int nvalid = 0, first_valid = -1;
+            for (int i = 0; i < done; i++) {
+                if (g_valid[i] && first_valid < 0) first_valid = i;
+                nvalid += g_valid[i];
+            }
+            fprintf(f, "{\"frames\": %d, \"frames_with_pose\": %d, \"first_pose_frame\": %d, "
+                       "\"starts\": %u, \"reanchors\": %u, \"tracked_features_mean\": %.3f, \"tracks_full_length\": %d, "
                        "\"resets\": %u, \"switches\": %u, "
                        "\"inserted\": %u, \"reprojection_rms_px\": %.4f, \"ms_per_frame_median\": %.4f",
-                    done, feat_sum / done, full, st->resets, st->switches, st->inserted,
+                    done, nvalid, first_valid, st->starts, st->reanchors, feat_sum / done, full, st->resets, st->switches, st->inserted,
                     rep_n ? sqrt(rep_sq / (double)rep_n) : 0.0, cli_median_ms(g_ms, (size_t)done));
             int ngt = sfm_sequence_groundtruth(&g_seq, g_gt, REPLAY_MAX_GT);
             if (ngt > 0) {
                 int n = 0, hint = 0;
                 for (int i = 0; i < done; i++) {
+                    if (!g_valid[i]) continue;
                     int k = gt_index(g_gt, ngt, g_t[i], hint);
                     if (k < 0) continue;
                     hint = k;

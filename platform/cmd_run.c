@@ -212,7 +212,7 @@ int sfm_cmd_run(int argc, char **argv)
         }
         double Rf[9], pf[3], R[9], p[3];
         sfm_ekf_pose(&g_ekf, Rf, pf);
-        if (tags_on) {
+        if (tags_on && g_ekf.st.initialized) {   /* a sighting needs the filter's pose */
             sfm_tagcheck_offer(&g_tc, &img, t, (int)frames, Rf, pf);
             sfm_tagcheck_get(&g_tc, &tsum);
         }
@@ -221,7 +221,8 @@ int sfm_cmd_run(int argc, char **argv)
         if (traj) {
             double q[4];
             cli_rot_to_quat(R, q);
-            fprintf(traj, "%.9f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", t, p[0], p[1], p[2], q[0], q[1], q[2], q[3]);
+            if (g_ekf.st.initialized)   /* only frames with an estimate */
+                fprintf(traj, "%.9f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", t, p[0], p[1], p[2], q[0], q[1], q[2], q[3]);
         }
         double ts = cli_now_ms();
         cli_send_frame(&g_tx, &g_mav, &g_ekf, t, R, p, prev_p, &prev_t, tags_on ? &tsum : NULL, &last_sightings,

@@ -65,6 +65,7 @@ static sfm_ekf_t g_ekf;
 static sfm_track_obs_t g_obs[SFM_MAIN_MAX_OBS];
 static sfm_meas_t g_meas[SFM_MAIN_MAX_OBS];
 static unsigned char g_keep[SFM_MAIN_MAX_OBS];
+static double g_ms_max;
 static float g_ms[SFM_MAIN_MAX_TIMED];
 
 /* ---- top level ------------------------------------------------------------ */
@@ -412,11 +413,14 @@ static int cmd_tracks(int argc, char **argv)
         if (n_timed < SFM_MAIN_MAX_TIMED) {
             g_ms[n_timed++] = (float)(t1 - t0);
         }
+        if (t1 - t0 > g_ms_max) g_ms_max = t1 - t0;
         nframes++;
 
         sfm_ekf_pose(&g_ekf, R, p);
         cli_rot_to_quat(R, q);
-        if (fprintf(traj, "%.9f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", t, p[0] + 0.0, p[1] + 0.0,
+        /* only frames with an estimate (none before the start) */
+        if (g_ekf.st.initialized &&
+            fprintf(traj, "%.9f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", t, p[0] + 0.0, p[1] + 0.0,
                     p[2] + 0.0, q[0], q[1], q[2], q[3]) < 0) {
             fprintf(stderr, "sfm: cannot write '%s': %s\n", traj_path, strerror(errno));
             rc = EXIT_OUTPUT;
@@ -479,11 +483,16 @@ static int cmd_tracks(int argc, char **argv)
                       "  \"resets\": %lu,\n"
                       "  \"switches\": %lu,\n"
                       "  \"inserted\": %lu,\n"
+                      "  \"starts\": %lu,\n"
+                      "  \"reanchors\": %lu,\n"
+                      "  \"start_frames\": %d,\n"
                       "  \"quality_final\": %d,\n"
-                      "  \"ms_per_frame_median\": %.6f\n"
+                      "  \"ms_per_frame_median\": %.6f,\n"
+                      "  \"ms_per_frame_max\": %.6f\n"
                       "}\n",
                       nframes, s->n_features, (unsigned long)s->resets, (unsigned long)s->switches,
-                      (unsigned long)s->inserted, s->quality, cli_median_ms(g_ms, n_timed)) < 0;
+                      (unsigned long)s->inserted, (unsigned long)s->starts, (unsigned long)s->reanchors,
+                      s->start_frames, s->quality, cli_median_ms(g_ms, n_timed), g_ms_max) < 0;
         if (cli_close_out(f) != 0 || bad) {
             fprintf(stderr, "sfm: cannot write '%s': %s\n", summary_path, strerror(errno));
             return EXIT_OUTPUT;

@@ -10,6 +10,9 @@
 #include "sfm_linalg.h"
 #include "sfm_so3.h"
 #include "ekf_internal.h"
+#ifdef SFM_DEBUG_START
+#include <stdio.h>
+#endif
 
 #define LD SFM_STATE_MAX
 #define PIX(e, i, j) ((e)->P[(long)(i) * LD + (j)])
@@ -27,10 +30,10 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
     /* focal random walk (2.2): large enough that kappa keeps adapting after
      * the transient has committed the structure (0.1 % per frame) */
     p->q_kappa = 1e-5;
-    /* M of 3.3: the prior on the initial depths (reference units^2). sigma
-     * 0.22 of the reference depth; larger values let the transient settle
-     * in wrong local minima more often (docs/RESULTS.md). */
-    p->p0_rho = 0.05;
+    /* M of 3.3 as a relative variance of the inverse depth: a point seen
+     * without parallax may lie from a third of the typical depth to
+     * infinity (2 sigma). Inverse depth makes such a prior harmless. */
+    p->p0_rho = 1.0;
     /* The camera is assumed to start nearly still (sigma 1 mm and 1 mrad per
      * frame): a large W lets the rotation-translation ambiguity of a narrow
      * field of view absorb the first frames' noise (see docs/RESULTS.md). */
@@ -50,18 +53,31 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
     p->kappa_init = 1.0;
     p->subminimal = 0;
     p->transient_frames = 30; /* paper 3.3: one second of video */
-    p->necker_check = 1;
     p->fix_ref_directions = SFM_GAUGE_DEFERRED;
-    p->necker_frames = 60;
+    /* 10 %: the two-view depths then sit well inside the range where the
+     * filter's linearization holds (see sub_linearity) */
+    p->init_rel_sigma = 0.1;
+    p->init_max_frames = 60;
+    p->init_ransac_iters = 64;
+    /* the relief settled 1000:1 (2 ln 1000 squared sigmas), else wait, up
+     * to init_max_frames, then take the likelier one */
+    p->init_min_evidence = 13.82;
     p->min_features = 5;      /* Proposition 5 needs N >= 5 */
     p->min_init_features = 8;
     p->gate_chi2 = 13.82;     /* chi-square, 2 dof, 99.9 % */
     p->gate_max_misses = 3;
     p->nis_diverge = 25.0;
-    p->sub_min_frames = 10;
+    /* probation: enough updates for the subfilter's own gate to have seen a
+     * slipping track (paper 3.3's probation) */
+    p->sub_min_frames = 5;
     p->sub_max_frames = 120;
-    p->sub_insert_ratio = 2.0;
-    p->sub_min_parallax = 0.02;
+    p->sub_linearity = 1.0;
+    /* 60 deg: beyond it a ray's y0 (tan of its angle) grows fast and the
+     * chart's Jacobians with it; the camera's own axis at 60 deg means half
+     * its view is there already */
+    p->anchor_max_angle = 1.05;
+    p->anchor_max_dist = 2.0;
+    p->anchor_min_frames = 15;
     p->max_features = SFM_MAX_FEATURES;
     p->max_subfilters = SFM_MAX_SUBFILTERS;
     p->joseph = 1;
@@ -75,10 +91,10 @@ sfm_status_t sfm_ekf_params_set(sfm_ekf_params_t *p, const char *name, double v)
 #define I(f) if (!strcmp(name, #f)) { if (v != floor(v) || fabs(v) > 1e9) return SFM_E_ARG; p->f = (int)v; return SFM_OK; }
     D(meas_var) D(q_T) D(q_Omega) D(q_V) D(q_omega) D(q_rho) D(q_y0) D(q_kappa) D(p0_rho) D(p0_V) D(p0_omega)
     D(p0_kappa) D(p0_T) D(p0_Omega) D(rho_init) D(ref_depth) D(kappa_init) D(gate_chi2) D(nis_diverge)
-    D(sub_insert_ratio) D(sub_min_parallax)
+    D(sub_linearity) D(init_rel_sigma) D(init_min_evidence) D(anchor_max_angle) D(anchor_max_dist)
     I(estimate_focal) I(subminimal) I(transient_frames) I(min_features) I(min_init_features) I(gate_max_misses)
-    I(sub_min_frames) I(sub_max_frames) I(max_features) I(max_subfilters) I(joseph) I(necker_check)
-    I(necker_frames) I(fix_ref_directions)
+    I(sub_min_frames) I(sub_max_frames) I(max_features) I(max_subfilters) I(joseph)
+    I(fix_ref_directions) I(init_max_frames) I(init_ransac_iters) I(anchor_min_frames)
 #undef D
 #undef I
     return SFM_E_NOTFOUND;
@@ -90,16 +106,19 @@ static int params_valid(const sfm_ekf_params_t *p)
            p->q_omega >= 0.0 && p->q_rho >= 0.0 && p->q_y0 >= 0.0 && p->q_kappa >= 0.0 &&
            p->p0_rho > 0.0 && p->p0_T >= 0.0 && p->p0_Omega >= 0.0 && p->p0_V >= 0.0 && p->p0_omega >= 0.0 && p->p0_kappa >= 0.0 &&
            p->rho_init > 0.0 && p->ref_depth > 0.0 && p->kappa_init > 0.0 &&
-           p->fix_ref_directions >= 0 && p->fix_ref_directions <= 2 && p->transient_frames >= 0 && (!p->necker_check || (p->necker_frames >= 2 && p->necker_frames < SFM_INIT_FRAMES)) && p->min_features >= 3 &&
+           p->fix_ref_directions >= 0 && p->fix_ref_directions <= 2 && p->transient_frames >= 0 &&
+           p->init_rel_sigma > 0.0 && p->init_min_evidence >= 0.0 && p->init_max_frames >= 1 && p->init_max_frames < SFM_INIT_FRAMES &&
+           p->init_ransac_iters >= 1 && p->init_ransac_iters <= 100000 && p->min_features >= 3 &&
            p->min_init_features >= p->min_features && p->min_init_features <= SFM_MAX_FEATURES &&
            p->gate_chi2 >= 0.0 && p->gate_max_misses >= 1 && p->nis_diverge > 1.0 &&
            p->sub_min_frames >= 1 && p->sub_max_frames > p->sub_min_frames &&
-           p->sub_insert_ratio > 0.0 && p->sub_min_parallax >= 0.0 &&
+           p->sub_linearity > 0.0 && p->anchor_max_angle > 0.0 && p->anchor_max_dist > 0.0 &&
+           p->anchor_min_frames >= 1 &&
            p->max_features >= p->min_init_features && p->max_features <= SFM_MAX_FEATURES &&
            p->max_subfilters >= 0 && p->max_subfilters <= SFM_MAX_SUBFILTERS;
 }
 
-static void ekf_clear_filter(sfm_ekf_t *e)
+void ekf_clear_filter(sfm_ekf_t *e)
 {
     e->n = SFM_MOTION_DIM;
     e->i_kappa = -1;
@@ -237,7 +256,7 @@ void sfm_ekf_predict(sfm_ekf_t *e)
 
 /* ---- measurement model and its linearization (11) --------------------- */
 
-void sfm_ekf_feature_y0rho(const sfm_ekf_t *e, int k, double y0[2], double *rho)
+void sfm_ekf_feature_y0lambda(const sfm_ekf_t *e, int k, double y0[2], double *lambda)
 {
     const sfm_feature_t *f = &e->f[k];
     if (f->iy >= 0) { y0[0] = e->x[f->iy]; y0[1] = e->x[f->iy + 1]; }
@@ -245,20 +264,23 @@ void sfm_ekf_feature_y0rho(const sfm_ekf_t *e, int k, double y0[2], double *rho)
         y0[0] = f->y0[0] / e->x[e->i_kappa];
         y0[1] = f->y0[1] / e->x[e->i_kappa];
     } else { y0[0] = f->y0[0]; y0[1] = f->y0[1]; }
-    *rho = f->ir >= 0 ? e->x[f->ir] : f->rho;
+    *lambda = f->il >= 0 ? e->x[f->il] : f->lambda;
 }
 
+/* (2) with rho = 1 / lambda: h = kappa pi(X), X = exp(Omega^) [y0; 1] + lambda T
+ * (the camera-frame point scaled by lambda > 0, which pi ignores), and the
+ * analytic linearization (11). */
 int sfm_ekf_measure(const sfm_ekf_t *e, int k, double h[2], int cols[10], double vals[2][10])
 {
     const sfm_feature_t *f = &e->f[k];
-    double y0[2], rho;
-    sfm_ekf_feature_y0rho(e, k, y0, &rho);
-    double R[9], Y[3] = { rho * y0[0], rho * y0[1], rho }, RY[3], X[3];
+    double y0[2], lam;
+    sfm_ekf_feature_y0lambda(e, k, y0, &lam);
+    double R[9], Y[3] = { y0[0], y0[1], 1.0 }, RY[3], X[3];
     sfm_so3_exp(e->x + 3, R);
     sfm_mat3_vec(R, Y, RY);
     for (int i = 0; i < 3; i++)
-        X[i] = RY[i] + e->x[i];
-    /* pi is undefined behind the camera (Definition 4 requires rho > 0). */
+        X[i] = RY[i] + lam * e->x[i];
+    /* pi is undefined behind the camera (Definition 4 requires depth > 0) */
     if (!(X[2] > 1e-6) || !isfinite(X[0]) || !isfinite(X[1]))
         return -1;
     double kap = e->i_kappa >= 0 ? e->x[e->i_kappa] : 1.0;
@@ -275,10 +297,10 @@ int sfm_ekf_measure(const sfm_ekf_t *e, int k, double h[2], int cols[10], double
     sfm_so3_jl(e->x + 3, Jl);
     sfm_mat3_mul(Hh, Jl, dXdO);            /* dX/dOmega = -(R Y)^ J_l(Omega) */
     int nz = 0;
-    for (int j = 0; j < 3; j++, nz++) {    /* dX/dT = I */
+    for (int j = 0; j < 3; j++, nz++) {    /* dX/dT = lambda I */
         cols[nz] = j;
-        vals[0][nz] = D[j];
-        vals[1][nz] = D[3 + j];
+        vals[0][nz] = lam * D[j];
+        vals[1][nz] = lam * D[3 + j];
     }
     for (int j = 0; j < 3; j++, nz++) {
         cols[nz] = 3 + j;
@@ -290,28 +312,27 @@ int sfm_ekf_measure(const sfm_ekf_t *e, int k, double h[2], int cols[10], double
         vals[0][nz] = pi0;
         vals[1][nz] = pi1;
         if (f->iy < 0 && f->y0_img) {
-            /* y0 = z0 / kappa: dX/dkappa = -rho R[:, 0:2] y0 / kappa */
+            /* y0 = z0 / kappa: dX/dkappa = -R[:, 0:2] y0 / kappa */
             double d[3];
             for (int i = 0; i < 3; i++)
-                d[i] = -rho * (R[i * 3] * y0[0] + R[i * 3 + 1] * y0[1]) / kap;
+                d[i] = -(R[i * 3] * y0[0] + R[i * 3 + 1] * y0[1]) / kap;
             vals[0][nz] += D[0] * d[0] + D[1] * d[1] + D[2] * d[2];
             vals[1][nz] += D[3] * d[0] + D[4] * d[1] + D[5] * d[2];
         }
         nz++;
     }
-    if (f->iy >= 0) {                       /* dX/dy0 = rho R[:, 0:2] */
+    if (f->iy >= 0) {                       /* dX/dy0 = R[:, 0:2] */
         for (int j = 0; j < 2; j++, nz++) {
             cols[nz] = f->iy + j;
-            vals[0][nz] = rho * (D[0] * R[j] + D[1] * R[3 + j] + D[2] * R[6 + j]);
-            vals[1][nz] = rho * (D[3] * R[j] + D[4] * R[3 + j] + D[5] * R[6 + j]);
+            vals[0][nz] = D[0] * R[j] + D[1] * R[3 + j] + D[2] * R[6 + j];
+            vals[1][nz] = D[3] * R[j] + D[4] * R[3 + j] + D[5] * R[6 + j];
         }
     }
-    if (f->ir >= 0) {                       /* dX/drho = R [y0; 1] */
-        double u[3] = { y0[0], y0[1], 1.0 }, Ru[3];
-        sfm_mat3_vec(R, u, Ru);
-        cols[nz] = f->ir;
-        vals[0][nz] = D[0] * Ru[0] + D[1] * Ru[1] + D[2] * Ru[2];
-        vals[1][nz] = D[3] * Ru[0] + D[4] * Ru[1] + D[5] * Ru[2];
+    if (f->il >= 0) {                       /* dX/dlambda = T */
+        const double *T = e->x;
+        cols[nz] = f->il;
+        vals[0][nz] = D[0] * T[0] + D[1] * T[1] + D[2] * T[2];
+        vals[1][nz] = D[3] * T[0] + D[4] * T[1] + D[5] * T[2];
         nz++;
     }
     return nz;
@@ -519,9 +540,9 @@ void sfm_ekf_make_reference(sfm_ekf_t *e, int j, unsigned roles)
         zero_state_cov(e, f->iy);
         zero_state_cov(e, f->iy + 1);
     }
-    if ((roles & SFM_ROLE_DEPTH) && f->ir >= 0) {
-        f->frozen_var[2] = PIX(e, f->ir, f->ir);
-        zero_state_cov(e, f->ir);
+    if ((roles & SFM_ROLE_DEPTH) && f->il >= 0) {
+        f->frozen_var[2] = PIX(e, f->il, f->il);
+        zero_state_cov(e, f->il);
     }
     f->roles |= roles;
     f->frozen = 1;
@@ -537,19 +558,23 @@ void ekf_release_reference(sfm_ekf_t *e, int j, unsigned roles)
         PIX(e, f->iy + 1, f->iy + 1) = f->frozen_var[1];
         e->q[f->iy] = e->q[f->iy + 1] = e->p.q_y0;
     }
-    if ((roles & SFM_ROLE_DEPTH) && f->ir >= 0 && e->q[f->ir] == 0.0) {
-        PIX(e, f->ir, f->ir) = f->frozen_var[2];
-        e->q[f->ir] = e->p.q_rho;
+    if ((roles & SFM_ROLE_DEPTH) && f->il >= 0 && e->q[f->il] == 0.0) {
+        PIX(e, f->il, f->il) = f->frozen_var[2];
+        e->q[f->il] = e->p.q_rho * e->x[f->il] * e->x[f->il];
     }
     f->roles &= ~roles;
     if (!f->roles)
         f->frozen = 0;
 }
 
+/* World point of feature k; a point at or beyond infinity (lambda <= 0,
+ * possible within the uncertainty of a far point) is placed far along its
+ * ray so that outputs stay finite. */
 static void feature_world(const sfm_ekf_t *e, int k, double X[3])
 {
-    double y0[2], rho;
-    sfm_ekf_feature_y0rho(e, k, y0, &rho);
+    double y0[2], lam;
+    sfm_ekf_feature_y0lambda(e, k, y0, &lam);
+    double rho = lam > 1e-6 ? 1.0 / lam : 1e6;
     X[0] = rho * y0[0];
     X[1] = rho * y0[1];
     X[2] = rho;
@@ -561,8 +586,11 @@ static double ref_variance(const sfm_ekf_t *e, int j, unsigned roles)
     double v = 0.0;
     if ((roles & SFM_ROLE_DIR) && f->iy >= 0)
         v += PIX(e, f->iy, f->iy) + PIX(e, f->iy + 1, f->iy + 1);
-    if ((roles & SFM_ROLE_DEPTH) && f->ir >= 0)
-        v += PIX(e, f->ir, f->ir);
+    if ((roles & SFM_ROLE_DEPTH) && f->il >= 0) {
+        /* relative: the scale error the switch would bring in */
+        double l = e->x[f->il];
+        v += l != 0.0 ? PIX(e, f->il, f->il) / (l * l) : INFINITY;
+    }
     return v;
 }
 
@@ -593,7 +621,7 @@ static void ekf_drop_states(sfm_ekf_t *e, const int *drop, int nd)
     }
     for (int j = 0; j < e->nf; j++) {
         if (e->f[j].iy >= 0) e->f[j].iy = map[e->f[j].iy];
-        if (e->f[j].ir >= 0) e->f[j].ir = map[e->f[j].ir];
+        if (e->f[j].il >= 0) e->f[j].il = map[e->f[j].il];
     }
     if (e->i_kappa >= 0) e->i_kappa = map[e->i_kappa];
     if (e->i_clone >= 0) e->i_clone = map[e->i_clone];
@@ -610,8 +638,8 @@ void sfm_ekf_remove_feature(sfm_ekf_t *e, int k)
     s->roles = f->roles;
     s->frame = (int)e->st.frames;
     feature_world(e, k, s->X);
-    sfm_ekf_feature_y0rho(e, k, s->y0, &s->rho);
-    s->rho_var = f->ir >= 0 ? (e->q[f->ir] > 0.0 ? PIX(e, f->ir, f->ir) : f->frozen_var[2]) : 0.0;
+    sfm_ekf_feature_y0lambda(e, k, s->y0, &s->lambda);
+    s->lambda_var = f->il >= 0 ? (e->q[f->il] > 0.0 ? PIX(e, f->il, f->il) : f->frozen_var[2]) : 0.0;
     s->gated = f->meas == -2;
     unsigned roles = f->roles;
     /* (3.2) pick the stand-in before the states go: the visible feature
@@ -636,7 +664,7 @@ void sfm_ekf_remove_feature(sfm_ekf_t *e, int k)
     /* Remove the states: compact x, P, q (rows and columns). */
     int drop[3], nd = 0;
     if (f->iy >= 0) { drop[nd++] = f->iy; drop[nd++] = f->iy + 1; }
-    if (f->ir >= 0) drop[nd++] = f->ir;
+    if (f->il >= 0) drop[nd++] = f->il;
     ekf_drop_states(e, drop, nd);
     for (int j = k; j + 1 < e->nf; j++)
         e->f[j] = e->f[j + 1];
@@ -653,7 +681,7 @@ int sfm_ekf_find(const sfm_ekf_t *e, uint32_t id)
 }
 
 int ekf_add_feature(sfm_ekf_t *e, uint32_t id, const double y0[2], const double y0var[3],
-                    double rho, double rhovar, int fix_y0, int fix_rho, unsigned roles)
+                    double lambda, double lamvar, int fix_y0, int fix_lambda, unsigned roles)
 {
     if (e->nf >= e->p.max_features)
         return -1;
@@ -662,8 +690,8 @@ int ekf_add_feature(sfm_ekf_t *e, uint32_t id, const double y0[2], const double 
     f->id = id;
     f->roles = roles;
     f->meas = -1;
-    f->y0[0] = y0[0]; f->y0[1] = y0[1]; f->rho = rho;
-    f->iy = f->ir = -1;
+    f->y0[0] = y0[0]; f->y0[1] = y0[1]; f->lambda = lambda;
+    f->iy = f->il = -1;
     int n = e->n;
     if (!fix_y0) {
         f->iy = n;
@@ -678,129 +706,20 @@ int ekf_add_feature(sfm_ekf_t *e, uint32_t id, const double y0[2], const double 
         e->q[n] = e->q[n + 1] = e->p.q_y0;
         n += 2;
     }
-    if (!fix_rho) {
-        f->ir = n;
-        e->x[n] = rho;
+    if (!fix_lambda) {
+        f->il = n;
+        e->x[n] = lambda;
         for (int j = 0; j <= n; j++)
             PIX(e, n, j) = PIX(e, j, n) = 0.0;
-        PIX(e, n, n) = rhovar;
-        e->q[n] = e->p.q_rho;
+        PIX(e, n, n) = lamvar;
+        /* sigma_rho of 3.4 as a relative random walk: d lambda / lambda =
+         * -d rho / rho, so the same per-frame drift in either coordinate */
+        e->q[n] = e->p.q_rho * lambda * lambda;
         n++;
     }
     e->n = n;
     e->nf++;
     return e->nf - 1;
-}
-
-/* ---- initialization (3.3), eq. (7) ------------------------------------- */
-
-static double tri_area(const sfm_meas_t *a, const sfm_meas_t *b, const sfm_meas_t *c)
-{
-    return fabs((b->x - a->x) * (c->y - a->y) - (b->y - a->y) * (c->x - a->x));
-}
-
-static sfm_status_t ekf_start(sfm_ekf_t *e, const sfm_meas_t *m, int nm, const double *rho0)
-{
-    ekf_clear_filter(e);
-    const sfm_ekf_params_t *p = &e->p;
-    int nuse = nm < p->max_features ? nm : p->max_features;
-    /* Reference 1 is the first measurement (the caller's choice: the scale
-     * point in the simulator, the strongest corner in the front end);
-     * references 2 and 3 span the widest triangle with it, since the gauge
-     * needs three noncollinear directions (Proposition 4). */
-    int r2 = -1, r3 = -1;
-    double best = -1.0;
-    for (int i = 1; i < nuse; i++) {
-        double dx = m[i].x - m[0].x, dy = m[i].y - m[0].y, d = dx * dx + dy * dy;
-        if (d > best) { best = d; r2 = i; }
-    }
-    best = -1.0;
-    for (int i = 1; i < nuse; i++) {
-        if (i == r2) continue;
-        double a = tri_area(&m[0], &m[r2], &m[i]);
-        if (a > best) { best = a; r3 = i; }
-    }
-    if (r2 < 0 || r3 < 0 || best < 1e-6)
-        return SFM_E_STATE;
-    if (p->estimate_focal) {
-        e->i_kappa = SFM_MOTION_DIM;
-        e->x[e->i_kappa] = p->kappa_init;
-        PIX(e, e->i_kappa, e->i_kappa) = p->p0_kappa;
-        e->q[e->i_kappa] = p->q_kappa;
-        e->n = SFM_MOTION_DIM + 1;
-    }
-    /* P0: T, Omega zero (the world frame is the first camera), V, omega W. */
-    for (int i = 0; i < 3; i++) {
-        const int lit = p->fix_ref_directions == SFM_GAUGE_FIRST_MEASUREMENT;
-        PIX(e, i, i) = lit ? p->p0_T : 0.0;
-        PIX(e, 3 + i, 3 + i) = lit ? p->p0_Omega : 0.0;
-        PIX(e, 6 + i, 6 + i) = p->p0_V;
-        PIX(e, 9 + i, 9 + i) = p->p0_omega;
-        e->q[i] = p->q_T;
-        e->q[3 + i] = p->q_Omega;
-        e->q[6 + i] = p->q_V;
-        e->q[9 + i] = p->q_omega;
-    }
-    /* Output-frame copy of T(0), Omega(0): fully correlated with them. */
-    e->i_clone = e->n;
-    for (int a = 0; a < 6; a++) {
-        e->x[e->i_clone + a] = e->x[a];
-        for (int b = 0; b < 6; b++) {
-            double v = PIX(e, a, b);
-            PIX(e, e->i_clone + a, e->i_clone + b) = v;
-            PIX(e, e->i_clone + a, b) = v;
-            PIX(e, a, e->i_clone + b) = v;
-        }
-    }
-    e->n += 6;
-    int order[SFM_MAX_FEATURES];
-    int no = 0;
-    order[no++] = 0; order[no++] = r2; order[no++] = r3;
-    for (int i = 1; i < nuse; i++)
-        if (i != r2 && i != r3) order[no++] = i;
-    for (int t = 0; t < no; t++) {
-        const sfm_meas_t *mm = &m[order[t]];
-        double v = meas_var(e, mm) / (p->kappa_init * p->kappa_init);
-        double y0[2] = { mm->x / p->kappa_init, mm->y / p->kappa_init };
-        double yv[3] = { v, 0.0, v };
-        const int lit = p->fix_ref_directions == SFM_GAUGE_FIRST_MEASUREMENT;
-        unsigned roles = !lit ? (t == 0 ? SFM_ROLE_DEPTH : 0u)
-                         : t == 0 ? (SFM_ROLE_DIR | SFM_ROLE_DEPTH) : t < 3 ? SFM_ROLE_DIR : 0u;
-        int fix_y0 = (lit && t < 3) || p->subminimal;
-        int fix_rho = t == 0;
-        double rho = t == 0 ? p->ref_depth : rho0 ? rho0[order[t]] : p->rho_init;
-        int k = ekf_add_feature(e, mm->id, y0, yv, rho, p->p0_rho, fix_y0, fix_rho, roles);
-        if (k >= 0 && fix_y0 && p->estimate_focal) {
-            e->f[k].y0_img = 1;
-            e->f[k].y0[0] = mm->x;
-            e->f[k].y0[1] = mm->y;
-        }
-        if (t < 3)
-            e->orig_ref[t] = mm->id;
-    }
-    if (p->estimate_focal) {
-        /* y0 = z0 / kappa: the initial y0 share kappa's uncertainty, so they
-         * are correlated with it and with each other (first-order, Gauss'
-         * formula); without this the first frame would pin kappa. */
-        int ik = e->i_kappa, idx[SFM_STATE_MAX], ni = 0;
-        double g[SFM_STATE_MAX];
-        for (int k = 0; k < e->nf; k++)
-            if (e->f[k].iy >= 0) {
-                for (int c = 0; c < 2; c++) {
-                    idx[ni] = e->f[k].iy + c;
-                    g[ni] = -e->x[e->f[k].iy + c] / p->kappa_init;
-                    ni++;
-                }
-            }
-        for (int a = 0; a < ni; a++) {
-            PIX(e, idx[a], ik) = PIX(e, ik, idx[a]) = g[a] * p->p0_kappa;
-            for (int b = 0; b < ni; b++)
-                PIX(e, idx[a], idx[b]) += g[a] * g[b] * p->p0_kappa;
-        }
-    }
-    e->st.initialized = 1;
-    e->st.last_reset_frame = (int)e->st.frames;
-    return SFM_OK;
 }
 
 /* ---- outputs ------------------------------------------------------------ */
@@ -937,10 +856,21 @@ static int state_healthy(sfm_ekf_t *e)
                 e->W[(long)a * k + b] = PIX(e, idx[a], idx[b]);
         for (int a = 0; a < k; a++)
             for (int b = 0; b < a; b++)
-                if (e->W[(long)a * k + b] != e->W[(long)b * k + a])
+                if (e->W[(long)a * k + b] != e->W[(long)b * k + a]) {
+#ifdef SFM_DEBUG_START
+                    fprintf(stderr, "UNHEALTHY f%d asym %d %d (n %d nf %d)\n", (int)e->st.frames, idx[a], idx[b], e->n, e->nf);
+#endif
                     return 0;
-        if (sfm_chol(e->W, k, k) != SFM_OK)
+                }
+        if (sfm_chol(e->W, k, k) != SFM_OK) {
+#ifdef SFM_DEBUG_START
+            double mind = 1e300; int mi = -1;
+            for (int a = 0; a < k; a++) if (PIX(e, idx[a], idx[a]) < mind) { mind = PIX(e, idx[a], idx[a]); mi = idx[a]; }
+            fprintf(stderr, "UNHEALTHY f%d chol (k %d n %d nf %d) min diag %.3g at %d\n", (int)e->st.frames, k, e->n, e->nf, mind, mi);
+            for (int q = 0; q < e->nf; q++) if (e->f[q].iy == mi || e->f[q].iy + 1 == mi || e->f[q].il == mi) fprintf(stderr, "   feature %d id %u roles %u iy %d il %d age %d\n", q, e->f[q].id, e->f[q].roles, e->f[q].iy, e->f[q].il, e->f[q].age);
+#endif
             return 0;
+        }
     }
     return 1;
 }
@@ -961,15 +891,11 @@ static void update_quality(sfm_ekf_t *e)
     if (s->quality > 100) s->quality = 100;
 }
 
+/* A divergence: the filter is emptied and start.c restarts it, anchored at
+ * the last healthy frame so that the output stays in the same frame and
+ * scale; the pose is held (quality 0) until then. */
 static void ekf_reset(sfm_ekf_t *e)
 {
-    /* Re-initialize, keeping the output frame continuous: the new filter's
-     * world is the camera at the last good pose. Scale restarts from the
-     * reference depth (a monocular filter cannot carry it over a
-     * divergence); the reset counter tells the consumer. */
-    memcpy(e->R_o, e->last_Rwc, sizeof e->R_o);
-    memcpy(e->p_o, e->last_pwc, sizeof e->p_o);
-    e->s_o = 1.0;
     ekf_clear_filter(e);
     e->st.resets++;
 }
@@ -978,13 +904,24 @@ static void ekf_reset(sfm_ekf_t *e)
 
 static double ekf_now(const sfm_ekf_t *e)
 {
-    return e->timing && e->clock && !e->replaying ? e->clock(e->clock_ctx) : 0.0;
+    return e->timing && e->clock ? e->clock(e->clock_ctx) : 0.0;
 }
 
 static void ekf_mark(sfm_ekf_t *e, sfm_stage_t s, double t0)
 {
-    if (e->timing && e->clock && !e->replaying)
+    if (e->timing && e->clock)
         sfm_histo_add(&e->timing->h[s], e->clock(e->clock_ctx) - t0);
+}
+
+static void ekf_fix_directions(sfm_ekf_t *e);
+
+static void frame_stats(sfm_ekf_t *e)
+{
+    int ns = 0;
+    for (int i = 0; i < SFM_MAX_SUBFILTERS; i++) ns += e->sub[i].state != 0;
+    e->st.n_subfilters = ns;
+    e->st.n_features = e->nf;
+    update_quality(e);
 }
 
 /* One frame of the filter, after the input has been validated. */
@@ -995,12 +932,15 @@ static void ekf_frame(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
         e->meas_used[i] = 0;
 
     if (!e->st.initialized) {
-        if (nm >= e->p.min_init_features)
-            (void)ekf_start(e, m, nm, NULL);
-        e->st.n_features = e->nf;
+        ekf_start_step(e, m, nm);                          /* start.c */
         e->st.n_measured = e->nf;
-        update_quality(e);
-        sfm_ekf_pose(e, e->last_Rwc, e->last_pwc);
+        e->st.nis = 0.0;
+        e->st.innov_white = 0.0;
+        if (e->st.initialized) {
+            sfm_ekf_pose(e, e->last_Rwc, e->last_pwc);
+            ekf_start_note_frame(e, m, nm, e->last_Rwc, e->last_pwc);
+        }
+        frame_stats(e);
         return;
     }
 
@@ -1041,10 +981,10 @@ static void ekf_frame(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
         sfm_so3_log(R, e->x + 3);
     }
 
+    int age = (int)e->st.frames - e->st.last_reset_frame;
     if (!diverged) {
-        int age = (int)e->st.frames - e->st.last_reset_frame;
         t0 = ekf_now(e);
-        ekf_subfilters_step(e, m, nm, age > e->p.transient_frames);   /* (12)-(13), (4) */
+        ekf_subfilters_step(e, m, nm, 1);                   /* (12)-(13), (4) */
         ekf_mark(e, SFM_STAGE_SUBFILTERS, t0);
         e->nis_hist[e->nis_count % SFM_NIS_WINDOW] = e->st.nis;
         e->nis_count++;
@@ -1061,108 +1001,27 @@ static void ekf_frame(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
             diverged = SFM_RESET_INNOVATION;
     }
     if (diverged) {
+#ifdef SFM_DEBUG_START
+        fprintf(stderr, "RESET f%d reason %d nf %d nmeas %d nis_mean %.2f\n", (int)e->st.frames, diverged, e->nf, e->st.n_measured, e->st.nis_mean);
+#endif
         ekf_reset(e);
         e->st.reset_reason = diverged;
-        if (nm >= e->p.min_init_features)
-            (void)ekf_start(e, m, nm, NULL);
+        ekf_start_after_reset(e);                           /* start.c */
+        ekf_start_step(e, m, nm);
+        if (e->st.initialized) {
+            sfm_ekf_pose(e, e->last_Rwc, e->last_pwc);
+            ekf_start_note_frame(e, m, nm, e->last_Rwc, e->last_pwc);
+        }
     } else {
+        /* Deferred gauge: the transient over, freeze three directions. */
+        if (e->p.fix_ref_directions == SFM_GAUGE_DEFERRED && !e->dirs_fixed && age > e->p.transient_frames)
+            ekf_fix_directions(e);
+        if (e->dirs_fixed || e->p.fix_ref_directions != SFM_GAUGE_DEFERRED)
+            (void)ekf_anchor_maybe(e);                      /* anchor.c */
         sfm_ekf_pose(e, e->last_Rwc, e->last_pwc);
+        ekf_start_note_frame(e, m, nm, e->last_Rwc, e->last_pwc);
     }
-    int ns = 0;
-    for (int i = 0; i < SFM_MAX_SUBFILTERS; i++) ns += e->sub[i].state != 0;
-    e->st.n_subfilters = ns;
-    e->st.n_features = e->nf;
-    update_quality(e);
-}
-
-/* Total NIS since the start, for comparing two hypotheses on the same frames. */
-static double ekf_replay(sfm_ekf_t *e, const double *rho0)
-{
-    double total = 0.0;
-    e->replaying = 1;
-    e->st.frames = (uint64_t)e->buf_frame0;
-    ekf_clear_filter(e);
-    e->st.frames++;
-    if (ekf_start(e, e->buf_m[0], e->buf_n[0], rho0) != SFM_OK) {
-        e->replaying = 0;
-        return INFINITY;
-    }
-    for (int k = 1; k < e->buf_count; k++) {
-        uint32_t resets = e->st.resets;
-        ekf_frame(e, e->buf_m[k], e->buf_n[k]);
-        if (e->st.resets != resets) {
-            e->replaying = 0;
-            return INFINITY;
-        }
-        total += e->st.nis * 2.0 * e->st.n_measured;
-    }
-    e->replaying = 0;
-    return total;
-}
-
-/* Two-fold ambiguity check at the end of the transient. With a narrow field
- * of view, perspective is weak and the mirror image of the structure in
- * depth, seen rotating the other way, explains the first frames almost as
- * well (the Necker reversal; the paper's "local minima" of 4.1 and [6],
- * [25]). The linearized filter cannot move from one branch to the other, so
- * both are run on the buffered transient and the one with the smaller
- * total normalized innovation is kept. Deterministic: the losing branch is
- * simply replayed again if it was the first one. */
-static void ekf_necker_check(sfm_ekf_t *e)
-{
-    /* Hypotheses on the relief of the structure about the reference depth:
-     * mirrored (Necker), flattened and deepened, mirrored and flattened.
-     * Under weak perspective the first frames fix only the product of the
-     * relief and the rotation (the bas-relief ambiguity), so all of these
-     * explain them almost equally; the later frames of the window do not. */
-    static const double relief[] = { -1.0, 0.5, 2.0, -0.5 };
-    const int nh = (int)(sizeof relief / sizeof relief[0]);
-    double rho_a[SFM_MAX_FEATURES], rho_h[SFM_MAX_FEATURES];
-    const double pivot = e->p.ref_depth;
-    const sfm_meas_t *m0 = e->buf_m[0];
-    const int n0 = e->buf_n[0] < SFM_MAX_FEATURES ? e->buf_n[0] : SFM_MAX_FEATURES;
-    if (e->nf == 0)
-        return;
-    for (int i = 0; i < n0; i++) {
-        int k = sfm_ekf_find(e, m0[i].id);
-        rho_a[i] = e->p.rho_init;
-        if (k >= 0) {
-            double y0[2];
-            sfm_ekf_feature_y0rho(e, k, y0, &rho_a[i]);
-        }
-    }
-    double best = e->buf_nis;
-    int best_h = -1;
-    sfm_ekf_stats_t keep = e->st;
-    for (int h = 0; h < nh; h++) {
-        for (int i = 0; i < n0; i++) {
-            double r = pivot + relief[h] * (rho_a[i] - pivot);
-            rho_h[i] = r > 0.2 * pivot ? r : 0.2 * pivot;
-        }
-        double nis = ekf_replay(e, rho_h);
-        if (nis < best) { best = nis; best_h = h; }
-    }
-    /* leave the filter in the winning hypothesis (replays are deterministic) */
-    if (best_h < 0) {
-        (void)ekf_replay(e, NULL);
-    } else {
-        for (int i = 0; i < n0; i++) {
-            double r = pivot + relief[best_h] * (rho_a[i] - pivot);
-            rho_h[i] = r > 0.2 * pivot ? r : 0.2 * pivot;
-        }
-        (void)ekf_replay(e, rho_h);
-        keep.necker_flips++;
-    }
-    /* keep the counters of the whole run, take the filter's current figures */
-    keep.nis = e->st.nis;
-    keep.nis_mean = e->st.nis_mean;
-    keep.n_features = e->st.n_features;
-    keep.n_subfilters = e->st.n_subfilters;
-    keep.n_measured = e->st.n_measured;
-    keep.quality = e->st.quality;
-    keep.initialized = e->st.initialized;
-    keep.last_reset_frame = e->st.last_reset_frame;
-    e->st = keep;
+    frame_stats(e);
 }
 
 /* Deferred gauge: freeze the directions of three references at their
@@ -1219,36 +1078,8 @@ sfm_status_t sfm_ekf_process(sfm_ekf_t *e, double t_s, const sfm_meas_t *m, int 
         if (!isfinite(m[i].x) || !isfinite(m[i].y) || !isfinite(m[i].var))
             return SFM_E_ARG;
     e->t_last = t_s;
-    int was_init = e->st.initialized;
-    uint32_t resets = e->st.resets;
     double t_filter = ekf_now(e);
     ekf_frame(e, m, nm);
-    if (!e->p.necker_check) {
-        if (e->p.fix_ref_directions == SFM_GAUGE_DEFERRED && e->st.initialized && !e->dirs_fixed &&
-            (int)e->st.frames - e->st.last_reset_frame > e->p.transient_frames)
-            ekf_fix_directions(e);
-        ekf_mark(e, SFM_STAGE_FILTER, t_filter);
-        return SFM_OK;
-    }
-    /* Buffer the transient's measurements for the ambiguity check. */
-    if (e->st.initialized && (!was_init || e->st.resets != resets)) {
-        e->buf_count = 0;
-        e->buf_nis = 0.0;
-        e->buf_frame0 = (int)e->st.frames - 1;
-    }
-    if (e->st.initialized && e->buf_count >= 0 && e->buf_count < SFM_INIT_FRAMES) {
-        memcpy(e->buf_m[e->buf_count], m, (size_t)nm * sizeof *m);
-        e->buf_n[e->buf_count] = nm;
-        if (e->buf_count > 0)
-            e->buf_nis += e->st.nis * 2.0 * e->st.n_measured;
-        e->buf_count++;
-        if (e->buf_count == e->p.necker_frames + 1) {
-            ekf_necker_check(e);
-            e->buf_count = -1;          /* done until the next start */
-            if (e->p.fix_ref_directions == SFM_GAUGE_DEFERRED)
-                ekf_fix_directions(e);
-        }
-    }
     ekf_mark(e, SFM_STAGE_FILTER, t_filter);
     return SFM_OK;
 }

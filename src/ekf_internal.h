@@ -4,10 +4,21 @@
 
 #include "sfm_ekf.h"
 
-/* Append a feature; y0var is the 2x2 covariance upper triangle (xx, xy, yy).
+/* Empty filter: motion block only, nothing initialized. */
+void ekf_clear_filter(sfm_ekf_t *e);
+/* Append a feature; y0var is the 2x2 covariance upper triangle (xx, xy, yy),
+ * lambda its inverse depth (world) with variance lamvar.
  * Returns its index or -1 when the filter is full. */
 int ekf_add_feature(sfm_ekf_t *e, uint32_t id, const double y0[2], const double y0var[3],
-                    double rho, double rhovar, int fix_y0, int fix_rho, unsigned roles);
+                    double lambda, double lamvar, int fix_y0, int fix_lambda, unsigned roles);
+/* start.c: one frame while not initialized (may start the filter); what a
+ * healthy frame leaves for a later restart; the restart after a divergence. */
+void ekf_start_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm);
+void ekf_start_note_frame(sfm_ekf_t *e, const sfm_meas_t *m, int nm, const double Rwc[9], const double pwc[3]);
+void ekf_start_after_reset(sfm_ekf_t *e);
+/* anchor.c: move the world to the current camera when the chart degenerates. */
+int ekf_anchor_maybe(sfm_ekf_t *e);
+void ekf_reanchor(sfm_ekf_t *e);
 /* Give roles back from stand-in j: its frozen states are released with the
  * variances they had when frozen (correlations are lost: conservative). */
 void ekf_release_reference(sfm_ekf_t *e, int j, unsigned roles);

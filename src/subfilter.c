@@ -1,10 +1,13 @@
 /* subfilter.c - new features (paper 3.1 and 3.3): one three-state filter per
- * feature on model (3), started from a two-view triangulation with the
- * current motion estimate, run with (13) and a Riccati update like (9), and
- * inserted into the main filter through (4) after probation.
+ * feature on model (3), run with (13) and a Riccati update like (9), and
+ * inserted into the main filter through (4) once the main filter's
+ * measurement is linear over the new state's uncertainty.
  *
- * Subfilter state s = [y_tau (2), rho_tau]: the point in the camera frame at
- * its first sighting tau is X_tau = rho_tau [y_tau; 1] (reference units). */
+ * Subfilter state s = [y_tau (2), lambda_tau]: the point in the camera frame
+ * at its first sighting tau is X_tau = [y_tau; 1] / lambda_tau (inverse depth,
+ * 1 / reference units). In inverse depth the subfilter needs no triangulation
+ * to start (3.1 suggests one): it starts from the paper's prior on the depth
+ * (12), and a point without parallax keeps a wide but finite state. */
 #include <math.h>
 #include <string.h>
 
@@ -20,122 +23,55 @@ static double kappa_of(const sfm_ekf_t *e)
     return e->i_kappa >= 0 ? e->x[e->i_kappa] : 1.0;
 }
 
-/* Camera-t coordinates of a subfilter point: model (3),
- * X_t = R(t) R_tau^T (rho y_tau - T_tau) + T(t). Also returns the world
- * point Xw = R_tau^T (rho y_tau - T_tau), which is (4). */
-static void sub_point(const sfm_ekf_t *e, const sfm_subfilter_t *s, const double st[3],
-                      double Xt[3], double Xw[3])
+/* World point of a subfilter, scaled by lambda_tau: u = R_tau^T ([y;1] -
+ * lambda_tau T_tau) (so X_w = u / lambda_tau, (4)), and the camera-t point
+ * scaled the same way, X_t = R(t) u + lambda_tau T(t) (model (3)). */
+static void sub_point(const sfm_ekf_t *e, const sfm_subfilter_t *s, const double st[3], double Xt[3],
+                      double u[3])
 {
-    double Y[3] = { st[2] * st[0], st[2] * st[1], st[2] };
-    double d[3] = { Y[0] - s->T_tau[0], Y[1] - s->T_tau[1], Y[2] - s->T_tau[2] };
+    double d[3] = { st[0] - st[2] * s->T_tau[0], st[1] - st[2] * s->T_tau[1], 1.0 - st[2] * s->T_tau[2] };
     double R[9];
-    sfm_mat3_tvec(s->R_tau, d, Xw);
+    sfm_mat3_tvec(s->R_tau, d, u);
     sfm_so3_exp(e->x + 3, R);
-    sfm_mat3_vec(R, Xw, Xt);
-    for (int i = 0; i < 3; i++) Xt[i] += e->x[i];
+    sfm_mat3_vec(R, u, Xt);
+    for (int i = 0; i < 3; i++) Xt[i] += st[2] * e->x[i];
 }
 
-/* Two-view depth of the first sighting: with X_t = R_rel rho y_tau + T_rel,
- * y_t x X_t = 0 gives rho (y_t x R_rel y_tau) = -(y_t x T_rel). */
-static int triangulate(const sfm_ekf_t *e, const sfm_subfilter_t *s, const double z[2],
-                       double *rho, double *parallax)
+/* Median depth of the main filter's features in the current camera, the
+ * scale of a new point's prior. */
+static double median_depth(const sfm_ekf_t *e)
 {
-    double R[9], Rrel[9], Trel[3], kap = kappa_of(e);
-    sfm_so3_exp(e->x + 3, R);
-    sfm_mat3_mul_nt(R, s->R_tau, Rrel);
-    sfm_mat3_vec(Rrel, s->T_tau, Trel);
-    for (int i = 0; i < 3; i++) Trel[i] = e->x[i] - Trel[i];
-    double yt[3] = { z[0] / kap, z[1] / kap, 1.0 };
-    double yt0[3] = { s->s[0], s->s[1], 1.0 }, ry[3], a[3], b[3];
-    sfm_mat3_vec(Rrel, yt0, ry);
-    sfm_vec3_cross(yt, ry, a);
-    sfm_vec3_cross(yt, Trel, b);
-    double aa = sfm_vec3_dot(a, a);
-    *parallax = sfm_vec3_norm(a) / (sfm_vec3_norm(yt) * sfm_vec3_norm(ry));
-    if (!(aa > 0.0))
-        return 0;
-    *rho = -sfm_vec3_dot(a, b) / aa;
-    return isfinite(*rho) && *rho > 0.0;
-}
-
-static double median_rho_var(const sfm_ekf_t *e, double *median_depth)
-{
-    double v[SFM_MAX_FEATURES], d[SFM_MAX_FEATURES];
+    double d[SFM_MAX_FEATURES], R[9];
     int n = 0;
+    sfm_so3_exp(e->x + 3, R);
     for (int k = 0; k < e->nf; k++) {
-        const sfm_feature_t *f = &e->f[k];
-        double y0[2], rho, Y[3], R[9], X[3];
-        sfm_ekf_feature_y0rho(e, k, y0, &rho);
-        Y[0] = rho * y0[0]; Y[1] = rho * y0[1]; Y[2] = rho;
-        sfm_so3_exp(e->x + 3, R);
-        sfm_mat3_vec(R, Y, X);
-        d[n] = X[2] + e->x[2];
-        v[n] = (f->ir >= 0 && e->q[f->ir] > 0.0) ? PIX(e, f->ir, f->ir) : -1.0;
-        n++;
+        double y0[2], lam;
+        sfm_ekf_feature_y0lambda(e, k, y0, &lam);
+        if (!(lam > 0.0)) continue;
+        double z = (R[6] * y0[0] + R[7] * y0[1] + R[8]) / lam + e->x[2];
+        if (z > 0.0) d[n++] = z;
     }
-    /* insertion sort: n <= SFM_MAX_FEATURES */
-    for (int i = 1; i < n; i++)
-        for (int j = i; j > 0 && v[j] < v[j - 1]; j--) {
-            double t = v[j]; v[j] = v[j - 1]; v[j - 1] = t;
-        }
     for (int i = 1; i < n; i++)
         for (int j = i; j > 0 && d[j] < d[j - 1]; j--) {
             double t = d[j]; d[j] = d[j - 1]; d[j - 1] = t;
         }
-    *median_depth = n ? d[n / 2] : e->p.rho_init;
-    int first = 0;
-    while (first < n && v[first] < 0.0) first++;
-    if (first == n)
-        return e->p.p0_rho;
-    return v[first + (n - first) / 2];
+    return n ? d[n / 2] : e->p.rho_init;
 }
 
-/* Initial covariance of rho_tau from the linearization of the triangulation
- * in the measurement and in the current translation and rotation (paper
- * 3.1: "compute the covariance of the initialization error from the
- * covariance of the current estimates of motion"). Central differences. */
-static double triangulation_var(sfm_ekf_t *e, sfm_subfilter_t *s, const double z[2], double rv)
-{
-    double var = 0.0, r0, par;
-    const double h = 1e-6;
-    double zz[2];
-    for (int i = 0; i < 2; i++) {
-        double rp, rm;
-        zz[0] = z[0]; zz[1] = z[1];
-        zz[i] = z[i] + h;
-        if (!triangulate(e, s, zz, &rp, &par)) return INFINITY;
-        zz[i] = z[i] - h;
-        if (!triangulate(e, s, zz, &rm, &par)) return INFINITY;
-        double d = (rp - rm) / (2 * h);
-        var += 2.0 * d * d * rv;     /* noise at t and at tau, roughly equal */
-    }
-    double g[6];
-    for (int i = 0; i < 6; i++) {
-        double keep = e->x[i], rp, rm;
-        e->x[i] = keep + h;
-        int ok = triangulate(e, s, z, &rp, &par);
-        e->x[i] = keep - h;
-        ok = ok && triangulate(e, s, z, &rm, &par);
-        e->x[i] = keep;
-        if (!ok) return INFINITY;
-        g[i] = (rp - rm) / (2 * h);
-    }
-    for (int i = 0; i < 6; i++)
-        for (int j = 0; j < 6; j++)
-            var += g[i] * (PIX(e, i, j) + s->Pm_tau[i * 6 + j]) * g[j];
-    (void)r0;
-    return var;
-}
-
-static void sub_start(sfm_ekf_t *e, sfm_subfilter_t *s, const sfm_meas_t *mm)
+/* (12): y_tau = the measurement, lambda_tau from the paper's prior M. */
+static void sub_start(sfm_ekf_t *e, sfm_subfilter_t *s, const sfm_meas_t *mm, double lam0)
 {
     double kap = kappa_of(e);
     memset(s, 0, sizeof *s);
     s->id = mm->id;
-    s->state = 1;
+    s->state = 2;
     s->meas = -1;
     s->s[0] = mm->x / kap;
     s->s[1] = mm->y / kap;
+    s->s[2] = lam0;
+    double rv = mm->var > 0.0 ? mm->var : e->p.meas_var;
+    s->P[0] = s->P[4] = e->p.subminimal ? 0.0 : rv / (kap * kap);
+    s->P[8] = e->p.p0_rho * lam0 * lam0;
     s->kappa_tau = kap;
     double R[9];
     sfm_so3_exp(e->x + 3, R);
@@ -152,24 +88,23 @@ static int sub_update(sfm_ekf_t *e, sfm_subfilter_t *s, const sfm_meas_t *mm, do
     const int ny = e->p.subminimal ? 0 : 2;   /* subminimal: y_tau fixed */
     s->P[0] += e->p.q_y0 * (ny > 0);
     s->P[4] += e->p.q_y0 * (ny > 0);
-    s->P[8] += e->p.q_rho;
-    double Xt[3], Xw[3];
-    sub_point(e, s, s->s, Xt, Xw);
+    s->P[8] += e->p.q_rho * s->s[2] * s->s[2];
+    double Xt[3], u[3];
+    sub_point(e, s, s->s, Xt, u);
     if (!(Xt[2] > 1e-6))
         return 0;
     double kap = kappa_of(e), iz = 1.0 / Xt[2];
     double h[2] = { kap * Xt[0] * iz, kap * Xt[1] * iz };
     double D[6] = { kap * iz, 0, -kap * iz * Xt[0] * iz, 0, kap * iz, -kap * iz * Xt[1] * iz };
-    /* dX_t/ds: M = R(t) R_tau^T; dX/dy = rho M[:,0:2], dX/drho = M [y;1] */
-    double R[9], M[9];
+    /* dX_t/ds with M = R(t) R_tau^T: dX/dy = M[:, 0:2], dX/dlambda = T(t) - M T_tau */
+    double R[9], M[9], MT[3], dX[3][3];
     sfm_so3_exp(e->x + 3, R);
     sfm_mat3_mul_nt(R, s->R_tau, M);
-    double u[3] = { s->s[0], s->s[1], 1.0 }, Mu[3], dX[3][3];
-    sfm_mat3_vec(M, u, Mu);
+    sfm_mat3_vec(M, s->T_tau, MT);
     for (int i = 0; i < 3; i++) {
-        dX[i][0] = s->s[2] * M[i * 3];
-        dX[i][1] = s->s[2] * M[i * 3 + 1];
-        dX[i][2] = Mu[i];
+        dX[i][0] = M[i * 3];
+        dX[i][1] = M[i * 3 + 1];
+        dX[i][2] = e->x[i] - MT[i];
     }
     double H[2][3];
     for (int r = 0; r < 2; r++)
@@ -178,15 +113,16 @@ static int sub_update(sfm_ekf_t *e, sfm_subfilter_t *s, const sfm_meas_t *mm, do
                 D[r * 3] * dX[0][c] + D[r * 3 + 1] * dX[1][c] + D[r * 3 + 2] * dX[2][c] : 0.0;
     /* The subfilter treats the main filter's motion as known (model (3));
      * its uncertainty is added to the measurement noise so that the
-     * subfilter's variance is honest when compared with the main filter's. */
-    double Jm[2][6], Hh[9], Jl[9], A[9], RX[3];
-    sfm_mat3_vec(R, Xw, RX);
-    sfm_so3_hat(RX, Hh);
+     * subfilter's variance is honest. dX/dT = lambda I, dX/dOmega =
+     * -(R u)^ J_l(Omega). */
+    double Jm[2][6], Hh[9], Jl[9], A[9], RU[3];
+    sfm_mat3_vec(R, u, RU);
+    sfm_so3_hat(RU, Hh);
     sfm_so3_jl(e->x + 3, Jl);
     sfm_mat3_mul(Hh, Jl, A);
     for (int r = 0; r < 2; r++)
         for (int c = 0; c < 3; c++) {
-            Jm[r][c] = D[r * 3 + c];
+            Jm[r][c] = s->s[2] * D[r * 3 + c];
             Jm[r][3 + c] = -(D[r * 3] * A[c] + D[r * 3 + 1] * A[3 + c] + D[r * 3 + 2] * A[6 + c]);
         }
     double S[4] = { rv, 0, 0, rv };
@@ -209,7 +145,7 @@ static int sub_update(sfm_ekf_t *e, sfm_subfilter_t *s, const sfm_meas_t *mm, do
     double d2 = rr[0] * (Si[0] * rr[0] + Si[1] * rr[1]) + rr[1] * (Si[2] * rr[0] + Si[3] * rr[1]);
     if (e->p.gate_chi2 > 0.0 && !(d2 <= e->p.gate_chi2))
         return 0;
-    /* L = P H^T S^-1 (3x2), Joseph form as in (9). */
+    /* L = P H^T S^-1 (3x2), Joseph form as in (9) */
     double PH[3][2], L[3][2];
     for (int a = 0; a < 3; a++)
         for (int r = 0; r < 2; r++)
@@ -225,96 +161,147 @@ static int sub_update(sfm_ekf_t *e, sfm_subfilter_t *s, const sfm_meas_t *mm, do
             G[a * 3 + b] = (a == b) - (L[a][0] * H[0][b] + L[a][1] * H[1][b]);
     sfm_mat3_mul(G, s->P, GP);
     sfm_mat3_mul_nt(GP, G, Pn);
-    double Rn = S[0] - 0.0;
-    (void)Rn;
+    /* the noise the gain saw includes the motion's: S - H P H^T */
+    double Rn[4] = { S[0], S[1], S[2], S[3] };
+    for (int r = 0; r < 2; r++)
+        for (int q = 0; q < 2; q++)
+            for (int a = 0; a < 3; a++)
+                for (int b = 0; b < 3; b++)
+                    Rn[r * 2 + q] -= H[r][a] * s->P[a * 3 + b] * H[q][b];
     for (int a = 0; a < 3; a++)
         for (int b = 0; b < 3; b++)
-            Pn[a * 3 + b] += rv * (L[a][0] * L[b][0] + L[a][1] * L[b][1]);
+            for (int r = 0; r < 2; r++)
+                for (int q = 0; q < 2; q++)
+                    Pn[a * 3 + b] += L[a][r] * Rn[r * 2 + q] * L[b][q];
     for (int a = 0; a < 3; a++)
         for (int b = a; b < 3; b++) {
             double v = 0.5 * (Pn[a * 3 + b] + Pn[b * 3 + a]);
             s->P[a * 3 + b] = s->P[b * 3 + a] = v;
         }
     s->updates++;
-    return isfinite(s->s[2]) && s->s[2] > 0.0 && s->P[8] > 0.0;
+    return isfinite(s->s[2]) && s->P[8] > 0.0;
 }
 
-/* (4): X = exp(Omega(tau|tau))^-1 [y_tau rho_tau - T(tau|tau)], with its
- * covariance from the linearization of (4) in y_tau, rho_tau, Omega(tau|tau)
- * and T(tau|tau) (Gauss' formula, paper 3.1). */
-static int sub_insert(sfm_ekf_t *e, sfm_subfilter_t *s)
+/* (4) in inverse depth: the world direction and inverse depth of a
+ * subfilter, y0 = u_xy / u_z, lambda = lambda_tau / u_z with u from
+ * sub_point, and their covariance C (3x3) by Gauss' formula from the
+ * subfilter's P and the covariance of the pose at tau (paper 3.1). Returns
+ * 0 when the point is not in front of the world (anchor) camera. */
+static int sub_world(const sfm_ekf_t *e, const sfm_subfilter_t *s, double y0[2], double *lam, double C[9])
 {
-    double Xt[3], Xw[3];
-    sub_point(e, s, s->s, Xt, Xw);
-    if (!(Xw[2] > 1e-6))
-        return 0;    /* behind the first camera: not representable as y0 rho */
-    double Y[3] = { s->s[2] * s->s[0], s->s[2] * s->s[1], s->s[2] };
-    double d[3] = { Y[0] - s->T_tau[0], Y[1] - s->T_tau[1], Y[2] - s->T_tau[2] };
-    /* dXw/ds, dXw/dT_tau = -R_tau^T, dXw/dOmega_tau = R_tau^T d^ J_l(Omega_tau) */
-    double J[3][9];
-    double Om[3], Jl[9], dh[9], A[9], RtA[9];
+    double Xt[3], u[3];
+    sub_point(e, s, s->s, Xt, u);
+    if (!(u[2] > 1e-6))
+        return 0;
+    const double l = s->s[2], iz = 1.0 / u[2];
+    y0[0] = u[0] * iz;
+    y0[1] = u[1] * iz;
+    *lam = l * iz;
+    /* du/d[y (2), lambda_tau, T_tau (3), Omega_tau (3)] */
+    double J[3][9], Om[3], Jl[9], vh[9], A[9], RtA[9];
+    double v[3] = { s->s[0] - l * s->T_tau[0], s->s[1] - l * s->T_tau[1], 1.0 - l * s->T_tau[2] };
+    const double *Rt = s->R_tau;
     sfm_so3_log(s->R_tau, Om);
     sfm_so3_jl(Om, Jl);
-    sfm_so3_hat(d, dh);
-    sfm_mat3_mul(dh, Jl, A);
-    sfm_mat3_mul_tn(s->R_tau, A, RtA);
-    const double *Rt = s->R_tau;
+    sfm_so3_hat(v, vh);
+    sfm_mat3_mul(vh, Jl, A);
+    sfm_mat3_mul_tn(s->R_tau, A, RtA);     /* du/dOmega_tau = R_tau^T v^ J_l */
     for (int i = 0; i < 3; i++) {
-        double u[3] = { s->s[0], s->s[1], 1.0 };
-        J[i][0] = s->s[2] * Rt[0 * 3 + i];
-        J[i][1] = s->s[2] * Rt[1 * 3 + i];
-        J[i][2] = Rt[0 * 3 + i] * u[0] + Rt[1 * 3 + i] * u[1] + Rt[2 * 3 + i] * u[2];
+        J[i][0] = Rt[0 * 3 + i];
+        J[i][1] = Rt[1 * 3 + i];
+        J[i][2] = -(Rt[0 * 3 + i] * s->T_tau[0] + Rt[1 * 3 + i] * s->T_tau[1] + Rt[2 * 3 + i] * s->T_tau[2]);
         for (int j = 0; j < 3; j++) {
-            J[i][3 + j] = -Rt[j * 3 + i];      /* T_tau */
-            J[i][6 + j] = RtA[i * 3 + j];      /* Omega_tau */
+            J[i][3 + j] = -l * Rt[j * 3 + i];
+            J[i][6 + j] = RtA[i * 3 + j];
         }
     }
-    /* joint covariance of [s; T_tau; Omega_tau]: block diagonal */
-    double C[9][9];
-    memset(C, 0, sizeof C);
+    /* (y0, lambda) = g(u, lambda_tau) */
+    double B[3][9];
+    for (int c = 0; c < 9; c++) {
+        B[0][c] = iz * J[0][c] - u[0] * iz * iz * J[2][c];
+        B[1][c] = iz * J[1][c] - u[1] * iz * iz * J[2][c];
+        B[2][c] = -l * iz * iz * J[2][c] + (c == 2 ? iz : 0.0);
+    }
+    double Cs[9][9];
+    memset(Cs, 0, sizeof Cs);
     for (int a = 0; a < 3; a++)
         for (int b = 0; b < 3; b++)
-            C[a][b] = s->P[a * 3 + b];
+            Cs[a][b] = s->P[a * 3 + b];
     for (int a = 0; a < 6; a++)
         for (int b = 0; b < 6; b++)
-            C[3 + a][3 + b] = s->Pm_tau[a * 6 + b];
-    double CX[3][3];
+            Cs[3 + a][3 + b] = s->Pm_tau[a * 6 + b];
     for (int i = 0; i < 3; i++)
         for (int j = 0; j < 3; j++) {
-            double v = 0.0;
-            for (int a = 0; a < 9; a++)
-                for (int b = 0; b < 9; b++)
-                    v += J[i][a] * C[a][b] * J[j][b];
-            CX[i][j] = v;
+            double acc = 0.0;
+            for (int a = 0; a < 9; a++) {
+                if (B[i][a] == 0.0) continue;
+                double r = 0.0;
+                for (int b = 0; b < 9; b++) r += Cs[a][b] * B[j][b];
+                acc += B[i][a] * r;
+            }
+            C[i * 3 + j] = acc;
         }
-    /* to (y0, rho): y0 = X[0:2] / X3, rho = X3 */
-    double iz = 1.0 / Xw[2];
-    double B[3][3] = { { iz, 0, -Xw[0] * iz * iz }, { 0, iz, -Xw[1] * iz * iz }, { 0, 0, 1 } };
-    double Cy[3][3];
     for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++) {
-            double v = 0.0;
-            for (int a = 0; a < 3; a++)
-                for (int b = 0; b < 3; b++)
-                    v += B[i][a] * CX[a][b] * B[j][b];
-            Cy[i][j] = v;
-        }
-    double y0[2] = { Xw[0] * iz, Xw[1] * iz };
-    double yv[3] = { Cy[0][0], Cy[0][1], Cy[1][1] };
+        for (int j = i + 1; j < 3; j++) C[i * 3 + j] = C[j * 3 + i] = 0.5 * (C[i * 3 + j] + C[j * 3 + i]);
+    return isfinite(*lam);
+}
+
+/* The main filter's measurement of a point (y0, lambda) at the current
+ * camera, h = kappa pi(R [y0; 1] + lambda T). */
+static int main_h(const sfm_ekf_t *e, const double R[9], const double x[3], double h[2])
+{
+    double Y[3] = { x[0], x[1], 1.0 }, X[3];
+    sfm_mat3_vec(R, Y, X);
+    for (int i = 0; i < 3; i++) X[i] += x[2] * e->x[i];
+    if (!(X[2] > 1e-6)) return 0;
+    double kap = kappa_of(e);
+    h[0] = kap * X[0] / X[2];
+    h[1] = kap * X[1] / X[2];
+    return 1;
+}
+
+/* The insertion rule: the largest second-order term of h along the
+ * principal axes of C at +-2 sigma, (h(x + d) + h(x - d) - 2 h(x)) / 2,
+ * in measurement standard deviations. The linearization (11) is the
+ * filter's one approximation; below 1 its error is below the noise. */
+static double nonlinearity(const sfm_ekf_t *e, const double y0[2], double lam, const double C[9], double rv)
+{
+    double A[9], w[3], V[9], R[9], x0[3] = { y0[0], y0[1], lam }, h0[2];
+    memcpy(A, C, sizeof A);
+    if (sfm_sym_eig(A, 3, 3, w, V) != SFM_OK) return INFINITY;
+    sfm_so3_exp(e->x + 3, R);
+    if (!main_h(e, R, x0, h0)) return INFINITY;
+    double worst = 0.0;
+    for (int j = 0; j < 3; j++) {
+        double sd = w[j] > 0.0 ? 2.0 * sqrt(w[j]) : 0.0, xp[3], xm[3], hp[2], hm[2];
+        for (int i = 0; i < 3; i++) { xp[i] = x0[i] + sd * V[i * 3 + j]; xm[i] = x0[i] - sd * V[i * 3 + j]; }
+        if (!main_h(e, R, xp, hp) || !main_h(e, R, xm, hm)) return INFINITY;
+        double d0 = 0.5 * (hp[0] + hm[0]) - h0[0], d1 = 0.5 * (hp[1] + hm[1]) - h0[1];
+        double d = sqrt((d0 * d0 + d1 * d1) / rv);
+        if (d > worst) worst = d;
+    }
+    return worst;
+}
+
+static int sub_insert(sfm_ekf_t *e, const sfm_subfilter_t *s, const double y0[2], double lam, const double C[9])
+{
+    double yv[3] = { C[0], C[1], C[4] };
     int sub = e->p.subminimal;
-    int k = ekf_add_feature(e, s->id, y0, yv, Xw[2], Cy[2][2], sub, 0, 0u);
+    int k = ekf_add_feature(e, s->id, y0, yv, lam, C[8], sub, 0, 0u);
     if (k < 0)
         return 0;
-    /* y0-rho cross covariance of the new block */
+    /* y0-lambda cross covariance of the new block */
     const sfm_feature_t *f = &e->f[k];
     if (f->iy >= 0) {
-        PIX(e, f->iy, f->ir) = PIX(e, f->ir, f->iy) = Cy[0][2];
-        PIX(e, f->iy + 1, f->ir) = PIX(e, f->ir, f->iy + 1) = Cy[1][2];
+        PIX(e, f->iy, f->il) = PIX(e, f->il, f->iy) = C[2];
+        PIX(e, f->iy + 1, f->il) = PIX(e, f->il, f->iy + 1) = C[5];
         /* keep the 3x3 block positive definite despite rounding */
-        double dd = Cy[0][0] * Cy[1][1] - Cy[0][1] * Cy[0][1];
-        if (!(dd > 0.0)) {
-            PIX(e, f->iy, f->ir) = PIX(e, f->ir, f->iy) = 0.0;
-            PIX(e, f->iy + 1, f->ir) = PIX(e, f->ir, f->iy + 1) = 0.0;
+        double B[9], Lc[9];
+        memcpy(B, C, sizeof B);
+        memcpy(Lc, B, sizeof Lc);
+        if (sfm_chol(Lc, 3, 3) != SFM_OK) {
+            PIX(e, f->iy, f->il) = PIX(e, f->il, f->iy) = 0.0;
+            PIX(e, f->iy + 1, f->il) = PIX(e, f->il, f->iy + 1) = 0.0;
         }
     }
     e->st.inserted++;
@@ -348,9 +335,9 @@ static int try_switch_back(sfm_ekf_t *e, const sfm_meas_t *mm)
     /* It comes back holding its old roles: its direction fixed, and its depth
      * fixed only if it held the scale. */
     double yv[3] = { 0, 0, 0 };
-    int fix_rho = (roles & SFM_ROLE_DEPTH) != 0;
-    double rv = st->rho_var > 0.0 ? st->rho_var : e->p.p0_rho;
-    int k = ekf_add_feature(e, st->id, st->y0, yv, st->rho, rv, 1, fix_rho, roles);
+    int fix_lam = (roles & SFM_ROLE_DEPTH) != 0;
+    double lv = st->lambda_var > 0.0 ? st->lambda_var : e->p.p0_rho * st->lambda * st->lambda;
+    int k = ekf_add_feature(e, st->id, st->y0, yv, st->lambda, lv, 1, fix_lam, roles);
     if (k < 0)
         return 0;
     e->f[k].meas = -1;
@@ -364,9 +351,7 @@ static int try_switch_back(sfm_ekf_t *e, const sfm_meas_t *mm)
 
 void ekf_subfilters_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm, int allow_new)
 {
-    double med_depth;
-    double med_var = median_rho_var(e, &med_depth);
-    /* Running subfilters: update or drop. */
+    /* Running subfilters: update, insert, or drop. */
     for (int i = 0; i < e->p.max_subfilters; i++) {
         sfm_subfilter_t *s = &e->sub[i];
         if (!s->state) continue;
@@ -378,48 +363,29 @@ void ekf_subfilters_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm, int allow_ne
         s->frames++;
         const sfm_meas_t *mm = &m[s->meas];
         double rv = mm->var > 0.0 ? mm->var : e->p.meas_var;
-        double z[2] = { mm->x, mm->y };
-        if (s->state == 1) {
-            double rho, par;
-            int ok = triangulate(e, s, z, &rho, &par);
-            int wait = s->frames < 10;
-            if (ok && par >= e->p.sub_min_parallax) {
-                double v = triangulation_var(e, s, z, rv);
-                if (!isfinite(v)) v = rho * rho;
-                s->s[2] = rho;
-                s->P[8] = v;
-            } else if (!wait) {
-                /* No parallax (rotation only): the scene's median depth
-                 * with a variance as large as the depth itself. */
-                s->s[2] = med_depth > 0.0 ? med_depth : e->p.rho_init;
-                s->P[8] = s->s[2] * s->s[2];
-            } else {
+        if (!sub_update(e, s, mm, rv)) { s->state = 0; continue; }
+        if (s->updates >= e->p.sub_min_frames && e->nf < e->p.max_features) {
+            double y0[2], lam, C[9];
+            if (sub_world(e, s, y0, &lam, C) && nonlinearity(e, y0, lam, C, rv) <= e->p.sub_linearity) {
+                sub_insert(e, s, y0, lam, C);
+                s->state = 0;
                 continue;
             }
-            double k2 = s->kappa_tau * s->kappa_tau;
-            s->P[0] = s->P[4] = e->p.subminimal ? 0.0 : rv / k2;
-            s->P[1] = s->P[2] = s->P[3] = s->P[5] = s->P[6] = s->P[7] = 0.0;
-            s->state = 2;
-            continue;
         }
-        if (!sub_update(e, s, mm, rv)) { s->state = 0; continue; }
-        if (s->updates >= e->p.sub_min_frames && s->P[8] <= e->p.sub_insert_ratio * med_var &&
-            e->nf < e->p.max_features) {
-            sub_insert(e, s);
+        if (s->frames > e->p.sub_max_frames)
             s->state = 0;
-        } else if (s->frames > e->p.sub_max_frames) {
-            s->state = 0;
-        }
     }
     /* New ids: a former reference is switched back, others get a subfilter. */
+    double lam0 = 0.0;
     for (int j = 0; j < nm; j++) {
         if (e->meas_used[j]) continue;
         if (sfm_ekf_find(e, m[j].id) >= 0 || sub_find(e, m[j].id) >= 0) continue;
         if (try_switch_back(e, &m[j])) { e->meas_used[j] = 1; continue; }
         if (!allow_new) continue;
+        if (lam0 == 0.0) lam0 = 1.0 / median_depth(e);
         for (int i = 0; i < e->p.max_subfilters; i++)
             if (!e->sub[i].state) {
-                sub_start(e, &e->sub[i], &m[j]);
+                sub_start(e, &e->sub[i], &m[j], lam0);
                 e->meas_used[j] = 1;
                 break;
             }

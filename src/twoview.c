@@ -10,6 +10,10 @@
 
 #include "sfm_linalg.h"
 #include "sfm_so3.h"
+#ifdef SFM_DEBUG_START
+#include <stdio.h>
+#include <stdlib.h>
+#endif
 
 #define NMAX SFM_MAX_FRAME_MEAS
 
@@ -172,6 +176,7 @@ static int cheirality(const double R[9], const double t[3], const sfm_tv_pair_t 
 }
 
 static double huber_w(double e);
+static double huber_rho(double e2);
 
 /* Signed Sampson residual (in sigmas) of a pair for an essential matrix. */
 static double sampson_signed(const double E[9], const sfm_tv_pair_t *q)
@@ -339,6 +344,169 @@ static double lo_refit(const sfm_tv_pair_t *pr, int n, const sfm_tv_params_t *p,
         cost = c2;
     }
     return cost;
+}
+
+/* Symmetric transfer error^2 of a pair for a homography x_k ~ H x_a
+ * (normalized units^2), Hi its inverse. */
+static double h_err(const double H[9], const double Hi[9], const sfm_tv_pair_t *q)
+{
+    double xa[3] = { q->za[0], q->za[1], 1.0 }, xk[3] = { q->zk[0], q->zk[1], 1.0 }, a[3], b[3];
+    sfm_mat3_vec(H, xa, a);
+    sfm_mat3_vec(Hi, xk, b);
+    if (!(fabs(a[2]) > 1e-12) || !(fabs(b[2]) > 1e-12)) return INFINITY;
+    double e0 = a[0] / a[2] - xk[0], e1 = a[1] / a[2] - xk[1];
+    double f0 = b[0] / b[2] - xa[0], f1 = b[1] / b[2] - xa[1];
+    return 0.5 * (e0 * e0 + e1 * e1 + f0 * f0 + f1 * f1);
+}
+
+static int inv3(const double A[9], double B[9]);
+
+/* Null vector of an m x 9 system (m = 8) by elimination with pivoting. */
+static int null9(double A[8][9], double h[9])
+{
+    int piv[8], used[9] = { 0 };
+    for (int r = 0; r < 8; r++) {
+        int bc = -1;
+        double bv = 0.0;
+        for (int c = 0; c < 9; c++)
+            if (!used[c] && fabs(A[r][c]) > bv) { bv = fabs(A[r][c]); bc = c; }
+        if (bc < 0 || !(bv > 1e-14)) return 0;
+        used[bc] = 1;
+        piv[r] = bc;
+        for (int q = 0; q < 8; q++) {
+            if (q == r) continue;
+            double f = A[q][bc] / A[r][bc];
+            for (int c = 0; c < 9; c++) A[q][c] -= f * A[r][c];
+        }
+    }
+    int fc = 0;
+    while (fc < 9 && used[fc]) fc++;
+    h[fc] = 1.0;
+    for (int r = 0; r < 8; r++) h[piv[r]] = -A[r][fc] / A[r][piv[r]];
+    return 1;
+}
+
+static double msac_H(const double H[9], const sfm_tv_pair_t *pr, int n, double chi2)
+{
+    double Hi[9];
+    if (!inv3(H, Hi)) return INFINITY;
+    double c = 0.0;
+    for (int i = 0; i < n; i++) {
+        double d = h_err(H, Hi, &pr[i]) / pr[i].var;
+        c += d < chi2 ? d : chi2;
+    }
+    return c;
+}
+
+/* Candidates 2 and 3: a homography (a scene dominated by one plane, where
+ * the essential matrix is degenerate and the rotation-only fit absorbs the
+ * translation), 4-point RANSAC with a least-squares refit on its inliers,
+ * decomposed by Faugeras' method into its eight (R, t, n), of which the two
+ * with the most points in front of both cameras are kept. */
+static int cand_homography(const sfm_tv_pair_t *pr, int n, const sfm_tv_params_t *p, uint64_t *rs,
+                           double R[2][9], double t[2][3], int inl[2][NMAX])
+{
+    double best = INFINITY, bH[9];
+    int found = 0;
+    for (int it = 0; it < p->ransac_iters; it++) {
+        int idx[4], m = 0;
+        for (int guard = 0; m < 4 && guard < 32; guard++) {
+            int c = (int)(rnd(rs) % (uint32_t)n), dup = 0;
+            for (int j = 0; j < m; j++) dup |= idx[j] == c;
+            if (!dup) idx[m++] = c;
+        }
+        if (m < 4) continue;
+        double A[8][9], H[9];
+        for (int q = 0; q < 4; q++) {
+            const sfm_tv_pair_t *a = &pr[idx[q]];
+            double x = a->za[0], y = a->za[1], u = a->zk[0], v = a->zk[1];
+            double r0[9] = { -x, -y, -1, 0, 0, 0, u * x, u * y, u };
+            double r1[9] = { 0, 0, 0, -x, -y, -1, v * x, v * y, v };
+            memcpy(A[2 * q], r0, sizeof r0);
+            memcpy(A[2 * q + 1], r1, sizeof r1);
+        }
+        if (!null9(A, H)) continue;
+        double c = msac_H(H, pr, n, p->gate_chi2);
+        if (c < best) { best = c; memcpy(bH, H, sizeof H); found = 1; }
+    }
+    if (!found) return 0;
+    /* least-squares refit on the inliers (smallest eigenvector of A^T A) */
+    for (int round = 0; round < 2; round++) {
+        double Hi[9], M[81] = { 0 }, w[9], V[81];
+        if (!inv3(bH, Hi)) break;
+        int m = 0;
+        for (int i = 0; i < n; i++) {
+            if (!(h_err(bH, Hi, &pr[i]) / pr[i].var < p->gate_chi2)) continue;
+            double x = pr[i].za[0], y = pr[i].za[1], u = pr[i].zk[0], v = pr[i].zk[1];
+            double r0[9] = { -x, -y, -1, 0, 0, 0, u * x, u * y, u };
+            double r1[9] = { 0, 0, 0, -x, -y, -1, v * x, v * y, v };
+            for (int a = 0; a < 9; a++)
+                for (int b = 0; b < 9; b++) M[a * 9 + b] += r0[a] * r0[b] + r1[a] * r1[b];
+            m++;
+        }
+        if (m < 5 || sfm_sym_eig(M, 9, 9, w, V) != SFM_OK) break;
+        double H2[9];
+        for (int k = 0; k < 9; k++) H2[k] = V[k * 9];
+        double c2 = msac_H(H2, pr, n, p->gate_chi2);
+        if (!(c2 < best)) break;
+        best = c2;
+        memcpy(bH, H2, sizeof H2);
+    }
+    /* Faugeras: H = U diag(d1, d2, d3) V^T, d' = +-d2 */
+    double U[9], d[3], Vv[9];
+    if (sfm_svd3(bH, U, d, Vv) != SFM_OK) return 0;
+    if (!(d[0] / d[1] > 1.00001) || !(d[1] / d[2] > 1.00001)) return 0;
+    double dU = U[0] * (U[4] * U[8] - U[5] * U[7]) - U[1] * (U[3] * U[8] - U[5] * U[6]) + U[2] * (U[3] * U[7] - U[4] * U[6]);
+    double dV = Vv[0] * (Vv[4] * Vv[8] - Vv[5] * Vv[7]) - Vv[1] * (Vv[3] * Vv[8] - Vv[5] * Vv[6]) + Vv[2] * (Vv[3] * Vv[7] - Vv[4] * Vv[6]);
+    double sgn = dU * dV > 0.0 ? 1.0 : -1.0;
+    double d1 = d[0], d2 = d[1], d3 = d[2];
+    double a1 = sqrt((d1 * d1 - d2 * d2) / (d1 * d1 - d3 * d3)), a3 = sqrt((d2 * d2 - d3 * d3) / (d1 * d1 - d3 * d3));
+    double x1[4] = { a1, a1, -a1, -a1 }, x3[4] = { a3, -a3, a3, -a3 };
+    double st = sqrt((d1 * d1 - d2 * d2) * (d2 * d2 - d3 * d3)) / ((d1 + d3) * d2), ct = (d2 * d2 + d1 * d3) / ((d1 + d3) * d2);
+    double sp = sqrt((d1 * d1 - d2 * d2) * (d2 * d2 - d3 * d3)) / ((d1 - d3) * d2), cp = (d1 * d3 - d2 * d2) / ((d1 - d3) * d2);
+    double sth[4] = { st, -st, -st, st }, sph[4] = { sp, -sp, -sp, sp };
+    double Rs[8][9], ts[8][3];
+    for (int i = 0; i < 8; i++) {
+        double Rp[9], tp[3];
+        if (i < 4) {
+            double R0[9] = { ct, 0, -sth[i], 0, 1, 0, sth[i], 0, ct };
+            memcpy(Rp, R0, sizeof Rp);
+            tp[0] = x1[i] * (d1 - d3); tp[1] = 0.0; tp[2] = -x3[i] * (d1 - d3);
+        } else {
+            int j = i - 4;
+            double R0[9] = { cp, 0, sph[j], 0, -1, 0, sph[j], 0, -cp };
+            memcpy(Rp, R0, sizeof Rp);
+            tp[0] = x1[j] * (d1 + d3); tp[1] = 0.0; tp[2] = x3[j] * (d1 + d3);
+        }
+        double UR[9];
+        sfm_mat3_mul(U, Rp, UR);
+        sfm_mat3_mul_nt(UR, Vv, Rs[i]);
+        for (int k = 0; k < 9; k++) Rs[i][k] *= sgn;
+        sfm_mat3_vec(U, tp, ts[i]);
+        double tn = sfm_vec3_norm(ts[i]);
+        if (tn > 0.0) for (int k = 0; k < 3; k++) ts[i][k] /= tn;
+    }
+    /* rank by cheirality over the homography's inliers */
+    int hin[NMAX], good[8];
+    double Hi[9];
+    if (!inv3(bH, Hi)) return 0;
+    for (int i = 0; i < n; i++) hin[i] = h_err(bH, Hi, &pr[i]) / pr[i].var < p->gate_chi2;
+    for (int i = 0; i < 8; i++) good[i] = cheirality(Rs[i], ts[i], pr, n, hin);
+    int out = 0;
+    for (int pick = 0; pick < 2; pick++) {
+        int b = -1;
+        for (int i = 0; i < 8; i++)
+            if (good[i] >= 0 && (b < 0 || good[i] > good[b])) b = i;
+        if (b < 0 || good[b] < 8) break;
+        memcpy(R[out], Rs[b], sizeof Rs[b]);
+        memcpy(t[out], ts[b], sizeof ts[b]);
+        /* inliers: the epipolar gate of the motion (off-plane points too) */
+        double cost;
+        score(R[out], t[out], pr, n, p->gate_chi2, inl[out], &cost);
+        good[b] = -1;
+        out++;
+    }
+    return out;
 }
 
 /* Candidate 1: 8-point essential matrix, RANSAC, decomposed with cheirality. */
@@ -559,6 +727,9 @@ static int ba_system(const tv_sol_t *s, const sfm_tv_pair_t *pr, int n, const in
         }
         for (int a = 0; a < 3; a++) Hii[a * 4] *= 1.0 + mu;
         if (!inv3(Hii, tv->Hinv[i])) return 0;
+        for (int a = 0; a < 3; a++)
+            for (int b = a + 1; b < 3; b++)
+                tv->Hinv[i][a * 3 + b] = tv->Hinv[i][b * 3 + a] = 0.5 * (tv->Hinv[i][a * 3 + b] + tv->Hinv[i][b * 3 + a]);
         if (i == ref) { for (int a = 0; a < 3; a++) tv->Hinv[i][6 + a] = tv->Hinv[i][a * 3 + 2] = 0.0; }
         /* B_i = Hii^-1 H_ip (3x6) */
         for (int a = 0; a < 3; a++)
@@ -607,6 +778,9 @@ static int ba_system(const tv_sol_t *s, const sfm_tv_pair_t *pr, int n, const in
         sfm_chol_solve(C, 6, 6, e);
         for (int r = 0; r < 6; r++) tv->Sinv[r * 6 + c] = e[r];
     }
+    for (int a = 0; a < 6; a++)                 /* a covariance: exactly symmetric */
+        for (int b = a + 1; b < 6; b++)
+            tv->Sinv[a * 6 + b] = tv->Sinv[b * 6 + a] = 0.5 * (tv->Sinv[a * 6 + b] + tv->Sinv[b * 6 + a]);
     for (int i = 0; i < n; i++) {
         if (!act[i]) continue;
         double v[3];
@@ -683,55 +857,179 @@ static int cand_start(const sfm_tv_pair_t *pr, int n, const int *inl, int ref, c
 }
 
 /* Resection of camera k-1 on the structure: Gauss-Newton on T, Omega. */
-static int resection(const sfm_tv_pair_t *pr, int n, const int *act, const tv_sol_t *s,
-                     const sfm_tv_params_t *p, tv_sol_t *wp, double T[3], double Om[3], double C[36])
+/* Resection of a camera on the structure s: Gauss-Newton on T, Omega from
+ * s's pose, over the pairs with use[i], measurements z[i] (normalized).
+ * Returns the number of points used (0 on failure); C (when not NULL) the
+ * pose covariance, *cost the robust cost (squared sigmas). */
+static int resection(const sfm_tv_pair_t *pr, int n, const int *use, const double (*z)[2], const tv_sol_t *s,
+                     const sfm_tv_params_t *p, tv_sol_t *wp, double T[3], double Om[3], double C[36], double *cost)
 {
     double qT[3], qOm[3];
     memcpy(qT, s->T, sizeof qT);
     memcpy(qOm, s->Om, sizeof qOm);
     int m = 0;
-    for (int i = 0; i < n; i++) m += act[i] && pr[i].has_p;
+    for (int i = 0; i < n; i++) m += use[i] != 0;
     if (m < 6) return 0;
     memcpy(wp, s, sizeof *wp);
     tv_sol_t *w = wp;
-    for (int it = 0; it < p->ba_iters; it++) {
+    for (int it = 0; it <= p->ba_iters; it++) {
         memcpy(w->T, qT, sizeof qT);
         memcpy(w->Om, qOm, sizeof qOm);
-        double R[9], Jl[9], H[36] = { 0 }, g[6] = { 0 };
+        double R[9], Jl[9], H[36] = { 0 }, g[6] = { 0 }, c = 0.0;
         sfm_so3_exp(w->Om, R);
         sfm_so3_jl(w->Om, Jl);
         for (int i = 0; i < n; i++) {
-            if (!act[i] || !pr[i].has_p) continue;
+            if (!use[i]) continue;
             double h[2], Jp[12], Ji[6];
             if (!project_k(w, i, R, Jl, h, Jp, Ji)) return 0;
-            double r[2] = { pr[i].zp[0] - h[0], pr[i].zp[1] - h[1] };
-            double iv = 1.0 / pr[i].var;
-            double wk = iv * huber_w(sqrt((r[0] * r[0] + r[1] * r[1]) * iv));
+            double r[2] = { z[i][0] - h[0], z[i][1] - h[1] };
+            double iv = 1.0 / pr[i].var, e2 = (r[0] * r[0] + r[1] * r[1]) * iv;
+            double wk = iv * huber_w(sqrt(e2));
+            c += huber_rho(e2);
             for (int a = 0; a < 6; a++) {
                 for (int b = 0; b < 6; b++) H[a * 6 + b] += wk * (Jp[a] * Jp[b] + Jp[6 + a] * Jp[6 + b]);
                 g[a] += wk * (Jp[a] * r[0] + Jp[6 + a] * r[1]);
             }
         }
+        if (cost) *cost = c;
         double L[36];
         memcpy(L, H, sizeof L);
         if (sfm_chol(L, 6, 6) != SFM_OK) return 0;
+        if (C)
+            for (int q = 0; q < 6; q++) {
+                double e[6] = { 0 };
+                e[q] = 1.0;
+                sfm_chol_solve(L, 6, 6, e);
+                for (int r = 0; r < 6; r++) C[r * 6 + q] = e[r];
+            }
+        if (it == p->ba_iters) break;           /* the last pass only evaluates */
         sfm_chol_solve(L, 6, 6, g);
         for (int k = 0; k < 3; k++) { qT[k] += g[k]; qOm[k] += g[3 + k]; }
         double st = 0.0;
         for (int k = 0; k < 6; k++) st += g[k] * g[k];
-        if (it == p->ba_iters - 1 || st < 1e-24) {
-            for (int c = 0; c < 6; c++) {
-                double e[6] = { 0 };
-                e[c] = 1.0;
-                sfm_chol_solve(L, 6, 6, e);
-                for (int r = 0; r < 6; r++) C[r * 6 + c] = e[r];
-            }
-            if (st < 1e-24) break;
-        }
+        if (st < 1e-24) it = p->ba_iters - 1;   /* converged: one evaluation pass */
     }
     memcpy(T, qT, sizeof qT);
     memcpy(Om, qOm, sizeof qOm);
-    return 1;
+    return m;
+}
+
+/* The relief ambiguity (the paper's 4.1 local minima; Necker reversal and
+ * bas-relief under weak perspective): the structure mirrored in depth about
+ * its median, seen rotating the other way about the image-plane axes,
+ * explains two views almost as well as the truth when perspective is weak.
+ * Bundle-adjust that alternative from two starts (the rotation kept and
+ * reversed) and return by how much its cost exceeds the solution's (in
+ * squared sigmas, a log-likelihood ratio); when it falls back into the
+ * solution's own basin there is no second minimum and the result is
+ * INFINITY. Two bundle adjustments, bounded like the others. */
+static double relief_ambiguity(const sfm_tv_pair_t *pr, int n, const int *act, int ref,
+                               const sfm_tv_params_t *p, sfm_twoview_t *tv, const tv_sol_t *s)
+{
+    double rho[NMAX], srt[NMAX];
+    int m = 0;
+    for (int i = 0; i < n; i++)
+        if (act[i] && s->lam[i] > 0.0) { rho[i] = 1.0 / s->lam[i]; srt[m++] = rho[i]; }
+    if (m < 8) return INFINITY;
+    sort_small(srt, m);
+    double med = srt[m / 2];
+    double c0 = ba_cost(s, pr, n, act, ref, p), best_alt = INFINITY;
+    for (int start = 0; start < 2; start++) {
+        tv_sol_t *a = &tv->work;
+        memcpy(a, s, sizeof *a);
+        for (int i = 0; i < n; i++) {
+            if (!act[i] || !(s->lam[i] > 0.0)) continue;
+            double r = 2.0 * med - rho[i];
+            if (r < 0.2 * med) r = 0.2 * med;
+            a->lam[i] = 1.0 / r;
+        }
+        if (start == 1) { a->Om[0] = -a->Om[0]; a->Om[1] = -a->Om[1]; }
+#ifdef SFM_DEBUG_START
+        sfm_tv_params_t p2 = *p; p2.ba_iters = getenv("ALTIT") ? atoi(getenv("ALTIT")) : p->ba_iters;
+        double c = ba_run(a, pr, n, act, ref, &p2, tv);
+#else
+        double c = ba_run(a, pr, n, act, ref, p, tv);
+#endif
+        if (!isfinite(c)) continue;
+        /* back in the solution's basin? */
+        double dev[NMAX];
+        int k = 0;
+        for (int i = 0; i < n; i++)
+            if (act[i] && s->lam[i] > 0.0 && i != ref) dev[k++] = fabs(a->lam[i] / s->lam[i] - 1.0);
+        sort_small(dev, k);
+#ifdef SFM_DEBUG_START
+        fprintf(stderr, "      alt start %d cost %.1f (best %.1f) median dev %.3f rot %.4f %.4f %.4f vs %.4f %.4f %.4f\n", start, c, c0, k ? dev[k/2] : -1.0, a->Om[0], a->Om[1], a->Om[2], s->Om[0], s->Om[1], s->Om[2]);
+#endif
+        if (k > 0 && dev[k / 2] < 0.01) continue;
+        if (c < best_alt) { best_alt = c; memcpy(&tv->alt, a, sizeof tv->alt); }
+    }
+    tv->has_alt = isfinite(best_alt);
+    return isfinite(best_alt) ? best_alt - c0 : INFINITY;
+}
+
+/* The caller's view of a solution (given in the bundle adjustment's gauge,
+ * tv->ba_ref): rescaled to the caller's reference, its covariance from the
+ * undamped Gauss-Newton system, inlier list, statistics, and the resection
+ * of the previous frame. 0 when it cannot be a start. */
+static int finish(const sfm_tv_pair_t *pr, int n, const sfm_tv_params_t *p, sfm_twoview_t *tv, const tv_sol_t *sb)
+{
+    const int *act = tv->act;
+    tv_sol_t *s = &tv->trial;
+    memcpy(s, sb, sizeof *s);
+    int ref = tv->caller_ref;
+    /* back to the caller's scale gauge: its reference when an inlier, else
+     * the bundle adjustment's own */
+    tv->ref = act[ref] && s->lam[ref] > 0.0 ? ref : tv->ba_ref;
+    if (!(s->lam[tv->ref] > 0.0)) return 0;
+    {
+        double k = p->ref_lambda / s->lam[tv->ref];   /* lambda' = k lambda, T' = T / k */
+        for (int q = 0; q < 3; q++) s->T[q] /= k;
+        for (int i = 0; i < n; i++) s->lam[i] *= k;
+        s->lam[tv->ref] = p->ref_lambda;
+    }
+    /* covariance at the solution: the undamped system */
+    double dpose[6];
+    if (!ba_system(s, pr, n, act, tv->ref, p, 0.0, tv, dpose, tv->dpt))
+        return 0;
+    memcpy(tv->T, s->T, sizeof tv->T);
+    memcpy(tv->Omega, s->Om, sizeof tv->Omega);
+    double lr[NMAX], rss = 0.0;
+    int nl = 0;
+    tv->n_inliers = 0;
+    double R[9];
+    sfm_so3_exp(s->Om, R);
+    for (int i = 0; i < n; i++) {
+        tv->inlier[i] = act[i];
+        tv->y0[i][0] = s->y0[i][0];
+        tv->y0[i][1] = s->y0[i][1];
+        tv->lambda[i] = s->lam[i];
+        if (!act[i]) continue;
+        tv->n_inliers++;
+        double h[2] = { 0.0, 0.0 };
+        if (!project_k(s, i, R, NULL, h, NULL, NULL)) { tv->inlier[i] = 0; tv->n_inliers--; continue; }
+        double e0 = pr[i].zk[0] - h[0], e1 = pr[i].zk[1] - h[1];
+        double a0 = pr[i].za[0] - s->y0[i][0], a1 = pr[i].za[1] - s->y0[i][1];
+        rss += (e0 * e0 + e1 * e1 + a0 * a0 + a1 * a1) / pr[i].var;
+        if (i != tv->ref) {
+            double C[9];
+            sfm_twoview_cov_pp(tv, i, i, C);
+            lr[nl++] = C[8] > 0.0 && s->lam[i] > 0.0 ? sqrt(C[8]) / s->lam[i] : INFINITY;
+        }
+    }
+    sort_small(lr, nl);
+    tv->lambda_rel_sigma_median = nl ? lr[nl / 2] : INFINITY;
+    tv->rms_sigma = tv->n_inliers ? sqrt(rss / (4.0 * tv->n_inliers)) : INFINITY;
+    int usep[NMAX] = { 0 };
+    double zp[NMAX][2] = { { 0.0 } };
+    for (int i = 0; i < n; i++) { usep[i] = act[i] && pr[i].has_p; zp[i][0] = pr[i].zp[0]; zp[i][1] = pr[i].zp[1]; }
+    tv->has_prev = resection(pr, n, usep, (const double (*)[2])zp, s, p, &tv->work, tv->Tp, tv->Omegap, tv->Cp_prev, NULL) > 0;
+    for (int i = 0; i < n; i++)
+        if (tv->inlier[i] && i != tv->ref && !(s->lam[i] > 0.0)) { /* behind the anchor: not a point */
+            tv->inlier[i] = 0;
+            tv->n_inliers--;
+        }
+    tv->ok = tv->n_inliers >= 8;
+    return tv->ok;
 }
 
 sfm_status_t sfm_twoview_solve(const sfm_tv_pair_t *pr, int n, int ref, const sfm_tv_params_t *p,
@@ -743,17 +1041,30 @@ sfm_status_t sfm_twoview_solve(const sfm_tv_pair_t *pr, int n, int ref, const sf
         if (!(pr[i].var > 0.0)) return SFM_E_ARG;
     tv->n = n;
     tv->ok = 0;
+    tv->has_alt = 0;
+    tv->flipped = 0;
     uint64_t rs = p->seed * 0x9E3779B97F4A7C15ull + 0x632BE59BD9B4E019ull;
     if (rs == 0) rs = 1;
     double Rr[9];
     tv->parallax_median = sfm_twoview_parallax(pr, n, Rr);
     int (*inl)[NMAX] = tv->inl, *act = tv->act;
     tv_sol_t *sol = tv->sol;
-    double cost[2] = { INFINITY, INFINITY };
-    int refc[2] = { -1, -1 };
-    for (int c = 0; c < 2; c++) {
+    double cost[4] = { INFINITY, INFINITY, INFINITY, INFINITY };
+    int refc[4] = { -1, -1, -1, -1 };
+    double Rh[2][9], th[2][3];
+    int nh = cand_homography(pr, n, p, &rs, Rh, th, inl + 2);
+    for (int c = 0; c < 4; c++) {
         double R[9], t[3];
-        int k = c == 0 ? cand_rotation(pr, n, p, &rs, R, t, inl[c], tv->cvec) : cand_essential(pr, n, p, &rs, R, t, inl[c]);
+        int k;
+        if (c < 2)
+            k = c == 0 ? cand_rotation(pr, n, p, &rs, R, t, inl[c], tv->cvec) : cand_essential(pr, n, p, &rs, R, t, inl[c]);
+        else {
+            if (c - 2 >= nh) continue;
+            memcpy(R, Rh[c - 2], sizeof R);
+            memcpy(t, th[c - 2], sizeof t);
+            k = 0;
+            for (int i = 0; i < n; i++) k += inl[c][i];
+        }
         if (k < 8) continue;
         /* The bundle adjustment's scale gauge is the inlier with the largest
          * parallax, not the caller's reference: with the scale held by a point
@@ -816,63 +1127,91 @@ sfm_status_t sfm_twoview_solve(const sfm_tv_pair_t *pr, int n, int ref, const sf
         if (m < 8) cost[c] = INFINITY;
         else cost[c] += (double)(n - m) * 2.0 * p->gate_chi2;
     }
-    int best = cost[1] < cost[0] ? 1 : 0;
+    int best = 0;
+    for (int c = 1; c < 4; c++) if (cost[c] < cost[best]) best = c;
     if (!isfinite(cost[best]))
         return SFM_E_STATE;
     tv->candidate = best;
     memcpy(act, inl[best], sizeof tv->act);
-    tv_sol_t *s = &sol[best];
-    /* back to the caller's scale gauge: its reference when an inlier, else
-     * the bundle adjustment's own */
-    tv->ref = act[ref] && s->lam[ref] > 0.0 ? ref : refc[best];
-    {
-        double k = p->ref_lambda / s->lam[tv->ref];   /* lambda' = k lambda, T' = T / k */
-        for (int q = 0; q < 3; q++) s->T[q] /= k;
-        for (int i = 0; i < n; i++) s->lam[i] *= k;
-        s->lam[tv->ref] = p->ref_lambda;
-    }
-    /* covariance at the solution: the undamped system */
-    double dpose[6];
-    if (!ba_system(s, pr, n, act, tv->ref, p, 0.0, tv, dpose, tv->dpt))
-        return SFM_E_STATE;
-    memcpy(tv->T, s->T, sizeof tv->T);
-    memcpy(tv->Omega, s->Om, sizeof tv->Omega);
-    double lr[NMAX], rss = 0.0;
-    int nl = 0;
-    tv->n_inliers = 0;
-    double R[9];
-    sfm_so3_exp(s->Om, R);
-    for (int i = 0; i < n; i++) {
-        tv->inlier[i] = act[i];
-        tv->y0[i][0] = s->y0[i][0];
-        tv->y0[i][1] = s->y0[i][1];
-        tv->lambda[i] = s->lam[i];
-        if (!act[i]) continue;
-        tv->n_inliers++;
-        double h[2] = { 0.0, 0.0 };
-        if (!project_k(s, i, R, NULL, h, NULL, NULL)) { tv->inlier[i] = 0; tv->n_inliers--; continue; }
-        double e0 = pr[i].zk[0] - h[0], e1 = pr[i].zk[1] - h[1];
-        double a0 = pr[i].za[0] - s->y0[i][0], a1 = pr[i].za[1] - s->y0[i][1];
-        rss += (e0 * e0 + e1 * e1 + a0 * a0 + a1 * a1) / pr[i].var;
-        if (i != tv->ref) {
-            double C[9];
-            sfm_twoview_cov_pp(tv, i, i, C);
-            lr[nl++] = C[8] > 0.0 && s->lam[i] > 0.0 ? sqrt(C[8]) / s->lam[i] : INFINITY;
+    tv->caller_ref = ref;
+    tv->ba_ref = refc[best];
+    memcpy(&tv->best, &sol[best], sizeof tv->best);
+    tv->lambda_prior_used = p->lambda_prior;
+    tv->lambda_prior_rel_used = p->lambda_prior_rel;
+    tv->ambiguity = relief_ambiguity(pr, n, act, refc[best], p, tv, &tv->best);
+    /* a plane seen in two views has two solutions (the homography's two
+     * physical decompositions): when the winner is one, the other is its
+     * alternative too, if it found another basin */
+    for (int c = 0; c < 4; c++) {
+        if (c == best || !isfinite(cost[c])) continue;
+        double dev[NMAX];
+        int k = 0;
+        for (int i = 0; i < n; i++)
+            if (act[i] && inl[c][i] && sol[best].lam[i] > 0.0 && sol[c].lam[i] > 0.0 && i != refc[best] && i != refc[c])
+                dev[k++] = fabs((sol[c].lam[i] / sol[c].lam[refc[best]]) / (sol[best].lam[i] / sol[best].lam[refc[best]]) - 1.0);
+        if (!(sol[c].lam[refc[best]] > 0.0) || k < 8) continue;
+        sort_small(dev, k);
+        double Rb[9], Rc[9], dR[9], w[3];
+        sfm_so3_exp(sol[best].Om, Rb);
+        sfm_so3_exp(sol[c].Om, Rc);
+        sfm_mat3_mul_nt(Rb, Rc, dR);
+        sfm_so3_log(dR, w);
+        if (dev[k / 2] < 0.01 && sfm_vec3_norm(w) < 1e-3) continue;   /* the same basin */
+        double amb = cost[c] - cost[best];
+        if (!tv->has_alt || amb < tv->ambiguity) {
+            tv->ambiguity = amb;
+            memcpy(&tv->alt, &sol[c], sizeof tv->alt);
+            tv->has_alt = 1;
         }
     }
-    sort_small(lr, nl);
-    tv->lambda_rel_sigma_median = nl ? lr[nl / 2] : INFINITY;
-    tv->rms_sigma = tv->n_inliers ? sqrt(rss / (4.0 * tv->n_inliers)) : INFINITY;
+    if (tv->has_alt && tv->ambiguity < 0.0) {
+        /* both candidates fell into the mirrored basin: the mirror of the
+         * mirror is the solution */
+        memcpy(&tv->trial, &tv->alt, sizeof tv->trial);
+        memcpy(&tv->alt, &tv->best, sizeof tv->alt);
+        memcpy(&tv->best, &tv->trial, sizeof tv->best);
+        tv->ambiguity = -tv->ambiguity;
+        tv->flipped = 1;
+    }
     tv->cost = cost[best];
-    tv->has_prev = resection(pr, n, act, s, p, &tv->work, tv->Tp, tv->Omegap, tv->Cp_prev);
-    for (int i = 0; i < n; i++)
-        if (act[i] && i != tv->ref && !(s->lam[i] > 0.0)) { /* behind the anchor: not a point */
-            tv->inlier[i] = 0;
-            tv->n_inliers--;
-        }
-    tv->ok = tv->n_inliers >= 8;
-    return tv->ok ? SFM_OK : SFM_E_STATE;
+    return finish(pr, n, p, tv, &tv->best) ? SFM_OK : SFM_E_STATE;
 }
+
+sfm_status_t sfm_twoview_views(const sfm_tv_pair_t *pr, int n, const sfm_tv_params_t *p, sfm_twoview_t *tv,
+                               const sfm_tv_view_t *views, int nv, double *evidence)
+{
+    *evidence = tv->ambiguity;
+    if (!tv->ok || !tv->has_alt || nv <= 0)
+        return SFM_OK;
+    /* resect every view on both structures (in the bundle adjustment's
+     * gauge; the resection's translation absorbs the scale) */
+    int use[NMAX];
+    double sum[2] = { 0.0, 0.0 };
+    for (int v = 0; v < nv; v++) {
+        for (int i = 0; i < n; i++) use[i] = tv->act[i] && views[v].seen[i];
+        double T[3], Om[3], c[2];
+        int ok0 = resection(pr, n, use, views[v].z, &tv->best, p, &tv->work, T, Om, NULL, &c[0]);
+        int ok1 = ok0 && resection(pr, n, use, views[v].z, &tv->alt, p, &tv->work, T, Om, NULL, &c[1]);
+        if (!ok1) continue;
+        sum[0] += c[0];
+        sum[1] += c[1];
+    }
+    /* two-view margin plus the views' */
+    double ev = tv->ambiguity + (sum[1] - sum[0]);
+    if (ev < 0.0) {
+        /* the alternative explains the views better: it is the solution */
+        memcpy(&tv->trial, &tv->alt, sizeof tv->trial);
+        memcpy(&tv->alt, &tv->best, sizeof tv->alt);
+        memcpy(&tv->best, &tv->trial, sizeof tv->best);
+        ev = -ev;
+        tv->flipped = 1;
+        if (!finish(pr, n, p, tv, &tv->best))
+            return SFM_E_STATE;
+    }
+    *evidence = ev;
+    return SFM_OK;
+}
+
 
 void sfm_twoview_cov_pp(const sfm_twoview_t *tv, int i, int j, double C[9])
 {

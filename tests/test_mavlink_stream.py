@@ -48,11 +48,17 @@ with tempfile.TemporaryDirectory() as d:
           % (rx["frame_ids"], rx["child_frame_ids"]))
     check(rx["max_quat_norm_error"] < 1e-6, "quaternion not normalized")
     # positions: FRD = (cam z, cam x, cam y) of the camera-to-first-camera trajectory
+    # the trajectory holds the frames with an estimate (from the filter's start on), ODOMETRY
+    # goes out for every frame (quality -1 before): match them by time
     worst, bad_time = 0.0, 0
-    for (tu, x, y, z, q), row in zip(rx["positions"], traj):
-        bad_time += abs(tu * 1e-6 - row[0]) >= 1e-6
-        worst = max(worst, abs(x - row[3]), abs(y - row[1]), abs(z - row[2]))
-    check(bad_time == 0, f"{bad_time} ODOMETRY time_usec differ from the frame timestamps")
+    by_t = {round(tu * 1e-6, 6): (x, y, z) for tu, x, y, z, q in rx["positions"]}
+    for row in traj:
+        p = by_t.get(round(row[0], 6))
+        if p is None:
+            bad_time += 1
+            continue
+        worst = max(worst, abs(p[0] - row[3]), abs(p[1] - row[1]), abs(p[2] - row[2]))
+    check(bad_time == 0 and len(traj) >= N - 30, f"{bad_time} of {len(traj)} trajectory frames have no ODOMETRY of the same time_usec")
     print("test_mavlink_stream: max |ODOMETRY position - trajectory (FRD)| = %.2e" % worst)
     check(len(rx["positions"]) == N and worst < 1e-5, "positions differ from the trajectory by %g" % worst)
     # the config switch for older autopilots: VISION_POSITION_ESTIMATE (#102) instead of ODOMETRY
@@ -103,7 +109,10 @@ with tempfile.TemporaryDirectory() as d:
           (slave_name, len(got), ids.count(331), ids.count(0), bad))
     check(ids.count(331) == N and bad == 0, "serial: %d ODOMETRY of %d, %d bad" % (ids.count(331), N, bad))
     traj3 = [list(map(float, l.split())) for l in open(f"{d}/t3.tum")]
-    worst = max((abs(m.x - row[3]) + abs(m.y - row[1]) + abs(m.z - row[2]) for m, row in zip(odo, traj3)), default=1.0)
+    by_t3 = {round(m.time_usec * 1e-6, 6): m for m in odo}
+    worst = max((abs(by_t3[round(row[0], 6)].x - row[3]) + abs(by_t3[round(row[0], 6)].y - row[1]) +
+                 abs(by_t3[round(row[0], 6)].z - row[2]) if round(row[0], 6) in by_t3 else 1.0 for row in traj3),
+                default=1.0)
     check(worst < 1e-5, "serial positions differ from the trajectory by %g" % worst)
     os.close(master)
     os.close(slave)

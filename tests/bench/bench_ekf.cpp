@@ -36,15 +36,17 @@ int main(int argc, char **argv)
         sfm_ekf_default_params(&p);
         p.gate_chi2 = 0.0;
         p.max_features = N;
+        p.init_max_frames = 1;   // started after one frame (rotation-only start); states overwritten below
         sfm_ekf_init(&E, &p);
         std::vector<sfm_meas_t> m(static_cast<size_t>(N));
         for (int i = 0; i < N; i++) {
             m[static_cast<size_t>(i)] = sfm_meas_t{ static_cast<uint32_t>(i), 0.4 * U(rng), 0.3 * U(rng), 0.0 };
         }
         sfm_ekf_process(&E, 0.0, m.data(), N);
+        sfm_ekf_process(&E, 1.0 / 30.0, m.data(), N);
         const int n = E.n;
         for (int i = 0; i < 12; i++) E.x[i] = 0.02 * U(rng);
-        for (int k = 0; k < E.nf; k++) if (E.f[k].ir >= 0) E.x[E.f[k].ir] = 1.0 + 0.2 * U(rng);
+        for (int k = 0; k < E.nf; k++) if (E.f[k].il >= 0) E.x[E.f[k].il] = 1.0 + 0.2 * U(rng);
         std::vector<double> A(static_cast<size_t>(n * n));
         for (auto &a : A) a = 0.03 * U(rng);
         for (int i = 0; i < n; i++)
@@ -76,8 +78,8 @@ int main(int argc, char **argv)
         std::vector<sfm_oracle_feat_t> of(static_cast<size_t>(E0.nf));
         for (int k = 0; k < E0.nf; k++) {
             sfm_oracle_feat_t &o = of[static_cast<size_t>(k)];
-            o.iy = E0.f[k].iy; o.ir = E0.f[k].ir;
-            o.y0[0] = E0.f[k].y0[0]; o.y0[1] = E0.f[k].y0[1]; o.rho = E0.f[k].rho;
+            o.iy = E0.f[k].iy; o.il = E0.f[k].il;
+            o.y0[0] = E0.f[k].y0[0]; o.y0[1] = E0.f[k].y0[1]; o.lambda = E0.f[k].lambda;
             o.y0_img = E0.f[k].y0_img;
             o.z[0] = m[static_cast<size_t>(k)].x; o.z[1] = m[static_cast<size_t>(k)].y;
             o.R[0] = p.meas_var; o.R[1] = o.R[2] = 0.0; o.R[3] = p.meas_var;
@@ -103,9 +105,8 @@ int main(int argc, char **argv)
                 ours64, ours64 < 1.5 ? "met" : "NOT met", ratio64, ratio64 >= 2.0 ? "met" : "NOT met");
 
     // Whole frames (sfm_ekf_process: predict, update, subfilters, health) on
-    // a 40-point sideways sequence, and the one frame that runs the
-    // start-up ambiguity check (it replays the first 60 frames for each
-    // relief hypothesis).
+    // a 40-point sideways sequence, and the worst frame with its index (the
+    // start, the deferred gauge, a re-anchoring: none may be a long frame).
     {
         sfm_ekf_params_t p;
         sfm_ekf_default_params(&p);
@@ -116,7 +117,8 @@ int main(int argc, char **argv)
         for (auto &pt : X) pt = { 0.5 * U(g), 0.5 * U(g), 1.0 + 0.5 * U(g) };
         X[0] = { 0.05, 0.02, 1.0 };
         std::vector<double> tf;
-        double tcheck = 0.0;
+        double tworst = 0.0;
+        int fworst = -1;
         for (int t = 0; t < 300; t++) {
             double c = 0.25 * (1.0 - std::cos(2.0 * M_PI * t / 200.0));
             std::vector<sfm_meas_t> mm;
@@ -126,10 +128,11 @@ int main(int argc, char **argv)
             sfm_ekf_process(&E, t / 30.0, mm.data(), static_cast<int>(mm.size()));
             auto t1 = std::chrono::steady_clock::now();
             double ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
-            if (t == p.necker_frames) tcheck = ms; else tf.push_back(ms);
+            tf.push_back(ms);
+            if (ms > tworst) { tworst = ms; fworst = t; }
         }
-        std::printf("whole frame, 40 features: median %.3f ms, frame %d with the ambiguity check %.1f ms\n",
-                    median(tf), p.necker_frames, tcheck);
+        std::printf("whole frame, 40 features: median %.3f ms, worst %.3f ms (frame %d, filter started at frame %d)\n",
+                    median(tf), tworst, fworst, E.st.last_reset_frame - 1);
     }
     return 0;
 }

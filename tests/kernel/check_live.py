@@ -8,7 +8,8 @@
 - the device loss and the rebind are reported (camera errors, reconnects), the
   estimator never emitted NaN;
 - every frame `sfm run` processed was recorded, and `sfm replay` of the
-  recording is bit-identical to the live trajectory;
+  recording is bit-identical to the live trajectory (which has a pose for
+  every frame from the filter's start on);
 - the processed frames map to source frames (vivid repeats or skips buffers;
   `sfm run` skips byte-identical repeats, the feeder advances in lock-step);
   on those frames the live poses equal those of `sfm replay SEQ_DIR` on the
@@ -58,8 +59,10 @@ def main():
         check(False, f"summary JSON missing or invalid: {e}")
         summary = None
     traj = [list(map(float, l.split())) for l in get("TRAJ ")]
-    n = len(traj)
-    print(f"live: {n} frames processed")
+    n = len(traj)                                  # frames with a pose (from the filter's start on)
+    rect = [float(l.split()[0]) for l in get("RECT ")]
+    n_proc = len(rect)                             # frames processed (the recording has each)
+    print(f"live: {n_proc} frames processed, {n} with a pose")
     if summary:
         cam, mav = summary["camera"], summary["mavlink"]
         print("live: summary frames %d idle %d resets %d quality %d; camera frames %d dropped %d reconnects %d "
@@ -71,23 +74,24 @@ def main():
         print("live: budget (TCG guest, not the target's speed): frame median %.1f ms p99 %.1f ms, latency median "
               "%.1f ms, deadline misses %d" % (b["frame"]["median_ms"], b["frame"]["p99_ms"],
                                               b["latency"]["median_ms"], b["deadline_misses"]))
-        check(summary["frames"] == n, f"summary frames {summary['frames']} != trajectory lines {n}")
+        check(summary["frames"] == n_proc, f"summary frames {summary['frames']} != recorded frames {n_proc}")
         check(cam["errors"] >= 1 and cam["reconnects"] >= 1,
               "device loss and return: %d errors, %d reconnects" % (cam["errors"], cam["reconnects"]))
         check("/dev/video0" in cam["last_error"], "last camera error names the device: " + cam["last_error"])
-        check(summary.get("record", {}).get("dropped", 1) == 0 and summary["record"]["written"] == n,
+        check(summary.get("record", {}).get("dropped", 1) == 0 and summary["record"]["written"] == n_proc,
               f"recorded every processed frame: {summary.get('record')}")
         print("live: tag check: %s sightings, valid %s, scale %s m/unit, ATE %s m" % (
             summary.get("tag_sightings"), summary.get("tag_valid"), summary.get("scale"), summary.get("tag_ate_m")))
         check(summary.get("tag_sightings", 0) >= 5, "the live tag check saw the rendered tag")
         check(all(k in b for k in ("pyramid", "track", "detect", "predict", "update", "subfilters", "send", "latency")),
               "budget stages in the summary JSON")
-    check(n >= 40, f"{n} frames processed (want >= 40)")
+    check(n_proc >= 40, f"{n_proc} frames processed (want >= 40)")
+    check(n >= 30, f"{n} frames with a pose (want >= 30: the start within the first frames)")
     check(all(math.isfinite(v) for row in traj for v in row), "NaN or inf in the live trajectory")
     check(all(traj[i + 1][0] > traj[i][0] for i in range(n - 1)), "trajectory timestamps strictly increase")
     cmpl = get("LIVE_CMP ")
     check(cmpl and cmpl[0].startswith("identical"), f"replay of the recording vs the live run: {cmpl}")
-    # frame identity
+    # frame identity: processed frame i (its time rect[i]) shows source frame match[i]
     match = {}
     for l in get("match "):
         i, k = map(int, l.split())
@@ -95,13 +99,22 @@ def main():
     sm = [l for l in lines if l.startswith("seq_match:")]
     print("live:", sm[0] if sm else "no seq_match summary")
     nsrc = int(open(os.path.join(seq, "nframes")).read())
-    matched = [(i, k) for i, k in sorted(match.items()) if k >= 0 and i < n]
+    matched = [(i, k) for i, k in sorted(match.items()) if k >= 0 and i < n_proc]
     distinct = len(set(k for _, k in matched))
-    check(len(match) == n, f"{len(match)} recorded frames for {n} processed")
+    check(len(match) == n_proc, f"{len(match)} recorded frames for {n_proc} processed")
     check(distinct >= nsrc * 0.8, f"{distinct} distinct source frames of {nsrc} reached the filter")
     # the source frames in order (vivid may repeat or skip, never reorder)
     ks = [k for _, k in matched]
     check(all(ks[j + 1] >= ks[j] for j in range(len(ks) - 1)), "source frames in order")
+    # the poses by processed frame
+    idx_of_t = {round(t, 6): i for i, t in enumerate(rect)}
+    pose_of = {}
+    for row in traj:
+        i = idx_of_t.get(round(row[0], 6))
+        if i is not None:
+            pose_of[i] = row
+    check(len(pose_of) == n, f"{n - len(pose_of)} trajectory rows have no recorded frame of their time")
+    looped = [(i, k) for i, k in matched if i in pose_of]
     # the same frames replayed from files on the host
     if sfm_bin and live_yaml:
         import subprocess
@@ -111,21 +124,26 @@ def main():
                                stderr=subprocess.PIPE, text=True)
             check(r.returncode == 0, "host replay of the sequence failed: " + r.stderr[-300:])
             ftraj = [l.split() for l in open(f"{d}/f.tum")] if r.returncode == 0 else []
-        live_rows = [l.split() for l in get("TRAJ ")]
-        same = sum(1 for i, k in matched if k < len(ftraj) and live_rows[i][1:] == ftraj[k][1:])
-        print(f"live: {same} of {len(matched)} looped frames have the very pose (9 decimals) of the file replay "
-              f"of the same source frame")
+        seq_t = [float(l.split()[0]) for l in open(os.path.join(seq, "times.txt")) if l.strip()]
+        frow = {}
+        for row in ftraj:
+            k = min(range(len(seq_t)), key=lambda j: abs(seq_t[j] - float(row[0])))
+            frow[k] = row
+        same = sum(1 for i, k in looped if k in frow and
+                   ["%.9f" % v for v in pose_of[i][1:]] == frow[k][1:])
+        print(f"live: {same} of {len(looped)} looped frames with a pose have the very pose (9 decimals) of the "
+              f"file replay of the same source frame")
         seqk = [k for _, k in matched]
         if seqk == list(range(len(seqk))):
-            check(same == len(matched), f"live poses differ from the file replay on {len(matched) - same} frames")
+            check(same == len(looped), f"live poses differ from the file replay on {len(looped) - same} frames")
         else:
             print("live: the looped frames are not exactly 0..N-1 (vivid repeated or skipped): pose equality not "
                   "required, ATE below")
     # accuracy on the looped frames, against the renderer's ground truth
     gt = [list(map(float, l.split())) for l in open(os.path.join(seq, "groundtruth_cam0.tum")) if l.strip()]
-    first_play = next((j for j, (_, k) in enumerate(matched) if k > 0), 0)
-    use = matched[max(first_play - 1, 0):]
-    a = [traj[i][1:4] for i, _ in use]
+    first_play = next((j for j, (_, k) in enumerate(looped) if k > 0), 0)
+    use = looped[max(first_play - 1, 0):]
+    a = [pose_of[i][1:4] for i, _ in use]
     g = [gt[k][1:4] for _, k in use]
     if len(use) >= 10:
         ate, s = sim3_rmse(a, g)
@@ -167,7 +185,9 @@ def main():
     si = (get("LIVE_RECORD_SIGINT ") or ["x"])[0].split()
     check(len(si) == 6 and si[1] == "0" and int(si[3]) > 0 and si[3] == si[5],
           f"sfm record stopped by SIGINT: exit 0, as many frames as times: {si}")
-    check(get("LIVE_RECORD_REPLAY ") == ["exit 0 lines 15"], "sfm replay of the recording")
+    # vivid's own pattern barely moves: the filter may not start within 15 frames (no pose lines)
+    rr = (get("LIVE_RECORD_REPLAY ") or ["x"])[0].split()
+    check(len(rr) == 4 and rr[1] == "0" and 0 <= int(rr[3]) <= 15, "sfm replay of the recording")
     bd = get("LIVE_BAUD ")
     print(f"live: serial at 921600 on the 16550: {bd}")
     check(bd and bd[0].startswith("exit 3") and "921600" in bd[0] and "115200" in bd[0],
@@ -188,18 +208,20 @@ def main():
     print(f"live: {len(nvf)} NAMED_VALUE_FLOAT ({sorted(set(x.name for x in nvf))})")
     check(summary is not None and len(nvf) >= 4 * min(summary.get("tag_sightings", 0), 1),
           "the tag check's status on MAVLink")
-    check(len(odo) == n, f"{len(odo)} ODOMETRY for {n} processed frames")
+    check(len(odo) == n_proc, f"{len(odo)} ODOMETRY for {n_proc} processed frames")
     worst_p = worst_t = worst_q = 0.0
-    for o, row in zip(odo, traj):
-        worst_t = max(worst_t, abs(o.time_usec * 1e-6 - row[0]))
-        worst_p = max(worst_p, abs(o.x - row[3]), abs(o.y - row[1]), abs(o.z - row[2]))
+    for i, o in enumerate(odo[:n_proc]):
+        worst_t = max(worst_t, abs(o.time_usec * 1e-6 - rect[i]))
         worst_q = max(worst_q, abs(math.sqrt(sum(v * v for v in o.q)) - 1.0))
+        row = pose_of.get(i)
+        if row is not None:
+            worst_p = max(worst_p, abs(o.x - row[3]), abs(o.y - row[1]), abs(o.z - row[2]))
     print(f"live: ODOMETRY vs trajectory: |dt| {worst_t:.2e} s, |dp| {worst_p:.2e}, |q|-1 {worst_q:.1e}")
     check(worst_t < 1e-6 and worst_p < 1e-5 and worst_q < 1e-6, "ODOMETRY content")
     check(all(o.frame_id == 20 and o.child_frame_id == 12 for o in odo), "frames LOCAL_FRD / BODY_FRD")
     # no re-initialization while the sequence plays; what follows (vivid's own
     # pattern, then no camera, then a camera showing something else) is reported
-    if matched and len(odo) == n:
+    if matched and len(odo) == n_proc:
         last_loop = matched[-1][0]
         rc_loop = {odo[i].reset_counter for i, _ in matched}
         print(f"live: reset_counter on the looped frames {sorted(rc_loop)}, at the end {odo[-1].reset_counter}; "

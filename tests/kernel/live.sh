@@ -17,7 +17,9 @@ if [ -n "${GPIO_CHIP:-}" ]; then   # the cycle pulse and the status LED on the s
     cp /live.yaml $CONF
     printf 'gpio:\n  chip: %s\n  cycle_line: 4\n  led_line: 5\n' "$GPIO_CHIP" >>$CONF
 fi
-/bin/vivid_feed /seq $NF --follow $L/traj.tum --wait-file $L/traj.tum --hold-s 0.5 --tail-s 1.0 >$L/feed.log 2>&1 &
+# lock-step on the recording's times.txt: one line per processed frame (the
+# trajectory has lines only from the filter's start on)
+/bin/vivid_feed /seq $NF --follow $L/rec/times.txt --wait-file $L/rec/times.txt --hold-s 0.5 --tail-s 1.0 >$L/feed.log 2>&1 &
 FEED=$!
 sleep 0.5   # the feeder selects HDMI, sets the loopback controls and streams frame 0 first
 LD_PRELOAD=/lib/heapcount.so /bin/sfm run --config $CONF --trajectory $L/traj.tum --record $L/rec \
@@ -51,6 +53,7 @@ kill -TERM $SFM; wait $SFM; echo "LIVE_RUN_EXIT $?"
 sed 's/^/  run| /' $L/run.log
 echo "LIVE_JSON $(cat $L/run.json)"
 sed 's/^/TRAJ /' $L/traj.tum
+sed 's/^/RECT /' $L/rec/times.txt
 /bin/seq_match $L/rec /seq $NF
 echo "live: replaying the recording at $(up) s"
 /bin/sfm replay $L/rec --config $CONF --trajectory $L/replay.tum 2>$L/replay.log

@@ -12,9 +12,9 @@ extern "C" {
 
 typedef struct {
     int iy;          /* index in x of this feature's y0 (two consecutive states x[iy], x[iy+1]), or -1 when y0 is fixed */
-    int ir;          /* index in x of this feature's rho, or -1 when rho is fixed */
+    int il;          /* index in x of this feature's inverse depth lambda, or -1 when it is fixed */
     double y0[2];    /* fixed y0 (used only when iy < 0), normalized image coordinates */
-    double rho;      /* fixed rho (used only when ir < 0) */
+    double lambda;   /* fixed inverse depth (used only when il < 0) */
     double z[2];     /* measurement at this step, normalized coordinates */
     double R[4];     /* 2x2 measurement covariance, row-major */
     int y0_img;      /* fixed y0 is an image point z0: y0 = z0 / kappa (with estimate_focal) */

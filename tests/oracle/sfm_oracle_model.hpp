@@ -95,8 +95,10 @@ template <class S> VecX<S> f(const VecX<S> &x) {
     return y;
 }
 
-// Stacked measurements h: for each feature Y = rho [y0; 1], X = exp(hat Omega) Y + T,
-// h_i = kappa [X1/X3; X2/X3]. Fixed y0 / rho enter as constants.
+// Stacked measurements h: for each feature the world point Y = [y0; 1] / lambda
+// (model (2) with rho = 1 / lambda, written out as the point itself, not as the
+// C code's scaled form R [y0; 1] + lambda T), X = exp(hat Omega) Y + T,
+// h_i = kappa [X1/X3; X2/X3]. Fixed y0 / lambda enter as constants.
 template <class S> VecX<S> h(const VecX<S> &x, int estimate_focal, int nf, const sfm_oracle_feat_t *ft) {
     VecX<S> y(2 * nf);
     const Vec3<S> T = x.template segment<3>(0), Om = x.template segment<3>(3);
@@ -107,8 +109,8 @@ template <class S> VecX<S> h(const VecX<S> &x, int estimate_focal, int nf, const
         const S scale = (ft[i].iy < 0 && ft[i].y0_img && estimate_focal) ? S(1.0) / kappa : S(1.0);
         const S y1 = ft[i].iy >= 0 ? x(ft[i].iy) : S(ft[i].y0[0]) * scale;
         const S y2 = ft[i].iy >= 0 ? x(ft[i].iy + 1) : S(ft[i].y0[1]) * scale;
-        const S rho = ft[i].ir >= 0 ? x(ft[i].ir) : S(ft[i].rho);
-        const Vec3<S> Y(rho * y1, rho * y2, rho);
+        const S lam = ft[i].il >= 0 ? x(ft[i].il) : S(ft[i].lambda);
+        const Vec3<S> Y(y1 / lam, y2 / lam, S(1.0) / lam);
         const Vec3<S> X = R * Y + T;
         y(2 * i) = kappa * S(X(0) / X(2));
         y(2 * i + 1) = kappa * S(X(1) / X(2));

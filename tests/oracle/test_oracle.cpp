@@ -28,6 +28,7 @@ int main()
         p.subminimal = trial % 5 == 4;
         p.gate_chi2 = 0.0;           // the oracle has no gate
         p.joseph = 1;
+        p.init_max_frames = 1;       // start after one frame (rotation-only start); states are overwritten below
         int nf = 8 + trial % 30;
         sfm_ekf_init(&E, &p);
         std::vector<sfm_meas_t> m(static_cast<size_t>(nf));
@@ -38,6 +39,7 @@ int main()
             m[static_cast<size_t>(i)].var = (i % 2) ? 0.0 : 4e-6 * (1.0 + U(rng) * 0.5);
         }
         sfm_ekf_process(&E, 0.0, m.data(), nf);
+        sfm_ekf_process(&E, 1.0 / 30.0, m.data(), nf);
         CHECK(E.st.initialized, "filter did not start (trial %d)", trial);
         const int n = E.n;
         // random motion and structure
@@ -49,7 +51,7 @@ int main()
         }
         for (int k = 0; k < E.nf; k++) {
             if (E.f[k].iy >= 0) { E.x[E.f[k].iy] = 0.3 * U(rng); E.x[E.f[k].iy + 1] = 0.3 * U(rng); }
-            if (E.f[k].ir >= 0) E.x[E.f[k].ir] = 1.0 + 0.3 * U(rng);
+            if (E.f[k].il >= 0) E.x[E.f[k].il] = 1.0 + 0.3 * U(rng);
         }
         if (E.i_kappa >= 0) E.x[E.i_kappa] = 1.0 + 0.1 * U(rng);
         // random SPD covariance P = A A^T / n + diag
@@ -82,8 +84,8 @@ int main()
             mm.y = h[1] + 3e-3 * U(rng);
             E.f[k].meas = k;
             sfm_oracle_feat_t &o = of[static_cast<size_t>(nmeas++)];
-            o.iy = E.f[k].iy; o.ir = E.f[k].ir;
-            o.y0[0] = E.f[k].y0[0]; o.y0[1] = E.f[k].y0[1]; o.rho = E.f[k].rho;
+            o.iy = E.f[k].iy; o.il = E.f[k].il;
+            o.y0[0] = E.f[k].y0[0]; o.y0[1] = E.f[k].y0[1]; o.lambda = E.f[k].lambda;
             o.y0_img = E.f[k].y0_img;
             o.z[0] = mm.x; o.z[1] = mm.y;
             double v = mm.var > 0.0 ? mm.var : p.meas_var;

@@ -50,16 +50,16 @@ int main() {
     for (int tc = 0; tc < 12; ++tc) {
         const int est_focal = tc % 2;
         const int base = est_focal ? 13 : 12;
-        // Feature kinds: 0 all fixed (reference), 1 y0 free / rho fixed, 2 y0 fixed / rho free, 3.. all free.
+        // Feature kinds: 0 all fixed (reference), 1 y0 free / lambda fixed, 2 y0 fixed / lambda free, 3.. all free.
         const int nf = 6;
         std::vector<sfm_oracle_feat_t> ft(nf);
         int n = base;
         for (int i = 0; i < nf; ++i) {
             sfm_oracle_feat_t &q = ft[i];
             q.iy = (i == 0 || i == 2) ? -1 : (n += 2) - 2;
-            q.ir = (i == 0 || i == 1) ? -1 : n++;
+            q.il = (i == 0 || i == 1) ? -1 : n++;
             q.y0[0] = 0.5 * U(rng); q.y0[1] = 0.5 * U(rng);
-            q.rho = 2.5 + 1.5 * U(rng);
+            q.lambda = 1.0 / (2.5 + 1.5 * U(rng));
             q.z[0] = q.z[1] = 0; q.R[0] = q.R[3] = 1e-4; q.R[1] = q.R[2] = 0;
         }
         VectorXd x(n);
@@ -71,13 +71,13 @@ int main() {
         if (est_focal) x(12) = 1.0 + 0.2 * U(rng);
         for (int i = 0; i < nf; ++i) {
             if (ft[i].iy >= 0) { x(ft[i].iy) = ft[i].y0[0]; x(ft[i].iy + 1) = ft[i].y0[1]; }
-            if (ft[i].ir >= 0) x(ft[i].ir) = ft[i].rho;
+            if (ft[i].il >= 0) x(ft[i].il) = ft[i].lambda;
         }
         // Put every point well in front of the camera (X3 >= 1.5) so h is smooth.
         const Eigen::Matrix3d R = expSO3<double>(x.segment<3>(3));
         double minz = 1e300;
         for (int i = 0; i < nf; ++i)
-            minz = std::min(minz, (R * (ft[i].rho * Eigen::Vector3d(ft[i].y0[0], ft[i].y0[1], 1))).z());
+            minz = std::min(minz, (R * (Eigen::Vector3d(ft[i].y0[0], ft[i].y0[1], 1) / ft[i].lambda)).z());
         x(2) = 1.5 - minz + 0.5 * std::abs(U(rng));
 
         VectorXd fa, ha;

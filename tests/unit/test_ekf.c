@@ -76,18 +76,20 @@ static void test_zero_gain(void)
     sfm_meas_t m[64];
     int nm = project(0, NULL, 30, m, 0.0);
     sfm_ekf_process(&E, 0.0, m, nm);
-    /* past the transient and the ambiguity check (which replays from the start) */
-    for (int t = 1; t < 70; t++) {
-        nm = project(t, NULL, 30, m, 1e-3);
-        sfm_ekf_process(&E, t / 30.0, m, nm);
+    /* past the start and the transient (the deferred gauge frozen) */
+    int t1 = 1;
+    for (; t1 < 150 && !(E.dirs_fixed && (int)E.st.frames > E.st.last_reset_frame + p.transient_frames + 1); t1++) {
+        nm = project(t1, NULL, 30, m, 1e-3);
+        sfm_ekf_process(&E, t1 / 30.0, m, nm);
     }
+    CHECK(E.dirs_fixed, "the filter did not start and fix its gauge by frame %d", t1);
     /* make feature 5 a reference by hand, as (3.2) does on a switch */
     int j = 5;
     sfm_ekf_make_reference(&E, j, SFM_ROLE_DIR | SFM_ROLE_DEPTH);
-    int iy = E.f[j].iy, ir = E.f[j].ir;
+    int iy = E.f[j].iy, ir = E.f[j].il;
     CHECK(iy >= 0 && ir >= 0, "feature 5 should have states");
     double y0 = E.x[iy], y1 = E.x[iy + 1], r = E.x[ir];
-    for (int t = 70; t < 110; t++) {
+    for (int t = t1; t < t1 + 40; t++) {
         nm = project(t, NULL, 30, m, 1e-3);
         sfm_ekf_process(&E, t / 30.0, m, nm);
         int n = E.n;
@@ -118,14 +120,18 @@ static void test_switch_and_spd(void)
     sfm_meas_t m[64];
     int spd_ok = 1, sym_ok = 1, finite_ok = 1;
     uint32_t ref0 = 0;
-    for (int t = 0; t < 300; t++) {
-        if (t == 60) alive[0] = 0;                 /* the depth reference leaves */
-        if (t == 120) alive[0] = 1;                /* and comes back */
-        if (t > 40 && t % 7 == 0) alive[(t / 7) % 39 + 1] = 0;   /* lifetimes */
-        if (t > 40 && t % 7 == 3) alive[((t - 3) / 7) % 39 + 1] = 1;
+    /* the events run on the filter's clock: frames since its start */
+    int ts = -1;
+    for (int t = 0; t < 400; t++) {
+        if (ts < 0 && E.st.initialized) ts = t;
+        int a = ts < 0 ? -1 : t - ts;
+        if (a == 60) alive[0] = 0;                 /* the depth reference leaves */
+        if (a == 120) alive[0] = 1;                /* and comes back */
+        if (a > 40 && a % 7 == 0) alive[(a / 7) % 39 + 1] = 0;   /* lifetimes */
+        if (a > 40 && a % 7 == 3) alive[((a - 3) / 7) % 39 + 1] = 1;
         int nm = project(t, alive, 40, m, 1e-3);
         CHECK(sfm_ekf_process(&E, t / 30.0, m, nm) == SFM_OK, "process failed at %d", t);
-        if (t == 0) ref0 = E.f[0].id;
+        if (E.st.initialized && ts < 0) ref0 = E.f[0].id;
         if (!p_spd(&E)) spd_ok = 0;
         for (int i = 0; i < E.n; i++)
             for (int k = 0; k < E.n; k++)
@@ -133,13 +139,13 @@ static void test_switch_and_spd(void)
         double R[9], pw[3];
         sfm_ekf_pose(&E, R, pw);
         for (int i = 0; i < 3; i++) finite_ok &= isfinite(pw[i]) != 0;
-        if (t == 61) {
+        if (a == 61) {
             CHECK(E.st.switches >= 1, "no switch after the reference was lost");
             int holder = -1;
             for (int k = 0; k < E.nf; k++) if (E.f[k].roles & SFM_ROLE_DEPTH) holder = k;
             CHECK(holder >= 0 && E.f[holder].id != ref0, "no stand-in holds the scale");
         }
-        if (t == 122) {
+        if (a == 122) {
             CHECK(E.st.switch_backs >= 1, "no switch-back when the former reference returned");
             int k0 = sfm_ekf_find(&E, ref0);
             CHECK(k0 >= 0 && (E.f[k0].roles & SFM_ROLE_DEPTH), "former reference does not hold the scale again");
@@ -188,12 +194,12 @@ static void test_divergence(void)
     sfm_ekf_init(&E, &p);
     make_scene(30);
     sfm_meas_t m[64];
-    int nan_seen = 0;
-    for (int t = 0; t < 200; t++) {
+    int nan_seen = 0, corrupted = 0;
+    for (int t = 0; t < 300; t++) {
         int nm = project(t, NULL, 30, m, 1e-3);
         if (t >= 100 && t < 140)            /* the tracker goes mad */
             for (int i = 0; i < nm; i++) { m[i].x = 0.5 * ur(); m[i].y = 0.5 * ur(); }
-        if (t == 150) E.x[0] = NAN;          /* corrupt state */
+        if (t >= 150 && E.st.initialized && !corrupted) { E.x[0] = NAN; corrupted = 1; }   /* corrupt state */
         sfm_ekf_process(&E, t / 30.0, m, nm);
         double R[9], pw[3];
         sfm_ekf_pose(&E, R, pw);
@@ -202,6 +208,7 @@ static void test_divergence(void)
         CHECK(E.st.quality >= 0 && E.st.quality <= 100, "quality out of range");
     }
     CHECK(!nan_seen, "a non-finite pose was emitted");
+    CHECK(corrupted, "the filter had not started again after the mad tracker by frame 300");
     CHECK(E.st.resets >= 2, "divergence not detected: %u resets", E.st.resets);
     CHECK(E.st.initialized, "not re-initialized after divergence");
 }

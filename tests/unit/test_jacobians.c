@@ -96,17 +96,21 @@ static void test_H(unsigned *seed)
         sfm_ekf_default_params(&p);
         p.estimate_focal = t % 2;
         p.subminimal = (t % 4) == 3;
+        /* a started filter of this layout: the rotation-only start after a
+         * one-frame window (the states are overwritten below anyway) */
+        p.init_max_frames = 1;
         sfm_ekf_init(&E, &p);
         sfm_meas_t m[10];
         for (int i = 0; i < 10; i++) {
             m[i].id = (uint32_t)i; m[i].x = 0.3 * srand1(seed); m[i].y = 0.3 * srand1(seed); m[i].var = 0;
         }
         sfm_ekf_process(&E, 0.0, m, 10);
+        sfm_ekf_process(&E, 1.0 / 30.0, m, 10);
         CHECK(E.st.initialized, "filter did not start");
         /* random motion state */
         for (int i = 0; i < 6; i++) E.x[i] = 0.2 * srand1(seed);
         for (int i = 0; i < E.nf; i++) {
-            if (E.f[i].ir >= 0) E.x[E.f[i].ir] = 1.0 + 0.3 * srand1(seed);
+            if (E.f[i].il >= 0) E.x[E.f[i].il] = 1.0 + 0.3 * srand1(seed);
         }
         if (E.i_kappa >= 0) E.x[E.i_kappa] = 1.0 + 0.2 * srand1(seed);
         double maxe = 0.0;

@@ -38,12 +38,17 @@ int main(int argc, char **argv)
     int n = test_load_tum(path, est, MAXF);
     int ne = test_load_tum(DATA "/expected.tum", exp_, MAXF);
     int ng = test_load_tum(DATA "/groundtruth.tum", gt, MAXF);
-    CHECK(n == 150 && ne == 150 && ng == 150, "pose counts %d %d %d (150 frames)", n, ne, ng);
+    /* a pose for every frame from the filter's start on (it waits for
+     * parallax: none before) */
+    CHECK(n == ne && n >= 120 && ng == 150, "pose counts %d %d %d (150 frames)", n, ne, ng);
     double dmax = 0.0, se = 0.0;
-    for (int i = 0; i < n && i < ne && i < ng; i++) {
+    int g0 = 0;
+    while (n > 0 && g0 < ng && gt[g0][0] < est[0][0] - 1e-6) g0++;
+    for (int i = 0; i < n && i < ne && i + g0 < ng; i++) {
         for (int k = 0; k < 8; k++) dmax = fmax(dmax, fabs(est[i][k] - exp_[i][k]));
+        CHECK(fabs(gt[i + g0][0] - est[i][0]) < 1e-6, "pose %d at t = %.6f, ground truth at %.6f", i, est[i][0], gt[i + g0][0]);
         double d2 = 0.0;
-        for (int k = 1; k < 4; k++) d2 += (est[i][k] - gt[i][k]) * (est[i][k] - gt[i][k]);
+        for (int k = 1; k < 4; k++) d2 += (est[i][k] - gt[i + g0][k]) * (est[i][k] - gt[i + g0][k]);
         se += d2;
         double qn = 0.0;
         for (int k = 4; k < 8; k++) qn += est[i][k] * est[i][k];

@@ -39,7 +39,8 @@ int main(int argc, char **argv)
     CHECK(pct >= 0 && pct < 1.0, "ATE %g %% of the mean depth", pct);
     snprintf(path, sizeof path, "%s/t.tum", g_dir);
     int n = test_load_tum(path, est, 200), nr = test_load_tum("tests/data/render_expected.tum", ref, 200);
-    CHECK(n == 120 && nr == 120, "poses %d, expected %d", n, nr);
+    /* a pose for every frame from the filter's start on */
+    CHECK(n == nr && n == (int)test_json_num(js, "frames_with_pose") && n >= 100, "poses %d, expected %d", n, nr);
     double d = 0.0;
     for (int i = 0; i < n && i < nr; i++)
         for (int k = 0; k < 8; k++) d = fmax(d, fabs(est[i][k] - ref[i][k]));

@@ -1,7 +1,8 @@
 /* test_visp.c - real frames: `sfm replay` on ViSP's cube sequence (Debian
  * visp-images-data: 80 frames 384x288, a camera moving over posters on a
  * table, fx = fy = 600, cx = 192, cy = 144). Asserted: at least 20 tracks
- * survive the whole sequence, no reset, reprojection RMS below 0.5 px. */
+ * survive the whole sequence, no reset, reprojection RMS below 0.5 px, a
+ * pose for every frame from the filter's start on (by frame 50). */
 #include <libgen.h>
 #include <stdlib.h>
 #include <string.h>
@@ -51,7 +52,10 @@ int main(int argc, char **argv)
     int lines = 0;
     for (int c; f && (c = fgetc(f)) != EOF;) lines += c == '\n';
     if (f) fclose(f);
-    CHECK(lines == 80, "%d trajectory lines", lines);
+    /* the posters are one plane, whose two views have two solutions: the
+     * start waits until the keyframes settle it (frame 45 today) */
+    CHECK(lines == (int)test_json_num(js, "frames_with_pose") && lines >= 30 &&
+          lines == 80 - (int)test_json_num(js, "first_pose_frame"), "%d trajectory lines", lines);
     const char *outs[] = { "t.tum", "s.json", "p.ply", "tracks.csv" };
     for (int i = 0; i < 4; i++) {
         snprintf(path, sizeof path, "%s/%s", g_dir, outs[i]);

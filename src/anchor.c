@@ -1,0 +1,236 @@
+/* anchor.c - re-anchoring: the world frame moves to the current camera.
+ *
+ * The points of model (2) are X_w = [y0; 1] / lambda in the world frame, a
+ * chart that covers only points in front of the world camera and degrades as
+ * their rays turn away from its axis; a camera that turns or travels far from
+ * the anchor sees points the chart cannot hold (a full turn) or holds badly
+ * (new features far from the anchor are nonlinear in their inverse depth, so
+ * the insertion rule keeps them waiting). So, when the camera's optical axis
+ * is more than anchor_max_angle off the anchor's or its centre more than
+ * anchor_max_dist median depths away, the world becomes the current camera
+ * as estimated, G: X' = R_a X + T_a with (R_a, T_a) = (exp(Omega^), T) at
+ * their estimates. G is a fixed transform (the estimate, not a random
+ * variable), so every state maps on its own:
+ *   point     u = R_a [y0; 1] + lambda T_a,  y0' = u_xy / u_z,  lambda' = lambda / u_z
+ *   camera    Omega' = Log(exp(Omega^) R_a^T) (0),  T' = T - exp(Omega'^) T_a (0)
+ *   T0, Omega0 (the output frame's copy) the same way as the camera
+ *   V, omega, kappa unchanged (camera-frame quantities)
+ * and P' = J P J^T with J block-diagonal (the linearization of each map; the
+ * maps are smooth, the first-order transform is what an EKF carries). The
+ * output pose R0 R^T, T0 - R0 R^T T is invariant under G, so the output is
+ * continuous exactly. The gauge keeps its references (3.2): a reference's
+ * fixed coordinates are mapped at their estimates and stay fixed (the
+ * saturation of 2.2.1: the part of their new value that came from free
+ * states is frozen at its estimate, a bias of the kind 3.2 accepts for a
+ * switch). Subfilters and the store of lost features move with the world.
+ * Cost O(n^2) (each block of J touches its rows and columns once). */
+#include <math.h>
+#include <string.h>
+
+#include "ekf_internal.h"
+#include "sfm_so3.h"
+#ifdef SFM_DEBUG_START
+#include <stdio.h>
+#endif
+
+#define LD SFM_STATE_MAX
+#define PIX(e, i, j) ((e)->P[(long)(i) * LD + (j)])
+
+/* One block of J: rows/cols idx[0..m-1] (m <= 6) get B (m x m, row-major):
+ * P <- J P J^T restricted to that block's rows and columns. */
+static void apply_block(sfm_ekf_t *e, const int *idx, int m, const double *B)
+{
+    const int n = e->n;
+    double tmp[6];
+    /* rows: P[idx, :] <- B P[idx, :] */
+    for (int j = 0; j < n; j++) {
+        for (int a = 0; a < m; a++) {
+            double v = 0.0;
+            for (int b = 0; b < m; b++) v += B[a * m + b] * PIX(e, idx[b], j);
+            tmp[a] = v;
+        }
+        for (int a = 0; a < m; a++) PIX(e, idx[a], j) = tmp[a];
+    }
+    /* columns: P[:, idx] <- P[:, idx] B^T */
+    for (int i = 0; i < n; i++) {
+        for (int a = 0; a < m; a++) {
+            double v = 0.0;
+            for (int b = 0; b < m; b++) v += PIX(e, i, idx[b]) * B[a * m + b];
+            tmp[a] = v;
+        }
+        for (int a = 0; a < m; a++) PIX(e, i, idx[a]) = tmp[a];
+    }
+}
+
+/* Pose (T, Omega) of a camera under G, and the 6x6 Jacobian [T; Omega]. */
+static void map_pose(const double Ra[9], const double Ta[3], double T[3], double Om[3], double B[36])
+{
+    double R[9], Rn[9], Omn[3], Jl_old[9], Jli_new[9], D[9], RT[3], H[9], HJ[9];
+    sfm_so3_exp(Om, R);
+    sfm_mat3_mul_nt(R, Ra, Rn);
+    sfm_so3_log(Rn, Omn);
+    sfm_so3_jl(Om, Jl_old);
+    sfm_so3_jl_inv(Omn, Jli_new);
+    sfm_mat3_mul(Jli_new, Jl_old, D);           /* dOmega'/dOmega */
+    sfm_mat3_vec(Rn, Ta, RT);
+    sfm_so3_hat(RT, H);
+    sfm_mat3_mul(H, Jl_old, HJ);                /* dT'/dOmega = (R' T_a)^ J_l(Omega) */
+    memset(B, 0, 36 * sizeof(double));
+    for (int i = 0; i < 3; i++) {
+        B[i * 6 + i] = 1.0;
+        for (int j = 0; j < 3; j++) {
+            B[i * 6 + 3 + j] = HJ[i * 3 + j];
+            B[(3 + i) * 6 + 3 + j] = D[i * 3 + j];
+        }
+        T[i] -= RT[i];
+        Om[i] = Omn[i];
+    }
+}
+
+/* A point (y0, lambda) under G and its 3x3 Jacobian; 0 when it would be
+ * behind the new world camera. */
+static int map_point(const double Ra[9], const double Ta[3], double y0[2], double *lam, double B[9])
+{
+    double Y[3] = { y0[0], y0[1], 1.0 }, u[3];
+    sfm_mat3_vec(Ra, Y, u);
+    for (int i = 0; i < 3; i++) u[i] += *lam * Ta[i];
+    if (!(u[2] > 1e-9)) return 0;
+    double iz = 1.0 / u[2];
+    /* du/d(y0, lambda) = [Ra[:, 0:2], Ta] */
+    double du[3][3];
+    for (int i = 0; i < 3; i++) { du[i][0] = Ra[i * 3]; du[i][1] = Ra[i * 3 + 1]; du[i][2] = Ta[i]; }
+    for (int c = 0; c < 3; c++) {
+        B[0 * 3 + c] = iz * du[0][c] - u[0] * iz * iz * du[2][c];
+        B[1 * 3 + c] = iz * du[1][c] - u[1] * iz * iz * du[2][c];
+        B[2 * 3 + c] = -*lam * iz * iz * du[2][c] + (c == 2 ? iz : 0.0);
+    }
+    y0[0] = u[0] * iz;
+    y0[1] = u[1] * iz;
+    *lam *= iz;
+    return 1;
+}
+
+void ekf_reanchor(sfm_ekf_t *e)
+{
+    double Ra[9], Ta[3];
+    sfm_so3_exp(e->x + 3, Ra);
+    memcpy(Ta, e->x, sizeof Ta);
+    double kap = e->i_kappa >= 0 ? e->x[e->i_kappa] : 1.0;
+    /* a point the new chart cannot hold (behind the new world camera, which
+     * a measured point can only be beyond infinity) leaves first (3.1) */
+    for (int k = e->nf - 1; k >= 0; k--) {
+        double y0[2], lam, B[9];
+        sfm_ekf_feature_y0lambda(e, k, y0, &lam);
+        if (!map_point(Ra, Ta, y0, &lam, B)) sfm_ekf_remove_feature(e, k);
+    }
+    /* features first (they need the old camera only through Ra, Ta) */
+    for (int k = 0; k < e->nf; k++) {
+        sfm_feature_t *f = &e->f[k];
+        double y0[2], lam, B[9];
+        sfm_ekf_feature_y0lambda(e, k, y0, &lam);
+        if (!map_point(Ra, Ta, y0, &lam, B)) continue;   /* removed above */
+        /* a stand-in reference's saturated states (3.2: rows and columns of
+         * P zero, no process noise) stay saturated: mapped in value only */
+        int idx[3], m = 0, rows[3];
+        int y_free = f->iy >= 0 && e->q[f->iy] > 0.0, l_free = f->il >= 0 && e->q[f->il] > 0.0;
+        if (y_free) { idx[m] = f->iy; rows[m++] = 0; idx[m] = f->iy + 1; rows[m++] = 1; }
+        if (l_free) { idx[m] = f->il; rows[m++] = 2; }
+        double Bs[9];
+        for (int a = 0; a < m; a++)
+            for (int b = 0; b < m; b++) Bs[a * m + b] = B[rows[a] * 3 + rows[b]];
+        if (m > 0) apply_block(e, idx, m, Bs);
+        if (f->iy >= 0) { e->x[f->iy] = y0[0]; e->x[f->iy + 1] = y0[1]; }
+        else if (f->y0_img && e->i_kappa >= 0) { f->y0[0] = y0[0] * kap; f->y0[1] = y0[1] * kap; }
+        else { f->y0[0] = y0[0]; f->y0[1] = y0[1]; }
+        if (f->il >= 0) e->x[f->il] = lam;
+        else f->lambda = lam;
+    }
+    /* the camera and the output frame's copy */
+    int idx[6];
+    double B[36];
+    for (int c = 0; c < 2; c++) {
+        int base = c == 0 ? 0 : e->i_clone;
+        for (int i = 0; i < 6; i++) idx[i] = base + i;
+        map_pose(Ra, Ta, e->x + base, e->x + base + 3, B);
+        apply_block(e, idx, 6, B);
+    }
+    /* exact symmetry after the two-sided products */
+    for (int i = 0; i < e->n; i++)
+        for (int j = i + 1; j < e->n; j++) {
+            double v = 0.5 * (PIX(e, i, j) + PIX(e, j, i));
+            PIX(e, i, j) = PIX(e, j, i) = v;
+        }
+    /* subfilters: the pose at tau and its covariance */
+    for (int i = 0; i < SFM_MAX_SUBFILTERS; i++) {
+        sfm_subfilter_t *s = &e->sub[i];
+        if (!s->state) continue;
+        double T[3], Om[3], Bm[36], C[36];
+        memcpy(T, s->T_tau, sizeof T);
+        sfm_so3_log(s->R_tau, Om);
+        map_pose(Ra, Ta, T, Om, Bm);
+        memcpy(s->T_tau, T, sizeof T);
+        sfm_so3_exp(Om, s->R_tau);
+        for (int a = 0; a < 6; a++)
+            for (int b = 0; b < 6; b++) {
+                double v = 0.0;
+                for (int c = 0; c < 6; c++)
+                    for (int d = 0; d < 6; d++)
+                        v += Bm[a * 6 + c] * s->Pm_tau[c * 6 + d] * Bm[b * 6 + d];
+                C[a * 6 + b] = v;
+            }
+        memcpy(s->Pm_tau, C, sizeof C);
+    }
+    /* the store of lost features (switch-back, 3.2) */
+    for (int i = 0; i < SFM_MAX_STORE; i++) {
+        sfm_stored_t *st = &e->store[i];
+        if (!st->valid) continue;
+        double Bp[9];
+        if (!map_point(Ra, Ta, st->y0, &st->lambda, Bp)) { st->valid = 0; continue; }
+        st->lambda_var *= Bp[8] * Bp[8];
+        if (st->lambda > 0.0) {
+            st->X[0] = st->y0[0] / st->lambda;
+            st->X[1] = st->y0[1] / st->lambda;
+            st->X[2] = 1.0 / st->lambda;
+        }
+    }
+    e->st.reanchors++;
+#ifdef SFM_DEBUG_START
+    fprintf(stderr, "REANCHOR f%d nf %d\n", (int)e->st.frames, e->nf);
+#endif
+    e->last_anchor_frame = (int)e->st.frames;
+}
+
+int ekf_anchor_maybe(sfm_ekf_t *e)
+{
+    if (!e->st.initialized || e->nf < 3 || (int)e->st.frames - e->last_anchor_frame < e->p.anchor_min_frames)
+        return 0;
+    /* The chart's conditioning: the largest angle between a measured
+     * feature's ray from the anchor and the anchor's axis, atan |y0|. The
+     * camera's own axis is a proxy for where the next features will be. */
+    double R[9], c[3], d[SFM_MAX_FEATURES], worst = 0.0;
+    sfm_so3_exp(e->x + 3, R);
+    double cosang = R[8] > 1.0 ? 1.0 : R[8] < -1.0 ? -1.0 : R[8];
+    double axis = acos(cosang);
+    sfm_mat3_tvec(R, e->x, c);                   /* -camera centre in the world */
+    int n = 0;
+    for (int k = 0; k < e->nf; k++) {
+        double y0[2], lam;
+        sfm_ekf_feature_y0lambda(e, k, y0, &lam);
+        double a = atan(sqrt(y0[0] * y0[0] + y0[1] * y0[1]));
+        if (a > worst) worst = a;
+        if (!(lam > 0.0)) continue;
+        double z = (R[6] * y0[0] + R[7] * y0[1] + R[8]) / lam + e->x[2];
+        if (z > 0.0) d[n++] = z;
+    }
+    for (int i = 1; i < n; i++)
+        for (int j = i; j > 0 && d[j] < d[j - 1]; j--) {
+            double t = d[j]; d[j] = d[j - 1]; d[j - 1] = t;
+        }
+    double med = n ? d[n / 2] : e->p.rho_init;
+    if (worst > e->p.anchor_max_angle || axis > e->p.anchor_max_angle ||
+        sfm_vec3_norm(c) > e->p.anchor_max_dist * med) {
+        ekf_reanchor(e);
+        return 1;
+    }
+    return 0;
+}

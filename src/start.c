@@ -1,0 +1,586 @@
+/* start.c - starting the filter (paper 3.3, "Initialization", redesigned)
+ * and starting it again after a divergence.
+ *
+ * The paper's initial condition (7) is the first frame with rho = 1 and
+ * V = omega = 0. Here the filter waits for parallax instead: the first frame
+ * with enough measurements becomes the anchor a; at every later frame k the
+ * tracks seen in both give a rotation-only fit and its residual parallax,
+ * and once that parallax can give the median point an inverse depth to
+ * init_rel_sigma, twoview.c solves the two-view problem (its own RANSAC and
+ * bundle adjustment) and the filter starts at k with that solution and its
+ * joint covariance as xi(k|k), P(k|k): the world is camera a, the state is
+ * the camera at k (T, Omega), the velocities from the resection of k-1, and
+ * every inlier's (y0, lambda). A camera moving at frame 0 therefore starts
+ * with its velocity, and the relief of the structure is settled by two-view
+ * geometry rather than by a prior and a 30-frame transient. When no such
+ * frame comes within init_max_frames (pure rotation, a hovering camera),
+ * the filter starts with the rotation-only fit and the paper's prior on the
+ * depths, which inverse depth makes harmless: rotation stays observable and
+ * depths converge once there is parallax.
+ *
+ * Across a divergence (ekf.c's health checks) the output must not jump
+ * without the consumer knowing, and the scale must not restart blindly:
+ * every healthy frame leaves its measurements, its pose and the depths of
+ * its features (output units) here; after a reset the last healthy frame
+ * becomes the anchor, its pose the new world's place in the output frame,
+ * and the new filter's scale is fixed so that the features both filters know
+ * keep their depths (median ratio; the median scene depth when none
+ * survives). The pose is held, with quality 0, until the new start, which
+ * counts in st.starts (the reset counter sent to the autopilot).
+ *
+ * Every step is bounded: matching is O(N M) over one frame's measurements,
+ * the two-view solve has fixed iteration counts; nothing is replayed. */
+#include <math.h>
+#include <string.h>
+
+#include "ekf_internal.h"
+#include "sfm_so3.h"
+#ifdef SFM_DEBUG_START
+#include <stdio.h>
+#include <stdlib.h>
+#endif
+
+#define LD SFM_STATE_MAX
+#define PIX(e, i, j) ((e)->P[(long)(i) * LD + (j)])
+
+static double mvar(const sfm_ekf_t *e, const sfm_meas_t *m)
+{
+    return m->var > 0.0 ? m->var : e->p.meas_var;
+}
+
+static void sort_d(double *v, int n)
+{
+    for (int i = 1; i < n; i++)
+        for (int j = i; j > 0 && v[j] < v[j - 1]; j--) {
+            double t = v[j]; v[j] = v[j - 1]; v[j - 1] = t;
+        }
+}
+
+/* The camera of frame `frame` in the output frame, extrapolated from the
+ * last healthy frame with its velocity (identity before any). */
+static void predicted_pose(const sfm_ekf_t *e, int frame, double R[9], double p[3])
+{
+    const sfm_ekf_start_t *S = &e->start;
+    if (!(e->st.starts > 0)) {
+        memset(R, 0, 9 * sizeof(double));
+        R[0] = R[4] = R[8] = 1.0;
+        memset(p, 0, 3 * sizeof(double));
+        return;
+    }
+    double dt = (double)(frame - S->last_good_frame), w[3], Rw[9];
+    for (int i = 0; i < 3; i++) w[i] = S->w_out[i] * dt;
+    sfm_so3_exp(w, Rw);
+    sfm_mat3_mul(Rw, S->last_good_R, R);
+    for (int i = 0; i < 3; i++) p[i] = S->last_good_p[i] + S->v_out[i] * dt;
+}
+
+static int find_id(const sfm_meas_t *m, int n, uint32_t id)
+{
+    for (int i = 0; i < n; i++)
+        if (m[i].id == id) return i;
+    return -1;
+}
+
+static void set_anchor(sfm_ekf_t *e, const sfm_meas_t *m, int nm, int frame, const double R[9], const double p[3])
+{
+    sfm_ekf_start_t *S = &e->start;
+    S->have_anchor = nm >= e->p.min_init_features && nm >= 8;
+    if (!S->have_anchor) return;
+    memcpy(S->anchor, m, (size_t)nm * sizeof *m);
+    S->n_anchor = nm;
+    S->anchor_frame = frame;
+    memcpy(S->R_oa, R, sizeof S->R_oa);
+    memcpy(S->p_oa, p, sizeof S->p_oa);
+    S->n_kf = 0;
+    S->kf_step = 1;
+}
+
+/* Keep frame `frame` among the keyframes when it falls on the spacing;
+ * a full set keeps every other one and doubles the spacing. */
+static void keep_keyframe(sfm_ekf_t *e, const sfm_meas_t *m, int nm, int frame)
+{
+    sfm_ekf_start_t *S = &e->start;
+    int d = frame - S->anchor_frame;
+    if (d <= 0 || d % S->kf_step != 0) return;
+    if (S->n_kf == SFM_START_KEYFRAMES) {
+        for (int i = 0; i < SFM_START_KEYFRAMES / 2; i++) {
+            memcpy(S->kf[i], S->kf[2 * i + 1], (size_t)S->kf_n[2 * i + 1] * sizeof(sfm_meas_t));
+            S->kf_n[i] = S->kf_n[2 * i + 1];
+        }
+        S->n_kf = SFM_START_KEYFRAMES / 2;
+        S->kf_step *= 2;
+        if (d % S->kf_step != 0) return;
+    }
+    memcpy(S->kf[S->n_kf], m, (size_t)nm * sizeof *m);
+    S->kf_n[S->n_kf] = nm;
+    S->n_kf++;
+}
+
+/* The keyframes as views of the pairs (the frame being solved excluded). */
+static int build_views(sfm_ekf_t *e, int np)
+{
+    sfm_ekf_start_t *S = &e->start;
+    const double kap = e->p.kappa_init;
+    int nv = 0;
+    for (int v = 0; v < S->n_kf; v++) {
+        sfm_tv_view_t *w = &S->views[nv];
+        int seen = 0;
+        for (int i = 0; i < np; i++) {
+            int j = find_id(S->kf[v], S->kf_n[v], S->anchor[S->pair_meas[i]].id);
+            w->seen[i] = j >= 0;
+            if (j >= 0) { w->z[i][0] = S->kf[v][j].x / kap; w->z[i][1] = S->kf[v][j].y / kap; seen++; }
+        }
+        if (seen >= 8) nv++;
+    }
+    return nv;
+}
+
+static double tri_area(const double a[2], const double b[2], const double c[2])
+{
+    return fabs((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]));
+}
+
+/* Motion block, focal state and output-frame copy of a new filter. */
+static void start_motion(sfm_ekf_t *e, const double T[3], const double Om[3], const double V[3],
+                         const double w[3], const double PTO[36], const double pV[3], const double pw[3])
+{
+    const sfm_ekf_params_t *p = &e->p;
+    ekf_clear_filter(e);
+    if (p->estimate_focal) {
+        e->i_kappa = SFM_MOTION_DIM;
+        e->x[e->i_kappa] = p->kappa_init;
+        PIX(e, e->i_kappa, e->i_kappa) = p->p0_kappa;
+        e->q[e->i_kappa] = p->q_kappa;
+        e->n = SFM_MOTION_DIM + 1;
+    }
+    for (int i = 0; i < 3; i++) {
+        e->x[i] = T[i];
+        e->x[3 + i] = Om[i];
+        e->x[6 + i] = V[i];
+        e->x[9 + i] = w[i];
+        PIX(e, 6 + i, 6 + i) = pV[i];
+        PIX(e, 9 + i, 9 + i) = pw[i];
+        e->q[i] = p->q_T;
+        e->q[3 + i] = p->q_Omega;
+        e->q[6 + i] = p->q_V;
+        e->q[9 + i] = p->q_omega;
+    }
+    for (int a = 0; a < 6; a++)
+        for (int b = 0; b < 6; b++)
+            PIX(e, a, b) = PTO[a * 6 + b];
+    /* output-frame copy of the anchor camera: the world itself, exactly */
+    e->i_clone = e->n;
+    e->n += 6;
+}
+
+/* The first three features hold the gauge's references: the scale (the
+ * given one) and two more spanning the widest triangle with it
+ * (Proposition 4 wants three non-collinear directions). */
+static int order_features(const sfm_ekf_t *e, const int *cand, int nc, int ref, int *order)
+{
+    const sfm_ekf_start_t *S = &e->start;
+    int no = 0, r2 = -1, r3 = -1;
+    double best = -1.0;
+    const double *z0 = S->pairs[ref].za;
+    for (int c = 0; c < nc; c++) {
+        const double *z = S->pairs[cand[c]].za;
+        double d = (z[0] - z0[0]) * (z[0] - z0[0]) + (z[1] - z0[1]) * (z[1] - z0[1]);
+        if (cand[c] != ref && d > best) { best = d; r2 = cand[c]; }
+    }
+    best = -1.0;
+    for (int c = 0; c < nc; c++) {
+        if (cand[c] == ref || cand[c] == r2 || r2 < 0) continue;
+        double a = tri_area(z0, S->pairs[r2].za, S->pairs[cand[c]].za);
+        if (a > best) { best = a; r3 = cand[c]; }
+    }
+    if (r2 < 0 || r3 < 0 || best < 1e-6) return 0;
+    order[no++] = ref; order[no++] = r2; order[no++] = r3;
+    for (int c = 0; c < nc && no < e->p.max_features; c++)
+        if (cand[c] != ref && cand[c] != r2 && cand[c] != r3) order[no++] = cand[c];
+    return no;
+}
+
+/* Features of a new filter from pairs `order` (y0 and lambda per pair, with
+ * variances); the first is the depth reference. Returns the count added. */
+static int start_features(sfm_ekf_t *e, const int *order, int no, const double (*y0)[2],
+                          const double *lam, const double *y0v, const double *lamv)
+{
+    const sfm_ekf_params_t *p = &e->p;
+    sfm_ekf_start_t *S = &e->start;
+    const int lit = p->fix_ref_directions == SFM_GAUGE_FIRST_MEASUREMENT;
+    for (int t = 0; t < no; t++) {
+        int i = order[t];
+        const sfm_meas_t *mm = &e->start.anchor[S->pair_meas[i]];
+        double yv[3] = { y0v[i], 0.0, y0v[i] };
+        unsigned roles = !lit ? (t == 0 ? SFM_ROLE_DEPTH : 0u)
+                         : t == 0 ? (SFM_ROLE_DIR | SFM_ROLE_DEPTH) : t < 3 ? SFM_ROLE_DIR : 0u;
+        int fix_y0 = (lit && t < 3) || p->subminimal;
+        int k = ekf_add_feature(e, mm->id, y0[i], yv, lam[i], lamv[i], fix_y0, t == 0, roles);
+        if (k < 0) return t;
+        if (fix_y0 && p->estimate_focal) {
+            e->f[k].y0_img = 1;
+            e->f[k].y0[0] = mm->x;
+            e->f[k].y0[1] = mm->y;
+        }
+        if (t < 3) e->orig_ref[t] = mm->id;
+    }
+    if (p->estimate_focal) {
+        /* y0 = z0 / kappa: the initial y0 share kappa's uncertainty, so they
+         * are correlated with it and with each other (first-order, Gauss'
+         * formula); without this the first frame would pin kappa. */
+        int ik = e->i_kappa, idx[SFM_STATE_MAX], ni = 0;
+        double g[SFM_STATE_MAX];
+        for (int k = 0; k < e->nf; k++)
+            if (e->f[k].iy >= 0)
+                for (int c = 0; c < 2; c++) {
+                    idx[ni] = e->f[k].iy + c;
+                    g[ni] = -e->x[e->f[k].iy + c] / p->kappa_init;
+                    ni++;
+                }
+        for (int a = 0; a < ni; a++) {
+            PIX(e, idx[a], ik) = PIX(e, ik, idx[a]) = g[a] * p->p0_kappa;
+            for (int b = 0; b < ni; b++)
+                PIX(e, idx[a], idx[b]) += g[a] * g[b] * p->p0_kappa;
+        }
+    }
+    return no;
+}
+
+/* Output units per unit of the new filter: the features both filters know
+ * keep their depth in the anchor camera; else the median scene depth. */
+static double carried_scale(const sfm_ekf_t *e, const int *order, int no, const double *lam, int rotation_only)
+{
+    const sfm_ekf_start_t *S = &e->start;
+    if (!(e->st.starts > 0) || !S->have_snap) return 1.0;
+    double r[SFM_MAX_FEATURES], dn[SFM_MAX_FEATURES];
+    int nr = 0, nd = 0;
+    for (int t = 0; t < no; t++) {
+        double l = lam[order[t]];
+        if (!(l > 0.0)) continue;
+        dn[nd++] = 1.0 / l;
+        if (rotation_only || S->snap_frame != S->anchor_frame) continue;
+        uint32_t id = S->anchor[S->pair_meas[order[t]]].id;
+        for (int j = 0; j < S->n_snap; j++)
+            if (S->snap_id[j] == id && S->snap_depth[j] > 0.0) { r[nr++] = S->snap_depth[j] * l; break; }
+    }
+    if (nr >= 3) {
+        sort_d(r, nr);
+        return r[nr / 2];
+    }
+    double ds[SFM_MAX_FEATURES];
+    for (int j = 0; j < S->n_snap; j++) ds[j] = S->snap_depth[j];
+    sort_d(ds, S->n_snap);
+    sort_d(dn, nd);
+    if (S->n_snap > 0 && nd > 0 && ds[S->n_snap / 2] > 0.0)
+        return ds[S->n_snap / 2] / dn[nd / 2];
+    return S->snap_scale > 0.0 ? S->snap_scale : 1.0;
+}
+
+static void finish_start(sfm_ekf_t *e, int kind, double s_o)
+{
+    sfm_ekf_start_t *S = &e->start;
+    memcpy(e->R_o, S->R_oa, sizeof e->R_o);
+    memcpy(e->p_o, S->p_oa, sizeof e->p_o);
+    e->s_o = s_o;
+    e->st.initialized = 1;
+    e->st.last_reset_frame = (int)e->st.frames;
+    e->st.starts++;
+    e->st.start_kind = kind;
+    e->st.start_frames = (int)e->st.frames - S->anchor_frame;
+    e->st.start_scale = s_o;
+    e->dirs_fixed = 0;
+    e->last_anchor_frame = (int)e->st.frames;
+    S->have_anchor = 0;
+}
+
+static int start_twoview(sfm_ekf_t *e, int np)
+{
+    sfm_ekf_start_t *S = &e->start;
+    const sfm_twoview_t *tv = &S->tv;
+    int cand[SFM_MAX_FRAME_MEAS], nc = 0, order[SFM_MAX_FEATURES];
+    for (int i = 0; i < np; i++)
+        if (tv->inlier[i] && (i == tv->ref || tv->lambda[i] > 0.0)) cand[nc++] = i;
+    int no = order_features(e, cand, nc, tv->ref, order);
+    if (no < e->p.min_init_features) return 0;
+    double V[3] = { 0, 0, 0 }, w[3] = { 0, 0, 0 }, pV[3], pw[3];
+    for (int i = 0; i < 3; i++) {
+        /* two poses given the same structure: their difference's variance is
+         * at most the sum; the paper's W (p0) keeps it from being zero */
+        double sT = tv->Sinv[i * 7], sO = tv->Sinv[(3 + i) * 7];
+        pV[i] = e->p.p0_V + sT + (tv->has_prev ? tv->Cp_prev[i * 7] : sT);
+        pw[i] = e->p.p0_omega + sO + (tv->has_prev ? tv->Cp_prev[(3 + i) * 7] : sO);
+    }
+    if (tv->has_prev) {
+        double Rk[9], Rp[9], Rr[9], wT[3];
+        sfm_so3_exp(tv->Omega, Rk);
+        sfm_so3_exp(tv->Omegap, Rp);
+        sfm_mat3_mul_nt(Rk, Rp, Rr);
+        sfm_so3_log(Rr, w);
+        sfm_mat3_vec(Rr, tv->Tp, wT);
+        for (int i = 0; i < 3; i++) V[i] = tv->T[i] - wT[i];   /* T(k) = exp(w^) T(k-1) + V */
+    }
+    start_motion(e, tv->T, tv->Omega, V, w, tv->Sinv, pV, pw);
+    double y0v[SFM_MAX_FRAME_MEAS], lamv[SFM_MAX_FRAME_MEAS];
+    for (int t = 0; t < no; t++) {
+        double C[9];
+        sfm_twoview_cov_pp(tv, order[t], order[t], C);
+        y0v[order[t]] = C[0];
+        lamv[order[t]] = C[8];
+    }
+    int added = start_features(e, order, no, tv->y0, tv->lambda, y0v, lamv);
+    /* the joint covariance: feature blocks and their correlation with the pose */
+    for (int a = 0; a < added; a++) {
+        const sfm_feature_t *fa = &e->f[a];
+        int ra[3] = { fa->iy, fa->iy >= 0 ? fa->iy + 1 : -1, fa->il };
+        double Cp[18];
+        sfm_twoview_cov_pose_p(tv, order[a], Cp);
+        for (int u = 0; u < 3; u++) {
+            if (ra[u] < 0) continue;
+            for (int r = 0; r < 6; r++) PIX(e, r, ra[u]) = PIX(e, ra[u], r) = Cp[r * 3 + u];
+        }
+        for (int b = 0; b <= a; b++) {
+            const sfm_feature_t *fb = &e->f[b];
+            int rb[3] = { fb->iy, fb->iy >= 0 ? fb->iy + 1 : -1, fb->il };
+            double C[9];
+            sfm_twoview_cov_pp(tv, order[a], order[b], C);
+            for (int u = 0; u < 3; u++)
+                for (int v = 0; v < 3; v++) {
+                    if (ra[u] < 0 || rb[v] < 0) continue;
+                    PIX(e, ra[u], rb[v]) = PIX(e, rb[v], ra[u]) = C[u * 3 + v];
+                }
+        }
+    }
+#ifdef SFM_DEBUG_START
+    { const char *g = getenv("SFM_INFL"); double f = g ? atof(g) : 1.0;
+      for (int i = 0; i < e->n; i++) for (int j = 0; j < e->n; j++) PIX(e, i, j) *= f; }
+#endif
+    finish_start(e, 1, carried_scale(e, order, added, tv->lambda, 0));
+    return 1;
+}
+
+/* No parallax within the window: the rotation-only fit, the camera centre
+ * where it was, the paper's prior (7) on the depths. */
+static int start_rotation(sfm_ekf_t *e, int np, const double Rk[9])
+{
+    sfm_ekf_start_t *S = &e->start;
+    const sfm_ekf_params_t *p = &e->p;
+    int cand[SFM_MAX_FRAME_MEAS], order[SFM_MAX_FEATURES];
+    int ref = -1;
+    for (int i = 0; i < np; i++) {
+        cand[i] = i;
+        if (S->pair_meas[i] == 0) ref = i;   /* the anchor's first measurement holds the scale */
+    }
+    if (ref < 0) ref = 0;
+    int no = order_features(e, cand, np, ref, order);
+    if (no < p->min_init_features) return 0;
+    /* rotation of the previous frame, for omega */
+    sfm_tv_pair_t *pr = S->pairs;
+    double Rp[9], Rr[9], Om[3], w[3], zero[3] = { 0, 0, 0 };
+    for (int i = 0; i < np; i++) {
+        double t0 = pr[i].zk[0], t1 = pr[i].zk[1];
+        pr[i].zk[0] = pr[i].zp[0]; pr[i].zk[1] = pr[i].zp[1];
+        pr[i].zp[0] = t0; pr[i].zp[1] = t1;
+    }
+    sfm_twoview_parallax(pr, np, Rp);
+    for (int i = 0; i < np; i++) {
+        double t0 = pr[i].zk[0], t1 = pr[i].zk[1];
+        pr[i].zk[0] = pr[i].zp[0]; pr[i].zk[1] = pr[i].zp[1];
+        pr[i].zp[0] = t0; pr[i].zp[1] = t1;
+    }
+    sfm_mat3_mul_nt(Rk, Rp, Rr);
+    sfm_so3_log(Rr, w);
+    sfm_so3_log(Rk, Om);
+    double PTO[36] = { 0 }, pV[3], pw[3];
+    double sig2 = p->meas_var;
+    for (int i = 0; i < 3; i++) {
+        /* a translation too small to show as parallax: at most
+         * init_rel_sigma's parallax threshold times the typical depth */
+        double tmax = sqrt(2.0 * sig2) / p->init_rel_sigma * p->rho_init;
+        PTO[i * 7] = tmax * tmax;
+        PTO[(3 + i) * 7] = 2.0 * sig2 / np;
+        pV[i] = p->p0_V;
+        pw[i] = p->p0_omega;
+    }
+    start_motion(e, zero, Om, zero, w, PTO, pV, pw);
+    double y0[SFM_MAX_FRAME_MEAS][2], lam[SFM_MAX_FRAME_MEAS], y0v[SFM_MAX_FRAME_MEAS], lamv[SFM_MAX_FRAME_MEAS];
+    for (int t = 0; t < no; t++) {
+        int i = order[t];
+        const double kap = p->kappa_init;
+        y0[i][0] = pr[i].za[0];
+        y0[i][1] = pr[i].za[1];
+        y0v[i] = pr[i].var;
+        lam[i] = t == 0 ? 1.0 / p->ref_depth : 1.0 / p->rho_init;
+        lamv[i] = p->p0_rho * lam[i] * lam[i];
+        (void)kap;
+    }
+    int added = start_features(e, order, no, y0, lam, y0v, lamv);
+    finish_start(e, 2, carried_scale(e, order, added, lam, 1));
+    return 1;
+}
+
+void ekf_start_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
+{
+    sfm_ekf_start_t *S = &e->start;
+    const sfm_ekf_params_t *p = &e->p;
+    const int frame = (int)e->st.frames;
+    const int need = p->min_init_features > 8 ? p->min_init_features : 8;
+    if (!S->have_anchor) {
+        double R[9], pp[3];
+        predicted_pose(e, frame, R, pp);
+        set_anchor(e, m, nm, frame, R, pp);
+        goto keep_prev;
+    }
+    {
+        /* the tracks seen in the anchor and now (and in the previous frame) */
+        const double kap = p->kappa_init;
+        int np = 0;
+        /* at most max_features pairs (the anchor's first, the front end's
+         * strongest): the filter holds no more, and the solve's cost is
+         * linear in them (its bound per frame) */
+        for (int i = 0; i < S->n_anchor && np < p->max_features; i++) {
+            int j = find_id(m, nm, S->anchor[i].id);
+            if (j < 0) continue;
+            sfm_tv_pair_t *q = &S->pairs[np];
+            q->za[0] = S->anchor[i].x / kap; q->za[1] = S->anchor[i].y / kap;
+            q->zk[0] = m[j].x / kap; q->zk[1] = m[j].y / kap;
+            int k = S->prev_frame == frame - 1 ? find_id(S->prev, S->n_prev, S->anchor[i].id) : -1;
+            q->has_p = 1;
+            q->zp[0] = k >= 0 ? S->prev[k].x / kap : q->za[0];
+            q->zp[1] = k >= 0 ? S->prev[k].y / kap : q->za[1];
+            if (k < 0 && S->anchor_frame != frame - 1) q->has_p = 0;
+            q->var = mvar(e, &m[j]) / (kap * kap);
+            S->pair_meas[np] = i;
+            np++;
+        }
+        if (np < need) {
+            /* too few tracks survive since the anchor: start over here */
+            double R[9], pp[3];
+            predicted_pose(e, frame, R, pp);
+            set_anchor(e, m, nm, frame, R, pp);
+            goto keep_prev;
+        }
+        double Rk[9], vs[SFM_MAX_FRAME_MEAS];
+        double par = sfm_twoview_parallax(S->pairs, np, Rk);
+        /* With the focal length in the state (2.2) the calibrated two-view
+         * geometry does not apply: the paper's start (7), its priors and
+         * transient, on the next frame. */
+        if (p->estimate_focal && start_rotation(e, np, Rk))
+            return;
+        for (int i = 0; i < np; i++) vs[i] = S->pairs[i].var;
+        sort_d(vs, np);
+        /* Triangulating a point over parallax theta with noise sigma at each
+         * end gives sigma(lambda) / lambda ~ sqrt(2) sigma / theta. The
+         * parallax left after the rotation-only fit understates theta (a
+         * lateral translation is mostly absorbed as rotation, the bas-relief
+         * ambiguity), so this only decides when a solve is worth trying: at
+         * a quarter of what init_rel_sigma would need. Whether the start is
+         * taken is decided by the solution's own covariance below. */
+        double par_min = 0.25 * sqrt(2.0 * vs[np / 2]) / p->init_rel_sigma;
+
+        if (par >= par_min) {
+            int ref = 0;
+            for (int i = 0; i < np; i++) if (S->pair_meas[i] == 0) { ref = i; break; }
+            sfm_tv_params_t tp;
+            sfm_twoview_default_params(&tp);
+            tp.ransac_iters = p->init_ransac_iters;
+            tp.gate_chi2 = p->gate_chi2 > 0.0 ? p->gate_chi2 : 13.82;
+            tp.lambda_prior = 1.0 / p->rho_init;
+            tp.lambda_prior_rel = sqrt(p->p0_rho);
+            tp.ref_lambda = 1.0 / p->ref_depth;
+            tp.seed = (uint64_t)frame;
+            sfm_twoview_t *tv = &S->tv;
+            sfm_status_t dbg_st = sfm_twoview_solve(S->pairs, np, ref, &tp, tv);
+#ifdef SFM_DEBUG_START
+            fprintf(stderr, "start f%d anchor %d np %d par %.4f (min %.4f) st %d inl %d relsig %.3f rms %.2f cand %d amb %.1f\n", frame, S->anchor_frame, np, par, par_min, (int)dbg_st, tv->n_inliers, tv->lambda_rel_sigma_median, tv->rms_sigma, tv->candidate, tv->ambiguity);
+#endif
+            /* the relief must be settled by the data: weighed over the
+             * keyframes, the mirrored alternative 1000 times less likely
+             * (2 ln 1000 = 13.8 squared sigmas) */
+            double ev = 0.0;
+            if (dbg_st == SFM_OK) {
+                tp.lambda_prior = tv->lambda_prior_used;
+                tp.lambda_prior_rel = tv->lambda_prior_rel_used;
+                dbg_st = sfm_twoview_views(S->pairs, np, &tp, tv, S->views, build_views(e, np), &ev);
+            }
+            S->evidence = ev;
+#ifdef SFM_DEBUG_START
+            fprintf(stderr, "   views %d evidence %.1f flipped %d relsig %.3f\n", S->n_kf, ev, tv->flipped, tv->lambda_rel_sigma_median);
+#endif
+            /* and it must explain the tracks: a solution that calls a fifth
+             * of them outliers has found a wrong motion, not bad tracks */
+            int fits = dbg_st == SFM_OK && tv->n_inliers >= need && 5 * tv->n_inliers >= 4 * np && tv->rms_sigma < 2.0;
+            int late = frame - S->anchor_frame >= p->init_max_frames;
+            /* when the window is over, a solution that fits is a better start
+             * than none: the filter carries the depths' uncertainty (inverse
+             * depth keeps it linear) and refines them */
+            if (fits && ((tv->lambda_rel_sigma_median <= p->init_rel_sigma && ev > p->init_min_evidence) || late) &&
+                start_twoview(e, np))
+                return;
+        }
+        /* the window is over and no two-view solution fits: a camera that has
+         * not translated (rotation-only start); one that has, but whose tracks
+         * give no consistent motion, starts over from here */
+        if (frame - S->anchor_frame >= p->init_max_frames) {
+            if (par < par_min && start_rotation(e, np, Rk))
+                return;
+            double R[9], pp[3];
+            predicted_pose(e, frame, R, pp);
+            set_anchor(e, m, nm, frame, R, pp);
+            goto keep_prev;
+        }
+    }
+    keep_keyframe(e, m, nm, frame);
+keep_prev:
+    memcpy(S->prev, m, (size_t)nm * sizeof *m);
+    S->n_prev = nm;
+    S->prev_frame = frame;
+}
+
+void ekf_start_note_frame(sfm_ekf_t *e, const sfm_meas_t *m, int nm, const double Rwc[9], const double pwc[3])
+{
+    sfm_ekf_start_t *S = &e->start;
+    const int frame = (int)e->st.frames;
+    memcpy(S->prev, m, (size_t)nm * sizeof *m);
+    S->n_prev = nm;
+    S->prev_frame = frame;
+    /* depths of the features in this camera, output units */
+    double R[9];
+    sfm_so3_exp(e->x + 3, R);
+    int n = 0;
+    for (int k = 0; k < e->nf; k++) {
+        double y0[2], lam;
+        sfm_ekf_feature_y0lambda(e, k, y0, &lam);
+        if (!(lam > 0.0)) continue;
+        double z = (R[6] * y0[0] + R[7] * y0[1] + R[8]) / lam + e->x[2];
+        if (!(z > 0.0)) continue;
+        S->snap_id[n] = e->f[k].id;
+        S->snap_depth[n] = e->s_o * z;
+        n++;
+    }
+    S->n_snap = n;
+    S->snap_frame = frame;
+    S->snap_scale = e->s_o;
+    S->have_snap = n > 0;
+    /* not across a start: the pose may jump there (and the counter says so) */
+    if (S->last_good_frame > 0 && frame > S->last_good_frame && frame != e->st.last_reset_frame) {
+        double dt = (double)(frame - S->last_good_frame), Rr[9], w[3];
+        sfm_mat3_mul_nt(Rwc, S->last_good_R, Rr);
+        sfm_so3_log(Rr, w);
+        for (int i = 0; i < 3; i++) {
+            S->v_out[i] = (pwc[i] - S->last_good_p[i]) / dt;
+            S->w_out[i] = w[i] / dt;
+        }
+    }
+    memcpy(S->last_good_R, Rwc, sizeof S->last_good_R);
+    memcpy(S->last_good_p, pwc, sizeof S->last_good_p);
+    S->last_good_frame = frame;
+}
+
+void ekf_start_after_reset(sfm_ekf_t *e)
+{
+    sfm_ekf_start_t *S = &e->start;
+    S->have_anchor = 0;
+    /* the last healthy frame is the new world, at its emitted pose */
+    if (S->prev_frame == S->last_good_frame && S->last_good_frame == (int)e->st.frames - 1)
+        set_anchor(e, S->prev, S->n_prev, S->prev_frame, S->last_good_R, S->last_good_p);
+}
