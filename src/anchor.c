@@ -29,9 +29,6 @@
 
 #include "ekf_internal.h"
 #include "sfm_so3.h"
-#ifdef SFM_DEBUG_START
-#include <stdio.h>
-#endif
 
 #define LD SFM_STATE_MAX
 #define PIX(e, i, j) ((e)->P[(long)(i) * LD + (j)])
@@ -194,9 +191,6 @@ void ekf_reanchor(sfm_ekf_t *e)
         }
     }
     e->st.reanchors++;
-#ifdef SFM_DEBUG_START
-    fprintf(stderr, "REANCHOR f%d nf %d\n", (int)e->st.frames, e->nf);
-#endif
     e->last_anchor_frame = (int)e->st.frames;
 }
 

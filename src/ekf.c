@@ -10,9 +10,6 @@
 #include "sfm_linalg.h"
 #include "sfm_so3.h"
 #include "ekf_internal.h"
-#ifdef SFM_DEBUG_START
-#include <stdio.h>
-#endif
 
 #define LD SFM_STATE_MAX
 #define PIX(e, i, j) ((e)->P[(long)(i) * LD + (j)])
@@ -71,7 +68,7 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
      * slipping track (paper 3.3's probation) */
     p->sub_min_frames = 5;
     p->sub_max_frames = 120;
-    p->sub_linearity = 1.0;
+    p->sub_linearity = 0.3;
     /* 60 deg: beyond it a ray's y0 (tan of its angle) grows fast and the
      * chart's Jacobians with it; the camera's own axis at 60 deg means half
      * its view is there already */
@@ -857,18 +854,9 @@ static int state_healthy(sfm_ekf_t *e)
         for (int a = 0; a < k; a++)
             for (int b = 0; b < a; b++)
                 if (e->W[(long)a * k + b] != e->W[(long)b * k + a]) {
-#ifdef SFM_DEBUG_START
-                    fprintf(stderr, "UNHEALTHY f%d asym %d %d (n %d nf %d)\n", (int)e->st.frames, idx[a], idx[b], e->n, e->nf);
-#endif
                     return 0;
                 }
         if (sfm_chol(e->W, k, k) != SFM_OK) {
-#ifdef SFM_DEBUG_START
-            double mind = 1e300; int mi = -1;
-            for (int a = 0; a < k; a++) if (PIX(e, idx[a], idx[a]) < mind) { mind = PIX(e, idx[a], idx[a]); mi = idx[a]; }
-            fprintf(stderr, "UNHEALTHY f%d chol (k %d n %d nf %d) min diag %.3g at %d\n", (int)e->st.frames, k, e->n, e->nf, mind, mi);
-            for (int q = 0; q < e->nf; q++) if (e->f[q].iy == mi || e->f[q].iy + 1 == mi || e->f[q].il == mi) fprintf(stderr, "   feature %d id %u roles %u iy %d il %d age %d\n", q, e->f[q].id, e->f[q].roles, e->f[q].iy, e->f[q].il, e->f[q].age);
-#endif
             return 0;
         }
     }
@@ -1001,9 +989,6 @@ static void ekf_frame(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
             diverged = SFM_RESET_INNOVATION;
     }
     if (diverged) {
-#ifdef SFM_DEBUG_START
-        fprintf(stderr, "RESET f%d reason %d nf %d nmeas %d nis_mean %.2f\n", (int)e->st.frames, diverged, e->nf, e->st.n_measured, e->st.nis_mean);
-#endif
         ekf_reset(e);
         e->st.reset_reason = diverged;
         ekf_start_after_reset(e);                           /* start.c */

@@ -35,10 +35,6 @@
 
 #include "ekf_internal.h"
 #include "sfm_so3.h"
-#ifdef SFM_DEBUG_START
-#include <stdio.h>
-#include <stdlib.h>
-#endif
 
 #define LD SFM_STATE_MAX
 #define PIX(e, i, j) ((e)->P[(long)(i) * LD + (j)])
@@ -350,10 +346,6 @@ static int start_twoview(sfm_ekf_t *e, int np)
                 }
         }
     }
-#ifdef SFM_DEBUG_START
-    { const char *g = getenv("SFM_INFL"); double f = g ? atof(g) : 1.0;
-      for (int i = 0; i < e->n; i++) for (int j = 0; j < e->n; j++) PIX(e, i, j) *= f; }
-#endif
     finish_start(e, 1, carried_scale(e, order, added, tv->lambda, 0));
     return 1;
 }
@@ -489,26 +481,20 @@ void ekf_start_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
             tp.ref_lambda = 1.0 / p->ref_depth;
             tp.seed = (uint64_t)frame;
             sfm_twoview_t *tv = &S->tv;
-            sfm_status_t dbg_st = sfm_twoview_solve(S->pairs, np, ref, &tp, tv);
-#ifdef SFM_DEBUG_START
-            fprintf(stderr, "start f%d anchor %d np %d par %.4f (min %.4f) st %d inl %d relsig %.3f rms %.2f cand %d amb %.1f\n", frame, S->anchor_frame, np, par, par_min, (int)dbg_st, tv->n_inliers, tv->lambda_rel_sigma_median, tv->rms_sigma, tv->candidate, tv->ambiguity);
-#endif
+            sfm_status_t solve_st = sfm_twoview_solve(S->pairs, np, ref, &tp, tv);
             /* the relief must be settled by the data: weighed over the
              * keyframes, the mirrored alternative 1000 times less likely
              * (2 ln 1000 = 13.8 squared sigmas) */
             double ev = 0.0;
-            if (dbg_st == SFM_OK) {
+            if (solve_st == SFM_OK) {
                 tp.lambda_prior = tv->lambda_prior_used;
                 tp.lambda_prior_rel = tv->lambda_prior_rel_used;
-                dbg_st = sfm_twoview_views(S->pairs, np, &tp, tv, S->views, build_views(e, np), &ev);
+                solve_st = sfm_twoview_views(S->pairs, np, &tp, tv, S->views, build_views(e, np), &ev);
             }
             S->evidence = ev;
-#ifdef SFM_DEBUG_START
-            fprintf(stderr, "   views %d evidence %.1f flipped %d relsig %.3f\n", S->n_kf, ev, tv->flipped, tv->lambda_rel_sigma_median);
-#endif
             /* and it must explain the tracks: a solution that calls a fifth
              * of them outliers has found a wrong motion, not bad tracks */
-            int fits = dbg_st == SFM_OK && tv->n_inliers >= need && 5 * tv->n_inliers >= 4 * np && tv->rms_sigma < 2.0;
+            int fits = solve_st == SFM_OK && tv->n_inliers >= need && 5 * tv->n_inliers >= 4 * np && tv->rms_sigma < 2.0;
             int late = frame - S->anchor_frame >= p->init_max_frames;
             /* when the window is over, a solution that fits is a better start
              * than none: the filter carries the depths' uncertainty (inverse

@@ -10,10 +10,6 @@
 
 #include "sfm_linalg.h"
 #include "sfm_so3.h"
-#ifdef SFM_DEBUG_START
-#include <stdio.h>
-#include <stdlib.h>
-#endif
 
 #define NMAX SFM_MAX_FRAME_MEAS
 
@@ -944,12 +940,7 @@ static double relief_ambiguity(const sfm_tv_pair_t *pr, int n, const int *act, i
             a->lam[i] = 1.0 / r;
         }
         if (start == 1) { a->Om[0] = -a->Om[0]; a->Om[1] = -a->Om[1]; }
-#ifdef SFM_DEBUG_START
-        sfm_tv_params_t p2 = *p; p2.ba_iters = getenv("ALTIT") ? atoi(getenv("ALTIT")) : p->ba_iters;
-        double c = ba_run(a, pr, n, act, ref, &p2, tv);
-#else
         double c = ba_run(a, pr, n, act, ref, p, tv);
-#endif
         if (!isfinite(c)) continue;
         /* back in the solution's basin? */
         double dev[NMAX];
@@ -957,9 +948,6 @@ static double relief_ambiguity(const sfm_tv_pair_t *pr, int n, const int *act, i
         for (int i = 0; i < n; i++)
             if (act[i] && s->lam[i] > 0.0 && i != ref) dev[k++] = fabs(a->lam[i] / s->lam[i] - 1.0);
         sort_small(dev, k);
-#ifdef SFM_DEBUG_START
-        fprintf(stderr, "      alt start %d cost %.1f (best %.1f) median dev %.3f rot %.4f %.4f %.4f vs %.4f %.4f %.4f\n", start, c, c0, k ? dev[k/2] : -1.0, a->Om[0], a->Om[1], a->Om[2], s->Om[0], s->Om[1], s->Om[2]);
-#endif
         if (k > 0 && dev[k / 2] < 0.01) continue;
         if (c < best_alt) { best_alt = c; memcpy(&tv->alt, a, sizeof tv->alt); }
     }
