@@ -294,6 +294,7 @@ typedef struct {
     int meas_used[SFM_MAX_FRAME_MEAS];
     int dirs_fixed;              /* deferred gauge: directions frozen */
     int last_anchor_frame;       /* frame of the last start or re-anchoring */
+    int few_frames;              /* consecutive frames with fewer than min_features measured */
     sfm_ekf_start_t start;
 } sfm_ekf_t;
 

@@ -126,6 +126,7 @@ void ekf_clear_filter(sfm_ekf_t *e)
     memset(e->q, 0, sizeof e->q);
     memset(e->sub, 0, sizeof e->sub);
     e->nis_count = 0;
+    e->few_frames = 0;
     e->dirs_fixed = 0;
     e->st.initialized = 0;
 }
@@ -869,6 +870,7 @@ static void update_quality(sfm_ekf_t *e)
     if (!s->initialized) { s->quality = 0; return; }
     double qf = s->n_measured / 20.0;
     if (qf > 1.0) qf = 1.0;
+    if (s->n_measured < e->p.min_features) qf *= 0.5;   /* below Proposition 5's N: at most 10 */
     double qn = s->nis_mean <= 1.5 ? 1.0 : 1.5 / s->nis_mean;
     double age = (double)((int)s->frames - s->last_reset_frame);
     double qt = e->p.transient_frames > 0 ? age / e->p.transient_frames : 1.0;
@@ -980,9 +982,16 @@ static void ekf_frame(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
         double s = 0.0;
         for (int i = 0; i < w; i++) s += e->nis_hist[i];
         e->st.nis_mean = s / w;
+        if (e->st.n_measured >= e->p.min_features)
+            e->few_frames = 0;
         if (!state_healthy(e))
             diverged = SFM_RESET_UNHEALTHY;
-        else if (e->st.n_measured < e->p.min_features)
+        else if (e->st.n_measured < 3 ||
+                 (e->st.n_measured < e->p.min_features && ++e->few_frames > e->p.transient_frames))
+            /* Fewer than 3 cannot hold the gauge (Remark 1): start again. Fewer
+             * than min_features (Proposition 5) for a while: the motion is
+             * then barely observed. A short dip, while subfilters are on
+             * their way in (short tracks), is carried, the quality says so. */
             diverged = SFM_RESET_FEW_FEATURES;
         else if (age > e->p.transient_frames && e->nis_count >= SFM_NIS_WINDOW &&
                  e->st.nis_mean > e->p.nis_diverge)

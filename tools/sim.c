@@ -954,6 +954,10 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
     if (sphere) for (int k = 0; k < 3; k++) res->scene_centre_w[k] = k == 2 ? 1.0 : 0.0;
 
     for (int trial = 0; trial < c->trials; trial++) {
+        /* output continuity (issue 9): the last valid output and the truth then */
+        int cont_have = 0;
+        unsigned cont_resets = 0, cont_starts = 0;
+        double cont_p[3] = { 0, 0, 0 }, cont_pt[3] = { 0, 0, 0 }, cont_R[9], cont_Rt[9];
         rng_t rng = { (uint64_t)c->seed * (uint64_t)1000003 + (uint64_t)trial };
         sfm_ekf_params_t p;
         sfm_ekf_default_params(&p);
@@ -1151,6 +1155,33 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
             double dR[9];
             sfm_mat3_mul_tn(Rwc, Rt_wc, dR);
             double te = sfm_vec3_norm(dp), re = sfm_so3_angle(dR);
+            /* A frame-to-frame step of the output that the true motion does
+             * not explain (by more than 2 % of the scene's depth, or 0.02 rad)
+             * must come with a reset_counter step (st.resets or st.starts). */
+            if (ekf.st.initialized) {
+                if (cont_have) {
+                    double a[3], b[3], Ra[9], Rb[9];
+                    for (int k = 0; k < 3; k++) { a[k] = pwc[k] - cont_p[k]; b[k] = pt[k] - cont_pt[k]; }
+                    sfm_mat3_mul_tn(cont_R, Rwc, Ra);
+                    sfm_mat3_mul_tn(cont_Rt, Rt_wc, Rb);
+                    double ex = fabs(sfm_vec3_norm(a) - sfm_vec3_norm(b));
+                    double exr = fabs(sfm_so3_angle(Ra) - sfm_so3_angle(Rb));
+                    double depth = sphere ? 1.0 : (isfinite(cs.true_scale) ? cs.true_scale : 1.0);
+                    int flagged = ekf.st.resets != cont_resets || ekf.st.starts != cont_starts;
+                    if (!flagged) {
+                        if (ex > res->jump_excess_max_m) res->jump_excess_max_m = ex;
+                        if (exr > res->jump_excess_max_rad) res->jump_excess_max_rad = exr;
+                        if (ex > 0.02 * depth || exr > 0.02) res->jumps_unflagged++;
+                    }
+                }
+                memcpy(cont_p, pwc, sizeof cont_p);
+                memcpy(cont_pt, pt, sizeof cont_pt);
+                memcpy(cont_R, Rwc, sizeof cont_R);
+                memcpy(cont_Rt, Rt_wc, sizeof cont_Rt);
+                cont_resets = ekf.st.resets;
+                cont_starts = ekf.st.starts;
+                cont_have = 1;
+            }
             double frob = 0;
             for (int k = 0; k < 9; k++) { double d = dR[k] - (k % 4 == 0); frob += d * d; }
             double se_frame = NAN;

@@ -86,6 +86,11 @@ typedef struct {
     double translation_error_final_m, rotation_error_final_rad;
     double focal_error_pct;   /* |f_est - f_true| / f_true * 100, final frame */
     int frames, trials, resets, switches, switch_backs, inserted;
+    /* output continuity: frame-to-frame output steps the true motion does not
+     * explain (over 2 % of the scene depth or 0.02 rad) without a
+     * reset_counter step, over all trials; the largest such excess */
+    int jumps_unflagged;
+    double jump_excess_max_m, jump_excess_max_rad;
     double features_mean;
     double ms_per_frame_median;
     /* scene figures of trial 0 */
