@@ -81,11 +81,15 @@ import os
 import sys
 import time
 
-import numpy as np
-import scipy.sparse as sp
-from scipy.linalg import cho_factor, cho_solve
-from scipy.optimize import least_squares
-from scipy.spatial.transform import Rotation, Slerp
+# scipy's LAPACK (its own OpenBLAS) runs 50-100x slower here when its threads contend with numpy's
+# (a 360x360 Cholesky: 0.2 s instead of 2 ms); one BLAS thread, unless the caller chose otherwise.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import scipy.sparse as sp  # noqa: E402
+from scipy.linalg import cho_factor, cho_solve, cholesky, solve_triangular  # noqa: E402
+from scipy.optimize import least_squares  # noqa: E402
+from scipy.spatial.transform import Rotation, Slerp  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from sim3 import umeyama  # noqa: E402  (tools/sim3.py)
@@ -594,6 +598,39 @@ def robust_cost(r, loss, fs):
     return 0.5 * fs * fs * float(np.sum(loss_rho(loss, (r / fs) ** 2)[0]))
 
 
+def solve_banded_spd(S, band, rhs):
+    """x = S^-1 rhs for a symmetric positive definite S whose nonzeros lie within `band` of the
+    diagonal: blocks of size >= band make S block tridiagonal; block Cholesky (BLAS 3) in
+    n band^2 operations. LinAlgError when S is not positive definite."""
+    n = len(rhs)
+    s = max(band, 64)
+    edges = list(range(0, n, s)) + [n]
+    nb = len(edges) - 1
+    D, Lo = [], []
+    for i in range(nb):
+        i0, i1 = edges[i], edges[i + 1]
+        A = S[i0:i1, i0:i1].copy()
+        if i > 0:
+            A -= Lo[i - 1] @ Lo[i - 1].T
+        D.append(cholesky(A, lower=True, overwrite_a=True, check_finite=False))
+        if i + 1 < nb:
+            Bt = S[i0:i1, i1:edges[i + 2]]  # (block i, block i+1) = transpose of the lower block
+            Lo.append(solve_triangular(D[i], Bt, lower=True, check_finite=False).T)
+    y = []
+    for i in range(nb):
+        r = rhs[edges[i]:edges[i + 1]].copy()
+        if i > 0:
+            r -= Lo[i - 1] @ y[i - 1]
+        y.append(solve_triangular(D[i], r, lower=True, check_finite=False))
+    x = [None] * nb
+    for i in range(nb - 1, -1, -1):
+        r = y[i].copy()
+        if i + 1 < nb:
+            r -= Lo[i].T @ x[i + 1]
+        x[i] = solve_triangular(D[i], r, lower=True, trans="T", check_finite=False)
+    return np.concatenate(x)
+
+
 class LMResult:
     pass
 
@@ -637,6 +674,7 @@ def _lm_plan(prob):
     np.minimum.at(lo, prob.obs_p, np.where(valid, cc, nc).min(1))
     np.maximum.at(hi, prob.obs_p, np.where(valid, cc + 1, 0).max(1))
     tracks = [j for j in np.argsort(lo, kind="stable") if hi[j] > lo[j]]
+    plan["chunks_tracks"] = [(int(lo[j]), int(hi[j]), 0, None, None) for j in tracks]
     chunks = []
     k = 0
     while k < len(tracks):
@@ -673,6 +711,8 @@ def solve_lm(prob, x0, loss, fs, max_iter, ftol, verbose=0):
     m = len(prob.obs_f)
     plan = _lm_plan(prob)
     cc = plan["cc"]
+    # half bandwidth of the reduced camera matrix: the widest span of a track's camera parameters
+    band = max([hi - lo - 1 for lo, hi, _, _, _ in plan["chunks_tracks"]] + [5])
     x = x0.copy()
     r = prob.residuals(x)
     cost = robust_cost(r, loss, fs)
@@ -723,8 +763,11 @@ def solve_lm(prob, x0, loss, fs, max_iter, ftol, verbose=0):
                 Cig = np.einsum("nij,nj->ni", Ci, gp)
                 ecg = np.einsum("nij,nj->ni", Hcp_o, Cig[prob.obs_p])  # E C^-1 g_p per observation
                 rhs = np.bincount(cc.ravel(), weights=ecg.ravel(), minlength=nc + 1)[:nc] - gc
-                cf = cho_factor(S, lower=False, overwrite_a=True, check_finite=False)
-                dc = cho_solve(cf, rhs, check_finite=False)
+                if band < nc // 4:
+                    dc = solve_banded_spd(S, band, rhs)
+                else:
+                    cf = cho_factor(S, lower=False, overwrite_a=True, check_finite=False)
+                    dc = cho_solve(cf, rhs, check_finite=False)
             except np.linalg.LinAlgError:
                 cn = np.inf
                 dc = None
@@ -949,12 +992,12 @@ def nan_to_none(x):
 
 # ---------------------------------------------------------------- main
 
-def solve(prob, x0, a, fd):
+def solve(prob, x0, a, fd, ftol):
     if a.solver == "lm":
-        return solve_lm(prob, x0, a.loss, a.f_scale, a.max_iter, a.ftol, a.verbose)
+        return solve_lm(prob, x0, a.loss, a.f_scale, a.max_iter, ftol, a.verbose)
     kw = dict(method="trf", x_scale="jac", loss=a.loss, f_scale=a.f_scale, max_nfev=a.max_iter,
               tr_solver="lsmr", tr_options={"atol": a.lsmr_tol, "btol": a.lsmr_tol, "regularize": False},
-              ftol=a.ftol, xtol=1e-10, gtol=1e-10, verbose=a.verbose)
+              ftol=ftol, xtol=1e-10, gtol=1e-10, verbose=a.verbose)
     if fd:
         return least_squares(prob.residuals, x0, jac="2-point", jac_sparsity=prob.sparsity, **kw)
     return least_squares(prob.residuals, x0, jac=prob.jacobian, **kw)
@@ -1034,34 +1077,41 @@ def run(a):
     r0 = prob.residuals(x0)
     info["rms_px_before"] = rms(r0)
     info["observations_total"] = len(fi)
-    res = solve(prob, x0, a, a.jacobian == "fd")
+    # the first solve only has to find the outliers when a drop and a second solve follow
+    res = solve(prob, x0, a, a.jacobian == "fd", max(a.ftol, 1e-6) if a.drop_sigma > 0 else a.ftol)
     if res.status < 0 or not np.isfinite(res.x).all():
         raise SolveError("least_squares failed: %s" % res.message)
     iters, nfev = res.njev, res.nfev
     x = res.x
     dropped = 0
+    info["tracks_removed_after_drop"] = 0
     if a.drop_sigma > 0:
         rn = np.hypot(*res.fun.reshape(-1, 2).T)
         bad = ~(rn <= a.drop_sigma * a.sigma_px)
+        x1 = x
         if bad.any():
             dropped = int(bad.sum())
             keep = ~bad
+            Rb, tb, Xb = prob.unpack(x)
             cntp = np.bincount(obs_p[keep], minlength=len(pt_ids))
             okp = cntp >= 2
+            # the kept observations of a track must still span the parallax (in the adjusted poses)
+            par = parallax_deg(Rb, fi[keep], obs_p[keep], xo[keep], yo[keep], len(pt_ids))
+            okp &= par >= a.min_parallax_deg
             keep &= okp[obs_p]
             newidx = np.cumsum(okp) - 1
             fi, obs_p, xo, yo = fi[keep], newidx[obs_p[keep]], xo[keep], yo[keep]
-            Rb, tb, Xb = prob.unpack(x)
             pt_ids, Xb = pt_ids[okp], Xb[okp]
             info["tracks_removed_after_drop"] = int((~okp).sum())
             prob = Problem(nf, len(pt_ids), fi, obs_p, xo, yo, cam["fx"], cam["fy"], k, c0[k])
             x1 = prob.pack(Rb, tb, Xb)
-            res = solve(prob, x1, a, a.jacobian == "fd")
-            if res.status < 0 or not np.isfinite(res.x).all():
-                raise SolveError("least_squares (after the drop) failed: %s" % res.message)
-            iters += res.njev
-            nfev += res.nfev
-            x = res.x
+        # second solve: after the drop, or (nothing dropped) continued to the full --ftol
+        res = solve(prob, x1, a, a.jacobian == "fd", a.ftol)
+        if res.status < 0 or not np.isfinite(res.x).all():
+            raise SolveError("the solver failed (second solve): %s" % res.message)
+        iters += res.njev
+        nfev += res.nfev
+        x = res.x
     R, t, X = prob.unpack(x)
     seen = np.bincount(fi, minlength=nf)
     weak = int((seen < 3).sum())
