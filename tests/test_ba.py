@@ -7,7 +7,7 @@ and its RMS reprojection error within 30 % of the simulated 0.5 px; the trajecto
 are complete and the JSON has no NaN. Two outlier tracks written into the CSV (a tracker drifting
 off its point by 0.3 px a frame; one jittering +-12 px) are dropped or down-weighted: the ATE moves by less
 than 0.02 % of depth. The filter's own trajectory as --init est (another scale, its first 10
-frames removed) reaches the same minimum. The same scene with plumb_bob distortion (pixels
+frames removed) reaches the same minimum, and so does --init incremental (no external poses). The same scene with plumb_bob distortion (pixels
 distorted here with src/camera.c's model) gives the same result, and the undistortion inverts the
 model to 1e-9. The Schur LM and scipy's trf agree on the cost with the linear loss, and the
 analytic Jacobian matches finite differences. Malformed CSVs, a bad camera file and a missing
@@ -46,9 +46,10 @@ def run(args):
 def ba_run(d, tracks, cam, init, *extra, name="ba"):
     """(returncode, json or None, stderr, wall seconds)."""
     t0 = time.monotonic()
+    it = [] if "incremental" in extra else ["--init-trajectory", init]
     r = run([sys.executable, os.path.join(TOOLS, "ba.py"), "--tracks", tracks, "--camera", cam,
-             "--out-trajectory", f"{d}/{name}.tum", "--out-points", f"{d}/{name}_points.csv",
-             "--init-trajectory", init, "--json"] + list(extra))
+             "--out-trajectory", f"{d}/{name}.tum", "--out-points", f"{d}/{name}_points.csv", "--json"] + it +
+            list(extra))
     dt = time.monotonic() - t0
     js = None
     if r.returncode == 0:
@@ -183,6 +184,16 @@ with tempfile.TemporaryDirectory() as d:
         check(abs(je["ate_pct_depth"] - ate_ref) < 0.01, "--init est reached ATE %.4f %%, the truth init %.4f %%"
               % (je["ate_pct_depth"], ate_ref))
         check(abs(je["cost"] / cost_ref - 1) < 1e-4, "--init est cost %.6f, truth init %.6f" % (je["cost"], cost_ref))
+
+    # --- no external poses: --init incremental reaches the same minimum ---
+    rc, ji, err, dt = ba_run(d, T, C, G, "--init", "incremental", "--truth", G, name="ba_inc")
+    check(rc == 0 and ji is not None, "ba.py --init incremental failed (%d): %s" % (rc, err[-800:]))
+    if ji:
+        print("test_ba: --init incremental: ATE %.4f %% (truth init %.4f %%), cost %.6f (%.6f), rms before %.3f px, "
+              "%.2f s" % (ji["ate_pct_depth"], ate_ref, ji["cost"], cost_ref, ji["rms_px_before"], ji["seconds"]))
+        check(abs(ji["ate_pct_depth"] - ate_ref) < 0.005 and abs(ji["cost"] / cost_ref - 1) < 1e-5,
+              "--init incremental: ATE %.4f %% cost %.6f, truth init %.4f %% %.6f"
+              % (ji["ate_pct_depth"], ji["cost"], ate_ref, cost_ref))
 
     # --- distortion: the same scene seen through plumb_bob ---
     cam = {"fx": 500.0, "fy": 500.0, "cx": 320.0, "cy": 240.0, "k1": -0.25, "k2": 0.08, "p1": 0.001, "p2": -0.0015,

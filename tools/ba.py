@@ -889,10 +889,238 @@ def poses_at(times, tt, tp, tR, strict, max_dt, path):
     return Rw, p
 
 
-def incremental_init(nf, obs_f, obs_p, xo, yo, npt, fx, rng_seed=1):
-    """World->camera (R, t) of all frames without external poses (see the docstring)."""
-    import ba_incremental  # noqa: E402  (tools/ba_incremental.py)
-    return ba_incremental.initialize(nf, obs_f, obs_p, xo, yo, npt, fx, rng_seed)
+def _eight_point(x1, x2):
+    """Essential matrix from >= 8 normalized correspondences (x2^T E x1 = 0), singular values (1, 1, 0)."""
+    A = np.stack([x2[:, 0] * x1[:, 0], x2[:, 0] * x1[:, 1], x2[:, 0], x2[:, 1] * x1[:, 0], x2[:, 1] * x1[:, 1],
+                  x2[:, 1], x1[:, 0], x1[:, 1], np.ones(len(x1))], 1)
+    E = np.linalg.svd(A)[2][-1].reshape(3, 3)
+    U, _, Vt = np.linalg.svd(E)
+    return U @ np.diag([1.0, 1.0, 0.0]) @ Vt
+
+
+def _sampson(E, x1, x2):
+    h1 = np.column_stack([x1, np.ones(len(x1))])
+    h2 = np.column_stack([x2, np.ones(len(x2))])
+    Ex1 = h1 @ E.T
+    Etx2 = h2 @ E
+    num = np.einsum("ni,ni->n", h2, Ex1) ** 2
+    return num / (Ex1[:, 0] ** 2 + Ex1[:, 1] ** 2 + Etx2[:, 0] ** 2 + Etx2[:, 1] ** 2)
+
+
+def _two_view(x1, x2, thr, rng, iters=400):
+    """(R, t, inliers) of camera 2 relative to camera 1 (X2 = R X1 + t, |t| = 1): the 8-point essential
+    matrix in RANSAC (Sampson distance below thr), refit on the inliers, the decomposition with the
+    most points in front of both cameras."""
+    n = len(x1)
+    best = None
+    for _ in range(iters):
+        E = _eight_point(x1[s_ := rng.choice(n, 8, replace=False)], x2[s_])
+        inl = _sampson(E, x1, x2) < thr * thr
+        if best is None or inl.sum() > best.sum():
+            best = inl
+    if best is None or best.sum() < 8:
+        raise ValueError("no essential matrix")
+    E = _eight_point(x1[best], x2[best])
+    inl = _sampson(E, x1, x2) < thr * thr
+    U, _, Vt = np.linalg.svd(E)
+    if np.linalg.det(U) < 0:
+        U = -U
+    if np.linalg.det(Vt) < 0:
+        Vt = -Vt
+    Wm = np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]])
+    out = None
+    for R in (U @ Wm @ Vt, U @ Wm.T @ Vt):
+        for t in (U[:, 2], -U[:, 2]):
+            Rs = np.stack([np.eye(3), R])
+            ts = np.stack([np.zeros(3), t])
+            m = int(inl.sum())
+            X, ok = triangulate(Rs, ts, np.r_[np.zeros(m, int), np.ones(m, int)], np.r_[np.arange(m), np.arange(m)],
+                                np.r_[x1[inl, 0], x2[inl, 0]], np.r_[x1[inl, 1], x2[inl, 1]], m)
+            if out is None or ok.sum() > out[0]:
+                out = (int(ok.sum()), R, t)
+    return out[1], out[2], inl
+
+
+def _pose_gn(R, t, X, x, y, fx, fs=2.0, iters=15):
+    """Motion-only Gauss-Newton (Huber, fs px) of a world->camera pose on points X seen at (x, y)."""
+    for _ in range(iters):
+        Xc = X @ R.T + t
+        z = Xc[:, 2]
+        ok = z > 1e-6
+        if ok.sum() < 6:
+            raise ValueError("points behind the camera")
+        Xc, z, xx, yy = Xc[ok], z[ok], x[ok], y[ok]
+        r = fx * np.concatenate([Xc[:, 0] / z - xx, Xc[:, 1] / z - yy])
+        P = np.zeros((len(z), 2, 3))
+        P[:, 0, 0] = fx / z
+        P[:, 0, 2] = -fx * Xc[:, 0] / z ** 2
+        P[:, 1, 1] = fx / z
+        P[:, 1, 2] = -fx * Xc[:, 1] / z ** 2
+        J6 = np.concatenate([-P @ skew(Xc), P], axis=2)            # d r / d(dtheta, dt), left perturbation
+        J = np.concatenate([J6[:, 0], J6[:, 1]])
+        w = np.minimum(1.0, fs / np.maximum(np.abs(r), 1e-12))
+        H = J.T @ (J * w[:, None]) + 1e-9 * np.eye(6)
+        d = -np.linalg.solve(H, J.T @ (w * r))
+        dR = rot_exp(d[:3][None])[0]
+        R, t = dR @ R, dR @ t + d[3:]
+        if np.linalg.norm(d) < 1e-10:
+            break
+    return R, t
+
+
+def incremental_init(nf, obs_f, obs_p, xo, yo, npt, fx, seed=1, min_par=2.0):
+    """World->camera (R, t) of every frame from the tracks alone (world = the start frame, |t| of the
+    start pair = 1). Two-view start: the first frame a (0, 5, 10, ...) with a partner sharing >= 20
+    tracks at >= 1 deg parallax, and its first partner whose inlier rays (rotation compensated) have
+    a median parallax >= 3 deg (else the one with the most). Every other frame, forward from a, then
+    backward: a robust motion-only Gauss-Newton from the constant-velocity prediction on the points
+    triangulated so far (>= 8 in view; refit on those within 3 px). After each frame the tracks it
+    sees with >= 2 posed views, a parallax >= min_par deg (0.3 deg while fewer than 40 points are
+    in view) and every posed view within 3 px are triangulated (DLT); every 10 frames the last 40
+    are adjusted together (_window_ba). ValueError when no start pair is found or a frame cannot
+    be posed."""
+    rng = np.random.default_rng(seed)
+    thr = 1.5 / fx
+    byf = [np.nonzero(obs_f == f)[0] for f in range(nf)]
+
+    def find_pair(a0):
+        """(parallax, frame, R, t) of the best start partner of frame a0, or None."""
+        pos0 = {int(p): i for p, i in zip(obs_p[byf[a0]], byf[a0])}
+        best = None
+        for f in range(a0 + 1, nf):
+            com = [(pos0[int(p)], i) for p, i in zip(obs_p[byf[f]], byf[f]) if int(p) in pos0]
+            if len(com) < 20:
+                if f > a0 + 5:
+                    break
+                continue
+            a_, b_ = np.array(com).T
+            x1 = np.column_stack([xo[a_], yo[a_]])
+            x2 = np.column_stack([xo[b_], yo[b_]])
+            # cheap parallax estimate first: median image motion
+            if np.median(np.hypot(*(x2 - x1).T)) < math.radians(1.0):
+                continue
+            R, t, inl = _two_view(x1, x2, thr, rng)
+            if inl.sum() < 20:
+                continue
+            d1 = np.column_stack([x1[inl], np.ones(inl.sum())])
+            d2 = np.column_stack([x2[inl], np.ones(inl.sum())]) @ R   # R^T x2: rotation-compensated
+            cosang = np.einsum("ni,ni->n", d1, d2) / np.linalg.norm(d1, axis=1) / np.linalg.norm(d2, axis=1)
+            par = float(np.median(np.degrees(np.arccos(np.clip(cosang, -1, 1)))))
+            if best is None or par > best[0]:
+                best = (par, f, R, t)
+            if par >= 3.0:
+                break
+        return best if best is not None and best[0] >= 1.0 else None
+
+    start = None
+    for a0 in range(0, nf - 1, 5):
+        best = find_pair(a0)
+        if best is not None:
+            start = (a0,) + best[1:]
+            break
+    if start is None:
+        raise ValueError("no pair of frames shares >= 20 tracks at a parallax of 1 deg")
+    a0, k, R, t = start
+    Rs = np.tile(np.eye(3), (nf, 1, 1))
+    ts = np.zeros((nf, 3))
+    posed = np.zeros(nf, bool)
+    Rs[k], ts[k] = R, t
+    posed[a0] = posed[k] = True
+    X = np.zeros((npt, 3))
+    have = np.zeros(npt, bool)
+
+    def add_points(cands, min_par=min_par):
+        cands = np.unique(cands)
+        cands = cands[~have[cands]]
+        if len(cands) == 0:
+            return
+        sel = np.isin(obs_p, cands) & posed[obs_f]
+        o = np.nonzero(sel)[0]
+        loc = np.searchsorted(cands, obs_p[o])
+        cnt = np.bincount(loc, minlength=len(cands))
+        Xn, ok = triangulate(Rs, ts, obs_f[o], loc, xo[o], yo[o], len(cands))
+        ok &= cnt >= 2
+        ok &= parallax_deg(Rs, obs_f[o], loc, xo[o], yo[o], len(cands)) >= min_par
+        Xc = np.einsum("nij,nj->ni", Rs[obs_f[o]], Xn[loc]) + ts[obs_f[o]]
+        with np.errstate(all="ignore"):
+            e = fx * np.hypot(Xc[:, 0] / Xc[:, 2] - xo[o], Xc[:, 1] / Xc[:, 2] - yo[o])
+        emax = np.zeros(len(cands))
+        np.maximum.at(emax, loc, np.where(np.isfinite(e), e, 1e9))
+        ok &= emax < 3.0
+        X[cands[ok]] = Xn[ok]
+        have[cands[ok]] = True
+
+    add_points(obs_p[byf[k]])
+    # forward from the start frame, then backward from it
+    order = [f for f in range(a0 + 1, nf)] + [None] + list(range(a0 - 1, -1, -1))
+    prev = [a0]
+    for f in order:
+        if f is None:
+            prev = [a0 + 1, a0] if a0 + 1 < nf else [a0]
+            continue
+        if f == k:
+            prev.append(f)
+            continue
+        o = byf[f]
+        o = o[have[obs_p[o]]]
+        if len(o) < 8:
+            raise ValueError("frame %d: only %d triangulated points in view" % (f, len(o)))
+        # constant-velocity prediction from the two previous posed frames
+        p1 = prev[-1]
+        Rp, tp = Rs[p1], ts[p1]
+        if len(prev) >= 2 and prev[-2] != p1:
+            p0 = prev[-2]
+            dR = Rs[p1] @ Rs[p0].T
+            dt = ts[p1] - dR @ ts[p0]
+            Rp, tp = dR @ Rs[p1], dR @ ts[p1] + dt
+        Rf, tf = _pose_gn(Rp, tp, X[obs_p[o]], xo[o], yo[o], fx)
+        Xc = X[obs_p[o]] @ Rf.T + tf
+        e = fx * np.hypot(Xc[:, 0] / Xc[:, 2] - xo[o], Xc[:, 1] / Xc[:, 2] - yo[o])
+        inl = (Xc[:, 2] > 0) & (e < 3.0)
+        if inl.sum() < 8:
+            raise ValueError("frame %d: only %d of %d points within 3 px after the pose fit" % (f, inl.sum(), len(o)))
+        Rf, tf = _pose_gn(Rf, tf, X[obs_p[o[inl]]], xo[o[inl]], yo[o[inl]], fx)
+        Rs[f], ts[f] = Rf, tf
+        posed[f] = True
+        prev.append(f)
+        add_points(obs_p[byf[f]])
+        if have[obs_p[byf[f]]].sum() < 40:  # the camera hardly moves: accept less parallax
+            add_points(obs_p[byf[f]], 0.3)
+        if len(prev) % 10 == 0:
+            _window_ba(sorted(prev[-40:]), Rs, ts, X, have, obs_f, obs_p, xo, yo, fx)
+    return Rs, ts
+
+
+def _window_ba(win, Rs, ts, X, have, obs_f, obs_p, xo, yo, fx):
+    """Bundle adjustment of the frames win (sorted) and the triangulated points they see, in place:
+    the first frame of the window fixed, the scale by the distance to the farthest one (Huber 1.5 px,
+    at most 8 iterations), the points re-expressed in it and back."""
+    a0 = win[0]
+    loc_f = np.full(len(Rs), -1)
+    loc_f[win] = np.arange(len(win))
+    sel = (loc_f[obs_f] >= 0) & have[obs_p]
+    o = np.nonzero(sel)[0]
+    if len(o) < 30:
+        return
+    pts, lp = np.unique(obs_p[o], return_inverse=True)
+    cnt = np.bincount(lp)
+    okp = cnt >= 2
+    o = o[okp[lp]]
+    pts, lp = np.unique(obs_p[o], return_inverse=True)
+    Ra, ta = Rs[a0], ts[a0]
+    Rl = Rs[win] @ Ra.T
+    tl = ts[win] - np.einsum("nij,j->ni", Rl, ta)
+    Xl = X[pts] @ Ra.T + ta
+    cl = -np.einsum("nji,nj->ni", Rl, tl)
+    k = int(np.argmax(np.linalg.norm(cl, axis=1)))
+    if not np.linalg.norm(cl[k]) > 0:
+        return
+    prob = Problem(len(win), len(pts), loc_f[obs_f[o]], lp, xo[o], yo[o], fx, fx, k, cl[k])
+    res = solve_lm(prob, prob.pack(Rl, tl, Xl), "huber", 1.5, 8, 1e-6)
+    Rl, tl, Xl = prob.unpack(res.x)
+    Rs[win] = Rl @ Ra
+    ts[win] = tl + np.einsum("nij,j->ni", Rl, ta)
+    X[pts] = (Xl - ta) @ Ra
 
 
 # ---------------------------------------------------------------- evaluation
