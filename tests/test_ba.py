@@ -1,22 +1,22 @@
 #!/usr/bin/env python3
 """test_ba.py - tools/ba.py, the batch bundle-adjustment reference, on an sfm-sim scene.
 
-sfm-sim sideways, 120 frames, 64 points, 0.5 px noise: from the truth poses perturbed (5 mm, 3 mrad)
-the BA's sim3 ATE is below 0.3 % of the mean depth (the filter, `sfm tracks`, is printed beside it)
-and its RMS reprojection error within 30 % of the simulated 0.5 px; the trajectory and points files
-are complete and the JSON has no NaN. Two outlier tracks written into the CSV (a tracker drifting
-off its point by 0.3 px a frame; one jittering +-12 px) are dropped or down-weighted: the ATE moves by less
-than 0.02 % of depth. The filter's own trajectory as --init est (another scale, its first 10
-frames removed) reaches the same minimum, and so does --init incremental (no external poses). The same scene with plumb_bob distortion (pixels
-distorted here with src/camera.c's model) gives the same result, and the undistortion inverts the
-model to 1e-9. The Schur LM and scipy's trf agree on the cost with the linear loss, and the
-analytic Jacobian matches finite differences. Malformed CSVs, a bad camera file and a missing
-init trajectory exit non-zero with the reason. Each run is timed (generous limit 60 s).
+sfm-sim sideways, 120 frames, 64 points, 0.5 px noise. From the truth poses perturbed (5 mm,
+3 mrad) the BA's sim3 ATE is below 0.3 % of the mean depth and below the filter's (`sfm tracks`),
+its RMS reprojection error within 30 % of the simulated 0.5 px; the trajectory and points files are
+complete and the JSON has no NaN. Two outlier tracks written into the CSV (a tracker drifting off
+its point by 0.3 px a frame; one jittering +-12 px) are dropped: the ATE moves by less than 0.02 %
+of depth. The filter's own trajectory as --init est (another scale, its first 10 frames removed)
+reaches the same minimum, and so does --init incremental (no external poses). The same scene seen
+through plumb_bob distortion (pixels distorted here with src/camera.c's model) gives the same
+result, and the undistortion inverts the model to 1e-9 px. The Schur LM and scipy's trf agree on
+the cost with the linear loss; the analytic Jacobian matches central differences and lies inside
+jac_sparsity. Malformed CSVs, a bad or missing camera file, a missing init trajectory and an
+unwritable output exit non-zero with the reason. Each run must finish within 60 s (generous).
 
     build/venv/bin/python tests/test_ba.py build
 Prints "test_ba: N passed, N failed"."""
 import json
-import math
 import os
 import subprocess
 import sys

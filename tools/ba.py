@@ -3,76 +3,108 @@
 
     ba.py --tracks T.csv --camera C.yaml --out-trajectory BA.tum [--out-points BA_points.csv]
           [--init truth|est|incremental] [--init-trajectory G.tum] [--loss huber|cauchy|linear]
-          [--sigma-px 0.5] [--f-scale PX] [--drop-sigma 5] [--max-iter 100] [--jacobian analytic|fd]
-          [--max-dt 0.005] [--truth G.tum] [--truth-points P.csv] [--compare EST.tum] [--json]
+          [--sigma-px 0.5] [--f-scale PX] [--drop-sigma 5] [--min-parallax-deg 1]
+          [--solver lm|trf] [--jacobian analytic|fd] [--max-iter 100] [--ftol 1e-8] [--max-dt 0.005]
+          [--truth G.tum] [--truth-points P.csv] [--compare EST.tum] [--json] [--verbose 0|1|2]
 
-Input. --tracks: the CSV of `sfm tracks` (header frame,t,id,u,v; see include/sfm_tracks_csv.h; the
-same rules are checked here, an error names the line). --camera: ROS camera_info or EuRoC
-sensor.yaml (include/sfm_camera_yaml.h; plumb_bob / radial-tangential). Every observation is
-undistorted once into normalized coordinates with the model of src/camera.c, inverted by the
-fixed-point iteration of OpenCV's undistortPoints (run to convergence, then two Newton steps; an
-observation whose inversion does not reach 1e-6 px is left out and counted).
+Input. --tracks: the CSV that `sfm tracks` reads (header frame,t,id,u,v; the rules of
+include/sfm_tracks_csv.h are checked here too, and an error names the line). --camera: ROS
+camera_info or EuRoC sensor.yaml (include/sfm_camera_yaml.h; plumb_bob / radial-tangential). Every
+observation is undistorted once into normalized coordinates with the model of src/camera.c,
+inverted by OpenCV undistortPoints' fixed-point iteration (run until it stops moving, then two
+Newton steps). An observation whose inversion misses by more than 1e-6 px is left out and counted.
 
-What is minimized. sum over observations i (frame f, track j) of rho(r_i), with the reprojection
-error in pixels r_i = (fx (x_ij - x_i), fy (y_ij - y_i)), (x_ij, y_ij) = pi(R_f X_j + t_f) the
-pinhole projection of point X_j into camera f (undistorted, normalized; pi(X) = (X/Z, Y/Z)) and
-(x_i, y_i) the undistorted observation. Unknowns: one pose per frame, the world->camera rotation
-R_f = exp([w_f]x) as a rotation vector w_f and the translation t_f, and one point X_j per track id
-seen in >= 2 frames (ids seen once, and tracks whose initial triangulation fails -- non-finite,
-at infinity, or behind a camera that sees them -- are left out and counted).
+What is minimized: 0.5 f_s^2 sum_c rho((r_c / f_s)^2) over the pixel components r_c of the
+reprojection errors r_i = (fx (x_fj - x_i), fy (y_fj - y_i)). Here (x_fj, y_fj) = pi(R_f X_j + t_f) is
+the pinhole projection of point X_j in camera f (pi(X) = (X/Z, Y/Z)), (x_i, y_i) is the undistorted
+observation, and rho and f_s are scipy's loss and f_scale. Unknowns: one pose per frame (the
+world->camera rotation R_f = exp([w_f]x) as a rotation vector w_f, and the translation t_f) and one
+point X_j per track id seen in >= 2 frames. Left out and counted: ids seen once
+(singletons), tracks whose initial DLT fails (tracks_rejected: non-finite, at infinity, or behind
+a camera that sees them), and tracks whose rays span less than --min-parallax-deg (default 1) in
+the initial poses (tracks_low_parallax). The depth of such a track is nearly unobservable: its
+point drifts toward infinity, the reduced camera matrix becomes indefinite, and the solve never
+ends (on sfm-sim --insert-rate 0.5 that is 235 of 1927 tracks, mostly 2-5 frame ones).
 
-Gauge (7 dof). The first frame of the CSV is held at R = I, t = 0: the world is the first camera,
-as in the truth TUM of sfm-sim. Scale: the camera k farthest from the first one in the initial
-trajectory keeps its initial distance |c_k| = d from it; its centre is c_k = d v/|v| with
-v = n0 + a e1 + b e2 (n0 the initial direction, e1, e2 perpendicular to it, (a, b) the 2 unknowns)
-and its translation t_k = -R_k c_k. The output is therefore in the units of the initial trajectory
-(metres for --init truth); the evaluation uses a similarity alignment anyway.
+Gauge (7 dof). The first frame of the CSV is held at R = I, t = 0, so the world is the first camera,
+as in sfm-sim's truth TUM. Scale: the camera k farthest from the first one in the initial
+trajectory keeps its initial distance d. Its centre is c_k = d v/|v| with v = n0 + a e1 + b e2 (n0
+the initial direction, e1 and e2 perpendicular to it, (a, b) its 2 unknowns), and t_k = -R_k c_k.
+The output is therefore in the units of the initial trajectory (metres for --init truth), and
+the evaluation uses a similarity alignment anyway.
 
-Solver. scipy.optimize.least_squares, method 'trf', tr_solver 'lsmr', x_scale 'jac', a sparse
-Jacobian (analytic by default; --jacobian fd: finite differences with the jac_sparsity pattern, a
-check that is slow on large scenes). Robust loss --loss huber (default), cauchy or linear, applied
-to each pixel component with f_scale --f-scale (default 1.5 x --sigma-px, the noise standard
-deviation, 0.5 px). After convergence the observations with |r_i| > --drop-sigma x sigma
-(default 5; 0: never) are dropped, tracks left with < 2 observations are removed, and the problem
-is solved once more from the converged point.
+Solver (--solver lm, the default): Levenberg-Marquardt on exactly that cost. The normal equations
+are reweighted, J^T W J with W = rho'. The damping is Marquardt's (proportional to the diagonal, so
+it is scale invariant like x_scale='jac'), with Nielsen's update. The points are eliminated by
+3x3 blocks (Schur complement), and the reduced camera system (6 per frame) is solved exactly: a
+block-tridiagonal Cholesky when its bandwidth (the longest track's span) is below a quarter of its
+size, a dense one otherwise. Analytic Jacobian (checked against central differences in
+tests/test_ba.py). --solver trf is scipy.optimize.least_squares as first specified: method
+'trf', tr_solver 'lsmr', x_scale 'jac', the same loss, the analytic sparse Jacobian, or with
+--jacobian fd finite differences on the jac_sparsity pattern. It reaches the same minimum with
+--loss linear. With huber it crawls: on sfm-sim sideways 300 frames it is still 0.24 % above the
+minimum's cost after 100 evaluations, and its ATE there, 1.75 mm against the optimum's 2.27 mm,
+only looks better because the run stopped close to the truth it started from. The lsmr solves
+also stall on long sequences of short tracks. So it is kept as a cross-check, not as the reference.
+Robust loss: --loss huber (default), cauchy or linear, f_scale --f-scale (default 1.5 x
+--sigma-px, the noise standard deviation, default 0.5 px). After a first solve (to a relative cost
+decrease of 1e-6), the observations with |r_i| > --drop-sigma x sigma (default 5; 0: never) are
+dropped. Tracks left with < 2 observations, or below the parallax limit in the adjusted poses, are
+removed, and a second solve runs from there to --ftol (1e-8).
 
 Initialization (--init):
   truth        --init-trajectory G.tum: ground-truth poses (TUM t tx ty tz qx qy qz qw,
-               camera-to-world); every CSV frame needs a pose within --max-dt. The BA then finds
-               the minimum of its cost in the basin of the truth: the non-causal optimum.
-  est          --init-trajectory EST.tum: any trajectory (e.g. the filter's, any scale, frames may
-               be missing): poses interpolated at the CSV times (slerp / linear), the nearest
+               camera-to-world); every CSV frame needs a pose within --max-dt (5 ms). The BA then
+               finds the minimum of its own cost in the basin of the truth: the non-causal optimum.
+  est          --init-trajectory EST.tum: any trajectory (e.g. the filter's; any scale; frames may
+               be missing): poses interpolated at the CSV times (slerp / linear), or the nearest
                pose outside its time span.
-  incremental  no external poses: two-view start (normalized 8-point essential matrix in a RANSAC
-               loop, cheirality), frames added one by one by PnP (DLT in RANSAC, refined by
-               Gauss-Newton), tracks triangulated as soon as they have parallax, and a short
-               windowed BA every 20 frames. For well-conditioned scenes (parallax within the first
-               ~60 frames); the final BA is the same as for the other inits.
-All three re-express the initial poses with the first CSV frame as the world; the points are
+  incremental  no external poses (incremental_init). Two-view start: the 8-point essential matrix
+               in RANSAC, cheirality. Then every frame by a robust motion-only Gauss-Newton from
+               the constant-velocity prediction, DLT triangulation of tracks with parallax, and a
+               40-frame windowed BA every 10 frames. On every scene below it reaches the same
+               minimum as the truth init.
+All three re-express the initial poses with the first CSV frame as the world, and the points are
 triangulated from them (linear DLT over all views of a track).
 
-Outputs. --out-trajectory: TUM, camera-to-world, world = first camera, time stamps of the CSV.
---out-points: CSV id,x,y,z of the points (world frame). --json: one JSON object on stdout (no NaN:
-null), keys frames, tracks, observations (used in the final solve), outliers_dropped,
-rms_px_before (RMS per pixel component over all observations at the initial point), rms_px_after
-(over the kept observations at the solution), iterations (Jacobian evaluations of all solves),
-nfev, seconds (wall time, reading to writing), cost (least_squares' final cost, with the loss),
-plus tracks_rejected, undistort_failed, singletons, gauge, init, loss, f_scale_px. With --truth
-G.tum (associated by time within --max-dt), after a sim3 (Umeyama, tools/sim3.py) alignment of
-the camera centres: ate_rmse_m, ate_pct_depth (100 ATE / mean true depth of the observed points:
-from the truth points when --truth-points P.csv (id,x,y,z, truth world) is given, else from the
-truth poses and the aligned BA points), rot_err_rad_max and rot_err_rad_rms (angle of
-R_gt^T R_align R_ba per frame), points_err_pct (with --truth-points: 100 mean |aligned point - true
-point| / mean depth). --compare EST.tum adds "compare": the same trajectory metrics for another
-trajectory (e.g. the filter's), with the same mean depth.
+Outputs. --out-trajectory: TUM, camera-to-world, world = first camera, the CSV's time stamps.
+--out-points: CSV id,x,y,z (world frame). --json: one JSON object on stdout (no NaN: null) with
+these keys:
+  frames, tracks and observations: what the final solve used.
+  outliers_dropped.
+  rms_px_before: RMS per pixel component over all observations at the initial point.
+  rms_px_after: the same over the kept observations at the solution.
+  iterations (Jacobian evaluations of both solves), nfev.
+  seconds: wall time, from reading the input to writing the output.
+  cost: the final robust cost above.
+  status, singletons, tracks_rejected, tracks_low_parallax, tracks_removed_after_drop,
+  undistort_failed, frames_weak (frames seeing < 3 points), gauge, init, loss, f_scale_px.
+With --truth G.tum (associated by time within --max-dt) the camera centres are aligned by sim3
+(Umeyama, tools/sim3.py). When the truth is a straight line, which leaves the rotation about it
+free, that rotation is taken from the orientations, with the ATE unchanged. The JSON then adds:
+  ate_rmse_m.
+  ate_pct_depth: 100 ATE / mean true depth of the kept observations. The depth comes from
+      --truth-points P.csv (id,x,y,z in the truth's world) when given, else from the truth poses
+      and the aligned BA points.
+  rot_err_rad_max, rot_err_rad_rms: the angle of R_gt^T R_align R_ba per frame.
+  sim3_scale, mean_depth_m.
+  points_err_pct (with --truth-points): 100 mean |aligned point - true point| / mean depth.
+--compare EST.tum adds "compare": the same trajectory metrics for another trajectory (e.g.
+`sfm tracks --trajectory`), with the same mean depth.
 
-Measured run times (2 cores, analytic Jacobian, huber, one drop-and-re-solve):
-  sfm-sim sideways 300 frames 40 points (12 k observations), --init truth    ~1 s
-  sfm-sim sideways 1000 frames 64 points --insert-rate 0.5 (64 k obs)        see the report
-(numbers filled in below in MEASURED).
+Measured (this machine, 2 cores, defaults: huber, one drop and re-solve; the ATE is in % of the
+mean depth; the filter is `sfm tracks` at its defaults):
+  scene                                                   obs     BA ATE  filter ATE  time, init truth (incremental)
+  sfm-sim sideways 300 frames 40 points 0.5 px             12 k   0.225 %   1.04 %      1.3 s (4.9 s)
+  sfm-sim sideways 300 frames 40 points --insert-rate 2    12 k   0.224 %   1.01 %      2.2 s (6.4 s)
+  sfm-sim sideways 1000 frames 64 points --insert-rate 0.5 63 k   0.309 %   0.89 %       24 s (144 s)
+  tools/ba_scene.py 1000 frames 150 in view, 4459 tracks
+    of 14-57 frames, 2 % outlier tracks, plumb_bob        150 k   0.238 %   5.0 %        26 s (52 s)
+The third scene's reduced camera matrix is dense (sfm-sim's scale point stays in view all along);
+the last one's is banded. Memory: about 1 GB at 150 k observations.
 
 Exit status: 0 ok, 2 usage error, 3 input error (a missing or malformed file), 4 output error,
-1 other failure (the solver).
+1 other failure (the solver, or --init incremental finding no start pair or losing a frame).
 """
 import argparse
 import json
@@ -225,8 +257,8 @@ def read_camera(path):
         if not isinstance(v, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
             raise InputError("%s: %s: expected a list of numbers" % (path, what))
         if not lo <= len(v) <= hi:
-            raise InputError("%s: %s: expected %s numbers, got %d" % (path, what, lo if lo == hi else "%d to %d" % (lo, hi),
-                                                                       len(v)))
+            want = lo if lo == hi else "%d to %d" % (lo, hi)
+            raise InputError("%s: %s: expected %s numbers, got %d" % (path, what, want, len(v)))
         if not all(math.isfinite(x) for x in v):
             raise InputError("%s: %s: numbers must be finite" % (path, what))
         return [float(x) for x in v]
@@ -546,7 +578,7 @@ class Problem:
     def blocks(self, x):
         """Per-observation Jacobian blocks (m, 2, 9): columns rotation 3, translation 3 (scale frame:
         gauge 2, then 0), point 3; the pose columns of frame 0 are zero."""
-        w, R, ck, v, X, Rf, Xc = self._project(x)
+        w, _, ck, v, X, Rf, Xc = self._project(x)
         m = len(Xc)
         iz = 1.0 / Xc[:, 2]
         P = np.zeros((m, 2, 3))  # d r / d Xc
@@ -934,7 +966,7 @@ def _two_view(x1, x2, thr, rng, iters=400):
             Rs = np.stack([np.eye(3), R])
             ts = np.stack([np.zeros(3), t])
             m = int(inl.sum())
-            X, ok = triangulate(Rs, ts, np.r_[np.zeros(m, int), np.ones(m, int)], np.r_[np.arange(m), np.arange(m)],
+            _, ok = triangulate(Rs, ts, np.r_[np.zeros(m, int), np.ones(m, int)], np.r_[np.arange(m), np.arange(m)],
                                 np.r_[x1[inl, 0], x2[inl, 0]], np.r_[x1[inl, 1], x2[inl, 1]], m)
             if out is None or ok.sum() > out[0]:
                 out = (int(ok.sum()), R, t)
@@ -1262,7 +1294,7 @@ def run(a):
     info["undistort_failed"] = int((~okd).sum())
     # tracks seen in >= 2 frames
     fi, ids, xo, yo = fi[okd], ids[okd], xo[okd], yo[okd]
-    uid, inv, cnt = np.unique(ids, return_inverse=True, return_counts=True)
+    _, inv, cnt = np.unique(ids, return_inverse=True, return_counts=True)
     keep = cnt[inv] >= 2
     info["singletons"] = int((cnt < 2).sum())
     fi, ids, xo, yo = fi[keep], ids[keep], xo[keep], yo[keep]
@@ -1407,6 +1439,8 @@ def main(argv=None):
         ap.error("--min-parallax-deg must be >= 0")
     if not (a.drop_sigma >= 0) or a.max_iter < 1 or not (a.max_dt >= 0) or not (a.ftol > 0):
         ap.error("--drop-sigma >= 0, --max-iter >= 1, --max-dt >= 0, --ftol > 0")
+    if a.jacobian == "fd" and a.solver != "trf":
+        ap.error("--jacobian fd needs --solver trf (the LM uses the analytic Jacobian)")
     if (a.truth_points or a.compare) and not a.truth:
         ap.error("--truth-points and --compare need --truth")
     try:
