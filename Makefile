@@ -39,7 +39,7 @@ PY   := $(VENV)/bin/python
 MAVLINK_DIR := $(BUILD)/mavlink
 MAVLINK_H   := $(MAVLINK_DIR)/common/mavlink.h
 
-.PHONY: all deps test bench demo results clean venv
+.PHONY: all deps test bench demo results clean venv eval
 all: $(LIB) $(PLIB) $(BUILD)/sfm-sim $(BUILD)/sfm $(BUILD)/sfm-render $(UNIT_BIN) $(BUILD)/tests/test_oracle $(BUILD)/tests/test_oracle_selfcheck $(BUILD)/bench_ekf
 
 deps:
@@ -132,6 +132,11 @@ $(VENV)/.ok: tools/requirements.txt
 
 results: deps all venv
 	$(PY) tools/results.py --sim $(BUILD)/sfm-sim --out docs
+
+# The evaluation matrix (issue 9): point and image scenes, the filter against the
+# truth and against batch bundle adjustment on the same tracks -> docs/EVAL.md
+eval: deps all venv
+	$(PY) tools/eval.py --build $(BUILD) --out docs/EVAL.md --json $(BUILD)/eval/eval.json
 
 demo: deps all venv
 	@sh tools/demo.sh $(BUILD)

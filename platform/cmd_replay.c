@@ -521,8 +521,24 @@ int sfm_cmd_replay(int argc, char **argv)
                     memcpy(g_b[n], g_gt[k].p, sizeof g_b[n]);
                     n++;
                 }
-                double s, R[9], t[3];
-                if (n >= 3 && sfm_align_sim3((const double (*)[3])g_a, (const double (*)[3])g_b, n, 1, &s, R, t) == 0) {
+                double s, R[9], t[3], path = 0.0, extent = 0.0;
+                for (int k = 1; k < n; k++) {
+                    double d0 = g_b[k][0] - g_b[k - 1][0], d1 = g_b[k][1] - g_b[k - 1][1], d2 = g_b[k][2] - g_b[k - 1][2];
+                    path += sqrt(d0 * d0 + d1 * d1 + d2 * d2);
+                }
+                for (int k = 0; k < n; k++) {
+                    double d0 = g_b[k][0] - g_b[0][0], d1 = g_b[k][1] - g_b[0][1], d2 = g_b[k][2] - g_b[0][2];
+                    extent = fmax(extent, sqrt(d0 * d0 + d1 * d1 + d2 * d2));
+                }
+                if (n >= 3) fprintf(f, ", \"gt_frames\": %d, \"gt_path_m\": %.6f", n, path);
+                /* a similarity needs a translation to fit: without one (pure
+                 * rotation, a camera in place) the scale and the percentages
+                 * are undefined, and say so */
+                if (n >= 3 && !(extent > 1e-3)) {
+                    fprintf(f, ", \"ate_rmse_m\": null, \"gt_scale\": null, \"mean_depth_m\": null, "
+                               "\"ate_pct_depth\": null, \"ate_note\": \"no translation in the ground truth: no "
+                               "similarity to fit\"");
+                } else if (n >= 3 && sfm_align_sim3((const double (*)[3])g_a, (const double (*)[3])g_b, n, 1, &s, R, t) == 0) {
                     double ate = sfm_align_rmse((const double (*)[3])g_a, (const double (*)[3])g_b, n, s, R, t);
                     /* mean scene depth: the filter's points seen from the first camera, in metres */
                     double dsum = 0.0;
@@ -533,8 +549,11 @@ int sfm_cmd_replay(int argc, char **argv)
                         if (X[2] > 0.0) { dsum += X[2] * s; dn++; }
                     }
                     double depth = dn ? dsum / dn : NAN;
-                    fprintf(f, ", \"gt_frames\": %d, \"ate_rmse_m\": %.6f, \"gt_scale\": %.6f, \"mean_depth_m\": %.4f, "
-                               "\"ate_pct_depth\": %.4f", n, ate, s, depth, depth > 0 ? 100.0 * ate / depth : NAN);
+                    fprintf(f, ", \"ate_rmse_m\": %.6f, \"gt_scale\": %.6f", ate, s);
+                    if (depth > 0 && isfinite(depth))
+                        fprintf(f, ", \"mean_depth_m\": %.4f, \"ate_pct_depth\": %.4f", depth, 100.0 * ate / depth);
+                    else
+                        fprintf(f, ", \"mean_depth_m\": null, \"ate_pct_depth\": null");
                 }
             }
             if (tags_on) cli_json_tags(f, &tc_final, conf.scale_source);

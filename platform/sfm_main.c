@@ -66,6 +66,7 @@ static sfm_track_obs_t g_obs[SFM_MAIN_MAX_OBS];
 static sfm_meas_t g_meas[SFM_MAIN_MAX_OBS];
 static unsigned char g_keep[SFM_MAIN_MAX_OBS];
 static double g_ms_max;
+static long g_ms_max_frame = -1;
 static float g_ms[SFM_MAIN_MAX_TIMED];
 
 /* ---- top level ------------------------------------------------------------ */
@@ -413,7 +414,7 @@ static int cmd_tracks(int argc, char **argv)
         if (n_timed < SFM_MAIN_MAX_TIMED) {
             g_ms[n_timed++] = (float)(t1 - t0);
         }
-        if (t1 - t0 > g_ms_max) g_ms_max = t1 - t0;
+        if (t1 - t0 > g_ms_max) { g_ms_max = t1 - t0; g_ms_max_frame = frame; }
         nframes++;
 
         sfm_ekf_pose(&g_ekf, R, p);
@@ -488,11 +489,12 @@ static int cmd_tracks(int argc, char **argv)
                       "  \"start_frames\": %d,\n"
                       "  \"quality_final\": %d,\n"
                       "  \"ms_per_frame_median\": %.6f,\n"
-                      "  \"ms_per_frame_max\": %.6f\n"
+                      "  \"ms_per_frame_max\": %.6f,\n"
+                      "  \"ms_per_frame_max_frame\": %ld\n"
                       "}\n",
                       nframes, s->n_features, (unsigned long)s->resets, (unsigned long)s->switches,
                       (unsigned long)s->inserted, (unsigned long)s->starts, (unsigned long)s->reanchors,
-                      s->start_frames, s->quality, cli_median_ms(g_ms, n_timed), g_ms_max) < 0;
+                      s->start_frames, s->quality, cli_median_ms(g_ms, n_timed), g_ms_max, g_ms_max_frame) < 0;
         if (cli_close_out(f) != 0 || bad) {
             fprintf(stderr, "sfm: cannot write '%s': %s\n", summary_path, strerror(errno));
             return EXIT_OUTPUT;

@@ -11,7 +11,13 @@ void sfm_frontend_default_params(sfm_frontend_params_t *p)
     sfm_corners_default_params(&p->corners);
     p->target = 64;
     p->redetect_below = 56;
-    p->min_sigma_px = 0.1;
+    /* The tracker's sigma^2 G^-1 is the error of a perfect patch model;
+     * deformation, interpolation and drift add to it. The paper's 0.5 px
+     * (3.3) as the floor: measured on sfm-render figure8, floors of 0.1 /
+     * 0.3 / 0.5 / 1.0 px give a median NIS per dof of 5.95 / 1.55 / 1.04 /
+     * 0.66 (2 / 0 / 0 / 0 resets): 0.5 is where the filter's innovation has
+     * the size its model predicts (paper 3.4). */
+    p->min_sigma_px = 0.5;
     p->detect_level = 1;
     p->detect_min_width = 640;
 }

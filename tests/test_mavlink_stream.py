@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """test_mavlink_stream.py - the MAVLink stream of a replayed rendered sequence, received by a
 pymavlink client on 127.0.0.1: message ids, CRC, rates, frames, quaternion normalization, and
-positions equal to the written trajectory (camera-to-FRD axis change applied).
+positions equal to the written trajectory (camera-to-FRD axis change applied), on a rendered figure
+eight (moving from frame 0, so the filter starts within the first frames).
 
     build/venv/bin/python tests/test_mavlink_stream.py build
 Prints "test_mavlink_stream: N passed, N failed"."""
@@ -22,7 +23,7 @@ B = sys.argv[1] if len(sys.argv) > 1 else "build"
 
 with tempfile.TemporaryDirectory() as d:
     N = 60
-    subprocess.run([f"{B}/sfm-render", "--out", f"{d}/seq", "--traj", "hover", "--frames", str(N), "--width", "320",
+    subprocess.run([f"{B}/sfm-render", "--out", f"{d}/seq", "--traj", "figure8", "--frames", str(N), "--width", "320",
                     "--height", "240", "--fx", "250", "--fy", "250", "--supersample", "1", "--quiet"], check=True)
     port = 20000 + os.getpid() % 20000
     client = subprocess.Popen([sys.executable, os.path.join(os.path.dirname(__file__), "mavlink_client.py"),

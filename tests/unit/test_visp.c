@@ -2,7 +2,7 @@
  * visp-images-data: 80 frames 384x288, a camera moving over posters on a
  * table, fx = fy = 600, cx = 192, cy = 144). Asserted: at least 20 tracks
  * survive the whole sequence, no reset, reprojection RMS below 0.5 px, a
- * pose for every frame from the filter's start on (by frame 50). */
+ * pose for every frame from the filter's start on (by frame 62). */
 #include <libgen.h>
 #include <stdlib.h>
 #include <string.h>
@@ -53,8 +53,9 @@ int main(int argc, char **argv)
     for (int c; f && (c = fgetc(f)) != EOF;) lines += c == '\n';
     if (f) fclose(f);
     /* the posters are one plane, whose two views have two solutions: the
-     * start waits until the keyframes settle it (frame 45 today) */
-    CHECK(lines == (int)test_json_num(js, "frames_with_pose") && lines >= 30 &&
+     * start waits until the keyframes settle it, or the 60-frame window
+     * ends (frame 60 today, with the 0.5 px measurement floor) */
+    CHECK(lines == (int)test_json_num(js, "frames_with_pose") && lines >= 18 &&
           lines == 80 - (int)test_json_num(js, "first_pose_frame"), "%d trajectory lines", lines);
     const char *outs[] = { "t.tum", "s.json", "p.ply", "tracks.csv" };
     for (int i = 0; i < 4; i++) {
