@@ -9,8 +9,8 @@ B=${1:-build}
 D=$B/demo
 rm -rf "$D/seq"
 mkdir -p "$D"
-echo "demo: rendering 150 frames (640x480, the camera starting at rest and moving sideways through a textured room) ..."
-"$B/sfm-render" --out "$D/seq" --traj sideways --frames 150 --supersample 2 --quiet
+echo "demo: rendering 300 frames (640x480, 10 s): a drone flying a figure eight through a textured room, 0.6 m/s from the first frame, tilting with its acceleration ..."
+"$B/sfm-render" --out "$D/seq" --traj figure8 --frames 300 --supersample 2 --quiet
 echo "demo: running the estimator (sfm replay)"
 "$B/sfm" replay "$D/seq" --trajectory "$D/trajectory.tum" --points "$D/points.ply" \
     --tracks "$D/tracks.csv" --summary-json "$D/summary.json" --log-csv "$D/log.csv" \
