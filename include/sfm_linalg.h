@@ -26,6 +26,9 @@ double sfm_dot(const double *a, const double *b, int n);
  * allocation. A (ld) is destroyed. On return w[i] are the eigenvalues in
  * ascending order and column i of V (row-major n x n, contiguous) is the
  * unit eigenvector of w[i]. SFM_E_NUMERIC on non-finite input. */
+/* Ascending insertion sort of n doubles in place (n small: the features of
+ * one frame; O(n^2) worst case, bounded by the caller's n). */
+void sfm_sort(double *v, int n);
 #define SFM_EIG_MAX 9
 sfm_status_t sfm_sym_eig(double *A, int n, int ld, double *w, double *V);
 /* Singular value decomposition of a 3x3 matrix: A = U diag(s) V^T with

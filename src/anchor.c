@@ -201,26 +201,18 @@ int ekf_anchor_maybe(sfm_ekf_t *e)
     /* The chart's conditioning: the largest angle between a measured
      * feature's ray from the anchor and the anchor's axis, atan |y0|. The
      * camera's own axis is a proxy for where the next features will be. */
-    double R[9], c[3], d[SFM_MAX_FEATURES], worst = 0.0;
+    double R[9], c[3], worst = 0.0;
     sfm_so3_exp(e->x + 3, R);
     double cosang = R[8] > 1.0 ? 1.0 : R[8] < -1.0 ? -1.0 : R[8];
     double axis = acos(cosang);
     sfm_mat3_tvec(R, e->x, c);                   /* -camera centre in the world */
-    int n = 0;
     for (int k = 0; k < e->nf; k++) {
         double y0[2], lam;
         sfm_ekf_feature_y0lambda(e, k, y0, &lam);
         double a = atan(sqrt(y0[0] * y0[0] + y0[1] * y0[1]));
         if (a > worst) worst = a;
-        if (!(lam > 0.0)) continue;
-        double z = (R[6] * y0[0] + R[7] * y0[1] + R[8]) / lam + e->x[2];
-        if (z > 0.0) d[n++] = z;
     }
-    for (int i = 1; i < n; i++)
-        for (int j = i; j > 0 && d[j] < d[j - 1]; j--) {
-            double t = d[j]; d[j] = d[j - 1]; d[j - 1] = t;
-        }
-    double med = n ? d[n / 2] : e->p.rho_init;
+    double med = ekf_median_depth(e);
     if (worst > e->p.anchor_max_angle || axis > e->p.anchor_max_angle ||
         sfm_vec3_norm(c) > e->p.anchor_max_dist * med) {
         ekf_reanchor(e);

@@ -518,6 +518,24 @@ sfm_status_t sfm_ekf_update(sfm_ekf_t *e, const sfm_meas_t *m)
     return SFM_OK;
 }
 
+/* Median depth of the main filter's features in the current camera (points
+ * at or beyond infinity left out); rho_init when there are none. */
+double ekf_median_depth(const sfm_ekf_t *e)
+{
+    double d[SFM_MAX_FEATURES], R[9];
+    int n = 0;
+    sfm_so3_exp(e->x + 3, R);
+    for (int k = 0; k < e->nf; k++) {
+        double y0[2], lam;
+        sfm_ekf_feature_y0lambda(e, k, y0, &lam);
+        if (!(lam > 0.0)) continue;
+        double z = (R[6] * y0[0] + R[7] * y0[1] + R[8]) / lam + e->x[2];
+        if (z > 0.0) d[n++] = z;
+    }
+    sfm_sort(d, n);
+    return n ? d[n / 2] : e->p.rho_init;
+}
+
 /* ---- occlusions (3.1) and reference switching (3.2) ------------------- */
 
 static void zero_state_cov(sfm_ekf_t *e, int i)

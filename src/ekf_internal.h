@@ -4,6 +4,8 @@
 
 #include "sfm_ekf.h"
 
+/* Median depth of the features in the current camera (reference units). */
+double ekf_median_depth(const sfm_ekf_t *e);
 /* Empty filter: motion block only, nothing initialized. */
 void ekf_clear_filter(sfm_ekf_t *e);
 /* Append a feature; y0var is the 2x2 covariance upper triangle (xx, xy, yy),

@@ -220,3 +220,11 @@ sfm_status_t sfm_svd3(const double A[9], double U[9], double s[3], double V[9])
     memcpy(V, Vs, sizeof Vs);
     return SFM_OK;
 }
+
+void sfm_sort(double *v, int n)
+{
+    for (int i = 1; i < n; i++)
+        for (int j = i; j > 0 && v[j] < v[j - 1]; j--) {
+            double t = v[j]; v[j] = v[j - 1]; v[j - 1] = t;
+        }
+}

@@ -34,6 +34,7 @@
 #include <string.h>
 
 #include "ekf_internal.h"
+#include "sfm_linalg.h"
 #include "sfm_so3.h"
 
 #define LD SFM_STATE_MAX
@@ -42,14 +43,6 @@
 static double mvar(const sfm_ekf_t *e, const sfm_meas_t *m)
 {
     return m->var > 0.0 ? m->var : e->p.meas_var;
-}
-
-static void sort_d(double *v, int n)
-{
-    for (int i = 1; i < n; i++)
-        for (int j = i; j > 0 && v[j] < v[j - 1]; j--) {
-            double t = v[j]; v[j] = v[j - 1]; v[j - 1] = t;
-        }
 }
 
 /* The camera of frame `frame` in the output frame, extrapolated from the
@@ -260,13 +253,13 @@ static double carried_scale(const sfm_ekf_t *e, const int *order, int no, const 
             if (S->snap_id[j] == id && S->snap_depth[j] > 0.0) { r[nr++] = S->snap_depth[j] * l; break; }
     }
     if (nr >= 3) {
-        sort_d(r, nr);
+        sfm_sort(r, nr);
         return r[nr / 2];
     }
     double ds[SFM_MAX_FEATURES];
     for (int j = 0; j < S->n_snap; j++) ds[j] = S->snap_depth[j];
-    sort_d(ds, S->n_snap);
-    sort_d(dn, nd);
+    sfm_sort(ds, S->n_snap);
+    sfm_sort(dn, nd);
     if (S->n_snap > 0 && nd > 0 && ds[S->n_snap / 2] > 0.0)
         return ds[S->n_snap / 2] / dn[nd / 2];
     return S->snap_scale > 0.0 ? S->snap_scale : 1.0;
@@ -459,7 +452,7 @@ void ekf_start_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
         if (p->estimate_focal && start_rotation(e, np, Rk))
             return;
         for (int i = 0; i < np; i++) vs[i] = S->pairs[i].var;
-        sort_d(vs, np);
+        sfm_sort(vs, np);
         /* Triangulating a point over parallax theta with noise sigma at each
          * end gives sigma(lambda) / lambda ~ sqrt(2) sigma / theta. The
          * parallax left after the rotation-only fit understates theta (a

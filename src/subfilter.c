@@ -37,27 +37,6 @@ static void sub_point(const sfm_ekf_t *e, const sfm_subfilter_t *s, const double
     for (int i = 0; i < 3; i++) Xt[i] += st[2] * e->x[i];
 }
 
-/* Median depth of the main filter's features in the current camera, the
- * scale of a new point's prior. */
-static double median_depth(const sfm_ekf_t *e)
-{
-    double d[SFM_MAX_FEATURES], R[9];
-    int n = 0;
-    sfm_so3_exp(e->x + 3, R);
-    for (int k = 0; k < e->nf; k++) {
-        double y0[2], lam;
-        sfm_ekf_feature_y0lambda(e, k, y0, &lam);
-        if (!(lam > 0.0)) continue;
-        double z = (R[6] * y0[0] + R[7] * y0[1] + R[8]) / lam + e->x[2];
-        if (z > 0.0) d[n++] = z;
-    }
-    for (int i = 1; i < n; i++)
-        for (int j = i; j > 0 && d[j] < d[j - 1]; j--) {
-            double t = d[j]; d[j] = d[j - 1]; d[j - 1] = t;
-        }
-    return n ? d[n / 2] : e->p.rho_init;
-}
-
 /* (12): y_tau = the measurement, lambda_tau from the paper's prior M. */
 static void sub_start(sfm_ekf_t *e, sfm_subfilter_t *s, const sfm_meas_t *mm, double lam0)
 {
@@ -382,7 +361,7 @@ void ekf_subfilters_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm, int allow_ne
         if (sfm_ekf_find(e, m[j].id) >= 0 || sub_find(e, m[j].id) >= 0) continue;
         if (try_switch_back(e, &m[j])) { e->meas_used[j] = 1; continue; }
         if (!allow_new) continue;
-        if (lam0 == 0.0) lam0 = 1.0 / median_depth(e);
+        if (lam0 == 0.0) lam0 = 1.0 / ekf_median_depth(e);
         for (int i = 0; i < e->p.max_subfilters; i++)
             if (!e->sub[i].state) {
                 sub_start(e, &e->sub[i], &m[j], lam0);

@@ -79,14 +79,6 @@ static int rotation_fit(const sfm_tv_pair_t *pr, int n, const int *use, double R
     return 1;
 }
 
-static void sort_small(double *v, int n)
-{
-    for (int i = 1; i < n; i++)
-        for (int j = i; j > 0 && v[j] < v[j - 1]; j--) {
-            double t = v[j]; v[j] = v[j - 1]; v[j - 1] = t;
-        }
-}
-
 double sfm_twoview_parallax(const sfm_tv_pair_t *pr, int n, double R[9])
 {
     double th[NMAX];
@@ -100,7 +92,7 @@ double sfm_twoview_parallax(const sfm_tv_pair_t *pr, int n, double R[9])
         th[i] = vec_angle(rb, bk);
     }
     if (n == 0) return 0.0;
-    sort_small(th, n);
+    sfm_sort(th, n);
     return th[n / 2];
 }
 
@@ -263,7 +255,7 @@ static int cand_rotation(const sfm_tv_pair_t *pr, int n, const sfm_tv_params_t *
             sfm_mat3_vec(R, ba, rb);
             th[i] = srt[i] = vec_angle(rb, bk);
         }
-        sort_small(srt, n);
+        sfm_sort(srt, n);
         double cut = 2.0 * srt[n / 2] + 3.0 * sqrt(pr[0].var);
         for (int i = 0; i < n; i++) inl[i] = th[i] <= cut;
         rotation_fit(pr, n, inl, R);
@@ -927,7 +919,7 @@ static double relief_ambiguity(const sfm_tv_pair_t *pr, int n, const int *act, i
     for (int i = 0; i < n; i++)
         if (act[i] && s->lam[i] > 0.0) { rho[i] = 1.0 / s->lam[i]; srt[m++] = rho[i]; }
     if (m < 8) return INFINITY;
-    sort_small(srt, m);
+    sfm_sort(srt, m);
     double med = srt[m / 2];
     double c0 = ba_cost(s, pr, n, act, ref, p), best_alt = INFINITY;
     for (int start = 0; start < 2; start++) {
@@ -947,7 +939,7 @@ static double relief_ambiguity(const sfm_tv_pair_t *pr, int n, const int *act, i
         int k = 0;
         for (int i = 0; i < n; i++)
             if (act[i] && s->lam[i] > 0.0 && i != ref) dev[k++] = fabs(a->lam[i] / s->lam[i] - 1.0);
-        sort_small(dev, k);
+        sfm_sort(dev, k);
         if (k > 0 && dev[k / 2] < 0.01) continue;
         if (c < best_alt) { best_alt = c; memcpy(&tv->alt, a, sizeof tv->alt); }
     }
@@ -1004,7 +996,7 @@ static int finish(const sfm_tv_pair_t *pr, int n, const sfm_tv_params_t *p, sfm_
             lr[nl++] = C[8] > 0.0 && s->lam[i] > 0.0 ? sqrt(C[8]) / s->lam[i] : INFINITY;
         }
     }
-    sort_small(lr, nl);
+    sfm_sort(lr, nl);
     tv->lambda_rel_sigma_median = nl ? lr[nl / 2] : INFINITY;
     tv->rms_sigma = tv->n_inliers ? sqrt(rss / (4.0 * tv->n_inliers)) : INFINITY;
     int usep[NMAX] = { 0 };
@@ -1138,7 +1130,7 @@ sfm_status_t sfm_twoview_solve(const sfm_tv_pair_t *pr, int n, int ref, const sf
             if (act[i] && inl[c][i] && sol[best].lam[i] > 0.0 && sol[c].lam[i] > 0.0 && i != refc[best] && i != refc[c])
                 dev[k++] = fabs((sol[c].lam[i] / sol[c].lam[refc[best]]) / (sol[best].lam[i] / sol[best].lam[refc[best]]) - 1.0);
         if (!(sol[c].lam[refc[best]] > 0.0) || k < 8) continue;
-        sort_small(dev, k);
+        sfm_sort(dev, k);
         double Rb[9], Rc[9], dR[9], w[3];
         sfm_so3_exp(sol[best].Om, Rb);
         sfm_so3_exp(sol[c].Om, Rc);
