@@ -102,8 +102,8 @@ typedef struct {
      * SFM_GAUGE_FIRST_CAMERA: never freeze a direction. */
     int fix_ref_directions;
     /* Start (twoview.c): an anchor frame, then the first frame whose
-     * two-view solution gives the median point an inverse depth known to
-     * init_rel_sigma (relative standard deviation); a rotation-only start
+     * two-view solution gives three points in four an inverse depth known
+     * to init_rel_sigma (relative standard deviation); a rotation-only start
      * when none does within init_max_frames (pure rotation, hover). */
     double init_rel_sigma;
     int init_max_frames;   /* < SFM_INIT_FRAMES */

@@ -80,7 +80,11 @@ typedef struct {
     double cost;                    /* final robust cost (sum of squared sigmas) */
     double rms_sigma;               /* RMS residual of the inliers, in sigmas */
     double parallax_median;         /* rad, after the rotation-only fit */
-    double lambda_rel_sigma_median; /* median sigma(lambda) / lambda over inliers */
+    /* 75th percentile of sigma(lambda) / lambda over inliers: a start needs
+     * three depths in four determined, not half; with the median the filter
+     * inherited near-free depths that its linearization then misplaced
+     * (forward scene, docs/EVAL.md) */
+    double lambda_rel_sigma_q75;
     int candidate;                  /* 0: rotation + 2-point, 1: essential matrix, 2-3: homography */
     /* cost of the best mirrored-relief alternative minus the solution's
      * (squared sigmas: a log-likelihood ratio); INFINITY when none exists */

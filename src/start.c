@@ -492,7 +492,7 @@ void ekf_start_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
             /* when the window is over, a solution that fits is a better start
              * than none: the filter carries the depths' uncertainty (inverse
              * depth keeps it linear) and refines them */
-            if (fits && ((tv->lambda_rel_sigma_median <= p->init_rel_sigma && ev > p->init_min_evidence) || late) &&
+            if (fits && ((tv->lambda_rel_sigma_q75 <= p->init_rel_sigma && ev > p->init_min_evidence) || late) &&
                 start_twoview(e, np))
                 return;
         }

@@ -997,7 +997,7 @@ static int finish(const sfm_tv_pair_t *pr, int n, const sfm_tv_params_t *p, sfm_
         }
     }
     sfm_sort(lr, nl);
-    tv->lambda_rel_sigma_median = nl ? lr[nl / 2] : INFINITY;
+    tv->lambda_rel_sigma_q75 = nl ? lr[(3 * nl) / 4] : INFINITY;
     tv->rms_sigma = tv->n_inliers ? sqrt(rss / (4.0 * tv->n_inliers)) : INFINITY;
     int usep[NMAX] = { 0 };
     double zp[NMAX][2] = { { 0.0 } };

@@ -28,6 +28,7 @@ import argparse
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 import time
@@ -62,6 +63,22 @@ SCENES = [
     ("render yaw360 with translation", REN, ["--traj", "yaw360t", "--frames", "300"], None),
     ("render arc from 0.5 m/s", REN, ["--traj", "arc", "--frames", "300"], None),
 ]
+
+
+FINDINGS = "## Findings"
+
+
+def config_budgets(path=os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "include", "sfm_config.h")):
+    """SFM_BUDGET_MS_<STAGE> from the one config header, so the report cannot disagree with it."""
+    out = {}
+    for line in open(path):
+        m = re.match(r"#define SFM_BUDGET_MS_(\w+)\s+([0-9.]+)", line)
+        if m:
+            out[m.group(1).lower()] = float(m.group(2))
+    return out
+
+
+BUDGET_MS = config_budgets()
 
 
 def log(*a):
@@ -350,6 +367,14 @@ def main():
     if a.json:
         json.dump(rows, open(a.json, "w"), indent=1, default=float)
     os.makedirs(os.path.dirname(os.path.abspath(a.out)), exist_ok=True)
+    # the hand-written findings below FINDINGS in the old file survive a rerun;
+    # every number that depends on the run is written by this script above them
+    kept = ""
+    if os.path.exists(a.out):
+        old = open(a.out).read()
+        if FINDINGS in old:
+            kept = old[old.index(FINDINGS):]
+    timed = [r for r in rows if r.get("worst_ms") is not None]
     with open(a.out, "w") as f:
         f.write("# Evaluation (issue 9)\n\n")
         f.write("Written by `make eval` (`tools/eval.py`, %.0f s on this machine). Every number below comes from "
@@ -359,9 +384,22 @@ def main():
         f.write("`—`: not applicable (no translation: a percentage of a path of ~0 says nothing; no true points "
                 "for renders) or not available. The BA columns are tools/ba.py (Levenberg-Marquardt, Huber "
                 "loss, 5-sigma outlier drop) from the truth's basin: the non-causal optimum on the same tracks.\n")
+        for kind, what, budget in (("point", "the filter alone (`sfm tracks`)", BUDGET_MS["filter"]),
+                                   ("image", "the whole frame (`sfm replay`)", BUDGET_MS["frame"])):
+            tk = [r for r in timed if r.get("kind") == kind]
+            if not tk:
+                continue
+            w = max(tk, key=lambda r: r["worst_ms"])
+            over = ["`%s` %.2f" % (r["scene"], r["worst_ms"]) for r in tk if r["worst_ms"] > budget]
+            f.write("\nWorst frame of this run, %s scenes, %s: %.2f ms on `%s` against a budget of %.1f ms; over "
+                    "budget: %s.\n" % (kind, what, w["worst_ms"], w["scene"], budget, ", ".join(over) or "none"))
+        if timed:
+            f.write("\nWall-clock on a shared machine; issue 10's instruction counts are the repeatable measure.\n")
         errs = [r for r in rows if "error" in r]
         if errs:
             f.write("\nScenes that failed to run:\n\n" + "\n".join("- %s: %s" % (r["scene"], r["error"]) for r in errs) + "\n")
+        if kept:
+            f.write("\n" + kept)
     log("eval: wrote %s (%d scenes, %.0f s)" % (a.out, len(rows), time.time() - t0))
     return 0
 
