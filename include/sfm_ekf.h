@@ -128,6 +128,10 @@ typedef struct {
     int sub_min_frames;    /* probation: minimum updates before insertion */
     int sub_max_frames;    /* dropped if not linear enough by then */
     double sub_linearity;  /* in measurement sigmas (1) */
+    /* 1: a subfilter enters through the current camera, correlated with the
+     * current pose (subfilter.c, sub_insert_now); 0: through the camera at
+     * its first sighting, uncorrelated, as the paper's (4). */
+    int sub_insert_now;
     /* Re-anchoring (anchor.c): when a feature's ray or the camera's optical
      * axis is more than anchor_max_angle (rad) off the anchor's axis, or the
      * camera centre more than anchor_max_dist median scene depths from the

@@ -69,6 +69,7 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
     p->sub_min_frames = 5;
     p->sub_max_frames = 120;
     p->sub_linearity = 0.3;
+    p->sub_insert_now = 1;
     /* 60 deg: beyond it a ray's y0 (tan of its angle) grows fast and the
      * chart's Jacobians with it; the camera's own axis at 60 deg means half
      * its view is there already */
@@ -91,7 +92,7 @@ sfm_status_t sfm_ekf_params_set(sfm_ekf_params_t *p, const char *name, double v)
     D(sub_linearity) D(init_rel_sigma) D(init_min_evidence) D(anchor_max_angle) D(anchor_max_dist)
     I(estimate_focal) I(subminimal) I(transient_frames) I(min_features) I(min_init_features) I(gate_max_misses)
     I(sub_min_frames) I(sub_max_frames) I(max_features) I(max_subfilters) I(joseph)
-    I(fix_ref_directions) I(init_max_frames) I(init_ransac_iters) I(anchor_min_frames)
+    I(fix_ref_directions) I(sub_insert_now) I(init_max_frames) I(init_ransac_iters) I(anchor_min_frames)
 #undef D
 #undef I
     return SFM_E_NOTFOUND;
@@ -103,7 +104,7 @@ static int params_valid(const sfm_ekf_params_t *p)
            p->q_omega >= 0.0 && p->q_rho >= 0.0 && p->q_y0 >= 0.0 && p->q_kappa >= 0.0 &&
            p->p0_rho > 0.0 && p->p0_T >= 0.0 && p->p0_Omega >= 0.0 && p->p0_V >= 0.0 && p->p0_omega >= 0.0 && p->p0_kappa >= 0.0 &&
            p->rho_init > 0.0 && p->ref_depth > 0.0 && p->kappa_init > 0.0 &&
-           p->fix_ref_directions >= 0 && p->fix_ref_directions <= 2 && p->transient_frames >= 0 &&
+           p->fix_ref_directions >= 0 && p->fix_ref_directions <= 2 && (p->sub_insert_now == 0 || p->sub_insert_now == 1) && p->transient_frames >= 0 &&
            p->init_rel_sigma > 0.0 && p->init_min_evidence >= 0.0 && p->init_max_frames >= 1 && p->init_max_frames < SFM_INIT_FRAMES &&
            p->init_ransac_iters >= 1 && p->init_ransac_iters <= 100000 && p->min_features >= 3 &&
            p->min_init_features >= p->min_features && p->min_init_features <= SFM_MAX_FEATURES &&

@@ -1,7 +1,9 @@
 /* subfilter.c - new features (paper 3.1 and 3.3): one three-state filter per
  * feature on model (3), run with (13) and a Riccati update like (9), and
  * inserted into the main filter through (4) once the main filter's
- * measurement is linear over the new state's uncertainty.
+ * measurement is linear over the new state's uncertainty. By default (4) is
+ * applied at the current camera with the state augmented exactly
+ * (sub_insert_now), not at the camera of the first sighting.
  *
  * Subfilter state s = [y_tau (2), lambda_tau]: the point in the camera frame
  * at its first sighting tau is X_tau = [y_tau; 1] / lambda_tau (inverse depth,
@@ -166,49 +168,50 @@ static int sub_update(sfm_ekf_t *e, sfm_subfilter_t *s, const sfm_meas_t *mm, do
  * sub_point, and their covariance C (3x3) by Gauss' formula from the
  * subfilter's P and the covariance of the pose at tau (paper 3.1). Returns
  * 0 when the point is not in front of the world (anchor) camera. */
-static int sub_world(const sfm_ekf_t *e, const sfm_subfilter_t *s, double y0[2], double *lam, double C[9])
+/* (4) in inverse depth for a camera (R, T) = exp(Om^), T and a point in it
+ * given as yl = (y, lambda_c), X_c = [y; 1] / lambda_c: its world direction
+ * and inverse depth, y0 = u_xy / u_z, lambda = lambda_c / u_z with
+ * u = R^T ([y; 1] - lambda_c T), and B = d(y0, lambda)/d[y (2), lambda_c,
+ * T (3), Omega (3)]. Returns 0 when the point is not in front of the world
+ * (anchor) camera. */
+static int world_of(const double R[9], const double T[3], const double Om[3], const double yl[3], double y0[2],
+                    double *lam, double B[3][9])
 {
-    double Xt[3], u[3];
-    sub_point(e, s, s->s, Xt, u);
+    const double l = yl[2];
+    double v[3] = { yl[0] - l * T[0], yl[1] - l * T[1], 1.0 - l * T[2] }, u[3];
+    sfm_mat3_tvec(R, v, u);
     if (!(u[2] > 1e-6))
         return 0;
-    const double l = s->s[2], iz = 1.0 / u[2];
+    const double iz = 1.0 / u[2];
     y0[0] = u[0] * iz;
     y0[1] = u[1] * iz;
     *lam = l * iz;
-    /* du/d[y (2), lambda_tau, T_tau (3), Omega_tau (3)] */
-    double J[3][9], Om[3], Jl[9], vh[9], A[9], RtA[9];
-    double v[3] = { s->s[0] - l * s->T_tau[0], s->s[1] - l * s->T_tau[1], 1.0 - l * s->T_tau[2] };
-    const double *Rt = s->R_tau;
-    sfm_so3_log(s->R_tau, Om);
+    /* du/d[y, lambda_c, T, Omega]; du/dOmega = R^T v^ J_l(Omega) */
+    double J[3][9], Jl[9], vh[9], A[9], RtA[9];
     sfm_so3_jl(Om, Jl);
     sfm_so3_hat(v, vh);
     sfm_mat3_mul(vh, Jl, A);
-    sfm_mat3_mul_tn(s->R_tau, A, RtA);     /* du/dOmega_tau = R_tau^T v^ J_l */
+    sfm_mat3_mul_tn(R, A, RtA);
     for (int i = 0; i < 3; i++) {
-        J[i][0] = Rt[0 * 3 + i];
-        J[i][1] = Rt[1 * 3 + i];
-        J[i][2] = -(Rt[0 * 3 + i] * s->T_tau[0] + Rt[1 * 3 + i] * s->T_tau[1] + Rt[2 * 3 + i] * s->T_tau[2]);
+        J[i][0] = R[0 * 3 + i];
+        J[i][1] = R[1 * 3 + i];
+        J[i][2] = -(R[0 * 3 + i] * T[0] + R[1 * 3 + i] * T[1] + R[2 * 3 + i] * T[2]);
         for (int j = 0; j < 3; j++) {
-            J[i][3 + j] = -l * Rt[j * 3 + i];
+            J[i][3 + j] = -l * R[j * 3 + i];
             J[i][6 + j] = RtA[i * 3 + j];
         }
     }
-    /* (y0, lambda) = g(u, lambda_tau) */
-    double B[3][9];
     for (int c = 0; c < 9; c++) {
         B[0][c] = iz * J[0][c] - u[0] * iz * iz * J[2][c];
         B[1][c] = iz * J[1][c] - u[1] * iz * iz * J[2][c];
         B[2][c] = -l * iz * iz * J[2][c] + (c == 2 ? iz : 0.0);
     }
-    double Cs[9][9];
-    memset(Cs, 0, sizeof Cs);
-    for (int a = 0; a < 3; a++)
-        for (int b = 0; b < 3; b++)
-            Cs[a][b] = s->P[a * 3 + b];
-    for (int a = 0; a < 6; a++)
-        for (int b = 0; b < 6; b++)
-            Cs[3 + a][3 + b] = s->Pm_tau[a * 6 + b];
+    return isfinite(*lam);
+}
+
+/* C = B Cs B^T (3x9 by 9x9), symmetrized. */
+static void gauss3(const double B[3][9], const double Cs[9][9], double C[9])
+{
     for (int i = 0; i < 3; i++)
         for (int j = 0; j < 3; j++) {
             double acc = 0.0;
@@ -222,7 +225,84 @@ static int sub_world(const sfm_ekf_t *e, const sfm_subfilter_t *s, double y0[2],
         }
     for (int i = 0; i < 3; i++)
         for (int j = i + 1; j < 3; j++) C[i * 3 + j] = C[j * 3 + i] = 0.5 * (C[i * 3 + j] + C[j * 3 + i]);
-    return isfinite(*lam);
+}
+
+/* The paper's (4): the world point from the subfilter's state at tau and the
+ * pose at tau, C by Gauss' formula from the subfilter's P and the covariance
+ * of the pose at tau (paper 3.1), uncorrelated with the current state. */
+static int sub_world(const sfm_ekf_t *e, const sfm_subfilter_t *s, double y0[2], double *lam, double C[9])
+{
+    (void)e;
+    double Om[3], B[3][9], Cs[9][9];
+    sfm_so3_log(s->R_tau, Om);
+    if (!world_of(s->R_tau, s->T_tau, Om, s->s, y0, lam, B))
+        return 0;
+    memset(Cs, 0, sizeof Cs);
+    for (int a = 0; a < 3; a++)
+        for (int b = 0; b < 3; b++)
+            Cs[a][b] = s->P[a * 3 + b];
+    for (int a = 0; a < 6; a++)
+        for (int b = 0; b < 6; b++)
+            Cs[3 + a][3 + b] = s->Pm_tau[a * 6 + b];
+    gauss3(B, Cs, C);
+    return 1;
+}
+
+/* The same point through the current camera: the subfilter's state moved to
+ * camera t by model (3), (y_t, lambda_t), then (4) with the current pose.
+ * The mean is sub_world's (the subfilter was fitted with these poses); what
+ * differs is the covariance: the point is now a function of the current
+ * state's (T, Omega) and of (y_t, lambda_t), whose errors (the latest
+ * measurements and the depth along the ray) the main filter has not seen.
+ * So Cc = B_s C_t B_s^T is the point's covariance given the current pose
+ * (what the next measurement's linearity depends on: a pose error moves
+ * the point with the camera) and Bx = d(y0, lambda)/d(T, Omega) gives the
+ * exact linear augmentation of the state, cross-covariance Bx P[0:6, :],
+ * instead of a block uncorrelated with the pose that it came from. */
+static int sub_world_now(const sfm_ekf_t *e, const sfm_subfilter_t *s, double y0[2], double *lam, double Cc[9],
+                         double Bx[3][6])
+{
+    double Xt[3], u[3];
+    sub_point(e, s, s->s, Xt, u);
+    if (!(Xt[2] > 1e-6))
+        return 0;
+    const double izt = 1.0 / Xt[2];
+    double yl[3] = { Xt[0] * izt, Xt[1] * izt, s->s[2] * izt };
+    /* d(y_t, lambda_t)/ds: dX_t/ds = [M[:, 0], M[:, 1], T(t) - M T_tau],
+     * M = R(t) R_tau^T, then the projection and lambda_t = lambda_tau / Z_t */
+    double R[9], M[9], MT[3], dX[3][3], G[3][3];
+    sfm_so3_exp(e->x + 3, R);
+    sfm_mat3_mul_nt(R, s->R_tau, M);
+    sfm_mat3_vec(M, s->T_tau, MT);
+    for (int i = 0; i < 3; i++) {
+        dX[i][0] = M[i * 3];
+        dX[i][1] = M[i * 3 + 1];
+        dX[i][2] = e->x[i] - MT[i];
+    }
+    for (int c = 0; c < 3; c++) {
+        G[0][c] = izt * dX[0][c] - Xt[0] * izt * izt * dX[2][c];
+        G[1][c] = izt * dX[1][c] - Xt[1] * izt * izt * dX[2][c];
+        G[2][c] = -s->s[2] * izt * izt * dX[2][c] + (c == 2 ? izt : 0.0);
+    }
+    double Ct[9];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) {
+            double acc = 0.0;
+            for (int a = 0; a < 3; a++)
+                for (int b = 0; b < 3; b++) acc += G[i][a] * s->P[a * 3 + b] * G[j][b];
+            Ct[i * 3 + j] = acc;
+        }
+    double B[3][9], Cs[9][9];
+    if (!world_of(R, e->x, e->x + 3, yl, y0, lam, B))
+        return 0;
+    memset(Cs, 0, sizeof Cs);
+    for (int a = 0; a < 3; a++)
+        for (int b = 0; b < 3; b++)
+            Cs[a][b] = 0.5 * (Ct[a * 3 + b] + Ct[b * 3 + a]);
+    gauss3(B, Cs, Cc);
+    for (int i = 0; i < 3; i++)
+        for (int c = 0; c < 6; c++) Bx[i][c] = B[i][3 + c];
+    return 1;
 }
 
 /* The main filter's measurement of a point (y0, lambda) at the current
@@ -287,6 +367,44 @@ static int sub_insert(sfm_ekf_t *e, const sfm_subfilter_t *s, const double y0[2]
     return 1;
 }
 
+/* Insertion through the current camera (sub_world_now): the exact linear
+ * augmentation [x; f] = [x; g(T, Omega, y_t, lambda_t)] with (y_t, lambda_t)
+ * independent of x, so P stays positive semi-definite by construction:
+ * P_ff = Cc + Bx P_mm Bx^T, P_fx = Bx P_m. (the pose rows). */
+static int sub_insert_now(sfm_ekf_t *e, const sfm_subfilter_t *s, const double y0[2], double lam, const double Cc[9],
+                          const double Bx[3][6])
+{
+    const int n0 = e->n;
+    double Pfx[3][SFM_STATE_MAX];
+    for (int a = 0; a < 3; a++)
+        for (int j = 0; j < n0; j++) {
+            double acc = 0.0;
+            for (int b = 0; b < 6; b++) acc += Bx[a][b] * PIX(e, b, j);
+            Pfx[a][j] = acc;
+        }
+    double Pff[9];
+    for (int a = 0; a < 3; a++)
+        for (int c = 0; c < 3; c++) {
+            double acc = Cc[a * 3 + c];
+            for (int b = 0; b < 6; b++) acc += Pfx[a][b] * Bx[c][b];
+            Pff[a * 3 + c] = acc;
+        }
+    for (int a = 0; a < 3; a++)
+        for (int c = a + 1; c < 3; c++) Pff[a * 3 + c] = Pff[c * 3 + a] = 0.5 * (Pff[a * 3 + c] + Pff[c * 3 + a]);
+    double yv[3] = { Pff[0], Pff[1], Pff[4] };
+    int k = ekf_add_feature(e, s->id, y0, yv, lam, Pff[8], 0, 0, 0u);
+    if (k < 0)
+        return 0;
+    const sfm_feature_t *f = &e->f[k];
+    const int idx[3] = { f->iy, f->iy + 1, f->il };
+    for (int a = 0; a < 3; a++) {
+        for (int c = 0; c < 3; c++) PIX(e, idx[a], idx[c]) = Pff[a * 3 + c];
+        for (int j = 0; j < n0; j++) PIX(e, idx[a], j) = PIX(e, j, idx[a]) = Pfx[a][j];
+    }
+    e->st.inserted++;
+    return 1;
+}
+
 static int sub_find(const sfm_ekf_t *e, uint32_t id)
 {
     for (int i = 0; i < e->p.max_subfilters; i++)
@@ -344,8 +462,14 @@ void ekf_subfilters_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm, int allow_ne
         double rv = mm->var > 0.0 ? mm->var : e->p.meas_var;
         if (!sub_update(e, s, mm, rv)) { s->state = 0; continue; }
         if (s->updates >= e->p.sub_min_frames && e->nf < e->p.max_features) {
-            double y0[2], lam, C[9];
-            if (sub_world(e, s, y0, &lam, C) && nonlinearity(e, y0, lam, C, rv) <= e->p.sub_linearity) {
+            double y0[2], lam, C[9], Bx[3][6];
+            if (e->p.sub_insert_now && !e->p.subminimal) {
+                if (sub_world_now(e, s, y0, &lam, C, Bx) && nonlinearity(e, y0, lam, C, rv) <= e->p.sub_linearity) {
+                    sub_insert_now(e, s, y0, lam, C, Bx);
+                    s->state = 0;
+                    continue;
+                }
+            } else if (sub_world(e, s, y0, &lam, C) && nonlinearity(e, y0, lam, C, rv) <= e->p.sub_linearity) {
                 sub_insert(e, s, y0, lam, C);
                 s->state = 0;
                 continue;

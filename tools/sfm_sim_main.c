@@ -172,8 +172,8 @@ int main(int argc, char **argv)
         if (c.estimate_focal) jnum("focal_error_pct", "%.6g", r.focal_error_pct);
         printf("\"resets\": %d, \"switches\": %d, \"switch_backs\": %d, \"inserted\": %d, ",
                r.resets, r.switches, r.switch_backs, r.inserted);
-        printf("\"jumps_unflagged\": %d, \"jump_excess_max_m\": %.6g, \"jump_excess_max_rad\": %.6g, ",
-               r.jumps_unflagged, r.jump_excess_max_m, r.jump_excess_max_rad);
+        printf("\"jumps_unflagged\": %d, \"jumps_large\": %d, \"jump_excess_max_m\": %.6g, \"jump_excess_max_rad\": %.6g, ",
+               r.jumps_unflagged, r.jumps_large, r.jump_excess_max_m, r.jump_excess_max_rad);
         jnum("features_mean", "%.3f", r.features_mean);
         printf("\"scene\": \"%s\", \"start_frame\": %d, \"tracks_total\": %d, \"outlier_tracks\": %d, ",
                sim_scene_name(r.scene), c.start_frame, r.tracks_total, r.outlier_tracks);

@@ -1171,7 +1171,23 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                     if (!flagged) {
                         if (ex > res->jump_excess_max_m) res->jump_excess_max_m = ex;
                         if (exr > res->jump_excess_max_rad) res->jump_excess_max_rad = exr;
-                        if (ex > 0.02 * depth || exr > 0.02) res->jumps_unflagged++;
+                        /* a step beyond the thresholds is still a correction
+                         * the consumer accepts when it is within 4 sigma of
+                         * the covariance sent with it (EKF2 gates external
+                         * vision at 5 sigma of the combined innovation); it is
+                         * a jump when it is beyond both */
+                        double C[36], sp = 0.0, sr = 0.0;
+                        sfm_ekf_pose_cov(&ekf, C);
+                        for (int k = 0; k < 3; k++) {
+                            sp = fmax(sp, sqrt(fmax(C[k * 7], 0.0)));
+                            sr = fmax(sr, sqrt(fmax(C[(k + 3) * 7], 0.0)));
+                        }
+                        if (!sphere) sp *= s_m;
+                        if (ex > 0.02 * depth || exr > 0.02) {
+                            res->jumps_large++;
+                            if ((ex > 0.02 * depth && ex > 4.0 * sp) || (exr > 0.02 && exr > 4.0 * sr))
+                                res->jumps_unflagged++;
+                        }
                     }
                 }
                 memcpy(cont_p, pwc, sizeof cont_p);

@@ -88,8 +88,11 @@ typedef struct {
     int frames, trials, resets, switches, switch_backs, inserted;
     /* output continuity: frame-to-frame output steps the true motion does not
      * explain (over 2 % of the scene depth or 0.02 rad) without a
-     * reset_counter step, over all trials; the largest such excess */
-    int jumps_unflagged;
+     * reset_counter step, over all trials (jumps_large); of those, the ones
+     * also beyond 4 sigma of the pose covariance the filter reports with them
+     * (jumps_unflagged: what a consumer gating on that covariance would
+     * reject); the largest excess */
+    int jumps_unflagged, jumps_large;
     double jump_excess_max_m, jump_excess_max_rad;
     double features_mean;
     double ms_per_frame_median;
