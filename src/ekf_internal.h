@@ -25,6 +25,14 @@ void ekf_reanchor(sfm_ekf_t *e);
  * variances they had when frozen (correlations are lost: conservative). */
 void ekf_release_reference(sfm_ekf_t *e, int j, unsigned roles);
 /* Run, start and insert subfilters for this frame (after the main update). */
+/* A subfilter's world point (y0, lambda) for insertion (subfilter.c):
+ * through the camera at tau with covariance C (the paper's (4)), or through
+ * the current camera with the covariance Cc given the current pose and
+ * Bx = d(y0, lambda)/d(T, Omega). Return 0 when the point is not in front of
+ * the world camera. Exposed for tests/unit/test_jacobians.c. */
+int ekf_sub_world(const sfm_ekf_t *e, const sfm_subfilter_t *s, double y0[2], double *lam, double C[9]);
+int ekf_sub_world_now(const sfm_ekf_t *e, const sfm_subfilter_t *s, double y0[2], double *lam, double Cc[9],
+                      double Bx[3][6]);
 void ekf_subfilters_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm, int allow_new);
 
 #endif

@@ -230,7 +230,7 @@ static void gauss3(const double B[3][9], const double Cs[9][9], double C[9])
 /* The paper's (4): the world point from the subfilter's state at tau and the
  * pose at tau, C by Gauss' formula from the subfilter's P and the covariance
  * of the pose at tau (paper 3.1), uncorrelated with the current state. */
-static int sub_world(const sfm_ekf_t *e, const sfm_subfilter_t *s, double y0[2], double *lam, double C[9])
+int ekf_sub_world(const sfm_ekf_t *e, const sfm_subfilter_t *s, double y0[2], double *lam, double C[9])
 {
     (void)e;
     double Om[3], B[3][9], Cs[9][9];
@@ -250,7 +250,7 @@ static int sub_world(const sfm_ekf_t *e, const sfm_subfilter_t *s, double y0[2],
 
 /* The same point through the current camera: the subfilter's state moved to
  * camera t by model (3), (y_t, lambda_t), then (4) with the current pose.
- * The mean is sub_world's (the subfilter was fitted with these poses); what
+ * The mean is ekf_sub_world's (the subfilter was fitted with these poses); what
  * differs is the covariance: the point is now a function of the current
  * state's (T, Omega) and of (y_t, lambda_t), whose errors (the latest
  * measurements and the depth along the ray) the main filter has not seen.
@@ -259,8 +259,8 @@ static int sub_world(const sfm_ekf_t *e, const sfm_subfilter_t *s, double y0[2],
  * the point with the camera) and Bx = d(y0, lambda)/d(T, Omega) gives the
  * exact linear augmentation of the state, cross-covariance Bx P[0:6, :],
  * instead of a block uncorrelated with the pose that it came from. */
-static int sub_world_now(const sfm_ekf_t *e, const sfm_subfilter_t *s, double y0[2], double *lam, double Cc[9],
-                         double Bx[3][6])
+int ekf_sub_world_now(const sfm_ekf_t *e, const sfm_subfilter_t *s, double y0[2], double *lam, double Cc[9],
+                      double Bx[3][6])
 {
     double Xt[3], u[3];
     sub_point(e, s, s->s, Xt, u);
@@ -367,7 +367,7 @@ static int sub_insert(sfm_ekf_t *e, const sfm_subfilter_t *s, const double y0[2]
     return 1;
 }
 
-/* Insertion through the current camera (sub_world_now): the exact linear
+/* Insertion through the current camera (ekf_sub_world_now): the exact linear
  * augmentation [x; f] = [x; g(T, Omega, y_t, lambda_t)] with (y_t, lambda_t)
  * independent of x, so P stays positive semi-definite by construction:
  * P_ff = Cc + Bx P_mm Bx^T, P_fx = Bx P_m. (the pose rows). */
@@ -464,12 +464,12 @@ void ekf_subfilters_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm, int allow_ne
         if (s->updates >= e->p.sub_min_frames && e->nf < e->p.max_features) {
             double y0[2], lam, C[9], Bx[3][6];
             if (e->p.sub_insert_now && !e->p.subminimal) {
-                if (sub_world_now(e, s, y0, &lam, C, Bx) && nonlinearity(e, y0, lam, C, rv) <= e->p.sub_linearity) {
+                if (ekf_sub_world_now(e, s, y0, &lam, C, Bx) && nonlinearity(e, y0, lam, C, rv) <= e->p.sub_linearity) {
                     sub_insert_now(e, s, y0, lam, C, Bx);
                     s->state = 0;
                     continue;
                 }
-            } else if (sub_world(e, s, y0, &lam, C) && nonlinearity(e, y0, lam, C, rv) <= e->p.sub_linearity) {
+            } else if (ekf_sub_world(e, s, y0, &lam, C) && nonlinearity(e, y0, lam, C, rv) <= e->p.sub_linearity) {
                 sub_insert(e, s, y0, lam, C);
                 s->state = 0;
                 continue;

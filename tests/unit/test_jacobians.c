@@ -1,5 +1,7 @@
 /* test_jacobians.c - the analytic F and H of (11) against central finite
- * differences on random states, and SO(3) exp/log round trips. */
+ * differences on random states, SO(3) exp/log round trips, and a
+ * subfilter's entry into the main filter (4): its mean against the direct
+ * back-projection, its covariances against finite differences. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -10,6 +12,7 @@
 #endif
 #include "sfm_ekf.h"
 #include "sfm_so3.h"
+#include "../../src/ekf_internal.h"
 
 static double urand(unsigned *s) { *s = *s * 1103515245u + 12345u; return ((*s >> 8) & 0xffffff) / 16777216.0; }
 static double srand1(unsigned *s) { return 2.0 * urand(s) - 1.0; }
@@ -145,11 +148,144 @@ static void test_H(unsigned *seed)
     }
 }
 
+/* The world point of a subfilter state st seen from the camera at tau:
+ * X_w = R_tau^T ([y; 1] / lambda - T_tau), the definition the entry's
+ * Jacobians must agree with. */
+static void world_direct(const sfm_subfilter_t *s, const double st[3], double out[3])
+{
+    double v[3] = { st[0] / st[2] - s->T_tau[0], st[1] / st[2] - s->T_tau[1], 1.0 / st[2] - s->T_tau[2] }, X[3];
+    sfm_mat3_tvec(s->R_tau, v, X);
+    out[0] = X[0] / X[2];
+    out[1] = X[1] / X[2];
+    out[2] = 1.0 / X[2];
+}
+
+/* The same point from the current camera (R, T) = (exp(Om), T), holding the
+ * point fixed in that camera: X_w = R^T (X_t - T). */
+static void world_from_now(const double T[3], const double Om[3], const double Xt[3], double out[3])
+{
+    double R[9], v[3] = { Xt[0] - T[0], Xt[1] - T[1], Xt[2] - T[2] }, X[3];
+    sfm_so3_exp(Om, R);
+    sfm_mat3_tvec(R, v, X);
+    out[0] = X[0] / X[2];
+    out[1] = X[1] / X[2];
+    out[2] = 1.0 / X[2];
+}
+
+static void test_entry(unsigned *seed)
+{
+    sfm_ekf_params_t p;
+    sfm_ekf_default_params(&p);
+    double emean = 0.0, eBx = 0.0, eC = 0.0, eC0 = 0.0;
+    int n_ok = 0;
+    for (int t = 0; t < 300; t++) {
+        sfm_ekf_init(&E, &p);
+        for (int i = 0; i < 6; i++) E.x[i] = 0.3 * srand1(seed);
+        sfm_subfilter_t s;
+        memset(&s, 0, sizeof s);
+        double Omt[3] = { 0.3 * srand1(seed), 0.3 * srand1(seed), 0.3 * srand1(seed) };
+        sfm_so3_exp(Omt, s.R_tau);
+        for (int i = 0; i < 3; i++) s.T_tau[i] = 0.3 * srand1(seed);
+        s.s[0] = 0.3 * srand1(seed);
+        s.s[1] = 0.3 * srand1(seed);
+        s.s[2] = 0.4 + 0.6 * urand(seed);
+        /* a random SPD P for the subfilter and the pose at tau */
+        double A[9];
+        for (int i = 0; i < 9; i++) A[i] = 0.01 * srand1(seed);
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++) {
+                double acc = (i == j) * 1e-5;
+                for (int k = 0; k < 3; k++) acc += A[i * 3 + k] * A[j * 3 + k];
+                s.P[i * 3 + j] = acc;
+            }
+        for (int i = 0; i < 6; i++) s.Pm_tau[i * 7] = 1e-4 * (1.0 + urand(seed));
+        double y0[2], lam, Cc[9], Bx[3][6], y0b[2], lamb, C0[9], ref[3];
+        int ok = ekf_sub_world_now(&E, &s, y0, &lam, Cc, Bx);
+        int ok0 = ekf_sub_world(&E, &s, y0b, &lamb, C0);
+        world_direct(&s, s.s, ref);
+        if (!(ref[2] > 0.0)) {
+            CHECK(!ok0, "entry through tau accepted a point behind the world camera");
+            continue;
+        }
+        /* a point behind the current camera cannot be entered through it */
+        double Xw[3] = { ref[0] / ref[2], ref[1] / ref[2], 1.0 / ref[2] }, R[9], Xt[3];
+        sfm_so3_exp(E.x + 3, R);
+        sfm_mat3_vec(R, Xw, Xt);
+        for (int i = 0; i < 3; i++) Xt[i] += E.x[i];
+        if (!(Xt[2] > 1e-3) || fabs(1.0 / ref[2]) > 50.0) continue;
+        CHECK(ok && ok0, "entry failed for a point in front of both cameras (trial %d)", t);
+        if (!ok || !ok0) continue;
+        n_ok++;
+        double got[3] = { y0[0], y0[1], lam }, got0[3] = { y0b[0], y0b[1], lamb };
+        for (int i = 0; i < 3; i++) {
+            emean = fmax(emean, fabs(got[i] - ref[i]) / (1.0 + fabs(ref[i])));
+            emean = fmax(emean, fabs(got0[i] - ref[i]) / (1.0 + fabs(ref[i])));
+        }
+        /* Bx: the point held in the current camera, the pose moved */
+        const double h = 1e-6;
+        for (int c = 0; c < 6; c++) {
+            double xp[6], xm[6], fp[3], fm[3];
+            for (int i = 0; i < 6; i++) xp[i] = xm[i] = E.x[i];
+            xp[c] += h; xm[c] -= h;
+            world_from_now(xp, xp + 3, Xt, fp);
+            world_from_now(xm, xm + 3, Xt, fm);
+            for (int i = 0; i < 3; i++) {
+                double fd = (fp[i] - fm[i]) / (2.0 * h);
+                eBx = fmax(eBx, fabs(fd - Bx[i][c]) / (1.0 + fabs(fd)));
+            }
+        }
+        /* Cc = J P J^T with J = d(point)/d(subfilter state) at fixed poses;
+         * C0 adds the pose at tau: + J_tau Pm_tau J_tau^T */
+        double J[3][3], Jt[3][6];
+        for (int c = 0; c < 3; c++) {
+            double sp[3] = { s.s[0], s.s[1], s.s[2] }, sm[3] = { s.s[0], s.s[1], s.s[2] }, fp[3], fm[3];
+            sp[c] += h; sm[c] -= h;
+            world_direct(&s, sp, fp);
+            world_direct(&s, sm, fm);
+            for (int i = 0; i < 3; i++) J[i][c] = (fp[i] - fm[i]) / (2.0 * h);
+        }
+        for (int c = 0; c < 6; c++) {
+            sfm_subfilter_t sp = s, sm = s;
+            double fp[3], fm[3];
+            if (c < 3) { sp.T_tau[c] += h; sm.T_tau[c] -= h; }
+            else {
+                double om[3], R2[9];
+                sfm_so3_log(s.R_tau, om);
+                om[c - 3] += h; sfm_so3_exp(om, R2); memcpy(sp.R_tau, R2, sizeof R2);
+                om[c - 3] -= 2.0 * h; sfm_so3_exp(om, R2); memcpy(sm.R_tau, R2, sizeof R2);
+            }
+            world_direct(&sp, s.s, fp);
+            world_direct(&sm, s.s, fm);
+            for (int i = 0; i < 3; i++) Jt[i][c] = (fp[i] - fm[i]) / (2.0 * h);
+        }
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++) {
+                double acc = 0.0, acc0;
+                for (int a = 0; a < 3; a++)
+                    for (int b = 0; b < 3; b++) acc += J[i][a] * s.P[a * 3 + b] * J[j][b];
+                acc0 = acc;
+                for (int a = 0; a < 6; a++) acc0 += Jt[i][a] * s.Pm_tau[a * 7] * Jt[j][a];
+                double sc = sqrt(fabs(Cc[i * 4]) * fabs(Cc[j * 4])) + 1e-12;
+                double sc0 = sqrt(fabs(C0[i * 4]) * fabs(C0[j * 4])) + 1e-12;
+                eC = fmax(eC, fabs(acc - Cc[i * 3 + j]) / sc);
+                eC0 = fmax(eC0, fabs(acc0 - C0[i * 3 + j]) / sc0);
+            }
+    }
+    printf("test_jacobians: subfilter entry on %d random states: mean %.2g, Bx %.2g, C given the pose %.2g, "
+           "C through tau %.2g (relative)\n", n_ok, emean, eBx, eC, eC0);
+    CHECK(n_ok > 100, "only %d usable random states", n_ok);
+    CHECK(emean < 1e-10, "entry mean differs from the back-projection by %g", emean);
+    CHECK(eBx < 1e-5, "d(point)/d(pose) differs from finite differences by %g", eBx);
+    CHECK(eC < 1e-5, "the entry's covariance given the pose differs from J P J^T by %g", eC);
+    CHECK(eC0 < 1e-5, "the entry's covariance through tau differs from finite differences by %g", eC0);
+}
+
 int main(void)
 {
     unsigned seed = 12345u;
     test_so3(&seed);
     test_F(&seed);
     test_H(&seed);
+    test_entry(&seed);
     return CHECK_DONE("test_jacobians");
 }
