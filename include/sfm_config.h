@@ -52,6 +52,8 @@
 #define SFM_MAX_PYR_LEVELS 5
 /* Largest KLT window side (odd), pixels. */
 #define SFM_KLT_MAX_WIN 31
+/* Largest first-sighting template side (odd, sfm_patch.h), pixels. */
+#define SFM_PATCH_MAX_WIN 21
 /* Tracks the front end follows at once (main filter plus subfilters). */
 #define SFM_MAX_TRACKS (SFM_MAX_FEATURES + SFM_MAX_SUBFILTERS)
 /* Corner candidates kept before selection. */

@@ -11,6 +11,7 @@
 #include "sfm_corners.h"
 #include "sfm_ekf.h"
 #include "sfm_klt.h"
+#include "sfm_patch.h"
 #include "sfm_timing.h"
 
 typedef struct {
@@ -25,17 +26,30 @@ typedef struct {
      * level-0 position, only a well-textured window around it). */
     int detect_level;
     int detect_min_width;
+    /* Align every track with the template of its first sighting after the
+     * frame-to-frame KLT (sfm_patch.h): the measurement is the aligned
+     * point, and a track whose patch is no longer an affine image of its
+     * first sighting (dissimilar, diverging, or not settling) is dropped. */
+    int anchor_patches;
+    int patch_win;          /* template side, odd, 3..SFM_PATCH_MAX_WIN pixels */
+    double patch_max_correction_px; /* drop a track the template moves further from the KLT's answer (1 px) */
+    sfm_patch_params_t patch;
 } sfm_frontend_params_t;
 
 typedef struct {
     uint32_t id;            /* stable for the life of the track */
     float u, v;             /* pixels, distorted image */
     int age;                /* frames tracked */
+    int slot;               /* its first-sighting template in the pool, -1: none */
 } sfm_track_t;
 
 typedef struct {
     uint64_t frames;
     uint32_t tracked, lost[6], detected;   /* lost[] indexed by sfm_klt_result_t */
+    uint32_t patch_lost[7];                /* dropped by the template, by sfm_patch_result_t */
+    uint32_t patch_aligned, patch_skipped; /* aligned; kept on the KLT alone (border, texture) */
+    uint32_t patch_far;                    /* dropped: the template moved it over patch_max_correction_px */
+    double noise_sigma;                    /* the last frame's sensor noise estimate, grey levels */
     int n_tracks;
 } sfm_frontend_stats_t;
 
@@ -57,6 +71,9 @@ typedef struct {
     int status[SFM_MAX_TRACKS];
     double cov[SFM_MAX_TRACKS][3];
     sfm_corner_t newc[SFM_MAX_TRACKS];
+    /* first-sighting templates, one per track slot */
+    sfm_patch_t patch[SFM_MAX_TRACKS];
+    uint8_t slot_used[SFM_MAX_TRACKS];
 } sfm_frontend_t;
 
 void sfm_frontend_default_params(sfm_frontend_params_t *p);

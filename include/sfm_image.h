@@ -34,5 +34,11 @@ sfm_status_t sfm_pyramid_build(sfm_pyramid_t *p, const sfm_image_t *img, int lev
 /* Bilinear sample at (x, y) in pixels; clamps at the border (and NaN to 0);
  * exact at integer positions. 0.0 for a NULL or invalid image. */
 double sfm_image_sample(const sfm_image_t *img, double x, double y);
+/* The sensor noise's standard deviation, grey levels, estimated from the
+ * image itself (robust Immerkaer: the median of a second-difference
+ * operator that cancels smooth texture, over every third pixel of every
+ * third row). 0.0 for a NULL or invalid image. A textured image reads
+ * somewhat high; a very clean one reads 0 (8-bit quantisation). */
+double sfm_image_noise_sigma(const sfm_image_t *img);
 
 #endif

@@ -9,7 +9,10 @@
  *   estimator:  any sfm_ekf_params_t field by name (see sfm_ekf_params_set)
  *   frontend:   features, redetect_below, sigma_px, min_sigma_px, klt_win,
  *               klt_levels, klt_max_iter, klt_eps, klt_max_residual,
- *               klt_fb_threshold, corner_quality, corner_min_distance
+ *               klt_fb_threshold, corner_quality, corner_min_distance,
+ *               anchor_patches (align with the first sighting, sfm_patch.h),
+ *               patch_max_dissimilarity, patch_max_iter, patch_max_stretch, patch_eps,
+ *               patch_win, patch_deform_sigma, patch_max_correction_px
  *   mavlink:    endpoint (udp:HOST:PORT | udpin:PORT | serial:DEV:BAUD),
  *               sysid, compid, message (odometry | vision_position_estimate)
  *   gpio:       chip, cycle_line, led_line, trigger_line (-1: unused),

@@ -509,6 +509,10 @@ int sfm_cmd_replay(int argc, char **argv)
                        "\"inserted\": %u, \"reprojection_rms_px\": %.4f, \"ms_per_frame_median\": %.4f",
                     done, nvalid, first_valid, st->starts, st->reanchors, feat_sum / done, full, st->resets, st->switches, st->inserted,
                     rep_n ? sqrt(rep_sq / (double)rep_n) : 0.0, cli_median_ms(g_ms, (size_t)done));
+            fprintf(f, ", \"patch_aligned\": %u, \"patch_dropped_dissimilar\": %u, \"patch_dropped_unsettled\": %u, "
+                       "\"patch_dropped_diverged\": %u, \"patch_dropped_far\": %u, \"noise_sigma_grey\": %.3f",
+                    g_fe.st.patch_aligned, g_fe.st.patch_lost[SFM_PATCH_DISSIMILAR], g_fe.st.patch_lost[SFM_PATCH_SLOW],
+                    g_fe.st.patch_lost[SFM_PATCH_NOT_CONVERGED], g_fe.st.patch_far, g_fe.st.noise_sigma);
             int ngt = sfm_sequence_groundtruth(&g_seq, g_gt, REPLAY_MAX_GT);
             if (ngt > 0) {
                 int n = 0, hint = 0;

@@ -20,12 +20,18 @@ void sfm_frontend_default_params(sfm_frontend_params_t *p)
     p->min_sigma_px = 0.5;
     p->detect_level = 1;
     p->detect_min_width = 640;
+    p->anchor_patches = 1;
+    p->patch_win = 11;
+    p->patch_max_correction_px = 1.0;
+    sfm_patch_default_params(&p->patch);
 }
 
 sfm_status_t sfm_frontend_init(sfm_frontend_t *f, const sfm_frontend_params_t *p, const sfm_camera_t *cam)
 {
     if (!f || !p || !cam || p->target < 8 || p->target > SFM_MAX_TRACKS || p->redetect_below < 0 ||
-        p->redetect_below > p->target || !(p->min_sigma_px > 0.0) || p->detect_level < 0 || p->detect_level >= SFM_MAX_PYR_LEVELS || !(cam->fx > 0.0) || !(cam->fy > 0.0))
+        p->redetect_below > p->target || !(p->min_sigma_px > 0.0) || p->detect_level < 0 || p->detect_level >= SFM_MAX_PYR_LEVELS || p->patch.max_iter < 1 || p->patch.max_iter > 50 ||
+        !(p->patch_max_correction_px > 0.0) || p->patch_win < 3 || p->patch_win > SFM_PATCH_MAX_WIN || (p->patch_win & 1) == 0 ||
+        !(p->patch.eps > 0.0) || !(p->patch.max_dissimilarity > 0.0) || !(p->patch.max_stretch > 1.0) || !(cam->fx > 0.0) || !(cam->fy > 0.0))
         return SFM_E_ARG;
     memset(f, 0, sizeof *f);
     f->p = *p;
@@ -46,6 +52,30 @@ static void fe_mark(sfm_frontend_t *f, sfm_stage_t s, double t0)
 {
     if (f->timing && f->clock)
         sfm_histo_add(&f->timing->h[s], f->clock(f->clock_ctx) - t0);
+}
+
+static void slot_free(sfm_frontend_t *f, int slot)
+{
+    if (slot >= 0 && slot < SFM_MAX_TRACKS)
+        f->slot_used[slot] = 0;
+}
+
+/* A template for a new track at (u, v), or -1 (off, pool full, or too near
+ * the border for its window: the track then runs on the KLT alone). */
+static int slot_take(sfm_frontend_t *f, const sfm_image_t *img, double u, double v)
+{
+    if (!f->p.anchor_patches)
+        return -1;
+    const int half = f->p.patch_win / 2;
+    for (int i = 0; i < SFM_MAX_TRACKS; i++)
+        if (!f->slot_used[i]) {
+            f->patch[i].refreshes = 0;
+            if (sfm_patch_init(&f->patch[i], img, u, v, half) != SFM_OK)
+                return -1;
+            f->slot_used[i] = 1;
+            return i;
+        }
+    return -1;
 }
 
 /* Pixel to the filter's measurement: undistorted normalized coordinates
@@ -91,16 +121,57 @@ sfm_status_t sfm_frontend_process(sfm_frontend_t *f, const sfm_image_t *img, sfm
         if (s != SFM_OK)
             return s;
         fe_mark(f, SFM_STAGE_TRACK, t0);
+        /* the frame's noise sets each template's noise floor */
+        sfm_patch_params_t pp = f->p.patch;
+        if (f->p.anchor_patches) {
+            f->st.noise_sigma = sfm_image_noise_sigma(img);
+            pp.noise_sigma = f->st.noise_sigma;
+        }
         int k = 0;
         for (int i = 0; i < f->ntr; i++) {
             if (f->status[i] != SFM_KLT_TRACKED) {
                 if (f->status[i] >= 0 && f->status[i] < 6)
                     f->st.lost[f->status[i]]++;
+                slot_free(f, f->tr[i].slot);
                 continue;
             }
             sfm_track_t t = f->tr[i];
             t.u = f->cur_pts[i][0];
             t.v = f->cur_pts[i][1];
+            if (t.slot >= 0) {
+                /* the KLT's result is the start; the first sighting decides */
+                double u = t.u, v = t.v, c[3], dis;
+                sfm_patch_result_t r = sfm_patch_align(&f->patch[t.slot], &pp, img, &u, &v, c, &dis);
+                /* A correction of over a pixel from the KLT's answer
+                 * (which passed its forward-backward check) is a track
+                 * that slid or a template that locked onto a neighbour:
+                 * either way not the first sighting's point. On a clean
+                 * track the KLT's drift from birth is 0.46 px at p95
+                 * (tests/unit/test_frontend.c, figure8, KLT alone). */
+                if (r == SFM_PATCH_OK && hypot(u - (double)t.u, v - (double)t.v) > f->p.patch_max_correction_px) {
+                    f->st.patch_far++;
+                    slot_free(f, t.slot);
+                    continue;
+                }
+                if (r == SFM_PATCH_OK) {
+                    t.u = (float)u;
+                    t.v = (float)v;
+                    f->cov[i][0] = c[0];
+                    f->cov[i][1] = c[1];
+                    f->cov[i][2] = c[2];
+                    f->st.patch_aligned++;
+                } else if (r == SFM_PATCH_DISSIMILAR || r == SFM_PATCH_NOT_CONVERGED || r == SFM_PATCH_SLOW) {
+                    /* Slow too: kept on the KLT, a track whose alignment
+                     * does not settle is the one that slid (sideways render:
+                     * drift p99 17 px kept, against 1-5 px dropped). */
+                    f->st.patch_lost[r]++;
+                    slot_free(f, t.slot);
+                    continue;
+                } else {
+                    /* at the border or without texture: the KLT alone */
+                    f->st.patch_skipped++;
+                }
+            }
             t.age++;
             f->cov[k][0] = f->cov[i][0];
             f->cov[k][1] = f->cov[i][1];
@@ -154,6 +225,7 @@ sfm_status_t sfm_frontend_process(sfm_frontend_t *f, const sfm_image_t *img, sfm
             t->u = f->newc[i].x;
             t->v = f->newc[i].y;
             t->age = 0;
+            t->slot = slot_take(f, img, (double)t->u, (double)t->v);
             f->cov[f->ntr][0] = f->cov[f->ntr][2] = 0.0;
             f->cov[f->ntr][1] = 0.0;
             f->ntr++;

@@ -172,3 +172,41 @@ double sfm_image_sample(const sfm_image_t *img, double x, double y)
     const double bot = (double)r1[ix] + fx * ((double)r1[ix1] - (double)r1[ix]);
     return top + fy * (bot - top);
 }
+
+/* Immerkaer's operator N = [1 -2 1; -2 4 -2; 1 -2 1] annihilates a locally
+ * linear image and is orthogonal to the quadratic terms a smooth texture
+ * has; on white noise of sigma it gives N(0, 36 sigma^2). The median of
+ * |N * I| over a sparse grid (every third pixel of every third row: the
+ * 3x3 supports do not overlap, so the samples are independent) (not Immerkaer's mean) is robust to the
+ * minority of pixels on edges and fine texture: sigma = median / (0.6745 * 6). */
+double sfm_image_noise_sigma(const sfm_image_t *img)
+{
+    if (!image_valid(img) || img->width < 3 || img->height < 3)
+        return 0.0;
+    enum { HB = 1024 };
+    uint32_t hist[HB];
+    memset(hist, 0, sizeof hist);
+    uint32_t n = 0;
+    for (int y = 1; y + 1 < img->height; y += 3) {
+        const uint8_t *r0 = img->buf + (size_t)(y - 1) * (size_t)img->stride;
+        const uint8_t *r1 = r0 + img->stride, *r2 = r1 + img->stride;
+        for (int x = 1; x + 1 < img->width; x += 3) {
+            int l = r0[x - 1] - 2 * r0[x] + r0[x + 1] - 2 * (r1[x - 1] + r1[x + 1]) + 4 * r1[x] + r2[x - 1] -
+                    2 * r2[x] + r2[x + 1];
+            l = l < 0 ? -l : l;
+            hist[l < HB ? l : HB - 1]++;
+            n++;
+        }
+    }
+    /* the median, interpolated inside its bin (|N * I| is an integer) */
+    const double half = 0.5 * (double)n;
+    double acc = 0.0;
+    for (int b = 0; b < HB; b++) {
+        if (acc + hist[b] >= half) {
+            const double med = (double)b - 0.5 + (hist[b] > 0 ? (half - acc) / (double)hist[b] : 0.5);
+            return med > 0.0 ? med / (0.6745 * 6.0) : 0.0;
+        }
+        acc += hist[b];
+    }
+    return (double)HB / (0.6745 * 6.0);
+}

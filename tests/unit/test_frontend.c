@@ -14,7 +14,7 @@
  *   figure8   faster motion with strong parallax (the table edge against the
  *             floor): the same checks, except that the error percentiles are
  *             asserted on the points whose window has no depth discontinuity;
- *             the all-points numbers are printed (a feature on an occlusion
+ *             the all-points numbers (and id jumps) are printed (a feature on an occlusion
  *             boundary is a T-junction of two surfaces and slides along it,
  *             so no translational tracker follows "the surface point" there).
  *
@@ -25,10 +25,12 @@
  *     occluded or out of frame k are not counted, and are reported);
  *   - ids stable: no tracked point is more than TF_JUMP_PX from the ground
  *     truth of its id's previous position (an id jumping to another feature);
- *     the drift from the first sighting (direct ground-truth flow from the
- *     birth frame and position) is printed;
- *   - survival: >= 70 % of the first frame's tracks are still tracked in
- *     frame 10;
+ *   - drift from the first sighting (direct ground-truth flow from the
+ *     birth frame and position) on tracks never across a depth step:
+ *     median < 0.1 px, p95 < 0.25 px (the first-sighting template: no walk);
+ *   - survival: >= 80 % of the first frame's trackable corners (in view, no
+ *     depth step in the window up to frame 10) are still tracked in frame
+ *     10, and on sideways >= 70 % of all of them;
  *   - ids: unique within a frame, new ids above every id issued before, an
  *     id that was lost never comes back, ages count frames since birth;
  *   - new detections (there must be some after frame 0) are min_distance
@@ -191,7 +193,7 @@ static void tf_scenario(render_traj_t traj, int strict)
     const sfm_frontend_stats_t st = tf_fe.st;
 
     int n_all = 0, n_clean = 0, n_disc = 0, nd_all = 0, nd_clean = 0;
-    int n_tracked = 0, n_gt_hidden = 0, n_jumps = 0;
+    int n_tracked = 0, n_gt_hidden = 0, n_jumps = 0, n_jumps_disc = 0;
     double worst = 0.0, worst_clean = 0.0;
     for (int i = 0; i < TF_MAX_IDS; i++) {
         tf_birth_frame[i] = -1;
@@ -277,9 +279,16 @@ static void tf_scenario(render_traj_t traj, int strict)
                         worst_clean = e;
                 }
                 if (e > TF_JUMP_PX) {
-                    n_jumps++;
-                    fprintf(stderr, "  %s: id %u frame %d: %.2f px from the ground truth of its previous position\n",
-                            name, (unsigned)t->id, k, e);
+                    /* figure8: asserted on clean windows, as the error
+                     * percentiles (on an occlusion boundary the ground
+                     * truth of the pixel is the nearer surface, the
+                     * window's texture may be the farther) */
+                    if (strict || !disc)
+                        n_jumps++;
+                    else
+                        n_jumps_disc++;
+                    fprintf(stderr, "  %s: id %u frame %d (age %d, window %s): %.2f px from the ground truth of its "
+                            "previous position\n", name, (unsigned)t->id, k, t->age, disc ? "across a depth step" : "clean", e);
                 }
             } else {
                 n_gt_hidden++;
@@ -313,6 +322,25 @@ static void tf_scenario(render_traj_t traj, int strict)
         surv_end += tf_find(&tf_run1[TF_FRAMES - 1], f0->tr[i].id) != NULL;
     }
     const double surv_frac = f0->n_tr > 0 ? (double)surv / (double)f0->n_tr : 0.0;
+    /* Trackable: a first-frame corner whose ground-truth point stays in the
+     * image (window inside) and whose window never straddles a depth step
+     * up to TF_SURVIVE_AT. The others are T-junctions of two surfaces; the
+     * first-sighting template drops them on purpose (they slide). */
+    int n_trk = 0, surv_trk = 0;
+    for (int i = 0; i < f0->n_tr; i++) {
+        const double u0 = (double)f0->tr[i].u, v0 = (double)f0->tr[i].v;
+        int ok = !tf_depth_step(sc, 0, u0, v0, half);
+        for (int k = 1; k <= TF_SURVIVE_AT && ok; k++) {
+            double uk, vk;
+            ok = sfm_render_flow(sc, 0, u0, v0, k, &uk, &vk) && uk > half + 2 && vk > half + 2 &&
+                 uk < TF_W - half - 3 && vk < TF_H - half - 3 && !tf_depth_step(sc, k, uk, vk, half);
+        }
+        if (!ok)
+            continue;
+        n_trk++;
+        surv_trk += tf_find(&tf_run1[TF_SURVIVE_AT], f0->tr[i].id) != NULL;
+    }
+    const double surv_trk_frac = n_trk > 0 ? (double)surv_trk / (double)n_trk : 0.0;
 
     int same = 1;
     for (int k = 0; k < TF_FRAMES && same; k++) {
@@ -337,13 +365,22 @@ static void tf_scenario(render_traj_t traj, int strict)
            dp95, dmax, nd_all);
     printf("    tracks never across a discontinuity:     median %.4f px  p95 %.4f px  (n %d)\n", dcmed, dcp95,
            nd_clean);
+    printf("  tracked points over %.1f px from their id's ground truth: %d (window across a depth step, figure8 only: %d)\n",
+           TF_JUMP_PX, n_jumps, n_jumps_disc);
     printf("  survival of the first frame's tracks: %d/%d (%.1f %%) at frame %d, %d/%d at frame %d\n", surv,
            f0->n_tr, 100.0 * surv_frac, TF_SURVIVE_AT, surv_end, f0->n_tr, TF_FRAMES - 1);
+    printf("    trackable (in view, never across a depth step): %d/%d (%.1f %%) at frame %d\n", surv_trk, n_trk,
+           100.0 * surv_trk_frac, TF_SURVIVE_AT);
     printf("  frontend stats: tracked %u, detected %u, lost: out of bounds %u, low texture %u, not converged %u, "
            "residual %u, forward-backward %u\n",
            (unsigned)st.tracked, (unsigned)st.detected, (unsigned)st.lost[SFM_KLT_OUT_OF_BOUNDS],
            (unsigned)st.lost[SFM_KLT_LOW_TEXTURE], (unsigned)st.lost[SFM_KLT_NOT_CONVERGED],
            (unsigned)st.lost[SFM_KLT_LARGE_RESIDUAL], (unsigned)st.lost[SFM_KLT_FB_FAILED]);
+    printf("  first-sighting templates (noise %.2f grey): aligned %u, kept on the KLT alone %u; dropped: dissimilar %u, "
+           "diverged %u, not settled %u, moved too far %u\n",
+           st.noise_sigma, (unsigned)st.patch_aligned, (unsigned)st.patch_skipped, (unsigned)st.patch_lost[SFM_PATCH_DISSIMILAR],
+           (unsigned)st.patch_lost[SFM_PATCH_NOT_CONVERGED], (unsigned)st.patch_lost[SFM_PATCH_SLOW],
+           (unsigned)st.patch_far);
     printf("  re-detections after frame 0: %d, closest to another track %.3f px (min_distance %.0f); ids 1..%u\n",
            n_new_checked, n_new_checked > 0 ? min_new_dist : NAN, md, (unsigned)max_issued);
     printf("  determinism: %s\n", same ? "identical" : "DIFFERENT");
@@ -360,7 +397,17 @@ static void tf_scenario(render_traj_t traj, int strict)
     }
     CHECK(n_jumps == 0, "%s: %d tracked points more than %.1f px from their id's ground truth", name, n_jumps,
           TF_JUMP_PX);
-    CHECK(surv_frac >= 0.7, "%s: survival %.3f < 0.7 at frame %d", name, surv_frac, TF_SURVIVE_AT);
+    CHECK(n_trk >= 16, "%s: only %d trackable first-frame corners", name, n_trk);
+    /* 100 % (sideways) and 97 % (figure8) with the first-sighting template
+     * and its deformation prior, 100 % on the KLT alone; without the prior
+     * 82 % and 72 % (its weak linear part did not settle). */
+    CHECK(surv_trk_frac >= 0.8, "%s: survival of the trackable corners %.3f < 0.8 at frame %d", name, surv_trk_frac,
+          TF_SURVIVE_AT);
+    if (strict)
+        CHECK(surv_frac >= 0.7, "%s: survival %.3f < 0.7 at frame %d", name, surv_frac, TF_SURVIVE_AT);
+    /* the first-sighting template: no walk along a clean track */
+    CHECK(dcmed < 0.1 && dcp95 < 0.25, "%s: drift from first sighting (clean tracks) median %.4f p95 %.4f px", name,
+          dcmed, dcp95);
     CHECK(id_dup == 0, "%s: %d duplicate ids within a frame", name, id_dup);
     CHECK(id_range == 0, "%s: %d ids out of range", name, id_range);
     CHECK(id_order == 0, "%s: %d new ids not above every earlier id", name, id_order);

@@ -1,6 +1,7 @@
 /* test_image.c - unit test for src/image.c: pyramid sizes and values
  * (against a direct 5x5 reference written independently of the separable
- * code), and bilinear sampling. */
+ * code), bilinear sampling, and the noise estimate on known noise over
+ * flat, smooth and edged images. */
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -178,10 +179,51 @@ static void test_sample(void)
     CHECK(sfm_image_sample(NULL, 1.0, 1.0) == 0.0, "NULL image");
 }
 
+/* Gaussian noise of sigma on a base image (0 flat 100, 1 smooth ramp and
+ * slow sinusoid, 2 the ramp with 12 % of the pixels on hard edges) */
+static void noisy(int kind, double sigma, int w, int h)
+{
+    for (int y = 0; y < h; y++)
+        for (int x = 0; x < w; x++) {
+            double b = 100.0;
+            if (kind >= 1)
+                b = 40.0 + 0.2 * x + 0.1 * y + 30.0 * sin(x / 40.0) * cos(y / 55.0);
+            if (kind == 2 && (x / 8) % 8 == 0)
+                b += ((y / 8) % 2) ? 60.0 : -30.0;
+            double u1 = (lcg() + 1.0) / 16777217.0, u2 = lcg() / 16777216.0;
+            double v = b + sigma * sqrt(-2.0 * log(u1)) * cos(6.283185307179586 * u2);
+            v = floor(v + 0.5);
+            g_img[y * w + x] = (uint8_t)(v < 0 ? 0 : v > 255 ? 255 : v);
+        }
+}
+
+static void test_noise(void)
+{
+    const int w = 640, h = 480;
+    const sfm_image_t im = { w, h, w, g_img };
+    const char *names[3] = { "flat", "smooth", "edges" };
+    const double sig[3] = { 1.0, 2.0, 4.0 };
+    for (int kind = 0; kind < 3; kind++)
+        for (int s = 0; s < 3; s++) {
+            noisy(kind, sig[s], w, h);
+            const double est = sfm_image_noise_sigma(&im);
+            /* 8-bit rounding adds 1/12 grey^2; the edges read high */
+            const double truth = sqrt(sig[s] * sig[s] + 1.0 / 12.0);
+            const double tol = kind == 2 ? 0.2 : 0.1;
+            CHECK(fabs(est / truth - 1.0) < tol, "noise %s sigma %.1f: estimate %.3f (truth %.3f)", names[kind],
+                  sig[s], est, truth);
+            printf("noise estimate, %-6s sigma %.1f: %.3f\n", names[kind], sig[s], est);
+        }
+    noisy(1, 0.0, w, h);
+    CHECK(sfm_image_noise_sigma(&im) < 0.3, "noise-free smooth image: %.3f", sfm_image_noise_sigma(&im));
+    CHECK(sfm_image_noise_sigma(NULL) == 0.0, "NULL image");
+}
+
 int main(void)
 {
     test_sizes();
     test_values();
     test_sample();
+    test_noise();
     return CHECK_DONE("test_image");
 }
