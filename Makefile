@@ -39,7 +39,7 @@ PY   := $(VENV)/bin/python
 MAVLINK_DIR := $(BUILD)/mavlink
 MAVLINK_H   := $(MAVLINK_DIR)/common/mavlink.h
 
-.PHONY: all deps test bench demo results clean venv eval
+.PHONY: all deps test bench demo results clean venv eval compare-frontend
 all: $(LIB) $(PLIB) $(BUILD)/sfm-sim $(BUILD)/sfm $(BUILD)/sfm-render $(UNIT_BIN) $(BUILD)/tests/test_oracle $(BUILD)/tests/test_oracle_selfcheck $(BUILD)/bench_ekf
 
 deps:
@@ -137,6 +137,12 @@ results: deps all venv
 # truth and against batch bundle adjustment on the same tracks -> docs/EVAL.md
 eval: deps all venv
 	$(PY) tools/eval.py --build $(BUILD) --out docs/EVAL.md --json $(BUILD)/eval/eval.json
+
+# The first-sighting templates against the KLT alone and other front-end settings, on cached
+# renders (docs/EVAL.md, front-end findings)
+compare-frontend: deps all venv
+	$(PY) tools/compare_frontend.py --build $(BUILD) "" "frontend.anchor_patches=false" \
+	  "frontend.patch_max_dissimilarity=0.05" "frontend.patch_deform_sigma=0" "frontend.patch_win=21"
 
 demo: deps all venv
 	@sh tools/demo.sh $(BUILD)
