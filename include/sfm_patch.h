@@ -52,7 +52,7 @@ typedef struct {
 } sfm_patch_t;
 
 typedef struct {
-    int max_iter;                  /* Gauss-Newton iterations per frame (8) */
+    int max_iter;                  /* Gauss-Newton iterations per frame at most (15) */
     double eps;                    /* stop when the centre moves less, pixels (0.005) */
     /* Dissimilarity: the zero-normalised SSD over the template's energy
      * about its mean, 2 (1 - ZNCC): 0 for an exact affine image of the

@@ -30,7 +30,7 @@ void sfm_patch_default_params(sfm_patch_params_t *p)
 {
     if (!p)
         return;
-    p->max_iter = 8;
+    p->max_iter = 15;
     p->eps = 0.005;
     p->max_dissimilarity = 0.1;
     p->noise_sigma = 0.0;
