@@ -78,8 +78,9 @@ typedef struct {
      * deformation is followed over more iterations and frames. It keeps
      * the weakly observed deformation of a small window from drifting;
      * 0: none. It acts only with noise_sigma > 0 (its weight is the
-     * noise). ViSP cube (real, 80 frames): tracks over the whole sequence
-     * 11 without it, 17 at 0.02, 25 at 0.01 (33 on the KLT alone). */
+     * noise). ViSP cube (real, 80 frames, `sfm replay` with
+     * frontend.patch_deform_sigma): tracks over the whole sequence 15
+     * without it, 23 at 0.02, 27 at 0.01 (33 on the KLT alone). */
     double deform_sigma;
     /* The template is taken again (and the warp reset to a translation)
      * when a singular value of the warp's linear part leaves

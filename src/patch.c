@@ -148,8 +148,8 @@ sfm_patch_result_t sfm_patch_align(sfm_patch_t *pt, const sfm_patch_params_t *p,
      * window (a blob's zoom is nearly its contrast, projected out with the
      * gain; a smooth patch barely sees rotation), and without the prior
      * they drift by 3-7 % per iteration on real frames while the residual
-     * stays at the noise (ViSP cube: 346 tracks of 80 frames dropped as
-     * not settling). Weight: the residual's per-pixel variance, 2 sigma^2
+     * stays at the noise (ViSP cube: 15 full-length tracks of 80 frames
+     * without it, 27 with it). Weight: the residual's per-pixel variance, 2 sigma^2
      * for two noisy images, over sigma_A^2. Cost + lambda |A - A0|^2 with
      * A0 the frame's start; near A = I the IC step on the linear part D
      * gives A - A D, so the normal equations gain lambda on the diagonal

@@ -399,8 +399,8 @@ static void tf_scenario(render_traj_t traj, int strict)
           TF_JUMP_PX);
     CHECK(n_trk >= 16, "%s: only %d trackable first-frame corners", name, n_trk);
     /* 100 % (sideways) and 97 % (figure8) with the first-sighting template
-     * and its deformation prior, 100 % on the KLT alone; without the prior
-     * 82 % and 72 % (its weak linear part did not settle). */
+     * and its deformation prior, 100 % on the KLT alone; fewer without the
+     * prior (the window's weak linear part does not settle). */
     CHECK(surv_trk_frac >= 0.8, "%s: survival of the trackable corners %.3f < 0.8 at frame %d", name, surv_trk_frac,
           TF_SURVIVE_AT);
     if (strict)
