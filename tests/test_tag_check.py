@@ -151,7 +151,7 @@ with tempfile.TemporaryDirectory() as d:
               f", max {100 * max(errs):.2f} % of the distance to the tag ({len(errs)} frames)")
         # 3.5 %: the error is the tag frame's rotation at the switch times the distance, and that
         # rotation inherits the filter's attitude drift on this sideways pass: 0.010 rad with the
-        # KLT alone (1.7-1.9 %), 0.019 rad with the first-sighting templates (2.7-3.1 %), within
+        # KLT alone (1.7-1.9 %), 0.019 rad with the first-sighting templates (2.7-3.3 %), within
         # issue 9's 0.02 rad; the cause on this one scene is not understood (every other render's
         # rotation error fell with them, docs/EVAL.md)
         check(max(errs) < 0.035, f"metric positions off by up to {100 * max(errs):.2f} % of the distance")
