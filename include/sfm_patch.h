@@ -47,7 +47,6 @@ typedef struct {
     double L[36];                  /* its Cholesky factor */
     double M[6];                   /* current warp: template offsets to image pixels */
     int refreshes;                 /* templates taken again after a large deformation */
-    double dissimilarity;          /* of the last alignment (sfm_patch_align), dimensionless */
     double dis_first;              /* of the first alignment after the template was taken; 0: none yet */
 } sfm_patch_t;
 

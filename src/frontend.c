@@ -148,12 +148,12 @@ sfm_status_t sfm_frontend_process(sfm_frontend_t *f, const sfm_image_t *img, sfm
                  * either way not the first sighting's point. On a clean
                  * track the KLT's drift from birth is 0.46 px at p95
                  * (tests/unit/test_frontend.c, figure8, KLT alone). */
-                if (r == SFM_PATCH_OK && hypot(u - (double)t.u, v - (double)t.v) > f->p.patch_max_correction_px) {
-                    f->st.patch_far++;
-                    slot_free(f, t.slot);
-                    continue;
-                }
                 if (r == SFM_PATCH_OK) {
+                    if (hypot(u - (double)t.u, v - (double)t.v) > f->p.patch_max_correction_px) {
+                        f->st.patch_far++;
+                        slot_free(f, t.slot);
+                        continue;
+                    }
                     t.u = (float)u;
                     t.v = (float)v;
                     f->cov[i][0] = c[0];
@@ -161,9 +161,8 @@ sfm_status_t sfm_frontend_process(sfm_frontend_t *f, const sfm_image_t *img, sfm
                     f->cov[i][2] = c[2];
                     f->st.patch_aligned++;
                 } else if (r == SFM_PATCH_DISSIMILAR || r == SFM_PATCH_NOT_CONVERGED || r == SFM_PATCH_SLOW) {
-                    /* Slow too: kept on the KLT, a track whose alignment
-                     * does not settle is the one that slid (sideways render:
-                     * drift p99 17 px kept, against 1-5 px dropped). */
+                    /* not settling counts too: kept on the KLT alone, such
+                     * tracks were the ones that slid (sideways render) */
                     f->st.patch_lost[r]++;
                     slot_free(f, t.slot);
                     continue;

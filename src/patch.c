@@ -38,18 +38,25 @@ void sfm_patch_default_params(sfm_patch_params_t *p)
     p->max_stretch = 1.25;
 }
 
-/* Bilinear sample at (x, y); 0 when (x, y) is not inside [0, w-1) x [0, h-1). */
-static int sample(const sfm_image_t *im, double x, double y, double *out)
+/* Bilinear sample at (x, y), which the caller knows is inside
+ * [0, w-1) x [0, h-1). */
+static double bilinear(const sfm_image_t *im, double x, double y)
 {
-    if (!(x >= 0.0 && y >= 0.0 && x < (double)(im->width - 1) && y < (double)(im->height - 1)))
-        return 0;
     const int ix = (int)x, iy = (int)y;
     const double ax = x - ix, ay = y - iy;
     const uint8_t *r0 = im->buf + (size_t)iy * (size_t)im->stride + (size_t)ix;
     const uint8_t *r1 = r0 + im->stride;
     const double top = r0[0] + ax * (r0[1] - r0[0]);
     const double bot = r1[0] + ax * (r1[1] - r1[0]);
-    *out = top + ay * (bot - top);
+    return top + ay * (bot - top);
+}
+
+/* Bilinear sample at (x, y); 0 when (x, y) is not inside [0, w-1) x [0, h-1). */
+static int sample(const sfm_image_t *im, double x, double y, double *out)
+{
+    if (!(x >= 0.0 && y >= 0.0 && x < (double)(im->width - 1) && y < (double)(im->height - 1)))
+        return 0;
+    *out = bilinear(im, x, y);
     return 1;
 }
 
@@ -64,11 +71,10 @@ sfm_status_t sfm_patch_init(sfm_patch_t *pt, const sfm_image_t *img, double u, d
      * noiseless, 0.18 px at 3 grey levels on tests/unit/test_patch.c's
      * texture, against 0.01 and 0.08). */
     const int n = 2 * half + 1, ne = n + 2;
-    const double iu = u, iv = v;
     double ext[(SFM_PATCH_MAX_WIN + 2) * (SFM_PATCH_MAX_WIN + 2)];
     for (int j = 0; j < ne; j++)
         for (int i = 0; i < ne; i++)
-            if (!sample(img, iu + (i - half - 1), iv + (j - half - 1), &ext[j * ne + i]))
+            if (!sample(img, u + (i - half - 1), v + (j - half - 1), &ext[j * ne + i]))
                 return SFM_E_ARG;
     int refreshes = pt->refreshes;
     memset(pt, 0, sizeof *pt);
@@ -116,8 +122,8 @@ sfm_status_t sfm_patch_init(sfm_patch_t *pt, const sfm_image_t *img, double u, d
             pt->H[a * 6 + c] = pt->H[c * 6 + a] = pt->L[a * 6 + c] = pt->L[c * 6 + a] =
                 H[a * 6 + c] - c1[a] * c1[c] - pt->c2[a] * pt->c2[c];
     pt->valid = pt->norm > 0.0 && sfm_chol(pt->L, 6, 6) == SFM_OK;
-    pt->M[0] = 1.0; pt->M[1] = 0.0; pt->M[2] = iu;
-    pt->M[3] = 0.0; pt->M[4] = 1.0; pt->M[5] = iv;
+    pt->M[0] = 1.0; pt->M[1] = 0.0; pt->M[2] = u;
+    pt->M[3] = 0.0; pt->M[4] = 1.0; pt->M[5] = v;
     return SFM_OK;
 }
 
@@ -151,9 +157,9 @@ sfm_patch_result_t sfm_patch_align(sfm_patch_t *pt, const sfm_patch_params_t *p,
      * stays at the noise (ViSP cube: 15 full-length tracks of 80 frames
      * without it, 27 with it). Weight: the residual's per-pixel variance, 2 sigma^2
      * for two noisy images, over sigma_A^2. Cost + lambda |A - A0|^2 with
-     * A0 the frame's start; near A = I the IC step on the linear part D
-     * gives A - A D, so the normal equations gain lambda on the diagonal
-     * and -lambda (A0 - A) on the right-hand side (A0: Ast). */
+     * A0 (Ast) the frame's start; near A = I the IC step on the linear
+     * part D gives A - A D, so the normal equations gain lambda on the
+     * diagonal and -lambda (A0 - A) on the right-hand side. */
     const double lambda = p->deform_sigma > 0.0 ? 2.0 * p->noise_sigma * p->noise_sigma / (p->deform_sigma * p->deform_sigma) : 0.0;
     double L[36];
     const double *Lf = pt->L;
@@ -193,15 +199,10 @@ sfm_patch_result_t sfm_patch_align(sfm_patch_t *pt, const sfm_patch_params_t *p,
             const float *tr = &pt->t[j * n], *gxr = &pt->gx[j * n], *gyr = &pt->gy[j * n];
             for (int i = 0; i < n; i++, ux += M[0], vx += M[3]) {
                 double I;
-                if (inside) {
-                    const int ix = (int)ux, iy = (int)vx;
-                    const double ax = ux - ix, ay = vx - iy;
-                    const uint8_t *r0 = img->buf + (size_t)iy * (size_t)img->stride + (size_t)ix, *r1 = r0 + img->stride;
-                    const double top = r0[0] + ax * (r0[1] - r0[0]), bot = r1[0] + ax * (r1[1] - r1[0]);
-                    I = top + ay * (bot - top);
-                } else if (!sample(img, ux, vx, &I)) {
+                if (inside)
+                    I = bilinear(img, ux, vx);
+                else if (!sample(img, ux, vx, &I))
                     return SFM_PATCH_OUT_OF_BOUNDS;
-                }
                 const double x = i - half, gxI = gxr[i] * I, gyI = gyr[i] * I;
                 sI += I;
                 sII += I * I;
@@ -268,7 +269,6 @@ sfm_patch_result_t sfm_patch_align(sfm_patch_t *pt, const sfm_patch_params_t *p,
     if (!(moved < 10.0 * p->eps))
         return SFM_PATCH_SLOW;
     const double dis = ssr / (pt->norm * pt->norm);
-    pt->dissimilarity = dis;
     if (dissimilarity)
         *dissimilarity = dis;
     const double noise_dis = 2.0 * p->noise_sigma * p->noise_sigma * (double)(N - 8) / (pt->norm * pt->norm);
@@ -289,7 +289,7 @@ sfm_patch_result_t sfm_patch_align(sfm_patch_t *pt, const sfm_patch_params_t *p,
      * parameters (6 warp, gain, bias) fitted. The template's own noise is
      * not in it (about as much again, and a bias: tests/unit/test_patch.c). */
     if (cov) {
-        const double s2 = (ssr > 0.0 ? ssr : 0.0) / (double)(N - 8) / (last_gain * last_gain);
+        const double s2 = ssr / (double)(N - 8) / (last_gain * last_gain);
         double z0[6] = { 0, 0, 0, 0, 1, 0 }, z1[6] = { 0, 0, 0, 0, 0, 1 };
         sfm_chol_solve(Lf, 6, 6, z0);
         sfm_chol_solve(Lf, 6, 6, z1);

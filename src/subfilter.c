@@ -39,6 +39,21 @@ static void sub_point(const sfm_ekf_t *e, const sfm_subfilter_t *s, const double
     for (int i = 0; i < 3; i++) Xt[i] += st[2] * e->x[i];
 }
 
+/* dX_t/ds of sub_point (independent of s itself): with M = R(t) R_tau^T,
+ * dX/dy = M[:, 0:2], dX/dlambda = T(t) - M T_tau; R = R(t) for the caller. */
+static void sub_dX(const sfm_ekf_t *e, const sfm_subfilter_t *s, double R[9], double dX[3][3])
+{
+    double M[9], MT[3];
+    sfm_so3_exp(e->x + 3, R);
+    sfm_mat3_mul_nt(R, s->R_tau, M);
+    sfm_mat3_vec(M, s->T_tau, MT);
+    for (int i = 0; i < 3; i++) {
+        dX[i][0] = M[i * 3];
+        dX[i][1] = M[i * 3 + 1];
+        dX[i][2] = e->x[i] - MT[i];
+    }
+}
+
 /* (12): y_tau = the measurement, lambda_tau from the paper's prior M. */
 static void sub_start(sfm_ekf_t *e, sfm_subfilter_t *s, const sfm_meas_t *mm, double lam0)
 {
@@ -77,16 +92,8 @@ static int sub_update(sfm_ekf_t *e, sfm_subfilter_t *s, const sfm_meas_t *mm, do
     double kap = kappa_of(e), iz = 1.0 / Xt[2];
     double h[2] = { kap * Xt[0] * iz, kap * Xt[1] * iz };
     double D[6] = { kap * iz, 0, -kap * iz * Xt[0] * iz, 0, kap * iz, -kap * iz * Xt[1] * iz };
-    /* dX_t/ds with M = R(t) R_tau^T: dX/dy = M[:, 0:2], dX/dlambda = T(t) - M T_tau */
-    double R[9], M[9], MT[3], dX[3][3];
-    sfm_so3_exp(e->x + 3, R);
-    sfm_mat3_mul_nt(R, s->R_tau, M);
-    sfm_mat3_vec(M, s->T_tau, MT);
-    for (int i = 0; i < 3; i++) {
-        dX[i][0] = M[i * 3];
-        dX[i][1] = M[i * 3 + 1];
-        dX[i][2] = e->x[i] - MT[i];
-    }
+    double R[9], dX[3][3];
+    sub_dX(e, s, R, dX);
     double H[2][3];
     for (int r = 0; r < 2; r++)
         for (int c = 0; c < 3; c++)
@@ -268,17 +275,10 @@ int ekf_sub_world_now(const sfm_ekf_t *e, const sfm_subfilter_t *s, double y0[2]
         return 0;
     const double izt = 1.0 / Xt[2];
     double yl[3] = { Xt[0] * izt, Xt[1] * izt, s->s[2] * izt };
-    /* d(y_t, lambda_t)/ds: dX_t/ds = [M[:, 0], M[:, 1], T(t) - M T_tau],
-     * M = R(t) R_tau^T, then the projection and lambda_t = lambda_tau / Z_t */
-    double R[9], M[9], MT[3], dX[3][3], G[3][3];
-    sfm_so3_exp(e->x + 3, R);
-    sfm_mat3_mul_nt(R, s->R_tau, M);
-    sfm_mat3_vec(M, s->T_tau, MT);
-    for (int i = 0; i < 3; i++) {
-        dX[i][0] = M[i * 3];
-        dX[i][1] = M[i * 3 + 1];
-        dX[i][2] = e->x[i] - MT[i];
-    }
+    /* d(y_t, lambda_t)/ds: dX_t/ds (sub_dX), then the projection and
+     * lambda_t = lambda_tau / Z_t */
+    double R[9], dX[3][3], G[3][3];
+    sub_dX(e, s, R, dX);
     for (int c = 0; c < 3; c++) {
         G[0][c] = izt * dX[0][c] - Xt[0] * izt * izt * dX[2][c];
         G[1][c] = izt * dX[1][c] - Xt[1] * izt * izt * dX[2][c];
