@@ -141,7 +141,7 @@ eval: deps all venv
 # The first-sighting templates against the KLT alone and other front-end settings, on cached
 # renders (docs/EVAL.md, front-end findings)
 compare-frontend: deps all venv
-	$(PY) tools/compare_frontend.py --build $(BUILD) "" "frontend.anchor_patches=false" \
+	$(PY) tools/compare_frontend.py --build $(BUILD) "" "frontend.fb_with_templates=true" "frontend.anchor_patches=false" \
 	  "frontend.patch_max_dissimilarity=0.05" "frontend.patch_deform_sigma=0" "frontend.patch_win=21"
 
 demo: deps all venv

@@ -31,6 +31,10 @@ typedef struct {
      * point, and a track whose patch is no longer an affine image of its
      * first sighting (dissimilar, diverging, or not settling) is dropped. */
     int anchor_patches;
+    /* Run the KLT's forward-backward check on tracks with a template too
+     * (default 0: only on those without one; the template's test compares
+     * with the first sighting, not only the last frame, and replaces it). */
+    int fb_with_templates;
     int patch_win;          /* template side, odd, 3..SFM_PATCH_MAX_WIN pixels */
     double patch_max_correction_px; /* drop a track the template moves further from the KLT's answer (1 px) */
     sfm_patch_params_t patch;

@@ -59,5 +59,16 @@ const sfm_pyramid_t *sfm_klt_current(const sfm_klt_t *k);
  * two frames differ in size. Deterministic. */
 sfm_status_t sfm_klt_track(sfm_klt_t *k, const float (*prev)[2], float (*cur)[2], int n, int guess,
                            int *status, double (*cov)[3]);
+/* As sfm_klt_track, with the forward-backward check only for the points
+ * whose fb[i] is nonzero (fb NULL: all). The front end skips it for tracks
+ * that its first-sighting template checks next (sfm_patch_align), a
+ * stricter test of the same thing, and so halves the tracker's cost. */
+sfm_status_t sfm_klt_track_masked(sfm_klt_t *k, const float (*prev)[2], float (*cur)[2], int n, int guess,
+                                  const unsigned char *fb, int *status, double (*cov)[3]);
+/* The forward-backward check alone, for points already tracked (status[i]
+ * SFM_KLT_TRACKED) from prev[i] to cur[i] in the last two frames: tracked
+ * back from cur[i], status[i] becomes SFM_KLT_FB_FAILED when it lands
+ * farther than fb_threshold from prev[i]. Same frames as the last track. */
+sfm_status_t sfm_klt_check(sfm_klt_t *k, const float (*prev)[2], const float (*cur)[2], int n, int *status);
 
 #endif

@@ -69,6 +69,7 @@ static const keydef_t k_keys[] = {
     { "frontend", "corner_quality", K_DBL, OFF(fe.corners.quality), 0, 1, NULL },
     { "frontend", "corner_min_distance", K_INT, OFF(fe.corners.min_distance), 1, 200, NULL },
     { "frontend", "anchor_patches", K_BOOL, OFF(fe.anchor_patches), 0, 0, NULL },
+    { "frontend", "fb_with_templates", K_BOOL, OFF(fe.fb_with_templates), 0, 0, NULL },
     { "frontend", "patch_max_dissimilarity", K_DBL, OFF(fe.patch.max_dissimilarity), 1e-4, 1, NULL },
     { "frontend", "patch_max_iter", K_INT, OFF(fe.patch.max_iter), 1, 50, NULL },
     { "frontend", "patch_max_stretch", K_DBL, OFF(fe.patch.max_stretch), 1.01, 4, NULL },

@@ -117,7 +117,14 @@ sfm_status_t sfm_frontend_process(sfm_frontend_t *f, const sfm_image_t *img, sfm
             f->prev_pts[i][1] = f->tr[i].v;
         }
         t0 = fe_now(f);
-        s = sfm_klt_track(&f->klt, (const float (*)[2])f->prev_pts, f->cur_pts, f->ntr, 0, f->status, f->cov);
+        /* The forward-backward check for the tracks without a template:
+         * the template's test below (the first sighting, not only the last
+         * frame) replaces it for the others at half the tracker's cost. */
+        unsigned char fb[SFM_MAX_TRACKS];
+        for (int i = 0; i < f->ntr; i++)
+            fb[i] = (unsigned char)(f->tr[i].slot < 0 || f->p.fb_with_templates);
+        s = sfm_klt_track_masked(&f->klt, (const float (*)[2])f->prev_pts, f->cur_pts, f->ntr, 0, fb, f->status,
+                                 f->cov);
         if (s != SFM_OK)
             return s;
         fe_mark(f, SFM_STAGE_TRACK, t0);
@@ -142,12 +149,11 @@ sfm_status_t sfm_frontend_process(sfm_frontend_t *f, const sfm_image_t *img, sfm
                 /* the KLT's result is the start; the first sighting decides */
                 double u = t.u, v = t.v, c[3], dis;
                 sfm_patch_result_t r = sfm_patch_align(&f->patch[t.slot], &pp, img, &u, &v, c, &dis);
-                /* A correction of over a pixel from the KLT's answer
-                 * (which passed its forward-backward check) is a track
-                 * that slid or a template that locked onto a neighbour:
-                 * either way not the first sighting's point. On a clean
-                 * track the KLT's drift from birth is 0.46 px at p95
-                 * (tests/unit/test_frontend.c, figure8, KLT alone). */
+                /* A correction of over a pixel from the KLT's answer is a
+                 * track that slid or a template that locked onto a
+                 * neighbour: either way not the first sighting's point.
+                 * A clean track's drift from its first sighting is under
+                 * 0.25 px at p95 (tests/unit/test_frontend.c asserts it). */
                 if (r == SFM_PATCH_OK) {
                     if (hypot(u - (double)t.u, v - (double)t.v) > f->p.patch_max_correction_px) {
                         f->st.patch_far++;
@@ -167,7 +173,21 @@ sfm_status_t sfm_frontend_process(sfm_frontend_t *f, const sfm_image_t *img, sfm
                     slot_free(f, t.slot);
                     continue;
                 } else {
-                    /* at the border or without texture: the KLT alone */
+                    /* at the border or without texture: the KLT alone,
+                     * with the forward-backward check it skipped */
+                    int st1 = SFM_KLT_TRACKED;
+                    if (!f->p.fb_with_templates) {
+                        const float q[1][2] = { { t.u, t.v } };
+                        s = sfm_klt_check(&f->klt, (const float (*)[2]) & f->prev_pts[i], q, 1, &st1);
+                        if (s != SFM_OK)
+                            return s;
+                    }
+                    if (st1 != SFM_KLT_TRACKED) {
+                        if (st1 >= 0 && st1 < 6)
+                            f->st.lost[st1]++;
+                        slot_free(f, t.slot);
+                        continue;
+                    }
                     f->st.patch_skipped++;
                 }
             }

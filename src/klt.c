@@ -443,8 +443,64 @@ static int track_one(const sfm_klt_params_t *kp, const sfm_pyramid_t *a, const s
     return SFM_KLT_TRACKED;
 }
 
+/* Levels usable for a window of side win: as asked and built, and large
+ * enough to hold a window with its gradient ring (a smaller level would be
+ * mostly border). */
+static int levels_used(const sfm_klt_t *k, const sfm_pyramid_t *a, const sfm_pyramid_t *b)
+{
+    const int win = k->p.win;
+    int L = 0;
+    for (int l = 0; l < k->p.levels && l < a->levels && l < b->levels; ++l) {
+        if (a->level[l].width < win + 2 || a->level[l].height < win + 2)
+            break;
+        L = l + 1;
+    }
+    return L;
+}
+
+/* Back from q (guess bx, by) to the previous frame: SFM_KLT_TRACKED when it
+ * lands within fb_threshold of p. */
+static int back_check(const sfm_klt_t *k, const sfm_pyramid_t *a, const sfm_pyramid_t *b, int L, double px,
+                      double py, double qx, double qy, double bx, double by)
+{
+    const int bst = track_one(&k->p, b, a, L, qx, qy, &bx, &by, NULL);
+    const double ex = bx - px;
+    const double ey = by - py;
+    if (bst != SFM_KLT_TRACKED || !(ex * ex + ey * ey <= k->p.fb_threshold * k->p.fb_threshold))
+        return SFM_KLT_FB_FAILED;
+    return SFM_KLT_TRACKED;
+}
+
 sfm_status_t sfm_klt_track(sfm_klt_t *k, const float (*prev)[2], float (*cur)[2], int n, int guess, int *status,
                            double (*cov)[3])
+{
+    return sfm_klt_track_masked(k, prev, cur, n, guess, NULL, status, cov);
+}
+
+sfm_status_t sfm_klt_check(sfm_klt_t *k, const float (*prev)[2], const float (*cur)[2], int n, int *status)
+{
+    if (k == NULL || n < 0 || (n > 0 && (prev == NULL || cur == NULL || status == NULL)) || !params_valid(&k->p))
+        return SFM_E_ARG;
+    if (!k->have_prev || k->cur < 0)
+        return SFM_E_STATE;
+    const sfm_pyramid_t *a = &k->pyr[1 - k->cur];
+    const sfm_pyramid_t *b = &k->pyr[k->cur];
+    if (a->levels < 1 || b->levels < 1 || a->level[0].width != b->level[0].width ||
+        a->level[0].height != b->level[0].height)
+        return SFM_E_STATE;
+    const int L = levels_used(k, a, b);
+    for (int i = 0; i < n; ++i) {
+        if (status[i] != SFM_KLT_TRACKED || k->p.fb_threshold <= 0.0)
+            continue;
+        const double qx = (double)cur[i][0], qy = (double)cur[i][1];
+        status[i] = L > 0 ? back_check(k, a, b, L, (double)prev[i][0], (double)prev[i][1], qx, qy, qx, qy)
+                          : SFM_KLT_OUT_OF_BOUNDS;
+    }
+    return SFM_OK;
+}
+
+sfm_status_t sfm_klt_track_masked(sfm_klt_t *k, const float (*prev)[2], float (*cur)[2], int n, int guess,
+                                  const unsigned char *fb, int *status, double (*cov)[3])
 {
     if (k == NULL || n < 0 || (n > 0 && (prev == NULL || cur == NULL || status == NULL)) || !params_valid(&k->p))
         return SFM_E_ARG;
@@ -456,15 +512,8 @@ sfm_status_t sfm_klt_track(sfm_klt_t *k, const float (*prev)[2], float (*cur)[2]
         a->level[0].height != b->level[0].height)
         return SFM_E_STATE;
 
-    /* Levels used: as asked and built, and large enough to hold a window
-     * with its gradient ring (a smaller level would be mostly border). */
     const int win = k->p.win;
-    int L = 0;
-    for (int l = 0; l < k->p.levels && l < a->levels && l < b->levels; ++l) {
-        if (a->level[l].width < win + 2 || a->level[l].height < win + 2)
-            break;
-        L = l + 1;
-    }
+    const int L = levels_used(k, a, b);
 
     for (int i = 0; i < n; ++i) {
         const double px = (double)prev[i][0];
@@ -476,16 +525,9 @@ sfm_status_t sfm_klt_track(sfm_klt_t *k, const float (*prev)[2], float (*cur)[2]
         int st = SFM_KLT_OUT_OF_BOUNDS;
         if (L > 0)
             st = track_one(&k->p, a, b, L, px, py, &qx, &qy, &fit);
-        if (st == SFM_KLT_TRACKED && k->p.fb_threshold > 0.0) {
-            /* Back from the result with the prior motion reversed. */
-            double bx = qx - (gx - px);
-            double by = qy - (gy - py);
-            const int bst = track_one(&k->p, b, a, L, qx, qy, &bx, &by, NULL);
-            const double ex = bx - px;
-            const double ey = by - py;
-            if (bst != SFM_KLT_TRACKED || !(ex * ex + ey * ey <= k->p.fb_threshold * k->p.fb_threshold))
-                st = SFM_KLT_FB_FAILED;
-        }
+        if (st == SFM_KLT_TRACKED && k->p.fb_threshold > 0.0 && (fb == NULL || fb[i]))
+            /* back from the result with the prior motion reversed */
+            st = back_check(k, a, b, L, px, py, qx, qy, qx - (gx - px), qy - (gy - py));
         cur[i][0] = (float)qx;
         cur[i][1] = (float)qy;
         status[i] = st;

@@ -2,8 +2,8 @@
 """compare_frontend.py - front-end (or any run-configuration) variants on a fixed set of rendered
 sequences: each variant is a `frontend:` / `estimator:` key list for `sfm replay --config`, and the
 table gives the ATE (% of the mean depth, similarity-aligned, from `sfm replay --summary-json`),
-the first frame with a pose, the mean number of tracked features and the template's drop counts
-per sequence, with the geometric mean and the maximum ATE over the set.
+the first frame with a pose, the mean number of tracked features per sequence, the whole frame's
+median time (exact, from --log-csv; the median over the set) (wall clock, two runs in parallel: compare variants within one run), with the geometric mean and the maximum ATE over the set.
 
 The set: the drone renders of `make eval` (figure8, orbit-in, yaw360t, arc, sideways, hover) at
 640x480, figure8/yaw360t/orbit-in again with render seeds 2 and 3 (sensor noise and texture
@@ -68,13 +68,18 @@ def main():
         vi, variant, d = job
         y = os.path.join(work, f"v{vi}.yaml")
         js = os.path.join(work, f"v{vi}_{os.path.basename(d)}.json")
-        cmd = [f"{a.build}/sfm", "replay", d, "--trajectory", js[:-5] + ".tum", "--summary-json", js]
+        cmd = [f"{a.build}/sfm", "replay", d, "--trajectory", js[:-5] + ".tum", "--summary-json", js,
+               "--log-csv", js[:-5] + ".csv"]
         if variant:
             cmd += ["--config", y]
         r = subprocess.run(cmd, capture_output=True, text=True)
         if r.returncode != 0:
             return vi, d, None, r.stderr.strip().splitlines()[-1] if r.stderr.strip() else "failed"
-        return vi, d, json.load(open(js)), ""
+        out = json.load(open(js))
+        with open(js[:-5] + ".csv") as f:
+            ms = sorted(float(row.split(",")[9]) for row in list(f)[1:])
+        out["frame_ms_exact_median"] = ms[len(ms) // 2] if ms else float("nan")
+        return vi, d, out, ""
 
     for vi, v in enumerate(a.variants):
         if v:
@@ -85,16 +90,17 @@ def main():
     with ThreadPoolExecutor(2) as ex:
         for vi, d, js, err in ex.map(run, jobs):
             res.setdefault(vi, []).append((os.path.basename(d), js, err))
-    print("| variant | ATE geometric mean % | max % | per sequence: ATE % / first pose / features |")
-    print("|---|---|---|---|")
+    print("| variant | ATE geometric mean % | max % | frame ms, median of medians | per sequence: ATE % / first pose / features |")
+    print("|---|---|---|---|---|")
     bad = 0
     for vi, v in enumerate(a.variants):
-        vals, cells = [], []
+        vals, cells, fe_ms = [], [], []
         for name, js, err in res[vi]:
             if js is None:
                 cells.append(f"{name}: error ({err})")
                 bad += 1
                 continue
+            fe_ms.append(js["frame_ms_exact_median"])
             ate = js.get("ate_pct_depth")
             if ate is None:
                 cells.append(f"{name}: no pose")
@@ -102,7 +108,9 @@ def main():
             vals.append(ate)
             cells.append(f"{name} {ate:.2f} / {js.get('first_pose_frame')} / {js.get('tracked_features_mean', 0):.0f}")
         gm = math.exp(sum(math.log(max(x, 1e-3)) for x in vals) / len(vals)) if vals else float("nan")
-        print(f"| `{v or 'defaults'}` | {gm:.3f} | {max(vals) if vals else float('nan'):.2f} | {'; '.join(cells)} |")
+        fe_ms.sort()
+        fe = fe_ms[len(fe_ms) // 2] if fe_ms else float("nan")
+        print(f"| `{v or 'defaults'}` | {gm:.3f} | {max(vals) if vals else float('nan'):.2f} | {fe:.2f} | {'; '.join(cells)} |")
     return 1 if bad else 0
 
 
