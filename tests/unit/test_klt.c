@@ -484,6 +484,75 @@ static void test_timing(void)
            p.win, p.levels, best_push, NP, best_track, 1e3 * best_track / NP, sum_track / reps, best_nofb);
 }
 
+/* The masked track and the standalone check: with fb NULL the masked call is
+ * sfm_klt_track exactly; the check keeps a correct answer and rejects one
+ * moved by 2 px (fb_threshold 0.5); a point whose forward-backward check
+ * is masked off is not checked. */
+static void test_masked_and_check(void)
+{
+    sfm_klt_params_t p;
+    sfm_klt_default_params(&p);
+    const double dx = 3.3, dy = -1.7;
+    texture(g_a, 0.0, 0.0);
+    texture(g_b, dx, dy);
+    CHECK(start(&g_k, &p, g_a, g_b) == SFM_OK, "masked: start");
+    grid_points();
+    CHECK(sfm_klt_track(&g_k, (const float (*)[2])g_prev, g_cur, NP, 0, g_st, g_cov) == SFM_OK, "masked: track");
+    CHECK(sfm_klt_track_masked(&g_k, (const float (*)[2])g_prev, g_cur2, NP, 0, NULL, g_st2, g_cov2) == SFM_OK,
+          "masked: masked track");
+    CHECK(memcmp(g_cur, g_cur2, sizeof g_cur) == 0 && memcmp(g_st, g_st2, sizeof g_st) == 0 &&
+              memcmp(g_cov, g_cov2, sizeof g_cov) == 0,
+          "masked: fb NULL differs from sfm_klt_track");
+    int ntr = 0;
+    for (int i = 0; i < NP; i++)
+        ntr += g_st[i] == SFM_KLT_TRACKED;
+    CHECK(ntr >= NP - 4, "masked: only %d of %d tracked", ntr, NP);
+    /* the check alone: the tracker's answers pass, answers 2 px off fail */
+    static int st_ok[NP], st_bad[NP];
+    static float moved[NP][2];
+    for (int i = 0; i < NP; i++) {
+        st_ok[i] = st_bad[i] = g_st[i];
+        moved[i][0] = g_cur[i][0] + 2.0f;
+        moved[i][1] = g_cur[i][1];
+    }
+    CHECK(sfm_klt_check(&g_k, (const float (*)[2])g_prev, (const float (*)[2])g_cur, NP, st_ok) == SFM_OK, "check");
+    CHECK(sfm_klt_check(&g_k, (const float (*)[2])g_prev, (const float (*)[2])moved, NP, st_bad) == SFM_OK,
+          "check moved");
+    int kept = 0, rejected = 0, untouched = 1;
+    for (int i = 0; i < NP; i++) {
+        if (g_st[i] != SFM_KLT_TRACKED) {
+            untouched &= st_ok[i] == g_st[i] && st_bad[i] == g_st[i];
+            continue;
+        }
+        kept += st_ok[i] == SFM_KLT_TRACKED;
+        rejected += st_bad[i] == SFM_KLT_FB_FAILED;
+    }
+    CHECK(kept == ntr, "check: %d of %d correct answers kept", kept, ntr);
+    CHECK(rejected == ntr, "check: %d of %d answers 2 px off rejected", rejected, ntr);
+    CHECK(untouched, "check: changed the status of a failed track");
+    /* a mask of zeros is the tracker without the check */
+    static unsigned char none[NP];
+    memset(none, 0, sizeof none);
+    sfm_klt_params_t q = p;
+    q.fb_threshold = 0.0;
+    CHECK(sfm_klt_track_masked(&g_k, (const float (*)[2])g_prev, g_cur2, NP, 0, none, g_st2, g_cov2) == SFM_OK,
+          "masked: zeros");
+    CHECK(start(&g_k2, &q, g_a, g_b) == SFM_OK, "masked: start without check");
+    static float c3[NP][2];
+    static int s3[NP];
+    CHECK(sfm_klt_track(&g_k2, (const float (*)[2])g_prev, c3, NP, 0, s3, NULL) == SFM_OK, "masked: no check");
+    CHECK(memcmp(c3, g_cur2, sizeof c3) == 0 && memcmp(s3, g_st2, sizeof s3) == 0,
+          "masked: a zero mask is not the same as no forward-backward check");
+    /* contract */
+    CHECK(sfm_klt_check(NULL, (const float (*)[2])g_prev, (const float (*)[2])g_cur, 1, st_ok) == SFM_E_ARG,
+          "check: NULL tracker");
+    CHECK(sfm_klt_check(&g_k, NULL, (const float (*)[2])g_cur, 1, st_ok) == SFM_E_ARG, "check: NULL prev");
+    sfm_klt_t fresh;
+    CHECK(sfm_klt_init(&fresh, &p) == SFM_OK, "check: init");
+    CHECK(sfm_klt_check(&fresh, (const float (*)[2])g_prev, (const float (*)[2])g_cur, 1, st_ok) == SFM_E_STATE,
+          "check: before two frames");
+}
+
 int main(void)
 {
     make_blobs(g_bl, NB, -60.0, -60.0, W + 60.0, H + 60.0, 3.0, 9.0, 20.0, 60.0, 2024u);
@@ -492,6 +561,7 @@ int main(void)
     test_rotation();
     test_guess_and_determinism();
     test_failures();
+    test_masked_and_check();
     test_timing();
     return CHECK_DONE("test_klt");
 }
