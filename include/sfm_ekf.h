@@ -91,6 +91,15 @@ typedef struct {
     double kappa_init;     /* initial focal scale (1: trust the nominal focal) */
     int subminimal;        /* section 2.3: y0 fixed to first measurement */
     int transient_frames;  /* after a start: no gating, camera-fixed gauge (paper: 30) */
+    /* Publishing after a start: the pose is held (st.pose_valid 0) until
+     * three standard deviations of an update's pose correction (the square
+     * root of the trace of P(t|t-1) - P(t|t) over T, and over Omega) are
+     * within output_jump_tol: radians, and a fraction of the median scene
+     * depth. A start's first updates correct the pose by what its
+     * covariance allows (on the paper's fixating scene 0.047 rad with a
+     * sigma of 0.033) and a consumer would see that as a jump. The hold ends
+     * at transient_frames at the latest. 0 publishes at the start. */
+    double output_jump_tol;
     /* Gauge. Always: the depth of reference feature 1 (the scale).
      * SFM_GAUGE_DEFERRED (default): during the transient and the ambiguity
      *   window the first camera is fixed (T0 = Omega0 = 0, P0 zero, as in
@@ -216,6 +225,8 @@ typedef struct {
     int quality;            /* 0..100 */
     int n_features, n_subfilters, n_measured;
     int initialized;
+    /* initialized and settled (output_jump_tol): the pose is published */
+    int pose_valid;
     int last_reset_frame;   /* frame of the last start */
     int reset_reason;       /* SFM_RESET_* of the last reset */
 } sfm_ekf_stats_t;
@@ -297,6 +308,7 @@ typedef struct {
     double W[SFM_STATE_MAX * SFM_STATE_MAX];  /* SPD test scratch */
     int meas_used[SFM_MAX_FRAME_MEAS];
     int dirs_fixed;              /* deferred gauge: directions frozen */
+    int settled;                 /* the pose has settled since the last start (output_jump_tol) */
     int last_anchor_frame;       /* frame of the last start or re-anchoring */
     int few_frames;              /* consecutive frames with fewer than min_features measured */
     sfm_ekf_start_t start;

@@ -87,7 +87,7 @@ void cli_send_odometry(sfm_transport_t *tx, cli_mav_t *mav, const sfm_ekf_t *e, 
     memcpy(prev_p, p, 3 * sizeof(double));
     *prev_t = t;
     double C[36], cov21[21], *cv = NULL;
-    if (e->st.initialized) {
+    if (e->st.pose_valid) {
         /* [p; theta] in the first camera's frame -> the output frame (scale
          * source: cov_s, cov_R) -> FRD: both blocks by R_bc cov_R, the
          * position block also by cov_s */
@@ -114,7 +114,7 @@ void cli_send_odometry(sfm_transport_t *tx, cli_mav_t *mav, const sfm_ekf_t *e, 
         cv = cov21;
     }
     uint8_t buf[300];
-    int8_t quality = e->st.initialized ? (int8_t)(e->st.quality < mav->quality_cap ? e->st.quality : mav->quality_cap)
+    int8_t quality = e->st.pose_valid ? (int8_t)(e->st.quality < mav->quality_cap ? e->st.quality : mav->quality_cap)
                                        : (int8_t)-1;
     uint8_t resets = (uint8_t)((e->st.resets + mav->reset_extra) & 0xff);
     uint64_t usec = (uint64_t)llround(t * 1e6);
@@ -129,7 +129,7 @@ void cli_send_odometry(sfm_transport_t *tx, cli_mav_t *mav, const sfm_ekf_t *e, 
 void cli_send_heartbeat(sfm_transport_t *tx, cli_mav_t *mav, const sfm_ekf_t *e, uint8_t *seq)
 {
     uint8_t buf[64];
-    size_t n = sfm_mavlink_heartbeat(buf, sizeof buf, mav->sysid, mav->compid, e->st.initialized ? 4 : 3, seq);
+    size_t n = sfm_mavlink_heartbeat(buf, sizeof buf, mav->sysid, mav->compid, e->st.pose_valid ? 4 : 3, seq);
     if (n) sfm_transport_send(tx, buf, n);
 }
 
@@ -397,7 +397,7 @@ int sfm_cmd_replay(int argc, char **argv)
         }
         double Rf[9], p[3], q[4], R[9], po[3];
         sfm_ekf_pose(&g_ekf, Rf, p);
-        if (tags_on && g_ekf.st.initialized) {   /* a sighting needs the filter's pose */
+        if (tags_on && g_ekf.st.pose_valid) {   /* a sighting needs the filter's pose */
             sfm_tagcheck_offer(&g_tc, &img, t, i, Rf, p);
             sfm_tagcheck_get(&g_tc, &tsum);
         }
@@ -407,7 +407,7 @@ int sfm_cmd_replay(int argc, char **argv)
         cli_rot_to_quat(R, q);
         /* only frames with an estimate: before the start (and while a
          * restart waits for parallax) the filter has none to give */
-        if (g_ekf.st.initialized)
+        if (g_ekf.st.pose_valid)
             fprintf(traj, "%.9f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", t, po[0], po[1], po[2], q[0], q[1], q[2], q[3]);
         if (mav_spec) {
             if (i == 0) next_hb = t;
@@ -425,7 +425,7 @@ int sfm_cmd_replay(int argc, char **argv)
         }
         g_t[i] = t;
         memcpy(g_est[i], p, sizeof p);
-        g_valid[i] = g_ekf.st.initialized != 0;
+        g_valid[i] = g_ekf.st.pose_valid != 0;
         feat_sum += g_ekf.st.n_measured;
         /* reprojection residual of the filter's features after the update */
         for (int k = 0; k < g_ekf.nf; k++) {

@@ -176,7 +176,7 @@ int sfm_cmd_run(int argc, char **argv)
     while (!g_stop && (max_frames <= 0 || frames < (uint64_t)max_frames)) {
         if (sfm_loop_wait_next(&loop)) g_timing.deadline_misses++;
         /* LED: steady while tracking, blinking while initializing, off when lost */
-        int led = !g_ekf.st.initialized ? SFM_LED_OFF : g_ekf.st.quality >= 50 ? SFM_LED_ON : SFM_LED_BLINK;
+        int led = !g_ekf.st.pose_valid ? SFM_LED_OFF : g_ekf.st.quality >= 50 ? SFM_LED_ON : SFM_LED_BLINK;
         sfm_gpio_cycle_begin(&g_gpio, led);
         double now = cli_now_ms() * 1e-3;
         if (now >= next_hb) {                       /* health, also while waiting for frames */
@@ -212,7 +212,7 @@ int sfm_cmd_run(int argc, char **argv)
         }
         double Rf[9], pf[3], R[9], p[3];
         sfm_ekf_pose(&g_ekf, Rf, pf);
-        if (tags_on && g_ekf.st.initialized) {   /* a sighting needs the filter's pose */
+        if (tags_on && g_ekf.st.pose_valid) {   /* a sighting needs the filter's pose */
             sfm_tagcheck_offer(&g_tc, &img, t, (int)frames, Rf, pf);
             sfm_tagcheck_get(&g_tc, &tsum);
         }
@@ -221,7 +221,7 @@ int sfm_cmd_run(int argc, char **argv)
         if (traj) {
             double q[4];
             cli_rot_to_quat(R, q);
-            if (g_ekf.st.initialized)   /* only frames with an estimate */
+            if (g_ekf.st.pose_valid)   /* only frames with an estimate */
                 fprintf(traj, "%.9f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", t, p[0], p[1], p[2], q[0], q[1], q[2], q[3]);
         }
         double ts = cli_now_ms();
@@ -277,7 +277,7 @@ int sfm_cmd_run(int argc, char **argv)
                        "\"quality\": %d, \"camera\": {\"frames\": %llu, \"dropped\": %llu, \"repeated\": %llu, \"reconnects\": %llu, "
                        "\"errors\": %llu, \"short_frames\": %llu, \"fps_driver\": %.3f, \"last_error\": \"",
                     (unsigned long long)frames, (unsigned long long)idle, st->resets, st->switches,
-                    g_ekf.st.initialized ? (int)g_ekf.st.quality : -1, (unsigned long long)cs.frames,
+                    g_ekf.st.pose_valid ? (int)g_ekf.st.quality : -1, (unsigned long long)cs.frames,
                     (unsigned long long)cs.dropped, (unsigned long long)repeated, (unsigned long long)cs.reconnects,
                     (unsigned long long)cs.errors,
                     (unsigned long long)cs.short_frames, cs.fps_actual);

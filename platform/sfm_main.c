@@ -420,7 +420,7 @@ static int cmd_tracks(int argc, char **argv)
         sfm_ekf_pose(&g_ekf, R, p);
         cli_rot_to_quat(R, q);
         /* only frames with an estimate (none before the start) */
-        if (g_ekf.st.initialized &&
+        if (g_ekf.st.pose_valid &&
             fprintf(traj, "%.9f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", t, p[0] + 0.0, p[1] + 0.0,
                     p[2] + 0.0, q[0], q[1], q[2], q[3]) < 0) {
             fprintf(stderr, "sfm: cannot write '%s': %s\n", traj_path, strerror(errno));

@@ -50,6 +50,7 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
     p->kappa_init = 1.0;
     p->subminimal = 0;
     p->transient_frames = 30; /* paper 3.3: one second of video */
+    p->output_jump_tol = 0.02;
     p->fix_ref_directions = SFM_GAUGE_DEFERRED;
     /* 10 %: the two-view depths then sit well inside the range where the
      * filter's linearization holds (see sub_linearity) */
@@ -89,7 +90,7 @@ sfm_status_t sfm_ekf_params_set(sfm_ekf_params_t *p, const char *name, double v)
 #define I(f) if (!strcmp(name, #f)) { if (v != floor(v) || fabs(v) > 1e9) return SFM_E_ARG; p->f = (int)v; return SFM_OK; }
     D(meas_var) D(q_T) D(q_Omega) D(q_V) D(q_omega) D(q_rho) D(q_y0) D(q_kappa) D(p0_rho) D(p0_V) D(p0_omega)
     D(p0_kappa) D(p0_T) D(p0_Omega) D(rho_init) D(ref_depth) D(kappa_init) D(gate_chi2) D(nis_diverge)
-    D(sub_linearity) D(init_rel_sigma) D(init_min_evidence) D(anchor_max_angle) D(anchor_max_dist)
+    D(sub_linearity) D(init_rel_sigma) D(init_min_evidence) D(anchor_max_angle) D(anchor_max_dist) D(output_jump_tol)
     I(estimate_focal) I(subminimal) I(transient_frames) I(min_features) I(min_init_features) I(gate_max_misses)
     I(sub_min_frames) I(sub_max_frames) I(max_features) I(max_subfilters) I(joseph)
     I(fix_ref_directions) I(sub_insert_now) I(init_max_frames) I(init_ransac_iters) I(anchor_min_frames)
@@ -105,7 +106,7 @@ static int params_valid(const sfm_ekf_params_t *p)
            p->p0_rho > 0.0 && p->p0_T >= 0.0 && p->p0_Omega >= 0.0 && p->p0_V >= 0.0 && p->p0_omega >= 0.0 && p->p0_kappa >= 0.0 &&
            p->rho_init > 0.0 && p->ref_depth > 0.0 && p->kappa_init > 0.0 &&
            p->fix_ref_directions >= 0 && p->fix_ref_directions <= 2 && (p->sub_insert_now == 0 || p->sub_insert_now == 1) && p->transient_frames >= 0 &&
-           p->init_rel_sigma > 0.0 && p->init_min_evidence >= 0.0 && p->init_max_frames >= 1 && p->init_max_frames < SFM_INIT_FRAMES &&
+           p->output_jump_tol >= 0.0 && p->init_rel_sigma > 0.0 && p->init_min_evidence >= 0.0 && p->init_max_frames >= 1 && p->init_max_frames < SFM_INIT_FRAMES &&
            p->init_ransac_iters >= 1 && p->init_ransac_iters <= 100000 && p->min_features >= 3 &&
            p->min_init_features >= p->min_features && p->min_init_features <= SFM_MAX_FEATURES &&
            p->gate_chi2 >= 0.0 && p->gate_max_misses >= 1 && p->nis_diverge > 1.0 &&
@@ -129,7 +130,9 @@ void ekf_clear_filter(sfm_ekf_t *e)
     e->nis_count = 0;
     e->few_frames = 0;
     e->dirs_fixed = 0;
+    e->settled = 0;
     e->st.initialized = 0;
+    e->st.pose_valid = 0;
 }
 
 sfm_status_t sfm_ekf_params_check(const sfm_ekf_params_t *p)
@@ -930,7 +933,31 @@ static void frame_stats(sfm_ekf_t *e)
     for (int i = 0; i < SFM_MAX_SUBFILTERS; i++) ns += e->sub[i].state != 0;
     e->st.n_subfilters = ns;
     e->st.n_features = e->nf;
+    if (e->st.initialized && !e->settled && (int)e->st.frames - e->st.last_reset_frame >= e->p.transient_frames)
+        e->settled = 1;
+    e->st.pose_valid = e->st.initialized && (e->settled || e->p.output_jump_tol == 0.0);
     update_quality(e);
+}
+
+/* Pose variances (traces over T and over Omega) for the settle test. */
+static void pose_traces(const sfm_ekf_t *e, double tr[2])
+{
+    tr[0] = PIX(e, 0, 0) + PIX(e, 1, 1) + PIX(e, 2, 2);
+    tr[1] = PIX(e, 3, 3) + PIX(e, 4, 4) + PIX(e, 5, 5);
+}
+
+/* After an update: settled once three sigmas of the pose correction it
+ * made are within output_jump_tol (output_jump_tol in sfm_ekf.h). */
+static void settle_check(sfm_ekf_t *e, const double pred[2])
+{
+    if (e->settled || !(e->p.output_jump_tol > 0.0))
+        return;
+    double upd[2];
+    pose_traces(e, upd);
+    const double cT = sqrt(fmax(pred[0] - upd[0], 0.0)) / ekf_median_depth(e);
+    const double cO = sqrt(fmax(pred[1] - upd[1], 0.0));
+    if (3.0 * cT <= e->p.output_jump_tol && 3.0 * cO <= e->p.output_jump_tol)
+        e->settled = 1;
 }
 
 /* One frame of the filter, after the input has been validated. */
@@ -972,10 +999,14 @@ static void ekf_frame(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
             sfm_ekf_remove_feature(e, k);
 
     int diverged = 0;
+    double tr_pred[2];
+    pose_traces(e, tr_pred);
     t0 = ekf_now(e);
     if (sfm_ekf_update(e, m) != SFM_OK)                     /* (9)-(11) */
         diverged = SFM_RESET_NUMERIC;
     ekf_mark(e, SFM_STAGE_UPDATE, t0);
+    if (!diverged)
+        settle_check(e, tr_pred);
     /* Features the update found behind the camera or gated too often. */
     for (int k = e->nf - 1; k >= 0; k--)
         if (e->f[k].meas == -2)

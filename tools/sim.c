@@ -1158,7 +1158,7 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
             /* A frame-to-frame step of the output that the true motion does
              * not explain (by more than 2 % of the scene's depth, or 0.02 rad)
              * must come with a reset_counter step (st.resets or st.starts). */
-            if (ekf.st.initialized) {
+            if (ekf.st.pose_valid) {
                 if (cont_have) {
                     double a[3], b[3], Ra[9], Rb[9];
                     for (int k = 0; k < 3; k++) { a[k] = pwc[k] - cont_p[k]; b[k] = pt[k] - cont_pt[k]; }

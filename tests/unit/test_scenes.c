@@ -52,6 +52,44 @@ static const scene_t k_scenes[] = {
     { "orbit looking outward", SIM_ORBIT_OUT, 600, 0.5, 0, 0, 0, 0, 0, 1, 3.0, 0.05 },
 };
 
+/* The start's hold (output_jump_tol): on the paper's sphere scenes a start
+ * is followed by updates that correct the pose by what its covariance
+ * allows (0.047 rad in one frame on fixating); published, that is a step of
+ * the output the motion does not explain. Held until the corrections are
+ * within the tolerance, no such step is published. Asserted both ways, so
+ * that the scenario keeps exercising the hold. */
+static void test_start_hold(void)
+{
+    static const sim_motion_t motions[] = { SIM_FORWARD, SIM_FIXATING };
+    int large_off = 0;
+    for (int i = 0; i < 2; i++) {
+        for (int hold = 1; hold >= 0; hold--) {
+            sim_config_t c;
+            sim_default_config(&c);
+            c.motion = motions[i];
+            c.frames = 400;
+            c.trials = 3;
+            c.noise_px = 0.5;   /* the sphere, as sfm-sim and make eval run them */
+            if (!hold) {
+                c.params[0] = "output_jump_tol=0";
+                c.nparams = 1;
+            }
+            sim_result_t r;
+            char err[256];
+            CHECK(sim_run(&c, &r, err, sizeof err) == 0, "start hold: sim failed: %s", err);
+            printf("test_scenes: %-9s (paper, 3 trials) output_jump_tol %s: steps over 2 %% depth / 0.02 rad %d, "
+                   "unflagged %d, resets %d\n",
+                   sim_motion_name(motions[i]), hold ? "0.02" : "0   ", r.jumps_large, r.jumps_unflagged, r.resets);
+            if (hold)
+                CHECK(r.jumps_large == 0, "%s: %d output steps over 2 %% depth / 0.02 rad with the start's hold",
+                      sim_motion_name(motions[i]), r.jumps_large);
+            else
+                large_off += r.jumps_large;
+        }
+    }
+    CHECK(large_off > 0, "start hold: without it no step over 2 %% / 0.02 rad either: the scenario no longer tests it");
+}
+
 int main(void)
 {
     const int ns = (int)(sizeof k_scenes / sizeof k_scenes[0]);
@@ -92,5 +130,6 @@ int main(void)
             CHECK(r.translation_error_final_m < 0.02, "%s: position drift %.4f m without translation", sc->name,
                   r.translation_error_final_m);
     }
+    test_start_hold();
     return CHECK_DONE("test_scenes");
 }

@@ -54,9 +54,12 @@ int main(int argc, char **argv)
     if (f) fclose(f);
     /* the posters are one plane, whose two views have two solutions: the
      * start waits until the keyframes settle it, or the 60-frame window
-     * ends (frame 60 today, with the 0.5 px measurement floor) */
-    CHECK(lines == (int)test_json_num(js, "frames_with_pose") && lines >= 18 &&
-          lines == 80 - (int)test_json_num(js, "first_pose_frame"), "%d trajectory lines", lines);
+     * ends (frame 60 today, with the 0.5 px measurement floor); the pose is
+     * then held until the start's corrections are within output_jump_tol,
+     * 30 frames (transient_frames) at most: published from frame 75 today */
+    const int first = (int)test_json_num(js, "first_pose_frame");
+    CHECK(lines == (int)test_json_num(js, "frames_with_pose") && lines >= 5 && first <= 60 + 30 - 10 &&
+          lines == 80 - first, "%d trajectory lines, first pose at frame %d", lines, first);
     const char *outs[] = { "t.tum", "s.json", "p.ply", "tracks.csv" };
     for (int i = 0; i < 4; i++) {
         snprintf(path, sizeof path, "%s/%s", g_dir, outs[i]);
