@@ -115,8 +115,15 @@ typedef struct {
      * to init_rel_sigma (relative standard deviation); a rotation-only start
      * when none does within init_max_frames (pure rotation, hover). */
     double init_rel_sigma;
+    /* and where h is linear over the solution's uncertainty: the second-
+     * order part of the projections along the pose's principal directions
+     * (2 sigma, the points moved with the pose) within init_linearity
+     * measurement sigmas, RMS over the points (start.c,
+     * start_nonlinearity): the insertion rule's bound, sub_linearity */
+    double init_linearity;
     int init_max_frames;   /* < SFM_INIT_FRAMES */
     int init_ransac_iters; /* hypotheses per RANSAC candidate */
+    int init_ba_iters;     /* Levenberg-Marquardt systems per two-view bundle adjustment */
     /* the relief (Necker / bas-relief) alternative's extra cost, squared
      * sigmas, before a start is taken without waiting for init_max_frames */
     double init_min_evidence;
@@ -268,6 +275,7 @@ typedef struct {
     int kf_n[SFM_START_KEYFRAMES], n_kf, kf_step;
     sfm_tv_view_t views[SFM_START_KEYFRAMES];
     double evidence;                 /* relief evidence of the last start (squared sigmas) */
+    double nonlinearity;             /* start_nonlinearity of the last two-view solve (measurement sigmas) */
 } sfm_ekf_start_t;
 
 typedef struct {

@@ -403,6 +403,74 @@ static int start_rotation(sfm_ekf_t *e, int np, const double Rk[9])
     return 1;
 }
 
+/* Camera k's projection of an anchor-frame point (y0, lambda) under the
+ * additive pose (T, Om); 0 behind the camera. */
+static int start_project(const double T[3], const double Om[3], const double y0[2], double lam, double h[2])
+{
+    double R[9], y[3] = { y0[0], y0[1], 1.0 }, X[3];
+    sfm_so3_exp(Om, R);
+    sfm_mat3_vec(R, y, X);
+    for (int k = 0; k < 3; k++) X[k] += lam * T[k];
+    if (!(X[2] > 1e-9)) return 0;
+    h[0] = X[0] / X[2];
+    h[1] = X[1] / X[2];
+    return 1;
+}
+
+/* The insertion rule's criterion (sub_linearity, subfilter.c) for the
+ * start (init_linearity, the same bound by default): the filter's update linearizes h at the start, so the start must
+ * be where h is linear over its own uncertainty. Along each principal
+ * direction of the two-view pose covariance, at +-2 sigma, with every
+ * point moved as the covariance ties it to the pose (dp_i = -B_i dpose,
+ * its regression on the pose), the second-order part of each inlier's
+ * projection in camera k in measurement sigmas; RMS over the inliers, the
+ * worst direction. On the paper's forward scene the relief-rotation
+ * direction stays nonlinear for frames after the depths pass
+ * init_rel_sigma (2.3 sigmas at frame 15, below 0.3 from frame 41 on one
+ * trial): a start there left the filter at 0.03 rad with a sigma of 0.001
+ * forty frames later, an inconsistency no later update undid. */
+static double start_nonlinearity(const sfm_ekf_start_t *S, const sfm_twoview_t *tv, int np)
+{
+    double A[36], w[6], V[36];
+    memcpy(A, tv->Sinv, sizeof A);
+    if (sfm_sym_eig(A, 6, 6, w, V) != SFM_OK)
+        return INFINITY;
+    double worst = 0.0;
+    for (int j = 0; j < 6; j++) {
+        if (!(w[j] > 0.0))
+            continue;
+        double dp[6], Tp[3], Tm[3], Op[3], Om[3];
+        for (int r = 0; r < 6; r++) dp[r] = 2.0 * sqrt(w[j]) * V[r * 6 + j];
+        for (int k = 0; k < 3; k++) {
+            Tp[k] = tv->T[k] + dp[k]; Tm[k] = tv->T[k] - dp[k];
+            Op[k] = tv->Omega[k] + dp[3 + k]; Om[k] = tv->Omega[k] - dp[3 + k];
+        }
+        double sum = 0.0;
+        int cnt = 0;
+        for (int i = 0; i < np; i++) {
+            if (!tv->inlier[i]) continue;
+            double dx[3] = { 0, 0, 0 };
+            for (int a = 0; a < 3; a++)
+                for (int b = 0; b < 6; b++) dx[a] -= tv->B[i][a * 6 + b] * dp[b];
+            if (i == tv->ref) dx[2] = 0.0;     /* the scale gauge */
+            const double yp[2] = { tv->y0[i][0] + dx[0], tv->y0[i][1] + dx[1] };
+            const double ym[2] = { tv->y0[i][0] - dx[0], tv->y0[i][1] - dx[1] };
+            double h0[2], hp[2], hm[2];
+            if (!start_project(tv->T, tv->Omega, tv->y0[i], tv->lambda[i], h0) ||
+                !start_project(Tp, Op, yp, tv->lambda[i] + dx[2], hp) ||
+                !start_project(Tm, Om, ym, tv->lambda[i] - dx[2], hm))
+                return INFINITY;
+            const double d0 = 0.5 * (hp[0] + hm[0]) - h0[0], d1 = 0.5 * (hp[1] + hm[1]) - h0[1];
+            sum += (d0 * d0 + d1 * d1) / S->pairs[i].var;
+            cnt++;
+        }
+        const double rms = cnt > 0 ? sqrt(sum / cnt) : INFINITY;
+        if (rms > worst)
+            worst = rms;
+    }
+    return worst;
+}
+
 void ekf_start_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
 {
     sfm_ekf_start_t *S = &e->start;
@@ -468,6 +536,7 @@ void ekf_start_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
             sfm_tv_params_t tp;
             sfm_twoview_default_params(&tp);
             tp.ransac_iters = p->init_ransac_iters;
+            tp.ba_iters = p->init_ba_iters;
             tp.gate_chi2 = p->gate_chi2 > 0.0 ? p->gate_chi2 : 13.82;
             tp.lambda_prior = 1.0 / p->rho_init;
             tp.lambda_prior_rel = sqrt(p->p0_rho);
@@ -488,11 +557,19 @@ void ekf_start_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
             /* and it must explain the tracks: a solution that calls a fifth
              * of them outliers has found a wrong motion, not bad tracks */
             int fits = solve_st == SFM_OK && tv->n_inliers >= need && 5 * tv->n_inliers >= 4 * np && tv->rms_sigma < 2.0;
-            int late = frame - S->anchor_frame >= p->init_max_frames;
+            /* Waiting for linearity pays while the anchor keeps its tracks;
+             * once half of them are gone, the geometry is lost faster than
+             * parallax is gained (the 320x240 wide-lens render: 53 pairs at
+             * frame 4, 24 at frame 20, the nonlinearity rising from 0.5 to
+             * 1.8 as they went): the window is over then too. */
+            const int n0 = S->n_anchor < p->max_features ? S->n_anchor : p->max_features;
+            int late = frame - S->anchor_frame >= p->init_max_frames || 2 * np < n0;
             /* when the window is over, a solution that fits is a better start
              * than none: the filter carries the depths' uncertainty (inverse
              * depth keeps it linear) and refines them */
-            if (fits && ((tv->lambda_rel_sigma_q75 <= p->init_rel_sigma && ev > p->init_min_evidence) || late) &&
+            S->nonlinearity = fits ? start_nonlinearity(S, tv, np) : INFINITY;
+            if (fits && ((tv->lambda_rel_sigma_q75 <= p->init_rel_sigma && ev > p->init_min_evidence &&
+                          S->nonlinearity <= p->init_linearity) || late) &&
                 start_twoview(e, np))
                 return;
         }

@@ -38,9 +38,10 @@ int main(int argc, char **argv)
     int n = test_load_tum(path, est, MAXF);
     int ne = test_load_tum(DATA "/expected.tum", exp_, MAXF);
     int ng = test_load_tum(DATA "/groundtruth.tum", gt, MAXF);
-    /* a pose for every frame from the filter's start on (it waits for
-     * parallax: none before) */
-    CHECK(n == ne && n >= 120 && ng == 150, "pose counts %d %d %d (150 frames)", n, ne, ng);
+    /* a pose for every frame from the filter's published start on (it waits
+     * for parallax and for its h to be linear over the start's uncertainty:
+     * the 60-frame window's end here, published from frame 65) */
+    CHECK(n == ne && n >= 80 && ng == 150, "pose counts %d %d %d (150 frames)", n, ne, ng);
     double dmax = 0.0, se = 0.0;
     int g0 = 0;
     while (n > 0 && g0 < ng && gt[g0][0] < est[0][0] - 1e-6) g0++;

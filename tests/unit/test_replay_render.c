@@ -1,7 +1,7 @@
 /* test_replay_render.c - end to end on rendered images: sfm-render draws a
  * sideways pass through the textured room (320x240, 120 frames), `sfm
  * replay` runs the front end and the filter on it. Asserted: a pose for
- * every frame from the start (by frame 24) on, no reset, ATE after similarity alignment under 1 % of the
+ * every frame from the start (by frame 40) on, no reset, ATE after similarity alignment under 1 % of the
  * mean scene depth, and the trajectory equal to the committed
  * tests/data/render_expected.tum within 1e-6 (catches unintended changes;
  * regenerate it only for an intended one, with the command in
@@ -39,10 +39,12 @@ int main(int argc, char **argv)
     CHECK(pct >= 0 && pct < 1.0, "ATE %g %% of the mean depth", pct);
     snprintf(path, sizeof path, "%s/t.tum", g_dir);
     int n = test_load_tum(path, est, 200), nr = test_load_tum("tests/data/render_expected.tum", ref, 200);
-    /* a pose for every frame from the filter's start on, and the start
-     * within 24 frames (0.8 s: it waits until three depths in four are known
-     * to 10 %, frame 22 here) */
-    CHECK(n == nr && n == (int)test_json_num(js, "frames_with_pose") && n >= 96, "poses %d, expected %d", n, nr);
+    /* a pose for every frame from the published start on, and that within
+     * 40 frames (1.3 s: the start waits until three depths in four are
+     * known to 10 % and the filter's h is linear over the solution's
+     * uncertainty, then the pose is held until the start's corrections
+     * settle: published from frame 35 here) */
+    CHECK(n == nr && n == (int)test_json_num(js, "frames_with_pose") && n >= 80, "poses %d, expected %d", n, nr);
     double d = 0.0;
     for (int i = 0; i < n && i < nr; i++)
         for (int k = 0; k < 8; k++) d = fmax(d, fabs(est[i][k] - ref[i][k]));

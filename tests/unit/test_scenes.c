@@ -36,8 +36,9 @@ typedef struct {
 static const scene_t k_scenes[] = {
     { "arc (3.2 m, 24 deg, moving at frame 0)", SIM_ARC, 300, 0.5, 0, 0, 0, 0, 0, 1, 3.0, 0.02 },
     { "moving at 0.5 m/s from frame 0", SIM_MOVING, 300, 0.5, 0, 0, 0, 0, 0, 1, 3.0, 0.02 },
-    /* figure8: the 0.02 rad is not met (0.067 rad after 480 frames) */
-    { "figure8", SIM_FIGURE8, 480, 0.5, 0, 0, 0, 0, 0, 1, 3.0, 0.1 },
+    /* figure8: 0.065 rad and 2.1 % before the start's linearity test, 0.005
+     * rad and 0.19 % with it */
+    { "figure8", SIM_FIGURE8, 480, 0.5, 0, 0, 0, 0, 0, 1, 1.0, 0.02 },
     { "orbit looking inward", SIM_ORBIT_IN, 600, 0.5, 0, 0, 0, 0, 0, 1, 1.0, 0.03 },
     { "hover", SIM_HOVER, 300, 0.5, 0, 0, 0, 0, 0, 1, 15.0, 0.02 },
     { "yaw360, pure rotation", SIM_YAW360, 600, 0.5, 0, 0, 0, 0, 0, 1, -1.0, 0.01 },
@@ -52,8 +53,9 @@ static const scene_t k_scenes[] = {
     { "orbit looking outward", SIM_ORBIT_OUT, 600, 0.5, 0, 0, 0, 0, 0, 1, 3.0, 0.05 },
 };
 
-/* The start's hold (output_jump_tol): on the paper's sphere scenes a start
- * is followed by updates that correct the pose by what its covariance
+/* The start's hold (output_jump_tol): on the paper's sphere scenes, with
+ * the start taken as soon as its depths are known (init_linearity off), a
+ * start is followed by updates that correct the pose by what its covariance
  * allows (0.047 rad in one frame on fixating); published, that is a step of
  * the output the motion does not explain. Held until the corrections are
  * within the tolerance, no such step is published. Asserted both ways, so
@@ -70,10 +72,12 @@ static void test_start_hold(void)
             c.frames = 400;
             c.trials = 3;
             c.noise_px = 0.5;   /* the sphere, as sfm-sim and make eval run them */
-            if (!hold) {
-                c.params[0] = "output_jump_tol=0";
-                c.nparams = 1;
-            }
+            /* the start as it was before its linearity test: its first
+             * updates still corrected it by a jump's worth */
+            c.params[0] = "init_linearity=1e9";
+            c.nparams = 1;
+            if (!hold)
+                c.params[c.nparams++] = "output_jump_tol=0";
             sim_result_t r;
             char err[256];
             CHECK(sim_run(&c, &r, err, sizeof err) == 0, "start hold: sim failed: %s", err);
