@@ -276,6 +276,14 @@ typedef struct {
     sfm_tv_view_t views[SFM_START_KEYFRAMES];
     double evidence;                 /* relief evidence of the last start (squared sigmas) */
     double nonlinearity;             /* start_nonlinearity of the last two-view solve (measurement sigmas) */
+    /* the last solve for this anchor, by anchor measurement (the next
+     * solve's warm start, sfm_tv_params_t.warm; anchor-frame units) */
+    int warm_valid, warm_anchor_frame;
+    double warm_T[3], warm_Om[3];
+    double warm_y0[SFM_MAX_FRAME_MEAS][2], warm_lam[SFM_MAX_FRAME_MEAS];
+    unsigned char warm_have[SFM_MAX_FRAME_MEAS];
+    sfm_tv_sol_t warm_sol;           /* mapped onto the current pairs */
+    unsigned char warm_ok[SFM_MAX_FRAME_MEAS];
 } sfm_ekf_start_t;
 
 typedef struct {

@@ -49,6 +49,12 @@ typedef struct {
     double var;     /* isotropic measurement variance, normalized units^2 */
 } sfm_tv_pair_t;
 
+/* One candidate's unknowns (the solver's working copy). */
+typedef struct {
+    double T[3], Om[3];
+    double y0[SFM_MAX_FRAME_MEAS][2], lam[SFM_MAX_FRAME_MEAS];
+} sfm_tv_sol_t;
+
 typedef struct {
     int ransac_iters;   /* hypotheses per candidate model */
     int ba_iters;       /* Gauss-Newton iterations per candidate */
@@ -57,13 +63,17 @@ typedef struct {
     double lambda_prior_rel; /* its relative standard deviation (weak: 1) */
     double ref_lambda;  /* inverse depth of the reference point (scale gauge) */
     uint64_t seed;      /* RANSAC sampling (deterministic per call) */
+    /* A warm start, or NULL: the caller's previous solution for the same
+     * anchor mapped onto these pairs (caller's gauge; warm_ok[i] where pair
+     * i has its y0, lambda), bundle-adjusted as one more candidate. The
+     * start solves a growing two-view problem frame after frame; from the
+     * last frame's optimum each frame's iterations add up, where the
+     * RANSAC candidates alone restart in the relief valley, along which
+     * Levenberg-Marquardt crawls (100 -> 59 squared sigmas in 12 systems on
+     * the paper's fixating scene, not converged). */
+    const sfm_tv_sol_t *warm;
+    const unsigned char *warm_ok;
 } sfm_tv_params_t;
-
-/* One candidate's unknowns (the solver's working copy). */
-typedef struct {
-    double T[3], Om[3];
-    double y0[SFM_MAX_FRAME_MEAS][2], lam[SFM_MAX_FRAME_MEAS];
-} sfm_tv_sol_t;
 
 typedef struct {
     int n;                          /* pairs given */
@@ -85,7 +95,7 @@ typedef struct {
      * inherited near-free depths that its linearization then misplaced
      * (forward scene, docs/EVAL.md) */
     double lambda_rel_sigma_q75;
-    int candidate;                  /* 0: rotation + 2-point, 1: essential matrix, 2-3: homography */
+    int candidate;                  /* 0: rotation + 2-point, 1: essential matrix, 2-3: homography, 4: warm start */
     /* cost of the best mirrored-relief alternative minus the solution's
      * (squared sigmas: a log-likelihood ratio); INFINITY when none exists */
     double ambiguity;
@@ -102,9 +112,9 @@ typedef struct {
     sfm_tv_sol_t best, alt;
     int has_alt, flipped, ba_ref, caller_ref;
     /* scratch (the caller owns all memory) */
-    sfm_tv_sol_t sol[4], trial, work;
+    sfm_tv_sol_t sol[5], trial, work;
     double Hpi[SFM_MAX_FRAME_MEAS][18], gi[SFM_MAX_FRAME_MEAS][3], dpt[SFM_MAX_FRAME_MEAS][3];
-    int inl[4][SFM_MAX_FRAME_MEAS], act[SFM_MAX_FRAME_MEAS];
+    int inl[5][SFM_MAX_FRAME_MEAS], act[SFM_MAX_FRAME_MEAS];
     double cvec[SFM_MAX_FRAME_MEAS][3];
 } sfm_twoview_t;
 

@@ -542,6 +542,19 @@ void ekf_start_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
             tp.lambda_prior_rel = sqrt(p->p0_rho);
             tp.ref_lambda = 1.0 / p->ref_depth;
             tp.seed = (uint64_t)frame;
+            if (S->warm_valid && S->warm_anchor_frame == S->anchor_frame) {
+                memcpy(S->warm_sol.T, S->warm_T, sizeof S->warm_T);
+                memcpy(S->warm_sol.Om, S->warm_Om, sizeof S->warm_Om);
+                for (int i = 0; i < np; i++) {
+                    const int a = S->pair_meas[i];
+                    S->warm_ok[i] = S->warm_have[a];
+                    S->warm_sol.y0[i][0] = S->warm_y0[a][0];
+                    S->warm_sol.y0[i][1] = S->warm_y0[a][1];
+                    S->warm_sol.lam[i] = S->warm_lam[a];
+                }
+                tp.warm = &S->warm_sol;
+                tp.warm_ok = S->warm_ok;
+            }
             sfm_twoview_t *tv = &S->tv;
             sfm_status_t solve_st = sfm_twoview_solve(S->pairs, np, ref, &tp, tv);
             /* the relief must be settled by the data: weighed over the
@@ -554,6 +567,21 @@ void ekf_start_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
                 solve_st = sfm_twoview_views(S->pairs, np, &tp, tv, S->views, build_views(e, np), &ev);
             }
             S->evidence = ev;
+            S->warm_valid = 0;
+            if (solve_st == SFM_OK && tv->ok) {
+                for (int a = 0; a < S->n_anchor; a++) S->warm_have[a] = 0;
+                for (int i = 0; i < np; i++) {
+                    const int a = S->pair_meas[i];
+                    S->warm_have[a] = (unsigned char)(tv->inlier[i] != 0);
+                    S->warm_y0[a][0] = tv->y0[i][0];
+                    S->warm_y0[a][1] = tv->y0[i][1];
+                    S->warm_lam[a] = tv->lambda[i];
+                }
+                memcpy(S->warm_T, tv->T, sizeof S->warm_T);
+                memcpy(S->warm_Om, tv->Omega, sizeof S->warm_Om);
+                S->warm_valid = 1;
+                S->warm_anchor_frame = S->anchor_frame;
+            }
             /* and it must explain the tracks: a solution that calls a fifth
              * of them outliers has found a wrong motion, not bad tracks */
             int fits = solve_st == SFM_OK && tv->n_inliers >= need && 5 * tv->n_inliers >= 4 * np && tv->rms_sigma < 2.0;

@@ -22,6 +22,8 @@ void sfm_twoview_default_params(sfm_tv_params_t *p)
     p->lambda_prior_rel = 1.0;
     p->ref_lambda = 1.0;
     p->seed = 1;
+    p->warm = NULL;
+    p->warm_ok = NULL;
 }
 
 /* xorshift64*: deterministic sampling from the caller's seed */
@@ -844,6 +846,55 @@ static int cand_start(const sfm_tv_pair_t *pr, int n, const int *inl, int ref, c
     return 1;
 }
 
+/* The warm candidate: the caller's solution rescaled to the bundle
+ * adjustment's gauge r (lambda_r = ref_lambda: the world scaled by k =
+ * lambda_r / ref_lambda, T -> k T, lambda -> lambda / k); pairs without a
+ * warm point, or whose warm point the current view does not accept, are
+ * triangulated afresh when the epipolar gate takes them. inl gets the
+ * accepted pairs; 0 when fewer than 8. */
+static int cand_warm(const sfm_tv_pair_t *pr, int n, const sfm_tv_params_t *p, int *inl, int *ref_out,
+                     tv_sol_t *s)
+{
+    const sfm_tv_sol_t *w = p->warm;
+    double R[9];
+    sfm_so3_exp(w->Om, R);
+    int r = -1;
+    double best_par = -1.0;
+    for (int i = 0; i < n; i++) {
+        inl[i] = 0;
+        if (!p->warm_ok[i] || !(w->lam[i] > 0.0)) continue;
+        double ya[3] = { pr[i].za[0], pr[i].za[1], 1.0 }, ry[3], yk[3] = { pr[i].zk[0], pr[i].zk[1], 1.0 };
+        sfm_mat3_vec(R, ya, ry);
+        double par = vec_angle(ry, yk);
+        if (par > best_par) { best_par = par; r = i; }
+    }
+    if (r < 0) return 0;
+    const double k = w->lam[r] / p->ref_lambda;
+    memcpy(s->Om, w->Om, sizeof s->Om);
+    for (int c = 0; c < 3; c++) s->T[c] = k * w->T[c];
+    int m = 0;
+    for (int i = 0; i < n; i++) {
+        s->y0[i][0] = pr[i].za[0];
+        s->y0[i][1] = pr[i].za[1];
+        s->lam[i] = p->lambda_prior / k;
+        double rho, dk;
+        if (p->warm_ok[i] && w->lam[i] > 0.0) {
+            s->y0[i][0] = w->y0[i][0];
+            s->y0[i][1] = w->y0[i][1];
+            s->lam[i] = w->lam[i] / k;
+            inl[i] = 1;
+        } else if (epi_err(R, s->T, &pr[i]) / pr[i].var < p->gate_chi2 &&
+                   triangulate(R, s->T, pr[i].za, pr[i].zk, &rho, &dk) && rho > 0.0 && dk > 0.0) {
+            s->lam[i] = 1.0 / rho;
+            inl[i] = 1;
+        }
+        m += inl[i];
+    }
+    s->lam[r] = p->ref_lambda;
+    *ref_out = r;
+    return m >= 8;
+}
+
 /* Resection of camera k-1 on the structure: Gauss-Newton on T, Omega. */
 /* Resection of a camera on the structure s: Gauss-Newton on T, Omega from
  * s's pose, over the pairs with use[i], measurements z[i] (normalized).
@@ -1029,14 +1080,17 @@ sfm_status_t sfm_twoview_solve(const sfm_tv_pair_t *pr, int n, int ref, const sf
     tv->parallax_median = sfm_twoview_parallax(pr, n, Rr);
     int (*inl)[NMAX] = tv->inl, *act = tv->act;
     tv_sol_t *sol = tv->sol;
-    double cost[4] = { INFINITY, INFINITY, INFINITY, INFINITY };
-    int refc[4] = { -1, -1, -1, -1 };
+    double cost[5] = { INFINITY, INFINITY, INFINITY, INFINITY, INFINITY };
+    int refc[5] = { -1, -1, -1, -1, -1 };
     double Rh[2][9], th[2][3];
     int nh = cand_homography(pr, n, p, &rs, Rh, th, inl + 2);
-    for (int c = 0; c < 4; c++) {
+    for (int c = 0; c < 5; c++) {
         double R[9], t[3];
-        int k;
-        if (c < 2)
+        int k, r = -1;
+        if (c == 4) {
+            if (!p->warm || !p->warm_ok || !cand_warm(pr, n, p, inl[4], &r, &sol[4])) continue;
+            k = 8;
+        } else if (c < 2)
             k = c == 0 ? cand_rotation(pr, n, p, &rs, R, t, inl[c], tv->cvec) : cand_essential(pr, n, p, &rs, R, t, inl[c]);
         else {
             if (c - 2 >= nh) continue;
@@ -1051,17 +1105,19 @@ sfm_status_t sfm_twoview_solve(const sfm_tv_pair_t *pr, int n, int ref, const sf
          * of little parallax, the weak prior on the other inverse depths would
          * compete for the scale and the cost could have two minima. The
          * solution is rescaled to the caller's reference afterwards (the
-         * geometry does not depend on the gauge). */
-        int r = -1;
-        double best_par = -1.0;
-        for (int i = 0; i < n; i++) {
-            if (!inl[c][i]) continue;
-            double ya[3] = { pr[i].za[0], pr[i].za[1], 1.0 }, ry[3], yk[3] = { pr[i].zk[0], pr[i].zk[1], 1.0 };
-            sfm_mat3_vec(R, ya, ry);
-            double par = vec_angle(ry, yk);
-            if (par > best_par) { best_par = par; r = i; }
+         * geometry does not depend on the gauge). The warm candidate has its
+         * gauge from cand_warm. */
+        if (c != 4) {
+            double best_par = -1.0;
+            for (int i = 0; i < n; i++) {
+                if (!inl[c][i]) continue;
+                double ya[3] = { pr[i].za[0], pr[i].za[1], 1.0 }, ry[3], yk[3] = { pr[i].zk[0], pr[i].zk[1], 1.0 };
+                sfm_mat3_vec(R, ya, ry);
+                double par = vec_angle(ry, yk);
+                if (par > best_par) { best_par = par; r = i; }
+            }
+            if (r < 0 || !cand_start(pr, n, inl[c], r, R, t, p, &sol[c])) continue;
         }
-        if (r < 0 || !cand_start(pr, n, inl[c], r, R, t, p, &sol[c])) continue;
         refc[c] = r;
         /* local optimization: bundle-adjust the inliers, re-gate every pair
          * against the refined motion (points a noisy minimal sample had
@@ -1108,7 +1164,7 @@ sfm_status_t sfm_twoview_solve(const sfm_tv_pair_t *pr, int n, int ref, const sf
         else cost[c] += (double)(n - m) * 2.0 * p->gate_chi2;
     }
     int best = 0;
-    for (int c = 1; c < 4; c++) if (cost[c] < cost[best]) best = c;
+    for (int c = 1; c < 5; c++) if (cost[c] < cost[best]) best = c;
     if (!isfinite(cost[best]))
         return SFM_E_STATE;
     tv->candidate = best;
@@ -1122,7 +1178,7 @@ sfm_status_t sfm_twoview_solve(const sfm_tv_pair_t *pr, int n, int ref, const sf
     /* a plane seen in two views has two solutions (the homography's two
      * physical decompositions): when the winner is one, the other is its
      * alternative too, if it found another basin */
-    for (int c = 0; c < 4; c++) {
+    for (int c = 0; c < 5; c++) {
         if (c == best || !isfinite(cost[c])) continue;
         double dev[NMAX];
         int k = 0;

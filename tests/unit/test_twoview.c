@@ -228,10 +228,99 @@ static void test_pure_rotation(void)
     CHECK(par > 0.005, "10 cm baseline: median parallax %.3g rad", par);
 }
 
+/* The warm start (sfm_tv_params_t.warm): seeded with the cold solution of
+ * the same pairs it never ends worse, and with fewer iterations than the
+ * bundle adjustment needs from scratch (ba_iters 2) a warm chain over the
+ * frames of a growing baseline reaches the cost of a well-converged cold
+ * solve (ba_iters 60) where the cold one at 2 iterations does not; a warm
+ * start in the wrong basin (the rotation reversed) does not win over the
+ * RANSAC candidates. */
+static void test_warm(void)
+{
+    scene_t sc;
+    make_scene(&sc, 50, 0);
+    double sig = 0.5 / 500.0;
+    static sfm_twoview_t cold, warm;
+    static sfm_tv_sol_t ws;
+    static unsigned char ok[64];
+    double worse = 0.0, gap_warm = 0.0, gap_cold = 0.0;
+    int n_cmp = 0, wrong_won = 0;
+    for (int trial = 0; trial < 20; trial++) {
+        int have = 0;
+        for (int f = 1; f <= 6; f++) {
+            double R[9], T[3], Rp[9], Tp[3];
+            motion(1, R, T, Rp, Tp);
+            for (int q = 0; q < 3; q++) { T[q] *= f / 6.0; Tp[q] *= f / 6.0; }
+            sfm_tv_pair_t pr[64];
+            int bad[64];
+            int n = make_pairs(&sc, R, T, Rp, Tp, sig, 0.0, pr, bad);
+            sfm_tv_params_t p;
+            sfm_twoview_default_params(&p);
+            p.ref_lambda = 1.0 / sc.X[0][2];
+            p.lambda_prior = 1.0 / 2.5;
+            p.seed = (uint64_t)(trial * 10 + f);
+            p.ba_iters = 60;
+            if (sfm_twoview_solve(pr, n, 0, &p, &cold) != SFM_OK) continue;
+            const double c60 = cold.cost;
+            /* seeded with its own solution: never worse */
+            memcpy(ws.T, cold.T, sizeof ws.T);
+            memcpy(ws.Om, cold.Omega, sizeof ws.Om);
+            for (int i = 0; i < n; i++) {
+                ws.y0[i][0] = cold.y0[i][0]; ws.y0[i][1] = cold.y0[i][1]; ws.lam[i] = cold.lambda[i];
+                ok[i] = (unsigned char)cold.inlier[i];
+            }
+            p.warm = &ws;
+            p.warm_ok = ok;
+            if (sfm_twoview_solve(pr, n, 0, &p, &warm) == SFM_OK)
+                worse = fmax(worse, warm.cost - c60);
+            /* the wrong basin as the warm start */
+            for (int k = 0; k < 2; k++) ws.Om[k] = -cold.Omega[k];
+            if (sfm_twoview_solve(pr, n, 0, &p, &warm) == SFM_OK && warm.candidate == 4 && warm.cost > c60 + 1.0)
+                wrong_won++;
+            /* two iterations a frame: cold against the warm chain */
+            p.ba_iters = 2;
+            p.warm = NULL;
+            p.warm_ok = NULL;
+            double c2 = sfm_twoview_solve(pr, n, 0, &p, &cold) == SFM_OK ? cold.cost : INFINITY;
+            double cw = INFINITY;
+            if (have) {
+                p.warm = &ws;
+                p.warm_ok = ok;
+            }
+            if (sfm_twoview_solve(pr, n, 0, &p, &warm) == SFM_OK) {
+                cw = warm.cost;
+                memcpy(ws.T, warm.T, sizeof ws.T);
+                memcpy(ws.Om, warm.Omega, sizeof ws.Om);
+                for (int i = 0; i < n; i++) {
+                    ws.y0[i][0] = warm.y0[i][0]; ws.y0[i][1] = warm.y0[i][1]; ws.lam[i] = warm.lambda[i];
+                    ok[i] = (unsigned char)warm.inlier[i];
+                }
+                have = 1;
+            } else {
+                have = 0;
+            }
+            if (f == 6 && isfinite(c2) && isfinite(cw)) {
+                gap_cold += c2 - c60;
+                gap_warm += cw - c60;
+                n_cmp++;
+            }
+        }
+    }
+    printf("twoview warm start: seeded with its own solution at most %.3g worse; at 2 iterations a frame, "
+           "last frame's cost above the 60-iteration solve: cold %.2f, warm chain %.2f (mean of %d); "
+           "a wrong-basin warm start won %d times\n",
+           worse, n_cmp ? gap_cold / n_cmp : NAN, n_cmp ? gap_warm / n_cmp : NAN, n_cmp, wrong_won);
+    CHECK(worse <= 1e-6, "warm start from its own solution ended %.3g worse", worse);
+    CHECK(n_cmp >= 15, "only %d warm/cold comparisons", n_cmp);
+    CHECK(gap_warm < gap_cold, "warm chain %.3f not closer to the converged cost than cold %.3f", gap_warm, gap_cold);
+    CHECK(wrong_won == 0, "a wrong-basin warm start won %d times", wrong_won);
+}
+
 int main(void)
 {
     test_kernels();
     test_solve();
     test_pure_rotation();
+    test_warm();
     return CHECK_DONE("test_twoview");
 }
