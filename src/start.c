@@ -554,6 +554,7 @@ void ekf_start_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
                 }
                 tp.warm = &S->warm_sol;
                 tp.warm_ok = S->warm_ok;
+                tp.family = frame % 3;   /* one RANSAC family a frame (bounded cost) */
             }
             sfm_twoview_t *tv = &S->tv;
             sfm_status_t solve_st = sfm_twoview_solve(S->pairs, np, ref, &tp, tv);

@@ -24,6 +24,7 @@ void sfm_twoview_default_params(sfm_tv_params_t *p)
     p->seed = 1;
     p->warm = NULL;
     p->warm_ok = NULL;
+    p->family = -1;
 }
 
 /* xorshift64*: deterministic sampling from the caller's seed */
@@ -1083,10 +1084,12 @@ sfm_status_t sfm_twoview_solve(const sfm_tv_pair_t *pr, int n, int ref, const sf
     double cost[5] = { INFINITY, INFINITY, INFINITY, INFINITY, INFINITY };
     int refc[5] = { -1, -1, -1, -1, -1 };
     double Rh[2][9], th[2][3];
-    int nh = cand_homography(pr, n, p, &rs, Rh, th, inl + 2);
+    const int fam = p->warm && p->warm_ok ? p->family : -1;
+    int nh = fam < 0 || fam == 2 ? cand_homography(pr, n, p, &rs, Rh, th, inl + 2) : 0;
     for (int c = 0; c < 5; c++) {
         double R[9], t[3];
         int k, r = -1;
+        if (c < 4 && fam >= 0 && (c < 2 ? c : 2) != fam) continue;
         if (c == 4) {
             if (!p->warm || !p->warm_ok || !cand_warm(pr, n, p, inl[4], &r, &sol[4])) continue;
             k = 8;
