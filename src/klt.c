@@ -471,6 +471,24 @@ static int back_check(const sfm_klt_t *k, const sfm_pyramid_t *a, const sfm_pyra
     return SFM_KLT_TRACKED;
 }
 
+/* The arguments of a track or check call and the two frames it works on
+ * (previous a, current b): SFM_E_ARG, SFM_E_STATE before two frames or for
+ * frames of different sizes. */
+static sfm_status_t frames_for(const sfm_klt_t *k, int n, int have_pts, const sfm_pyramid_t **a,
+                               const sfm_pyramid_t **b)
+{
+    if (k == NULL || n < 0 || (n > 0 && !have_pts) || !params_valid(&k->p))
+        return SFM_E_ARG;
+    if (!k->have_prev || k->cur < 0)
+        return SFM_E_STATE;
+    *a = &k->pyr[1 - k->cur];
+    *b = &k->pyr[k->cur];
+    if ((*a)->levels < 1 || (*b)->levels < 1 || (*a)->level[0].width != (*b)->level[0].width ||
+        (*a)->level[0].height != (*b)->level[0].height)
+        return SFM_E_STATE;
+    return SFM_OK;
+}
+
 sfm_status_t sfm_klt_track(sfm_klt_t *k, const float (*prev)[2], float (*cur)[2], int n, int guess, int *status,
                            double (*cov)[3])
 {
@@ -479,15 +497,10 @@ sfm_status_t sfm_klt_track(sfm_klt_t *k, const float (*prev)[2], float (*cur)[2]
 
 sfm_status_t sfm_klt_check(sfm_klt_t *k, const float (*prev)[2], const float (*cur)[2], int n, int *status)
 {
-    if (k == NULL || n < 0 || (n > 0 && (prev == NULL || cur == NULL || status == NULL)) || !params_valid(&k->p))
-        return SFM_E_ARG;
-    if (!k->have_prev || k->cur < 0)
-        return SFM_E_STATE;
-    const sfm_pyramid_t *a = &k->pyr[1 - k->cur];
-    const sfm_pyramid_t *b = &k->pyr[k->cur];
-    if (a->levels < 1 || b->levels < 1 || a->level[0].width != b->level[0].width ||
-        a->level[0].height != b->level[0].height)
-        return SFM_E_STATE;
+    const sfm_pyramid_t *a = NULL, *b = NULL;
+    const sfm_status_t fs = frames_for(k, n, prev != NULL && cur != NULL && status != NULL, &a, &b);
+    if (fs != SFM_OK)
+        return fs;
     const int L = levels_used(k, a, b);
     for (int i = 0; i < n; ++i) {
         if (status[i] != SFM_KLT_TRACKED || k->p.fb_threshold <= 0.0)
@@ -502,15 +515,10 @@ sfm_status_t sfm_klt_check(sfm_klt_t *k, const float (*prev)[2], const float (*c
 sfm_status_t sfm_klt_track_masked(sfm_klt_t *k, const float (*prev)[2], float (*cur)[2], int n, int guess,
                                   const unsigned char *fb, int *status, double (*cov)[3])
 {
-    if (k == NULL || n < 0 || (n > 0 && (prev == NULL || cur == NULL || status == NULL)) || !params_valid(&k->p))
-        return SFM_E_ARG;
-    if (!k->have_prev || k->cur < 0)
-        return SFM_E_STATE;
-    const sfm_pyramid_t *a = &k->pyr[1 - k->cur];
-    const sfm_pyramid_t *b = &k->pyr[k->cur];
-    if (a->levels < 1 || b->levels < 1 || a->level[0].width != b->level[0].width ||
-        a->level[0].height != b->level[0].height)
-        return SFM_E_STATE;
+    const sfm_pyramid_t *a = NULL, *b = NULL;
+    const sfm_status_t fs = frames_for(k, n, prev != NULL && cur != NULL && status != NULL, &a, &b);
+    if (fs != SFM_OK)
+        return fs;
 
     const int win = k->p.win;
     const int L = levels_used(k, a, b);
