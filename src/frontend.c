@@ -12,12 +12,15 @@ void sfm_frontend_default_params(sfm_frontend_params_t *p)
     p->target = 64;
     p->redetect_below = 56;
     /* The tracker's sigma^2 G^-1 is the error of a perfect patch model;
-     * deformation, interpolation and drift add to it. The paper's 0.5 px
-     * (3.3) as the floor: measured on sfm-render figure8, floors of 0.1 /
-     * 0.3 / 0.5 / 1.0 px give a median NIS per dof of 5.95 / 1.55 / 1.04 /
-     * 0.66 (2 / 0 / 0 / 0 resets): 0.5 is where the filter's innovation has
-     * the size its model predicts (paper 3.4). */
-    p->min_sigma_px = 0.5;
+     * deformation and interpolation add to it, so it has a floor, set by
+     * the paper's tuning test (3.4): the floor at which the filter's
+     * innovation has the size its model predicts, a median NIS per dof of
+     * 1. With the KLT alone (its error a random walk) that was 0.5 px, the
+     * paper's value. With the first-sighting templates, `make
+     * compare-frontend` over its 11 renders gives median NIS per dof (the
+     * median over the renders) of 0.11 / 0.56 / 1.07 / 1.6 at floors of
+     * 0.5 / 0.1 / 0.05 / 0.02 px: 0.05 px. */
+    p->min_sigma_px = 0.05;
     p->detect_level = 1;
     p->detect_min_width = 640;
     p->anchor_patches = 1;
