@@ -8,7 +8,7 @@
   tag-frame poses; rotation error small;
 - `--scale-source apriltag` with `--mavlink udp`: a pymavlink client receives quality 0 until the
   scale converged, one reset at the switch to the tag frame, then ODOMETRY positions metric in
-  the tag frame within 3.5 % of the distance to the tag, and the NAMED_VALUE_FLOAT status;
+  the tag frame within 3 % of the distance to the tag, and the NAMED_VALUE_FLOAT status;
 - the output is the same unpaced and paced (--realtime), run after run;
 - `--scale-source reference_depth` scales the filter's pose by the given depth.
 
@@ -149,12 +149,12 @@ with tempfile.TemporaryDirectory() as d:
         print("test_tag_check: error % by frame after convergence:", " ".join(f"{100*e:.1f}" for e in errs[::6]))
         print(f"test_tag_check: metric MAVLink positions in the tag frame: error median {100 * np.median(errs):.2f} %"
               f", max {100 * max(errs):.2f} % of the distance to the tag ({len(errs)} frames)")
-        # 3.5 %: the error is the tag frame's rotation at the switch times the distance, and that
-        # rotation inherits the filter's attitude drift on this sideways pass: 0.010 rad with the
-        # KLT alone (1.7-1.9 %), 0.019 rad with the first-sighting templates (2.7-3.3 %), within
-        # issue 9's 0.02 rad; the cause on this one scene is not understood (every other render's
-        # rotation error fell with them, docs/EVAL.md)
-        check(max(errs) < 0.035, f"metric positions off by up to {100 * max(errs):.2f} % of the distance")
+        # 3 %: the error is the tag frame's rotation at the switch times the distance, and that
+        # rotation inherits the filter's attitude on this sideways pass: 1.7-1.9 % with the KLT
+        # alone, 2.7-3.3 % with the first-sighting templates while the measurement-noise floor was
+        # still the KLT's 0.5 px (the filter four times under-confident, its attitude slow to
+        # settle), 1.9-2.2 % at the floor the paper's tuning test gives them (0.05 px)
+        check(max(errs) < 0.03, f"metric positions off by up to {100 * max(errs):.2f} % of the distance")
     check(len(rx["named"].get("tag_err", [])) >= js_a.get("tag_sightings", 0) - 2 and
           len(rx["named"].get("tag_scale", [])) >= 10, "NAMED_VALUE_FLOAT tag status stream")
     check(js_a.get("tag_converged") is True and js_a.get("scale_source") == "apriltag", "summary: converged")

@@ -43,7 +43,7 @@ int main(int argc, char **argv)
      * 40 frames (1.3 s: the start waits until three depths in four are
      * known to 10 % and the filter's h is linear over the solution's
      * uncertainty, then the pose is held until the start's corrections
-     * settle: published from frame 35 here) */
+     * settle: published from frame 10 here) */
     CHECK(n == nr && n == (int)test_json_num(js, "frames_with_pose") && n >= 80, "poses %d, expected %d", n, nr);
     double d = 0.0;
     for (int i = 0; i < n && i < nr; i++)

@@ -56,7 +56,7 @@ int main(int argc, char **argv)
      * start waits until the keyframes settle it, or the 60-frame window
      * ends (frame 60 today, with the 0.5 px measurement floor); the pose is
      * then held until the start's corrections are within output_jump_tol,
-     * 30 frames (transient_frames) at most: published from frame 75 today */
+     * 30 frames (transient_frames) at most: published from frame 20 today */
     const int first = (int)test_json_num(js, "first_pose_frame");
     CHECK(lines == (int)test_json_num(js, "frames_with_pose") && lines >= 5 && first <= 60 + 30 - 10 &&
           lines == 80 - first, "%d trajectory lines, first pose at frame %d", lines, first);
