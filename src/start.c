@@ -418,8 +418,9 @@ static int start_project(const double T[3], const double Om[3], const double y0[
 }
 
 /* The insertion rule's criterion (sub_linearity, subfilter.c) for the
- * start (init_linearity, the same bound by default): the filter's update linearizes h at the start, so the start must
- * be where h is linear over its own uncertainty. Along each principal
+ * start (init_linearity, the same bound by default): the filter's update
+ * linearizes h at the start (11), so the start must be where h is linear
+ * over its own uncertainty. Along each principal
  * direction of the two-view pose covariance, at +-2 sigma, with every
  * point moved as the covariance ties it to the pose (dp_i = -B_i dpose,
  * its regression on the pose), the second-order part of each inlier's
