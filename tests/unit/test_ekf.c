@@ -230,6 +230,37 @@ static void test_determinism(void)
     CHECK(strlen(buf1) > 1000 && strcmp(buf1, buf2) == 0, "two runs of the same input differ");
 }
 
+/* The start's window ends early when half of the anchor's tracks are gone
+ * (start.c): on the sideways scene the start waits for the relief and for
+ * linearity, to the end of the 60-frame window here; with 25 of the 40
+ * tracks lost at frame 30 it starts within two frames of the loss instead
+ * of waiting while the geometry dwindles. */
+static void test_start_window(void)
+{
+    int start[2] = { -1, -1 };
+    for (int run = 0; run < 2; run++) {
+        sfm_ekf_params_t p;
+        sfm_ekf_default_params(&p);
+        p.meas_var = 1e-6;
+        CHECK(sfm_ekf_init(&E, &p) == SFM_OK, "init");
+        make_scene(40);
+        int alive[64];
+        for (int i = 0; i < 40; i++) alive[i] = 1;
+        sfm_meas_t m[64];
+        for (int t = 0; t < 90 && start[run] < 0; t++) {
+            if (run == 1 && t == 30)
+                for (int i = 15; i < 40; i++) alive[i] = 0;
+            int nm = project(t, alive, 40, m, 1e-3);
+            CHECK(sfm_ekf_process(&E, t / 30.0, m, nm) == SFM_OK, "process failed at %d", t);
+            if (E.st.initialized) start[run] = t;
+        }
+    }
+    printf("test_ekf: start at frame %d with every track, %d with 25 of 40 lost at frame 30\n", start[0], start[1]);
+    CHECK(start[0] > 40, "the full scene started at frame %d: the window is no longer exercised", start[0]);
+    CHECK(start[1] >= 30 && start[1] <= 32, "with half the anchor's tracks gone at frame 30 the start came at %d",
+          start[1]);
+}
+
 int main(void)
 {
     test_zero_gain();
@@ -237,5 +268,6 @@ int main(void)
     test_bad_input();
     test_divergence();
     test_determinism();
+    test_start_window();
     return CHECK_DONE("test_ekf");
 }
