@@ -371,18 +371,78 @@ static double meas_var(const sfm_ekf_t *e, const sfm_meas_t *m)
     return m->var > 0.0 ? m->var : e->p.meas_var;
 }
 
-/* The per-feature sequence of (9)-(10) over the accepted features acc[],
- * their rows of H (e->hcol, e->hval) and residuals e->r taken at the
- * linearization point and referred to xpred: the innovation at each step
- * is r - H (x - xpred). Accumulates the NIS and the whitened sum. */
-static sfm_status_t seq_pass(sfm_ekf_t *e, const sfm_meas_t *m, const int *acc, int na, const double *xpred,
-                             double *nis_out, double *white_out)
+/* (9)-(11): batch update with every feature whose .meas >= 0. Each
+ * feature's two rows of H touch only its own states, T, Omega (and kappa),
+ * so P H^T and H P H^T cost O(n m) and O(m^2) instead of O(n^2 m). */
+sfm_status_t sfm_ekf_update(sfm_ekf_t *e, const sfm_meas_t *m)
 {
     const int n = e->n;
-    double nis_sum = 0.0, white_sum = 0.0;
+    int acc[SFM_MAX_FEATURES];
+    int na = 0;
+    for (int k = 0; k < e->nf; k++) {
+        sfm_feature_t *f = &e->f[k];
+        if (f->meas < 0)
+            continue;
+        double h[2];
+        int nz = sfm_ekf_measure(e, k, h, e->hcol[na], &e->hval[2 * na]);
+        if (nz < 0) {
+            f->meas = -2;                   /* behind the camera: drop it */
+            continue;
+        }
+        e->hnz[na] = nz;
+        const sfm_meas_t *mm = &m[f->meas];
+        double r0 = mm->x - h[0], r1 = mm->y - h[1];
+        double rv = meas_var(e, mm);
+        /* Innovation gate on the feature's own 2x2 innovation covariance. */
+        const int *c = e->hcol[na];
+        const double *a0 = e->hval[2 * na], *a1 = e->hval[2 * na + 1];
+        double s00 = rv, s01 = 0.0, s11 = rv;
+        for (int u = 0; u < nz; u++) {
+            double p0 = 0.0, p1 = 0.0;
+            for (int v = 0; v < nz; v++) {
+                double pv = PIX(e, c[u], c[v]);
+                p0 += pv * a0[v];
+                p1 += pv * a1[v];
+            }
+            s00 += a0[u] * p0;
+            s01 += a0[u] * p1;
+            s11 += a1[u] * p1;
+        }
+        double det = s00 * s11 - s01 * s01;
+        double d2 = det > 0.0 ? (s11 * r0 * r0 - 2.0 * s01 * r0 * r1 + s00 * r1 * r1) / det : INFINITY;
+        /* No gate during the transient: the linearization is still poor and
+         * the gate would throw away the information the filter needs. A
+         * reference is never dropped by the gate (that would move the gauge
+         * to a stand-in that has not converged); it only skips the frame. */
+        int transient = (int)e->st.frames - e->st.last_reset_frame <= e->p.transient_frames;
+        if (e->p.gate_chi2 > 0.0 && !transient && !(d2 <= e->p.gate_chi2)) {
+            e->st.gated++;
+            if (++f->misses >= e->p.gate_max_misses && !f->roles)
+                f->meas = -2;
+            continue;
+        }
+        f->misses = 0;
+        e->r[2 * na] = r0;
+        e->r[2 * na + 1] = r1;
+        acc[na++] = k;
+    }
+    e->st.n_measured = na;
+    e->st.nis = 0.0;
+    e->st.innov_white = 0.0;
+    memset(e->gain_max, 0, (size_t)n * sizeof(double));
+    if (na == 0)
+        return SFM_OK;
+    /* Sigma_n is block diagonal (paper 3.3: tracking errors independent per
+     * point), so the batch update (9)-(10) over all features equals the
+     * sequence of per-feature updates with H linearized once at
+     * xi(t+1|t) (11). Each step inverts a 2x2 Lambda instead of a 2N x 2N
+     * one: O(n^2) per feature instead of O(n m^2 + n^2 m) for the batch. */
+    double xpred[SFM_STATE_MAX];
+    memcpy(xpred, e->x, (size_t)n * sizeof(double));
     double *g0 = e->G, *g1 = e->G + SFM_STATE_MAX;     /* rows of G^T = H P */
     double *k0 = e->K, *k1 = e->K + SFM_STATE_MAX;     /* rows of L^T */
     double *q0 = e->Q, *q1 = e->Q + SFM_STATE_MAX;     /* rows of (G - L Lambda)^T */
+    double nis_sum = 0.0, white_sum = 0.0;
     for (int a = 0; a < na; a++) {
         const int *c = e->hcol[a];
         const double *h0 = e->hval[2 * a], *h1 = e->hval[2 * a + 1];
@@ -456,83 +516,6 @@ static sfm_status_t seq_pass(sfm_ekf_t *e, const sfm_meas_t *m, const int *acc, 
                 axpy2(Pi + i, -k0[i], g0 + i, -k1[i], g1 + i, n - i);
         }
     }
-    *nis_out = nis_sum;
-    *white_out = white_sum;
-    return SFM_OK;
-}
-
-/* (9)-(11): batch update with every feature whose .meas >= 0. Each
- * feature's two rows of H touch only its own states, T, Omega (and kappa),
- * so P H^T and H P H^T cost O(n m) and O(m^2) instead of O(n^2 m). */
-sfm_status_t sfm_ekf_update(sfm_ekf_t *e, const sfm_meas_t *m)
-{
-    const int n = e->n;
-    int acc[SFM_MAX_FEATURES];
-    int na = 0;
-    for (int k = 0; k < e->nf; k++) {
-        sfm_feature_t *f = &e->f[k];
-        if (f->meas < 0)
-            continue;
-        double h[2];
-        int nz = sfm_ekf_measure(e, k, h, e->hcol[na], &e->hval[2 * na]);
-        if (nz < 0) {
-            f->meas = -2;                   /* behind the camera: drop it */
-            continue;
-        }
-        e->hnz[na] = nz;
-        const sfm_meas_t *mm = &m[f->meas];
-        double r0 = mm->x - h[0], r1 = mm->y - h[1];
-        double rv = meas_var(e, mm);
-        /* Innovation gate on the feature's own 2x2 innovation covariance. */
-        const int *c = e->hcol[na];
-        const double *a0 = e->hval[2 * na], *a1 = e->hval[2 * na + 1];
-        double s00 = rv, s01 = 0.0, s11 = rv;
-        for (int u = 0; u < nz; u++) {
-            double p0 = 0.0, p1 = 0.0;
-            for (int v = 0; v < nz; v++) {
-                double pv = PIX(e, c[u], c[v]);
-                p0 += pv * a0[v];
-                p1 += pv * a1[v];
-            }
-            s00 += a0[u] * p0;
-            s01 += a0[u] * p1;
-            s11 += a1[u] * p1;
-        }
-        double det = s00 * s11 - s01 * s01;
-        double d2 = det > 0.0 ? (s11 * r0 * r0 - 2.0 * s01 * r0 * r1 + s00 * r1 * r1) / det : INFINITY;
-        /* No gate during the transient: the linearization is still poor and
-         * the gate would throw away the information the filter needs. A
-         * reference is never dropped by the gate (that would move the gauge
-         * to a stand-in that has not converged); it only skips the frame. */
-        int transient = (int)e->st.frames - e->st.last_reset_frame <= e->p.transient_frames;
-        if (e->p.gate_chi2 > 0.0 && !transient && !(d2 <= e->p.gate_chi2)) {
-            e->st.gated++;
-            if (++f->misses >= e->p.gate_max_misses && !f->roles)
-                f->meas = -2;
-            continue;
-        }
-        f->misses = 0;
-        e->r[2 * na] = r0;
-        e->r[2 * na + 1] = r1;
-        acc[na++] = k;
-    }
-    e->st.n_measured = na;
-    e->st.nis = 0.0;
-    e->st.innov_white = 0.0;
-    memset(e->gain_max, 0, (size_t)n * sizeof(double));
-    if (na == 0)
-        return SFM_OK;
-    /* Sigma_n is block diagonal (paper 3.3: tracking errors independent per
-     * point), so the batch update (9)-(10) over all features equals the
-     * sequence of per-feature updates with H linearized once at
-     * xi(t+1|t) (11). Each step inverts a 2x2 Lambda instead of a 2N x 2N
-     * one: O(n^2) per feature instead of O(n m^2 + n^2 m) for the batch. */
-    double xpred[SFM_STATE_MAX];
-    memcpy(xpred, e->x, (size_t)n * sizeof(double));
-    double nis_sum = 0.0, white_sum = 0.0;
-    sfm_status_t st = seq_pass(e, m, acc, na, xpred, &nis_sum, &white_sum);
-    if (st != SFM_OK)
-        return st;
     e->st.nis = nis_sum / (2.0 * na);
     e->st.innov_white = white_sum / sqrt(2.0 * na);
     for (int i = 0; i < n; i++)

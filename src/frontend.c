@@ -63,6 +63,14 @@ static void slot_free(sfm_frontend_t *f, int slot)
         f->slot_used[slot] = 0;
 }
 
+/* A track the KLT lost (status, sfm_klt_result_t): counted, its template freed. */
+static void track_lost(sfm_frontend_t *f, int status, int slot)
+{
+    if (status >= 0 && status < 6)
+        f->st.lost[status]++;
+    slot_free(f, slot);
+}
+
 /* A template for a new track at (u, v), or -1 (off, pool full, or too near
  * the border for its window: the track then runs on the KLT alone). */
 static int slot_take(sfm_frontend_t *f, const sfm_image_t *img, double u, double v)
@@ -140,9 +148,7 @@ sfm_status_t sfm_frontend_process(sfm_frontend_t *f, const sfm_image_t *img, sfm
         int k = 0;
         for (int i = 0; i < f->ntr; i++) {
             if (f->status[i] != SFM_KLT_TRACKED) {
-                if (f->status[i] >= 0 && f->status[i] < 6)
-                    f->st.lost[f->status[i]]++;
-                slot_free(f, f->tr[i].slot);
+                track_lost(f, f->status[i], f->tr[i].slot);
                 continue;
             }
             sfm_track_t t = f->tr[i];
@@ -186,9 +192,7 @@ sfm_status_t sfm_frontend_process(sfm_frontend_t *f, const sfm_image_t *img, sfm
                             return s;
                     }
                     if (st1 != SFM_KLT_TRACKED) {
-                        if (st1 >= 0 && st1 < 6)
-                            f->st.lost[st1]++;
-                        slot_free(f, t.slot);
+                        track_lost(f, st1, t.slot);
                         continue;
                     }
                     f->st.patch_skipped++;

@@ -847,6 +847,23 @@ static int cand_start(const sfm_tv_pair_t *pr, int n, const int *inl, int ref, c
     return 1;
 }
 
+/* The pair with use[i] whose rays, the anchor's rotated by R, make the
+ * widest angle with camera k's: the bundle adjustment's scale gauge (see
+ * sfm_twoview_solve); -1 when none is used. */
+static int widest_parallax(const sfm_tv_pair_t *pr, int n, const double R[9], const int *use)
+{
+    int r = -1;
+    double best_par = -1.0;
+    for (int i = 0; i < n; i++) {
+        if (!use[i]) continue;
+        double ya[3] = { pr[i].za[0], pr[i].za[1], 1.0 }, ry[3], yk[3] = { pr[i].zk[0], pr[i].zk[1], 1.0 };
+        sfm_mat3_vec(R, ya, ry);
+        double par = vec_angle(ry, yk);
+        if (par > best_par) { best_par = par; r = i; }
+    }
+    return r;
+}
+
 /* The warm candidate: the caller's solution rescaled to the bundle
  * adjustment's gauge r (lambda_r = ref_lambda: the world scaled by k =
  * lambda_r / ref_lambda, T -> k T, lambda -> lambda / k); pairs without a
@@ -859,16 +876,8 @@ static int cand_warm(const sfm_tv_pair_t *pr, int n, const sfm_tv_params_t *p, i
     const sfm_tv_sol_t *w = p->warm;
     double R[9];
     sfm_so3_exp(w->Om, R);
-    int r = -1;
-    double best_par = -1.0;
-    for (int i = 0; i < n; i++) {
-        inl[i] = 0;
-        if (!p->warm_ok[i] || !(w->lam[i] > 0.0)) continue;
-        double ya[3] = { pr[i].za[0], pr[i].za[1], 1.0 }, ry[3], yk[3] = { pr[i].zk[0], pr[i].zk[1], 1.0 };
-        sfm_mat3_vec(R, ya, ry);
-        double par = vec_angle(ry, yk);
-        if (par > best_par) { best_par = par; r = i; }
-    }
+    for (int i = 0; i < n; i++) inl[i] = p->warm_ok[i] && w->lam[i] > 0.0;
+    const int r = widest_parallax(pr, n, R, inl);
     if (r < 0) return 0;
     const double k = w->lam[r] / p->ref_lambda;
     memcpy(s->Om, w->Om, sizeof s->Om);
@@ -879,11 +888,10 @@ static int cand_warm(const sfm_tv_pair_t *pr, int n, const sfm_tv_params_t *p, i
         s->y0[i][1] = pr[i].za[1];
         s->lam[i] = p->lambda_prior / k;
         double rho, dk;
-        if (p->warm_ok[i] && w->lam[i] > 0.0) {
+        if (inl[i]) {
             s->y0[i][0] = w->y0[i][0];
             s->y0[i][1] = w->y0[i][1];
             s->lam[i] = w->lam[i] / k;
-            inl[i] = 1;
         } else if (epi_err(R, s->T, &pr[i]) / pr[i].var < p->gate_chi2 &&
                    triangulate(R, s->T, pr[i].za, pr[i].zk, &rho, &dk) && rho > 0.0 && dk > 0.0) {
             s->lam[i] = 1.0 / rho;
@@ -1111,14 +1119,7 @@ sfm_status_t sfm_twoview_solve(const sfm_tv_pair_t *pr, int n, int ref, const sf
          * geometry does not depend on the gauge). The warm candidate has its
          * gauge from cand_warm. */
         if (c != 4) {
-            double best_par = -1.0;
-            for (int i = 0; i < n; i++) {
-                if (!inl[c][i]) continue;
-                double ya[3] = { pr[i].za[0], pr[i].za[1], 1.0 }, ry[3], yk[3] = { pr[i].zk[0], pr[i].zk[1], 1.0 };
-                sfm_mat3_vec(R, ya, ry);
-                double par = vec_angle(ry, yk);
-                if (par > best_par) { best_par = par; r = i; }
-            }
+            r = widest_parallax(pr, n, R, inl[c]);
             if (r < 0 || !cand_start(pr, n, inl[c], r, R, t, p, &sol[c])) continue;
         }
         refc[c] = r;
