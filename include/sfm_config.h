@@ -126,4 +126,35 @@
 /* ---- simulator ------------------------------------------------------- */
 #define SFM_SIM_MAX_POINTS 4096
 
+/* ---- documented ranges of a calibration (sfm_camera_check) ----------- */
+/* Size a calibration file may state (it may be scaled to the images by up
+ * to SFM_CAMERA_MAX_RESCALE either way, sfm_camera_fit_size). */
+#define SFM_RANGE_CAM_SIZE_MIN 1
+#define SFM_RANGE_CAM_SIZE_MAX 16384
+#define SFM_CAMERA_MAX_RESCALE 16.0
+/* Relative difference of the two sides' scale factors a resize may have
+ * (1280x720 -> 854x480 differs by 0.08 %); more is a crop. */
+#define SFM_CAMERA_ASPECT_TOL 0.01
+/* Field of view across the image width, degrees: fx within
+ * [W / (2 tan(max/2)), W / (2 tan(min/2))]; a pinhole cannot reach 180. */
+#define SFM_RANGE_FOV_MIN_DEG 1.0
+#define SFM_RANGE_FOV_MAX_DEG 170.0
+/* fy / fx: square pixels are 1; anamorphic sensors stay well inside. */
+#define SFM_RANGE_ASPECT_MIN 0.5
+#define SFM_RANGE_ASPECT_MAX 2.0
+/* Principal point, as fractions of the size from the top-left corner. */
+#define SFM_RANGE_CENTRE_MIN (-0.5)
+#define SFM_RANGE_CENTRE_MAX 1.5
+/* |k1|, |k2|, |k3| and |p1|, |p2| (normalized coordinates). Beyond them the
+ * polynomial describes no lens; within them the radial map must also be
+ * monotonic out to the image corners (sfm_camera_check). */
+#define SFM_RANGE_RADIAL_MAX 1000.0
+#define SFM_RANGE_TANGENTIAL_MAX 1.0
+/* A rotation in a configuration: |R^T R - I| (max element) and |det R - 1|
+ * within this (four significant digits typed by hand), then projected to
+ * the nearest rotation. */
+#define SFM_RANGE_ROTATION_TOL 1e-4
+/* Lever arm p_bc, each component, metres (a drone's camera is on it). */
+#define SFM_RANGE_LEVER_ARM_MAX 10.0
+
 #endif /* SFM_CONFIG_H */

@@ -223,13 +223,20 @@ typedef struct {
     double start_scale;     /* output units per filter unit carried into the last start */
     double nis;             /* last frame's NIS per degree of freedom */
     double nis_mean;        /* mean over SFM_NIS_WINDOW frames */
+    /* last update's residual y - h(x(t|t)) of the features it measured, RMS
+     * per coordinate in measurement standard deviations (below 1 when the
+     * model holds: the update absorbs part of the noise); 0 without one */
+    double rep_rms_sigma;
     /* last frame's whitened innovation: sum over the features of the two
      * components of Lambda^-1/2 (y - h) (Cholesky, per feature's sequential
      * innovation), divided by sqrt(2 * features); N(0, 1) and white over time
      * when the model and its noise levels are right (the paper's tuning test,
      * 3.4); 0 on frames without an update */
     double innov_white;
-    int quality;            /* 0..100 */
+    /* 0..100: the product of the health factors in update_quality (ekf.c),
+     * each at most 0.1 when its evidence is bad, so any one bad figure (few
+     * features, NIS, residuals, pose covariance) holds quality <= 10 */
+    int quality;
     int n_features, n_subfilters, n_measured;
     int initialized;
     /* initialized and settled (output_jump_tol): the pose is published */
@@ -335,11 +342,22 @@ typedef struct {
 
 void sfm_ekf_default_params(sfm_ekf_params_t *p);
 /* Set one parameter by its field name (configuration files, --param).
- * SFM_E_NOTFOUND for an unknown name, SFM_E_ARG for a non-finite value or a
- * non-integer for an integer field. Ranges are checked by params_check. */
+ * SFM_E_NOTFOUND for an unknown name, SFM_E_ARG for a non-finite value, a
+ * value outside its documented range (sfm_ekf_params_range) or a
+ * non-integer for an integer field; p is then unchanged. */
 sfm_status_t sfm_ekf_params_set(sfm_ekf_params_t *p, const char *name, double v);
 /* SFM_OK when the parameters are acceptable to sfm_ekf_init. */
 sfm_status_t sfm_ekf_params_check(const sfm_ekf_params_t *p);
+/* The documented range of parameter `name` (inclusive; src/ekf.c k_params):
+ * SFM_OK, or SFM_E_NOTFOUND for an unknown name. sfm_ekf_params_set refuses
+ * (SFM_E_ARG) a value outside it or a fraction for an integer. */
+sfm_status_t sfm_ekf_params_range(const char *name, double *lo, double *hi, int *is_int);
+/* NULL when every parameter is in range and consistent, else the name of
+ * the first that is not (with the reason for a cross-parameter rule). */
+const char *sfm_ekf_params_fault(const sfm_ekf_params_t *p);
+/* The quality the filter's own evidence supports now (0..100; what each
+ * frame stores in st.quality): see update_quality in src/ekf.c. */
+int sfm_ekf_health_quality(const sfm_ekf_t *e);
 sfm_status_t sfm_ekf_init(sfm_ekf_t *e, const sfm_ekf_params_t *p);
 /* Process one frame: prediction (8), occlusions (3.1), switching (3.2),
  * update (9)-(11), subfilters (12)-(13), insertion (4), health.

@@ -109,6 +109,9 @@ void sfm_pipeline_quantiles(const sfm_histo_t *h, sfm_quantile_t *med, sfm_quant
 void sfm_pipeline_print_budget(FILE *o, const sfm_timing_t *t, int paced);
 /* The same as a JSON member `, "budget": {...}` (written after other members). */
 void sfm_pipeline_json_budget(FILE *f, const sfm_timing_t *t);
+/* `, "key": v` with printf format fmt, or `, "key": null` when v is not
+ * finite (JSON has no NaN). */
+void sfm_pipeline_json_num(FILE *f, const char *key, double v, const char *fmt);
 /* The tag check's members of a summary JSON (`, "tag_sightings": ...`). */
 void sfm_pipeline_json_tags(FILE *f, const sfm_tagcheck_summary_t *ts, const char *source);
 

@@ -50,7 +50,12 @@ typedef struct {
     uint64_t bytes_received;
 } sfm_transport_t;
 
-/* 0 on success; -1 with a message naming the problem in err. */
+/* 0 on success; SFM_TRANSPORT_ESPEC (the spec is malformed: a usage or
+ * configuration error) or SFM_TRANSPORT_ESYS (the system refused a valid
+ * spec: no such device, not a terminal, port in use: an output error), each
+ * with a message naming the problem in err. */
+#define SFM_TRANSPORT_ESPEC (-1)
+#define SFM_TRANSPORT_ESYS (-2)
 int sfm_transport_open(sfm_transport_t *t, const char *spec, char *err, size_t errlen);
 /* Queue or send n bytes; returns n if accepted, 0 if dropped (counted), -1 if
  * the transport is not open. */

@@ -803,6 +803,28 @@ sfm_status_t sfm_camera_yaml_load(const char *path, sfm_camera_t *cam, char *err
         } else {
             st = cy_load_ros(&C, root, &tmp);
         }
+        if (st == SFM_OK) {
+            /* every value in its documented range, named by the key that
+             * holds it in this format */
+            sfm_camera_fault_t fault = sfm_camera_check(&tmp);
+            if (fault != SFM_CAMERA_OK) {
+                const char *key = "?";
+                switch (fault) {
+                case SFM_CAMERA_BAD_SIZE: key = euroc ? "resolution" : "image_width"; break;
+                case SFM_CAMERA_BAD_FOCAL:
+                case SFM_CAMERA_BAD_ASPECT:
+                case SFM_CAMERA_BAD_CENTRE: key = euroc ? "intrinsics" : "camera_matrix"; break;
+                default: key = "distortion_coefficients"; break;
+                }
+                yaml_node_t *kn = NULL;
+                (void)cy_map_get(&C, root, key, &kn);
+                cy_err_at(err, errlen, path, kn != NULL ? kn->start_mark.line + 1 : 0,
+                          "%s: %s (fx=%g fy=%g cx=%g cy=%g k1=%g k2=%g p1=%g p2=%g k3=%g, %dx%d)", key,
+                          sfm_camera_fault_str(fault), tmp.fx, tmp.fy, tmp.cx, tmp.cy, tmp.k1, tmp.k2, tmp.p1,
+                          tmp.p2, tmp.k3, tmp.width, tmp.height);
+                st = SFM_E_PARSE;
+            }
+        }
     }
     yaml_document_delete(&doc);
 
@@ -850,11 +872,9 @@ sfm_status_t sfm_camera_yaml_write(const char *path, const sfm_camera_t *cam, ch
         cy_err_at(err, errlen, path, 0, "invalid camera: image size %dx%d", cam->width, cam->height);
         return SFM_E_ARG;
     }
-    if (!(isfinite(cam->fx) && isfinite(cam->fy) && cam->fx > 0.0 && cam->fy > 0.0 &&
-          isfinite(cam->cx) && isfinite(cam->cy) && isfinite(cam->k1) && isfinite(cam->k2) &&
-          isfinite(cam->p1) && isfinite(cam->p2) && isfinite(cam->k3))) {
-        cy_err_at(err, errlen, path, 0,
-                  "invalid camera: focal lengths must be positive and all parameters finite");
+    if (sfm_camera_check(cam) != SFM_CAMERA_OK) {
+        /* what the loader would refuse is never written */
+        cy_err_at(err, errlen, path, 0, "invalid camera: %s", sfm_camera_fault_str(sfm_camera_check(cam)));
         return SFM_E_ARG;
     }
 

@@ -27,23 +27,41 @@ int cli_parse_pos(const char *s, double *out)
     return 1;
 }
 
+/* Every output error names the file and the errno text, here, so that no
+ * caller can forget either. */
 FILE *cli_open_out(const char *path)
 {
+    FILE *f;
+
     if (strcmp(path, "-") == 0) {
         return stdout;
     }
-    return fopen(path, "w");
+    errno = 0;
+    f = fopen(path, "w");
+    if (f == NULL) {
+        fprintf(stderr, "sfm: %s: cannot open for writing: %s\n", path, strerror(errno ? errno : EIO));
+    }
+    return f;
 }
 
-/* Flush and close; returns 0 when every write succeeded. */
-int cli_close_out(FILE *f)
+/* Flush and close; 0 when every write succeeded. The stream's error flag
+ * covers writes that failed earlier (a full disk mid-run); errno then still
+ * holds their cause unless a later call overwrote it, so EIO stands in. */
+int cli_close_out(FILE *f, const char *path)
 {
-    int bad = ferror(f) != 0;
+    int bad, e;
 
+    bad = ferror(f) != 0;
+    e = bad ? errno : 0;
+    errno = 0;
     if (f == stdout) {
-        bad |= fflush(f) != 0;
+        if (fflush(f) != 0) { bad = 1; e = errno; }
     } else {
-        bad |= fclose(f) != 0;
+        if (fclose(f) != 0) { bad = 1; e = errno; }
+    }
+    if (bad) {
+        fprintf(stderr, "sfm: %s: write failed: %s\n", strcmp(path, "-") == 0 ? "standard output" : path,
+                strerror(e ? e : EIO));
     }
     return bad ? -1 : 0;
 }

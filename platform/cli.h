@@ -12,10 +12,12 @@
 
 /* Strictly positive finite number, the whole string. */
 int cli_parse_pos(const char *s, double *out);
-/* "-" is stdout. */
+/* "-" is stdout. On failure prints "sfm: PATH: cannot open for writing:
+ * <errno text>" and returns NULL. */
 FILE *cli_open_out(const char *path);
-/* Flush and close; 0 when every write succeeded. */
-int cli_close_out(FILE *f);
+/* Flush and close; 0 when every write succeeded, else prints "sfm: PATH:
+ * write failed: <errno text>" and returns -1. */
+int cli_close_out(FILE *f, const char *path);
 /* Rotation (row-major) to a unit quaternion (x, y, z, w), w >= 0. */
 void cli_rot_to_quat(const double R[9], double q[4]);
 double cli_now_ms(void);

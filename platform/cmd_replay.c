@@ -192,25 +192,59 @@ int sfm_cmd_replay(int argc, char **argv)
         sfm_sequence_close(&g_seq);
         return EXIT_INPUT;
     }
+    {
+        /* the calibration against the images: the same size, or scaled
+         * when only the resolution differs (F1: never silently wrong) */
+        sfm_image_t img0;
+        double t0, scale = 1.0;
+        int cw = cam.width, ch = cam.height;
+        if (sfm_sequence_count(&g_seq) > 0 && cam_path) {
+            if (sfm_sequence_read(&g_seq, 0, &img0, &t0, err, sizeof err) != SFM_OK) {
+                fprintf(stderr, "sfm: %s\n", err);
+                sfm_sequence_close(&g_seq);
+                return EXIT_INPUT;
+            }
+            if (sfm_camera_fit_size(&cam, img0.width, img0.height, &scale) != SFM_OK) {
+                fprintf(stderr, "sfm: %s: the calibration is for %dx%d but the images of %s are %dx%d (not the same "
+                                "aspect ratio within %gx: recalibrate at this resolution)\n", cam_path, cw, ch,
+                        seq_path, img0.width, img0.height, SFM_CAMERA_MAX_RESCALE);
+                sfm_sequence_close(&g_seq);
+                return EXIT_INPUT;
+            }
+            if (scale != 1.0)
+                fprintf(stderr, "sfm: %s: calibration for %dx%d scaled by %g to the images' %dx%d\n", cam_path, cw, ch,
+                        scale, img0.width, img0.height);
+        }
+    }
     sfm_pipeline_sinks_t out;
     memset(&out, 0, sizeof out);
     out.traj = cli_open_out(traj_path);
-    if (!out.traj) { fprintf(stderr, "sfm: %s: cannot write\n", traj_path); sfm_sequence_close(&g_seq); return EXIT_OUTPUT; }
+    if (!out.traj) { sfm_sequence_close(&g_seq); return EXIT_OUTPUT; }
     if (out.traj != stdout) setvbuf(out.traj, g_traj_buf, _IOFBF, sizeof g_traj_buf);
     if (tracks_path) {
         out.tracks = cli_open_out(tracks_path);
-        if (!out.tracks) { fprintf(stderr, "sfm: %s: cannot write\n", tracks_path); cli_close_out(out.traj); return EXIT_OUTPUT; }
+        if (!out.tracks) { (void)cli_close_out(out.traj, traj_path); sfm_sequence_close(&g_seq); return EXIT_OUTPUT; }
         fprintf(out.tracks, "frame,t,id,u,v\n");
     }
     if (log_path) {
         out.log = cli_open_out(log_path);
-        if (!out.log) { fprintf(stderr, "sfm: %s: cannot write\n", log_path); cli_close_out(out.traj); return EXIT_OUTPUT; }
+        if (!out.log) {
+            (void)cli_close_out(out.traj, traj_path);
+            if (out.tracks) (void)cli_close_out(out.tracks, tracks_path);
+            sfm_sequence_close(&g_seq);
+            return EXIT_OUTPUT;
+        }
         fprintf(out.log, "frame,t,features,subfilters,measured,nis,innov_white,quality,resets,frame_ms\n");
     }
     if (mav_spec) {
-        if (sfm_transport_open(&g_tx, mav_spec, err, sizeof err) != 0) {
+        int tr = sfm_transport_open(&g_tx, mav_spec, err, sizeof err);
+        if (tr != 0) {
             fprintf(stderr, "sfm: --mavlink %s: %s\n", mav_spec, err);
-            return EXIT_USAGE;
+            (void)cli_close_out(out.traj, traj_path);
+            if (out.tracks) (void)cli_close_out(out.tracks, tracks_path);
+            if (out.log) (void)cli_close_out(out.log, log_path);
+            sfm_sequence_close(&g_seq);
+            return tr == SFM_TRANSPORT_ESYS ? EXIT_OUTPUT : EXIT_USAGE;
         }
         out.tx = &g_tx;
     }
@@ -229,6 +263,7 @@ int sfm_cmd_replay(int argc, char **argv)
     sfm_align_acc_t acc;
     sfm_align_acc_init(&acc);
     double path = 0.0, extent = 0.0, gt_prev[3] = { 0, 0, 0 }, gt_first[3] = { 0, 0, 0 };
+    double qe0[4] = { 0, 0, 0, 1 }, qg0[4] = { 0, 0, 0, 1 }, rot_sq = 0.0;
     memset(&g_gtw, 0, sizeof g_gtw);
     g_gtw.total = sfm_sequence_groundtruth(&g_seq, NULL, 0);
     if (g_gtw.total > 0) {
@@ -268,10 +303,26 @@ int sfm_cmd_replay(int argc, char **argv)
             double d0 = gt->p[0] - gt_first[0], d1 = gt->p[1] - gt_first[1], d2 = gt->p[2] - gt_first[2];
             extent = fmax(extent, sqrt(d0 * d0 + d1 * d1 + d2 * d2));
             memcpy(gt_prev, gt->p, sizeof gt_prev);
+            /* the rotation angle since the first compared frame, estimate
+             * against ground truth: invariant to the world alignment and to a
+             * fixed body-camera rotation (EuRoC's ground truth is the body's),
+             * and defined without translation, where the similarity is not */
+            double qe[4], qg[4], ng = sqrt(gt->q[0] * gt->q[0] + gt->q[1] * gt->q[1] + gt->q[2] * gt->q[2] +
+                                           gt->q[3] * gt->q[3]);
+            cli_rot_to_quat(g_pl.R_f, qe);
+            for (int k = 0; k < 4; k++) qg[k] = ng > 0 ? gt->q[k] / ng : (k == 3);
+            if (acc.n == 0) { memcpy(qe0, qe, sizeof qe0); memcpy(qg0, qg, sizeof qg0); }
+            double de = fabs(qe[0] * qe0[0] + qe[1] * qe0[1] + qe[2] * qe0[2] + qe[3] * qe0[3]);
+            double dg = fabs(qg[0] * qg0[0] + qg[1] * qg0[1] + qg[2] * qg0[2] + qg[3] * qg0[3]);
+            double dth = 2.0 * acos(fmin(1.0, de)) - 2.0 * acos(fmin(1.0, dg));
+            rot_sq += dth * dth;
             sfm_align_acc_add(&acc, g_pl.p_f, gt->p);
         }
     }
     if (rc != EXIT_OK) done = 0;
+    if (rc == EXIT_OK && g_pl.frames_with_pose == 0)
+        fprintf(stderr, "sfm: warning: the filter never started in %d frames (it needs %d tracked features over "
+                        "enough parallax): the trajectory is empty\n", done, g_pl.ekf.p.min_init_features);
     sfm_pipeline_close(&g_pl);
     const sfm_ekf_t *ekf = &g_pl.ekf;
     const sfm_tagcheck_t *tc = &g_pl.tc;
@@ -284,7 +335,7 @@ int sfm_cmd_replay(int argc, char **argv)
                 ts->ate_pct, ts->rot_err_rad, ts->valid ? "" : " (not valid: too few sightings or too little motion)");
         if (tag_log) {
             FILE *tf = cli_open_out(tag_log);
-            if (!tf) { fprintf(stderr, "sfm: %s: cannot write\n", tag_log); rc = EXIT_OUTPUT; }
+            if (!tf) rc = EXIT_OUTPUT;
             else {
                 fprintf(tf, "frame,t,id,dist_m,cx_tag,cy_tag,cz_tag,err_m,err_rad,run_err_m,run_err_rad,inlier\n");
                 for (int k = 0; k < tc->n; k++) {
@@ -293,18 +344,20 @@ int sfm_cmd_replay(int argc, char **argv)
                             sg->dist_m, sg->c_tag[0], sg->c_tag[1], sg->c_tag[2], sg->err_m, sg->err_rad,
                             sg->run_err_m, sg->run_err_rad, sg->inlier);
                 }
-                if (cli_close_out(tf) != 0) rc = EXIT_OUTPUT;
+                if (cli_close_out(tf, tag_log) != 0) rc = EXIT_OUTPUT;
             }
         }
     }
-    if (cli_close_out(out.traj) != 0 || (out.tracks && cli_close_out(out.tracks) != 0) ||
-        (out.log && cli_close_out(out.log) != 0)) {
-        fprintf(stderr, "sfm: write error\n");
-        if (rc == EXIT_OK) rc = EXIT_OUTPUT;
+    {
+        /* each closed, each failure named */
+        int bad = cli_close_out(out.traj, traj_path) != 0;
+        if (out.tracks) bad |= cli_close_out(out.tracks, tracks_path) != 0;
+        if (out.log) bad |= cli_close_out(out.log, log_path) != 0;
+        if (bad && rc == EXIT_OK) rc = EXIT_OUTPUT;
     }
     if (pts_path && rc == EXIT_OK) {
         FILE *f = cli_open_out(pts_path);
-        if (!f) { fprintf(stderr, "sfm: %s: cannot write\n", pts_path); rc = EXIT_OUTPUT; }
+        if (!f) rc = EXIT_OUTPUT;
         else {
             fprintf(f, "ply\nformat ascii 1.0\ncomment sfm-ekf points, world = first camera, reference units\n"
                        "element vertex %d\nproperty float x\nproperty float y\nproperty float z\n"
@@ -314,12 +367,12 @@ int sfm_cmd_replay(int argc, char **argv)
                 sfm_ekf_point(ekf, k, X);
                 fprintf(f, "%.6f %.6f %.6f %u\n", X[0], X[1], X[2], ekf->f[k].id);
             }
-            if (cli_close_out(f) != 0) rc = EXIT_OUTPUT;
+            if (cli_close_out(f, pts_path) != 0) rc = EXIT_OUTPUT;
         }
     }
     if (sum_path && done > 0) {
         FILE *f = cli_open_out(sum_path);
-        if (!f) { fprintf(stderr, "sfm: %s: cannot write\n", sum_path); rc = EXIT_OUTPUT; }
+        if (!f) rc = EXIT_OUTPUT;
         else {
             const sfm_ekf_stats_t *st = sfm_ekf_stats(ekf);
             const sfm_frontend_t *fe = &g_pl.fe;
@@ -328,27 +381,53 @@ int sfm_cmd_replay(int argc, char **argv)
             sfm_quantile_t med, p99;
             sfm_pipeline_quantiles(&g_pl.timing.h[SFM_STAGE_FRAME], &med, &p99);
             fprintf(f, "{\"frames\": %d, \"frames_with_pose\": %u, \"first_pose_frame\": %d, "
-                       "\"starts\": %u, \"reanchors\": %u, \"tracked_features_mean\": %.3f, \"tracks_full_length\": %d, "
-                       "\"resets\": %u, \"switches\": %u, "
-                       "\"inserted\": %u, \"reprojection_rms_px\": %.4f, \"ms_per_frame_median\": %.4f",
-                    done, g_pl.frames_with_pose, g_pl.first_pose_frame, st->starts, st->reanchors,
-                    g_pl.feat_sum / done, full, st->resets, st->switches, st->inserted,
-                    g_pl.rep_n ? sqrt(g_pl.rep_sq / (double)g_pl.rep_n) : 0.0, med.exact ? med.ms : med.approx_ms);
+                       "\"filter_started\": %s, \"starts\": %u, \"reanchors\": %u",
+                    done, g_pl.frames_with_pose, g_pl.first_pose_frame, g_pl.frames_with_pose ? "true" : "false",
+                    st->starts, st->reanchors);
+            sfm_pipeline_json_num(f, "tracked_features_mean", g_pl.feat_sum / done, "%.3f");
+            fprintf(f, ", \"tracks_full_length\": %d, \"resets\": %u, \"switches\": %u, \"inserted\": %u",
+                    full, st->resets, st->switches, st->inserted);
+            sfm_pipeline_json_num(f, "reprojection_rms_px", g_pl.rep_n ? sqrt(g_pl.rep_sq / (double)g_pl.rep_n) : NAN,
+                                  "%.4f");
+            sfm_pipeline_json_num(f, "ms_per_frame_median", med.exact ? med.ms : med.approx_ms, "%.4f");
             fprintf(f, ", \"patch_aligned\": %u, \"patch_dropped_dissimilar\": %u, \"patch_dropped_unsettled\": %u, "
-                       "\"patch_dropped_diverged\": %u, \"patch_dropped_far\": %u, \"noise_sigma_grey\": %.3f",
+                       "\"patch_dropped_diverged\": %u, \"patch_dropped_far\": %u",
                     fe->st.patch_aligned, fe->st.patch_lost[SFM_PATCH_DISSIMILAR], fe->st.patch_lost[SFM_PATCH_SLOW],
-                    fe->st.patch_lost[SFM_PATCH_NOT_CONVERGED], fe->st.patch_far, fe->st.noise_sigma);
+                    fe->st.patch_lost[SFM_PATCH_NOT_CONVERGED], fe->st.patch_far);
+            sfm_pipeline_json_num(f, "noise_sigma_grey", fe->st.noise_sigma, "%.3f");
             int n = (int)acc.n;
-            if (n >= 3) fprintf(f, ", \"gt_frames\": %d, \"gt_path_m\": %.6f", n, path);
+            if (n >= 3) {
+                fprintf(f, ", \"gt_frames\": %d", n);
+                sfm_pipeline_json_num(f, "gt_path_m", path, "%.6f");
+                sfm_pipeline_json_num(f, "gt_extent_m", extent, "%.6f");
+                sfm_pipeline_json_num(f, "rotation_angle_rmse_rad", sqrt(rot_sq / n), "%.6f");
+            }
             double s, R[9], tr[3], ate;
             /* a similarity needs a translation to fit: without one (pure
              * rotation, a camera in place) the scale and the percentages
              * are undefined, and say so */
+            /* the ground truth's spread about its mean (m^2): what a
+             * similarity has to explain */
+            double var_gt = 0.0;
+            if (n >= 3) {
+                var_gt = acc.sbb / n;
+                for (int k = 0; k < 3; k++) var_gt -= (acc.sb[k] / n) * (acc.sb[k] / n);
+            }
+            int solved = n >= 3 && extent > 1e-3 && sfm_align_acc_solve(&acc, 1, &s, R, tr, &ate) == 0;
             if (n >= 3 && !(extent > 1e-3)) {
                 fprintf(f, ", \"ate_rmse_m\": null, \"gt_scale\": null, \"mean_depth_m\": null, "
                            "\"ate_pct_depth\": null, \"ate_note\": \"no translation in the ground truth: no "
                            "similarity to fit\"");
-            } else if (n >= 3 && sfm_align_acc_solve(&acc, 1, &s, R, tr, &ate) == 0) {
+            } else if (solved && !(s > 0.0 && isfinite(s) && ate * ate < 0.5 * var_gt)) {
+                /* the best similarity leaves more than half the ground
+                 * truth's spread unexplained (a scale near 0 is the fit of a
+                 * trajectory to a ground truth that hardly moves): the scale
+                 * is not determined, the error stays in metres */
+                sfm_pipeline_json_num(f, "ate_rmse_m", ate, "%.6f");
+                fprintf(f, ", \"gt_scale\": null, \"mean_depth_m\": null, \"ate_pct_depth\": null, "
+                           "\"ate_note\": \"no similarity explains the ground truth's translation (it leaves "
+                           "more than half its variance): scale undetermined\"");
+            } else if (solved) {
                 /* mean scene depth: the filter's points seen from the first camera, in metres */
                 double dsum = 0.0;
                 int dn = 0;
@@ -358,16 +437,20 @@ int sfm_cmd_replay(int argc, char **argv)
                     if (X[2] > 0.0) { dsum += X[2] * s; dn++; }
                 }
                 double depth = dn ? dsum / dn : NAN;
-                fprintf(f, ", \"ate_rmse_m\": %.6f, \"gt_scale\": %.6f", ate, s);
-                if (depth > 0 && isfinite(depth))
-                    fprintf(f, ", \"mean_depth_m\": %.4f, \"ate_pct_depth\": %.4f", depth, 100.0 * ate / depth);
-                else
-                    fprintf(f, ", \"mean_depth_m\": null, \"ate_pct_depth\": null");
+                sfm_pipeline_json_num(f, "ate_rmse_m", ate, "%.6f");
+                sfm_pipeline_json_num(f, "gt_scale", s, "%.6f");
+                if (depth > 0 && isfinite(depth)) {
+                    sfm_pipeline_json_num(f, "mean_depth_m", depth, "%.4f");
+                    sfm_pipeline_json_num(f, "ate_pct_depth", 100.0 * ate / depth, "%.4f");
+                } else {
+                    fprintf(f, ", \"mean_depth_m\": null, \"ate_pct_depth\": null, \"ate_note\": \"no points "
+                               "in front of the camera at the end: no depth to scale the error by\"");
+                }
             }
             if (g_pl.conf.tag_size > 0) sfm_pipeline_json_tags(f, &g_pl.tsum, g_pl.conf.scale_source);
             sfm_pipeline_json_budget(f, &g_pl.timing);
             fprintf(f, "}\n");
-            if (cli_close_out(f) != 0) rc = EXIT_OUTPUT;
+            if (cli_close_out(f, sum_path) != 0) rc = EXIT_OUTPUT;
         }
     }
     if (mav_spec) {

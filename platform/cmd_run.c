@@ -96,19 +96,30 @@ int sfm_cmd_run(int argc, char **argv)
         fprintf(stderr, "sfm: %s\n", err);
         return EXIT_INPUT;
     }
-    if (cam.width != g_conf.width || cam.height != g_conf.height) {
-        fprintf(stderr, "sfm: %s is for %dx%d but the camera is configured for %dx%d\n", g_conf.calibration,
-                cam.width, cam.height, g_conf.width, g_conf.height);
-        return EXIT_INPUT;
+    {
+        int cw = cam.width, ch = cam.height;
+        double scale = 1.0;
+        if (sfm_camera_fit_size(&cam, g_conf.width, g_conf.height, &scale) != SFM_OK) {
+            fprintf(stderr, "sfm: %s is for %dx%d but the camera is configured for %dx%d (not the same aspect ratio "
+                            "within %gx: recalibrate at this resolution)\n", g_conf.calibration, cw, ch,
+                    g_conf.width, g_conf.height, SFM_CAMERA_MAX_RESCALE);
+            return EXIT_INPUT;
+        }
+        if (scale != 1.0)
+            fprintf(stderr, "sfm: %s: calibration for %dx%d scaled by %g to the configured %dx%d\n",
+                    g_conf.calibration, cw, ch, scale, g_conf.width, g_conf.height);
     }
     if (cli_capture_open(&g_cap, &g_conf, err, sizeof err) != SFM_OK) {
         fprintf(stderr, "sfm: %s\n", err);
         return EXIT_INPUT;
     }
-    if (sfm_transport_open(&g_tx, g_conf.mavlink_endpoint, err, sizeof err) != 0) {
-        fprintf(stderr, "sfm: mavlink.endpoint %s: %s\n", g_conf.mavlink_endpoint, err);
+    int tr = sfm_transport_open(&g_tx, g_conf.mavlink_endpoint, err, sizeof err);
+    if (tr != 0) {
+        /* a malformed endpoint is the configuration's (input) error, a
+         * device the system refuses the output's */
+        fprintf(stderr, "sfm: %s: mavlink.endpoint %s: %s\n", conf_path, g_conf.mavlink_endpoint, err);
         sfm_capture_stop(&g_cap);
-        return EXIT_INPUT;
+        return tr == SFM_TRANSPORT_ESYS ? EXIT_OUTPUT : EXIT_INPUT;
     }
     if (sfm_gpio_open(&g_gpio, g_conf.gpio_chip, g_conf.gpio_cycle_line, g_conf.gpio_led_line,
                       g_conf.gpio_trigger_line, g_conf.gpio_optional, err, sizeof err) != 0) {
@@ -120,17 +131,16 @@ int sfm_cmd_run(int argc, char **argv)
     if (err[0]) fprintf(stderr, "sfm: warning: %s\n", err);
     FILE *traj = NULL;
     if (traj_path) {
-        traj = fopen(traj_path, "w");
+        traj = cli_open_out(traj_path);
         if (!traj || setvbuf(traj, g_traj_buf, _IOLBF, sizeof g_traj_buf) != 0) {
-            fprintf(stderr, "sfm: %s: cannot write: %s\n", traj_path, strerror(errno));
-            if (traj) fclose(traj);
+            if (traj) { fprintf(stderr, "sfm: %s: setvbuf failed\n", traj_path); (void)cli_close_out(traj, traj_path); }
             sfm_capture_stop(&g_cap);
             return EXIT_OUTPUT;
         }
     }
     if (rec_path && sfm_recorder_open(&g_rec, rec_path, g_conf.width, g_conf.height, &cam, err, sizeof err) != 0) {
         fprintf(stderr, "sfm: --record: %s\n", err);
-        if (traj) fclose(traj);
+        if (traj) (void)cli_close_out(traj, traj_path);
         sfm_capture_stop(&g_cap);
         return EXIT_OUTPUT;
     }
@@ -204,10 +214,7 @@ int sfm_cmd_run(int argc, char **argv)
             g_pl.ekf.st.resets);
     sfm_pipeline_print_budget(stderr, &g_pl.timing, 1);
     int rc = EXIT_OK;
-    if (traj && fclose(traj) != 0) {
-        fprintf(stderr, "sfm: %s: write error\n", traj_path);
-        rc = EXIT_OUTPUT;
-    }
+    if (traj && cli_close_out(traj, traj_path) != 0) rc = EXIT_OUTPUT;
     if (rec_path) {
         if (sfm_recorder_close(&g_rec) != 0) {
             fprintf(stderr, "sfm: --record: write error: %s\n", g_rec.error);
@@ -219,7 +226,6 @@ int sfm_cmd_run(int argc, char **argv)
     if (sum_path) {
         FILE *f = cli_open_out(sum_path);
         if (!f) {
-            fprintf(stderr, "sfm: %s: cannot write\n", sum_path);
             rc = EXIT_OUTPUT;
         } else {
             const sfm_ekf_stats_t *st = sfm_ekf_stats(&g_pl.ekf);
@@ -242,7 +248,7 @@ int sfm_cmd_run(int argc, char **argv)
                 fprintf(f, ", \"record\": {\"written\": %lu, \"dropped\": %lu}", g_rec.written, g_rec.dropped);
             sfm_pipeline_json_budget(f, &g_pl.timing);
             fprintf(f, "}\n");
-            if (cli_close_out(f) != 0) rc = EXIT_OUTPUT;
+            if (cli_close_out(f, sum_path) != 0) rc = EXIT_OUTPUT;
         }
     }
     sfm_gpio_close(&g_gpio);

@@ -437,20 +437,33 @@ void sfm_pipeline_json_budget(FILE *f, const sfm_timing_t *t)
         const sfm_histo_t *h = &t->h[s];
         sfm_quantile_t med, p99;
         sfm_pipeline_quantiles(h, &med, &p99);
-        fprintf(f, "%s\"%s\": {\"median_ms\": %.4f, \"p99_ms\": %.4f, \"p99_frame\": %u, \"max_ms\": %.4f, "
-                   "\"max_frame\": %u, \"mean_ms\": %.4f, \"exact\": %s, \"budget_ms\": %.3f, \"n\": %llu}",
-                s ? ", " : "", sfm_stage_name((sfm_stage_t)s), med.ms, p99.ms, p99.frame, h->max_ms, h->max_frame,
-                h->n ? h->sum_ms / (double)h->n : 0.0, med.exact && p99.exact ? "true" : "false",
-                sfm_stage_budget_ms((sfm_stage_t)s), (unsigned long long)h->n);
+        fprintf(f, "%s\"%s\": {\"n\": %llu", s ? ", " : "", sfm_stage_name((sfm_stage_t)s), (unsigned long long)h->n);
+        sfm_pipeline_json_num(f, "median_ms", med.ms, "%.4f");
+        sfm_pipeline_json_num(f, "p99_ms", p99.ms, "%.4f");
+        fprintf(f, ", \"p99_frame\": %u", p99.frame);
+        sfm_pipeline_json_num(f, "max_ms", h->max_ms, "%.4f");
+        fprintf(f, ", \"max_frame\": %u", h->max_frame);
+        sfm_pipeline_json_num(f, "mean_ms", h->n ? h->sum_ms / (double)h->n : NAN, "%.4f");
+        fprintf(f, ", \"exact\": %s", med.exact && p99.exact ? "true" : "false");
+        sfm_pipeline_json_num(f, "budget_ms", sfm_stage_budget_ms((sfm_stage_t)s), "%.3f");
+        fprintf(f, "}");
     }
     fprintf(f, ", \"deadline_misses\": %llu, \"dropped_frames\": %llu}", (unsigned long long)t->deadline_misses,
             (unsigned long long)t->dropped_frames);
 }
 
+/* JSON has no NaN or infinity: an unknown number is null, so that every
+ * parser reads every summary. */
+void sfm_pipeline_json_num(FILE *f, const char *key, double v, const char *fmt)
+{
+    fprintf(f, ", \"%s\": ", key);
+    if (isfinite(v)) fprintf(f, fmt, v + 0.0);
+    else fputs("null", f);
+}
+
 static void json_num(FILE *f, const char *key, double v)
 {
-    if (isfinite(v)) fprintf(f, ", \"%s\": %.6g", key, v);
-    else fprintf(f, ", \"%s\": null", key);
+    sfm_pipeline_json_num(f, key, v, "%.6g");
 }
 
 void sfm_pipeline_json_tags(FILE *f, const sfm_tagcheck_summary_t *ts, const char *source)

@@ -170,8 +170,37 @@ static sfm_status_t set_key(sfm_runconfig_t *c, const keydef_t *k, yaml_document
     return SFM_E_PARSE;
 }
 
+/* Within SFM_RANGE_ROTATION_TOL of a rotation: projected onto the nearest
+ * one (the polar factor, by Newton's iteration R <- (R + R^-T) / 2, which
+ * converges quadratically from this close); else -1 with the residuals. */
+static int rotation_fix(double R[9], double *orth, double *det)
+{
+    double d = R[0] * (R[4] * R[8] - R[5] * R[7]) - R[1] * (R[3] * R[8] - R[5] * R[6]) +
+               R[2] * (R[3] * R[7] - R[4] * R[6]);
+    double e = 0.0;
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) {
+            double v = -(double)(i == j);
+            for (int k = 0; k < 3; k++) v += R[3 * k + i] * R[3 * k + j];
+            e = fmax(e, fabs(v));
+        }
+    *orth = e;
+    *det = d;
+    if (!(e <= SFM_RANGE_ROTATION_TOL && fabs(d - 1.0) <= SFM_RANGE_ROTATION_TOL)) return -1;
+    for (int it = 0; it < 4; it++) {
+        /* R^-T = cofactor(R) / det */
+        double C[9] = { R[4] * R[8] - R[5] * R[7], R[5] * R[6] - R[3] * R[8], R[3] * R[7] - R[4] * R[6],
+                        R[2] * R[7] - R[1] * R[8], R[0] * R[8] - R[2] * R[6], R[1] * R[6] - R[0] * R[7],
+                        R[1] * R[5] - R[2] * R[4], R[2] * R[3] - R[0] * R[5], R[0] * R[4] - R[1] * R[3] };
+        double dt = R[0] * C[0] + R[1] * C[1] + R[2] * C[2];
+        for (int k = 0; k < 9; k++) R[k] = 0.5 * (R[k] + C[k] / dt);
+    }
+    return 0;
+}
+
 sfm_status_t sfm_runconfig_load(const char *path, sfm_runconfig_t *c, char *err, size_t errlen)
 {
+    unsigned long line_R_bc = 0, line_p_bc = 0, line_est = 0;
     FILE *f = fopen(path, "rb");
     if (!f) {
         snprintf(err, errlen, "%s: cannot open: %s", path, strerror(errno));
@@ -210,6 +239,7 @@ sfm_status_t sfm_runconfig_load(const char *path, sfm_runconfig_t *c, char *err,
             rc = SFM_E_PARSE;
             break;
         }
+        if (!strcmp(sec, "estimator")) line_est = sline;
         if (!sv || sv->type != YAML_MAPPING_NODE) {
             snprintf(err, errlen, "%s:%lu: %s: expected a mapping", path, sline, sec);
             rc = SFM_E_PARSE;
@@ -232,7 +262,14 @@ sfm_status_t sfm_runconfig_load(const char *path, sfm_runconfig_t *c, char *err,
                     snprintf(err, errlen, "%s:%lu: unknown key estimator.%s", path, line, key);
                     rc = SFM_E_PARSE;
                 } else if (s != SFM_OK) {
-                    snprintf(err, errlen, "%s:%lu: estimator.%s: expected an integer", path, line, key);
+                    double lo = 0, hi = 0;
+                    int is_int = 0;
+                    (void)sfm_ekf_params_range(key, &lo, &hi, &is_int);
+                    if (is_int && v != floor(v))
+                        snprintf(err, errlen, "%s:%lu: estimator.%s: expected an integer, got %g", path, line, key, v);
+                    else
+                        snprintf(err, errlen, "%s:%lu: estimator.%s: %g is out of range [%g, %g]", path, line, key, v,
+                                 lo, hi);
                     rc = SFM_E_PARSE;
                 }
                 continue;
@@ -251,10 +288,28 @@ sfm_status_t sfm_runconfig_load(const char *path, sfm_runconfig_t *c, char *err,
                 break;
             }
             rc = set_key(c, k, &doc, kv, path, line, err, errlen);
+            if (k->off == OFF(R_bc)) line_R_bc = line;
+            if (k->off == OFF(p_bc)) line_p_bc = line;
         }
     }
-    if (rc == SFM_OK && sfm_ekf_params_check(&c->ekf) != SFM_OK) {
-        snprintf(err, errlen, "%s: estimator: a value is out of range (see include/sfm_ekf.h)", path);
+    if (rc == SFM_OK) {
+        double orth, det;
+        if (rotation_fix(c->R_bc, &orth, &det) != 0) {
+            snprintf(err, errlen, "%s:%lu: extrinsics.R_bc: not a rotation: max |R^T R - I| = %.3g, det = %.6g "
+                     "(both must be within %g of a rotation, det +1)", path, line_R_bc, orth, det,
+                     SFM_RANGE_ROTATION_TOL);
+            rc = SFM_E_PARSE;
+        }
+        for (int i = 0; i < 3 && rc == SFM_OK; i++)
+            if (fabs(c->p_bc[i]) > SFM_RANGE_LEVER_ARM_MAX) {
+                snprintf(err, errlen, "%s:%lu: extrinsics.p_bc: %g m is out of range [-%g, %g]", path, line_p_bc,
+                         c->p_bc[i], SFM_RANGE_LEVER_ARM_MAX, SFM_RANGE_LEVER_ARM_MAX);
+                rc = SFM_E_PARSE;
+            }
+    }
+    if (rc == SFM_OK && sfm_ekf_params_fault(&c->ekf) != NULL) {
+        /* each value was in range when set: only a rule between two can fail */
+        snprintf(err, errlen, "%s:%lu: estimator.%s", path, line_est, sfm_ekf_params_fault(&c->ekf));
         rc = SFM_E_PARSE;
     }
     if (rc == SFM_OK && c->fe.redetect_below > c->fe.target) {

@@ -1272,10 +1272,19 @@ static sfm_status_t seq_open(sfm_sequence_t *s, const char *path, char *err, siz
         if (st != SFM_OK) {
             return st;
         }
-        if (s->cam.width != s->width || s->cam.height != s->height) {
-            return seq_fail(SFM_E_PARSE, err, errlen, cam_path, 0,
-                            "camera size %dx%d differs from the images' %dx%d", s->cam.width,
-                            s->cam.height, s->width, s->height);
+        {
+            int cw = s->cam.width, ch = s->cam.height;
+            double scale = 1.0;
+            if (sfm_camera_fit_size(&s->cam, s->width, s->height, &scale) != SFM_OK) {
+                return seq_fail(SFM_E_PARSE, err, errlen, cam_path, 0,
+                                "the calibration is for %dx%d but the images are %dx%d (not the same aspect "
+                                "ratio within %gx: recalibrate at this resolution)", cw, ch, s->width, s->height,
+                                SFM_CAMERA_MAX_RESCALE);
+            }
+            if (scale != 1.0) {
+                fprintf(stderr, "sfm: %s: calibration for %dx%d scaled by %g to the images' %dx%d\n", cam_path, cw,
+                        ch, scale, s->width, s->height);
+            }
         }
         s->have_cam = 1;
     }

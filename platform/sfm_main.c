@@ -25,6 +25,7 @@
 #include "sfm_ekf.h"
 #include "sfm_status.h"
 #include "sfm_tracks_csv.h"
+#include "sfm_pipeline.h"
 #include "cli.h"
 
 
@@ -228,6 +229,8 @@ static int cmd_tracks(int argc, char **argv)
     FILE *traj, *points_f = NULL, *summary_f = NULL;
     unsigned long nframes = 0, n_obs_total = 0, n_dropped = 0, n_truncated = 0;
     size_t n_timed = 0;
+    unsigned long frames_with_pose = 0;
+    int first_pose_frame = -1;
     int rc = EXIT_OK;
 
     /* -- arguments -- */
@@ -341,29 +344,26 @@ static int cmd_tracks(int argc, char **argv)
      * end. */
     traj = cli_open_out(traj_path);
     if (traj == NULL) {
-        fprintf(stderr, "sfm: cannot write '%s': %s\n", traj_path, strerror(errno));
         sfm_tracks_close(&rd);
         return EXIT_OUTPUT;
     }
     if (points_path != NULL) {
         points_f = cli_open_out(points_path);
         if (points_f == NULL) {
-            fprintf(stderr, "sfm: cannot write '%s': %s\n", points_path, strerror(errno));
             rc = EXIT_OUTPUT;
         }
     }
     if (rc == EXIT_OK && summary_path != NULL) {
         summary_f = cli_open_out(summary_path);
         if (summary_f == NULL) {
-            fprintf(stderr, "sfm: cannot write '%s': %s\n", summary_path, strerror(errno));
             rc = EXIT_OUTPUT;
         }
     }
     if (rc != EXIT_OK) {
         if (points_f != NULL) {
-            (void)cli_close_out(points_f);
+            (void)cli_close_out(points_f, points_path);
         }
-        (void)cli_close_out(traj);
+        (void)cli_close_out(traj, traj_path);
         sfm_tracks_close(&rd);
         return rc;
     }
@@ -420,6 +420,10 @@ static int cmd_tracks(int argc, char **argv)
         sfm_ekf_pose(&g_ekf, R, p);
         cli_rot_to_quat(R, q);
         /* only frames with an estimate (none before the start) */
+        if (g_ekf.st.pose_valid) {
+            if (first_pose_frame < 0) first_pose_frame = frame;
+            frames_with_pose++;
+        }
         if (g_ekf.st.pose_valid &&
             fprintf(traj, "%.9f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", t, p[0] + 0.0, p[1] + 0.0,
                     p[2] + 0.0, q[0], q[1], q[2], q[3]) < 0) {
@@ -429,9 +433,18 @@ static int cmd_tracks(int argc, char **argv)
         }
     }
     sfm_tracks_close(&rd);
-    if (cli_close_out(traj) != 0 && rc == EXIT_OK) {
-        fprintf(stderr, "sfm: cannot write '%s': %s\n", traj_path, strerror(errno));
+    if (cli_close_out(traj, traj_path) != 0 && rc == EXIT_OK) {
         rc = EXIT_OUTPUT;
+    }
+    if (rc == EXIT_OK && frames_with_pose == 0) {
+        /* exit 0 (the input was read), but never silently: the trajectory
+         * is empty and the summary says why */
+        if (nframes == 0)
+            fprintf(stderr, "sfm: warning: %s holds no frames: the filter never started, the trajectory is empty\n",
+                    tracks_path);
+        else
+            fprintf(stderr, "sfm: warning: the filter never started in %lu frames (it needs %d features seen "
+                            "over enough parallax): the trajectory is empty\n", nframes, par.min_init_features);
     }
     if (n_dropped > 0) {
         fprintf(stderr, "sfm: %lu of %lu observations dropped: undistortion failed\n", n_dropped,
@@ -444,10 +457,10 @@ static int cmd_tracks(int argc, char **argv)
     }
     if (rc != EXIT_OK) {
         if (points_f != NULL) {
-            (void)cli_close_out(points_f);
+            (void)cli_close_out(points_f, points_path);
         }
         if (summary_f != NULL) {
-            (void)cli_close_out(summary_f);
+            (void)cli_close_out(summary_f, summary_path);
         }
         return rc;
     }
@@ -464,10 +477,9 @@ static int cmd_tracks(int argc, char **argv)
             bad |= fprintf(f, "%lu,%.9f,%.9f,%.9f\n", (unsigned long)g_ekf.f[k].id, X[0] + 0.0,
                            X[1] + 0.0, X[2] + 0.0) < 0;
         }
-        if (cli_close_out(f) != 0 || bad) {
-            fprintf(stderr, "sfm: cannot write '%s': %s\n", points_path, strerror(errno));
+        if (cli_close_out(f, points_path) != 0 || bad) {
             if (summary_f != NULL) {
-                (void)cli_close_out(summary_f);
+                (void)cli_close_out(summary_f, summary_path);
             }
             return EXIT_OUTPUT;
         }
@@ -488,15 +500,21 @@ static int cmd_tracks(int argc, char **argv)
                       "  \"reanchors\": %lu,\n"
                       "  \"start_frames\": %d,\n"
                       "  \"quality_final\": %d,\n"
-                      "  \"ms_per_frame_median\": %.6f,\n"
-                      "  \"ms_per_frame_max\": %.6f,\n"
-                      "  \"ms_per_frame_max_frame\": %ld\n"
-                      "}\n",
+                      "  \"filter_started\": %s,\n"
+                      "  \"frames_with_pose\": %lu,\n"
+                      "  \"first_pose_frame\": %d,\n"
+                      "  \"ms_per_frame_max_frame\": %ld",
                       nframes, s->n_features, (unsigned long)s->resets, (unsigned long)s->switches,
                       (unsigned long)s->inserted, (unsigned long)s->starts, (unsigned long)s->reanchors,
-                      s->start_frames, s->quality, cli_median_ms(g_ms, n_timed), g_ms_max, g_ms_max_frame) < 0;
-        if (cli_close_out(f) != 0 || bad) {
-            fprintf(stderr, "sfm: cannot write '%s': %s\n", summary_path, strerror(errno));
+                      s->start_frames, s->quality, frames_with_pose ? "true" : "false", frames_with_pose,
+                      first_pose_frame, g_ms_max_frame) < 0;
+        sfm_pipeline_json_num(f, "ms_per_frame_median", n_timed ? cli_median_ms(g_ms, n_timed) : NAN, "%.6f");
+        sfm_pipeline_json_num(f, "ms_per_frame_max", n_timed ? g_ms_max : NAN, "%.6f");
+        if (frames_with_pose == 0)
+            bad |= fprintf(f, ",\n  \"note\": \"%s\"", nframes == 0 ? "no frames in the tracks file: the filter never started"
+                                                              : "the filter never started: too few features or too little parallax") < 0;
+        bad |= fprintf(f, "\n}\n") < 0;
+        if (cli_close_out(f, summary_path) != 0 || bad) {
             return EXIT_OUTPUT;
         }
     }

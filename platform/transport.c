@@ -16,14 +16,26 @@
 #include <time.h>
 #include <unistd.h>
 
+static int vfail(int code, char *err, size_t errlen, const char *fmt, va_list ap) {
+    if (err && errlen) vsnprintf(err, errlen, fmt, ap);
+    return code;
+}
+/* The spec itself is wrong (a usage error). */
 static int fail(char *err, size_t errlen, const char *fmt, ...) {
-    if (err && errlen) {
-        va_list ap;
-        va_start(ap, fmt);
-        vsnprintf(err, errlen, fmt, ap);
-        va_end(ap);
-    }
-    return -1;
+    va_list ap;
+    va_start(ap, fmt);
+    int r = vfail(SFM_TRANSPORT_ESPEC, err, errlen, fmt, ap);
+    va_end(ap);
+    return r;
+}
+/* The spec is fine but the system refused it: a device that is missing or
+ * not a terminal, a port in use (an output error). */
+static int fail_sys(char *err, size_t errlen, const char *fmt, ...) {
+    va_list ap;
+    va_start(ap, fmt);
+    int r = vfail(SFM_TRANSPORT_ESYS, err, errlen, fmt, ap);
+    va_end(ap);
+    return r;
 }
 
 static int parse_port(const char *s, uint16_t *port, int allow_zero) {
@@ -67,7 +79,7 @@ static int open_udp(sfm_transport_t *t, int in, const char *host, const char *po
         return fail(err, errlen, "transport '%s': bad port '%s' (expected %s..65535)", spec, port,
                     in ? "0" : "1");
     int fd = socket(AF_INET, SOCK_DGRAM, 0);
-    if (fd < 0) return fail(err, errlen, "transport '%s': socket: %s", spec, strerror(errno));
+    if (fd < 0) return fail_sys(err, errlen, "transport '%s': socket: %s", spec, strerror(errno));
     struct sockaddr_in sa;
     memset(&sa, 0, sizeof sa);
     sa.sin_family = AF_INET;
@@ -84,14 +96,14 @@ static int open_udp(sfm_transport_t *t, int in, const char *host, const char *po
     if (bind(fd, (struct sockaddr *)&sa, sizeof sa) != 0) {
         int e = errno;
         close(fd);
-        return fail(err, errlen, "transport '%s': bind: %s", spec, strerror(e));
+        return fail_sys(err, errlen, "transport '%s': bind: %s", spec, strerror(e));
     }
     socklen_t sl = sizeof sa;
     if (getsockname(fd, (struct sockaddr *)&sa, &sl) == 0) t->local_port = ntohs(sa.sin_port);
     if (set_nonblock(fd) != 0) {
         int e = errno;
         close(fd);
-        return fail(err, errlen, "transport '%s': fcntl: %s", spec, strerror(e));
+        return fail_sys(err, errlen, "transport '%s': fcntl: %s", spec, strerror(e));
     }
     t->fd = fd;
     t->kind = in ? SFM_TRANSPORT_UDPIN : SFM_TRANSPORT_UDP;
@@ -124,12 +136,12 @@ static int open_serial(sfm_transport_t *t, const char *rest, char *err, size_t e
                     "115200 230400 460800 500000 576000 921600 1000000 1500000 2000000)",
                     spec, bs);
     int fd = open(dev, O_RDWR | O_NOCTTY | O_NONBLOCK);
-    if (fd < 0) return fail(err, errlen, "transport '%s': open %s: %s", spec, dev, strerror(errno));
+    if (fd < 0) return fail_sys(err, errlen, "transport '%s': open %s: %s", spec, dev, strerror(errno));
     struct termios tio;
     if (tcgetattr(fd, &tio) != 0) {
         int e = errno;
         close(fd);
-        return fail(err, errlen, "transport '%s': %s is not a terminal: %s", spec, dev, strerror(e));
+        return fail_sys(err, errlen, "transport '%s': %s is not a terminal: %s", spec, dev, strerror(e));
     }
     /* raw mode, as cfmakeraw, 8N1, receiver on, no modem control, no flow control */
     tio.c_iflag &= ~(tcflag_t)(IGNBRK | BRKINT | PARMRK | ISTRIP | INLCR | IGNCR | ICRNL | IXON |
@@ -144,7 +156,7 @@ static int open_serial(sfm_transport_t *t, const char *rest, char *err, size_t e
         tcsetattr(fd, TCSANOW, &tio) != 0) {
         int e = errno;
         close(fd);
-        return fail(err, errlen, "transport '%s': cannot configure %s: %s", spec, dev, strerror(e));
+        return fail_sys(err, errlen, "transport '%s': cannot configure %s: %s", spec, dev, strerror(e));
     }
     /* tcsetattr succeeds when the driver changed anything: a UART that cannot
      * make the rate (a 16550 tops out at 115200) silently runs slower, and the
@@ -155,7 +167,7 @@ static int open_serial(sfm_transport_t *t, const char *rest, char *err, size_t e
         for (size_t i = 0; i < sizeof bauds / sizeof bauds[0]; i++)
             if (bauds[i].code == cfgetospeed(&got)) have = bauds[i].baud;
         close(fd);
-        return fail(err, errlen, "transport '%s': %s cannot run at %lu baud (the driver set %u)", spec, dev, b, have);
+        return fail_sys(err, errlen, "transport '%s': %s cannot run at %lu baud (the driver set %u)", spec, dev, b, have);
     }
     t->fd = fd;
     t->baud = (unsigned)b;
@@ -192,7 +204,7 @@ int sfm_transport_open(sfm_transport_t *t, const char *spec, char *err, size_t e
     if (strncmp(buf, "file:", 5) == 0) {
         if (!buf[5]) return fail(err, errlen, "transport '%s': expected file:PATH", spec);
         int fd = open(buf + 5, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-        if (fd < 0) return fail(err, errlen, "transport '%s': %s", spec, strerror(errno));
+        if (fd < 0) return fail_sys(err, errlen, "transport '%s': %s", spec, strerror(errno));
         t->fd = fd;
         t->kind = SFM_TRANSPORT_FILE;
         return 0;

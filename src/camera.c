@@ -14,6 +14,8 @@
  * Core rules: no heap, no VLAs, no recursion, every loop bounded.
  */
 #include <math.h>
+
+#include "sfm_config.h"
 #include <stddef.h>
 
 #include "sfm_camera.h"
@@ -212,4 +214,121 @@ sfm_status_t sfm_camera_undistort(const sfm_camera_t *c, double u, double v, dou
         }
     }
     return SFM_E_NUMERIC;
+}
+
+/* A calibration holds for the resolution it was made at. The same sensor
+ * read out binned or resized by s (never cropped) keeps its normalized
+ * coordinates, so the lens coefficients are unchanged and only the pixel
+ * quantities scale. With pixel centres at integers the image spans
+ * [-0.5, W - 0.5]: u' + 0.5 = s (u + 0.5). */
+sfm_status_t sfm_camera_fit_size(sfm_camera_t *c, int width, int height, double *scale)
+{
+    if (c == NULL || width <= 0 || height <= 0 || c->width <= 0 || c->height <= 0) {
+        return SFM_E_ARG;
+    }
+    if (scale != NULL) {
+        *scale = 1.0;
+    }
+    if (c->width == width && c->height == height) {
+        return SFM_OK;
+    }
+    double sx = (double)width / (double)c->width, sy = (double)height / (double)c->height;
+    /* the same aspect ratio (to SFM_CAMERA_ASPECT_TOL, what rounding a
+     * resized side to whole pixels costs): anything else is a crop, which
+     * moves the principal point by an unknown amount */
+    if (fabs(sx / sy - 1.0) > SFM_CAMERA_ASPECT_TOL) {
+        return SFM_E_ARG;
+    }
+    /* binning and resizing go to a few octaves; a larger factor is a
+     * calibration of another camera */
+    if (sx < 1.0 / SFM_CAMERA_MAX_RESCALE || sx > SFM_CAMERA_MAX_RESCALE) {
+        return SFM_E_ARG;
+    }
+    c->fx *= sx;
+    c->fy *= sy;
+    c->cx = (c->cx + 0.5) * sx - 0.5;
+    c->cy = (c->cy + 0.5) * sy - 0.5;
+    c->width = width;
+    c->height = height;
+    if (scale != NULL) {
+        *scale = sx;
+    }
+    return SFM_OK;
+}
+
+/* Fold test: walk the radial map in steps of a 256th of the
+ * corner radius (bounded: 64 corner radii), the map's slope must stay
+ * positive until it reaches the corner. */
+static int radial_reaches(const sfm_camera_t *c, double rd_max)
+{
+    const double h = rd_max / 256.0;
+    for (int i = 1; i <= 256 * 64; i++) {
+        double r = h * (double)i, r2 = r * r;
+        double g = r * (1.0 + r2 * (c->k1 + r2 * (c->k2 + r2 * c->k3)));
+        double dg = 1.0 + r2 * (3.0 * c->k1 + r2 * (5.0 * c->k2 + r2 * 7.0 * c->k3));
+        if (!(dg > 0.0)) {
+            return 0;
+        }
+        if (g >= rd_max) {
+            return 1;
+        }
+    }
+    return 0;
+}
+
+sfm_camera_fault_t sfm_camera_check(const sfm_camera_t *c)
+{
+    const double deg = 3.14159265358979323846 / 180.0;
+    if (c == NULL || c->width < SFM_RANGE_CAM_SIZE_MIN || c->width > SFM_RANGE_CAM_SIZE_MAX ||
+        c->height < SFM_RANGE_CAM_SIZE_MIN || c->height > SFM_RANGE_CAM_SIZE_MAX) {
+        return SFM_CAMERA_BAD_SIZE;
+    }
+    double w = (double)c->width, hgt = (double)c->height;
+    double f_lo = w / (2.0 * tan(0.5 * SFM_RANGE_FOV_MAX_DEG * deg));
+    double f_hi = w / (2.0 * tan(0.5 * SFM_RANGE_FOV_MIN_DEG * deg));
+    if (!(c->fx >= f_lo && c->fx <= f_hi)) {
+        return SFM_CAMERA_BAD_FOCAL;
+    }
+    if (!(c->fy >= SFM_RANGE_ASPECT_MIN * c->fx && c->fy <= SFM_RANGE_ASPECT_MAX * c->fx)) {
+        return SFM_CAMERA_BAD_ASPECT;
+    }
+    if (!(c->cx >= SFM_RANGE_CENTRE_MIN * w && c->cx <= SFM_RANGE_CENTRE_MAX * w &&
+          c->cy >= SFM_RANGE_CENTRE_MIN * hgt && c->cy <= SFM_RANGE_CENTRE_MAX * hgt)) {
+        return SFM_CAMERA_BAD_CENTRE;
+    }
+    if (!(fabs(c->k1) <= SFM_RANGE_RADIAL_MAX && fabs(c->k2) <= SFM_RANGE_RADIAL_MAX &&
+          fabs(c->k3) <= SFM_RANGE_RADIAL_MAX)) {
+        return SFM_CAMERA_BAD_RADIAL;
+    }
+    if (!(fabs(c->p1) <= SFM_RANGE_TANGENTIAL_MAX && fabs(c->p2) <= SFM_RANGE_TANGENTIAL_MAX)) {
+        return SFM_CAMERA_BAD_TANGENTIAL;
+    }
+    /* the farthest corner's distorted radius in normalized units */
+    double rd_max = 0.0;
+    for (int k = 0; k < 4; k++) {
+        double u = (k & 1) ? w - 0.5 : -0.5, v = (k & 2) ? hgt - 0.5 : -0.5;
+        double x = (u - c->cx) / c->fx, y = (v - c->cy) / c->fy;
+        rd_max = fmax(rd_max, sqrt(x * x + y * y));
+    }
+    if (rd_max > 0.0 && !radial_reaches(c, rd_max)) {
+        return SFM_CAMERA_FOLDS;
+    }
+    return SFM_CAMERA_OK;
+}
+
+#define CAM_STR1(x) #x
+#define CAM_STR(x) CAM_STR1(x)
+const char *sfm_camera_fault_str(sfm_camera_fault_t f)
+{
+    switch (f) {
+    case SFM_CAMERA_OK: return "a valid calibration";
+    case SFM_CAMERA_BAD_SIZE: return "image size outside " CAM_STR(SFM_RANGE_CAM_SIZE_MIN) ".." CAM_STR(SFM_RANGE_CAM_SIZE_MAX) " pixels";
+    case SFM_CAMERA_BAD_FOCAL: return "focal length fx outside a " CAM_STR(SFM_RANGE_FOV_MIN_DEG) " to " CAM_STR(SFM_RANGE_FOV_MAX_DEG) " degree field of view across the width";
+    case SFM_CAMERA_BAD_ASPECT: return "fy / fx outside " CAM_STR(SFM_RANGE_ASPECT_MIN) ".." CAM_STR(SFM_RANGE_ASPECT_MAX);
+    case SFM_CAMERA_BAD_CENTRE: return "principal point outside " CAM_STR(SFM_RANGE_CENTRE_MIN) ".." CAM_STR(SFM_RANGE_CENTRE_MAX) " times the image size";
+    case SFM_CAMERA_BAD_RADIAL: return "a radial coefficient k1, k2, k3 beyond +-" CAM_STR(SFM_RANGE_RADIAL_MAX) " or not finite";
+    case SFM_CAMERA_BAD_TANGENTIAL: return "a tangential coefficient p1, p2 beyond +-" CAM_STR(SFM_RANGE_TANGENTIAL_MAX) " or not finite";
+    case SFM_CAMERA_FOLDS: return "the radial distortion turns back before the image corners (not invertible over the image)";
+    }
+    return "unknown";
 }

@@ -7,6 +7,7 @@
 #include "sfm_ekf.h"
 
 #include <math.h>
+#include <stddef.h>
 #include <string.h>
 
 #include "sfm_linalg.h"
@@ -90,39 +91,99 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
     p->joseph = 1;
 }
 
+/* The documented range of every parameter (inclusive; variances in the
+ * units of the state table, ekf_state.c, per frame). A variance may be 0
+ * where the model allows a noiseless state; where it divides or is a
+ * measurement, the lower bound is a small positive number. The upper bounds
+ * are where the quantity stops describing a camera: a standard deviation of
+ * a radian, a reference depth or a focal length per frame. */
+typedef struct {
+    const char *name;
+    size_t off;
+    int is_int;
+    double lo, hi;
+} ekf_param_def_t;
+
+#define PD(f, lo, hi) { #f, offsetof(sfm_ekf_params_t, f), 0, lo, hi }
+#define PI(f, lo, hi) { #f, offsetof(sfm_ekf_params_t, f), 1, lo, hi }
+static const ekf_param_def_t k_params[] = {
+    PD(meas_var, 1e-14, 1e-2),      /* normalized units^2: 1e-7 .. 0.1 rad */
+    PD(q_T, 0.0, 1.0), PD(q_Omega, 0.0, 1.0), PD(q_V, 0.0, 1.0), PD(q_omega, 0.0, 1.0),
+    PD(q_rho, 0.0, 1.0), PD(q_y0, 0.0, 1.0), PD(q_kappa, 0.0, 1.0),
+    PD(p0_rho, 1e-12, 100.0), PD(p0_V, 0.0, 100.0), PD(p0_omega, 0.0, 10.0), PD(p0_kappa, 0.0, 4.0),
+    PD(p0_T, 0.0, 100.0), PD(p0_Omega, 0.0, 10.0),
+    PD(rho_init, 1e-3, 1e3), PD(ref_depth, 1e-6, 1e6), PD(kappa_init, 0.1, 10.0),
+    PD(gate_chi2, 0.0, 1e4), PD(nis_diverge, 1.01, 1e6),
+    PD(sub_linearity, 1e-3, 1e9), PD(init_rel_sigma, 1e-4, 10.0), PD(init_linearity, 1e-3, 1e9),
+    PD(init_min_evidence, 0.0, 1e4), PD(anchor_max_angle, 1e-3, 3.14159),
+    PD(anchor_max_dist, 1e-3, 1e3), PD(output_jump_tol, 0.0, 10.0),
+    PI(estimate_focal, 0, 1), PI(subminimal, 0, 1), PI(transient_frames, 0, 10000),
+    PI(min_features, 3, SFM_MAX_FEATURES), PI(min_init_features, 3, SFM_MAX_FEATURES),
+    PI(gate_max_misses, 1, 1000), PI(sub_min_frames, 1, 10000), PI(sub_max_frames, 2, 100000),
+    PI(max_features, 3, SFM_MAX_FEATURES), PI(max_subfilters, 0, SFM_MAX_SUBFILTERS), PI(joseph, 0, 1),
+    PI(fix_ref_directions, 0, 2), PI(sub_insert_now, 0, 1), PI(init_max_frames, 1, SFM_INIT_FRAMES - 1),
+    PI(init_ransac_iters, 1, 100000), PI(init_ba_iters, 1, 1000), PI(anchor_min_frames, 1, 100000),
+};
+#undef PD
+#undef PI
+#define N_PARAMS ((int)(sizeof k_params / sizeof k_params[0]))
+
+static const ekf_param_def_t *param_find(const char *name)
+{
+    for (int i = 0; i < N_PARAMS; i++)
+        if (!strcmp(k_params[i].name, name)) return &k_params[i];
+    return NULL;
+}
+
+static double param_get(const sfm_ekf_params_t *p, const ekf_param_def_t *d)
+{
+    const char *base = (const char *)p + d->off;
+    return d->is_int ? (double)*(const int *)(const void *)base : *(const double *)(const void *)base;
+}
+
 sfm_status_t sfm_ekf_params_set(sfm_ekf_params_t *p, const char *name, double v)
 {
-    if (!p || !name || !isfinite(v))
+    if (!p || !name)
         return SFM_E_ARG;
-#define D(f) if (!strcmp(name, #f)) { p->f = v; return SFM_OK; }
-#define I(f) if (!strcmp(name, #f)) { if (v != floor(v) || fabs(v) > 1e9) return SFM_E_ARG; p->f = (int)v; return SFM_OK; }
-    D(meas_var) D(q_T) D(q_Omega) D(q_V) D(q_omega) D(q_rho) D(q_y0) D(q_kappa) D(p0_rho) D(p0_V) D(p0_omega)
-    D(p0_kappa) D(p0_T) D(p0_Omega) D(rho_init) D(ref_depth) D(kappa_init) D(gate_chi2) D(nis_diverge)
-    D(sub_linearity) D(init_rel_sigma) D(init_linearity) D(init_min_evidence) D(anchor_max_angle) D(anchor_max_dist) D(output_jump_tol)
-    I(estimate_focal) I(subminimal) I(transient_frames) I(min_features) I(min_init_features) I(gate_max_misses)
-    I(sub_min_frames) I(sub_max_frames) I(max_features) I(max_subfilters) I(joseph)
-    I(fix_ref_directions) I(sub_insert_now) I(init_max_frames) I(init_ransac_iters) I(init_ba_iters) I(anchor_min_frames)
-#undef D
-#undef I
-    return SFM_E_NOTFOUND;
+    const ekf_param_def_t *d = param_find(name);
+    if (!d)
+        return SFM_E_NOTFOUND;
+    if (!isfinite(v) || v < d->lo || v > d->hi || (d->is_int && v != floor(v)))
+        return SFM_E_ARG;
+    char *base = (char *)p + d->off;
+    if (d->is_int) *(int *)(void *)base = (int)v;
+    else *(double *)(void *)base = v;
+    return SFM_OK;
+}
+
+sfm_status_t sfm_ekf_params_range(const char *name, double *lo, double *hi, int *is_int)
+{
+    const ekf_param_def_t *d = name ? param_find(name) : NULL;
+    if (!d)
+        return SFM_E_NOTFOUND;
+    if (lo) *lo = d->lo;
+    if (hi) *hi = d->hi;
+    if (is_int) *is_int = d->is_int;
+    return SFM_OK;
+}
+
+const char *sfm_ekf_params_fault(const sfm_ekf_params_t *p)
+{
+    if (!p)
+        return "no parameters";
+    for (int i = 0; i < N_PARAMS; i++) {
+        double v = param_get(p, &k_params[i]);
+        if (!isfinite(v) || v < k_params[i].lo || v > k_params[i].hi) return k_params[i].name;
+    }
+    if (p->min_init_features < p->min_features) return "min_init_features (below min_features)";
+    if (p->sub_max_frames <= p->sub_min_frames) return "sub_max_frames (not above sub_min_frames)";
+    if (p->max_features < p->min_init_features) return "max_features (below min_init_features)";
+    return NULL;
 }
 
 static int params_valid(const sfm_ekf_params_t *p)
 {
-    return p->meas_var > 0.0 && p->q_T >= 0.0 && p->q_Omega >= 0.0 && p->q_V >= 0.0 &&
-           p->q_omega >= 0.0 && p->q_rho >= 0.0 && p->q_y0 >= 0.0 && p->q_kappa >= 0.0 &&
-           p->p0_rho > 0.0 && p->p0_T >= 0.0 && p->p0_Omega >= 0.0 && p->p0_V >= 0.0 && p->p0_omega >= 0.0 && p->p0_kappa >= 0.0 &&
-           p->rho_init > 0.0 && p->ref_depth > 0.0 && p->kappa_init > 0.0 &&
-           p->fix_ref_directions >= 0 && p->fix_ref_directions <= 2 && (p->sub_insert_now == 0 || p->sub_insert_now == 1) && p->transient_frames >= 0 &&
-           p->output_jump_tol >= 0.0 && p->init_linearity > 0.0 && p->init_rel_sigma > 0.0 && p->init_min_evidence >= 0.0 && p->init_max_frames >= 1 && p->init_max_frames < SFM_INIT_FRAMES &&
-           p->init_ransac_iters >= 1 && p->init_ransac_iters <= 100000 && p->init_ba_iters >= 1 && p->init_ba_iters <= 1000 && p->min_features >= 3 &&
-           p->min_init_features >= p->min_features && p->min_init_features <= SFM_MAX_FEATURES &&
-           p->gate_chi2 >= 0.0 && p->gate_max_misses >= 1 && p->nis_diverge > 1.0 &&
-           p->sub_min_frames >= 1 && p->sub_max_frames > p->sub_min_frames &&
-           p->sub_linearity > 0.0 && p->anchor_max_angle > 0.0 && p->anchor_max_dist > 0.0 &&
-           p->anchor_min_frames >= 1 &&
-           p->max_features >= p->min_init_features && p->max_features <= SFM_MAX_FEATURES &&
-           p->max_subfilters >= 0 && p->max_subfilters <= SFM_MAX_SUBFILTERS;
+    return sfm_ekf_params_fault(p) == NULL;
 }
 
 sfm_status_t sfm_ekf_params_check(const sfm_ekf_params_t *p)
@@ -612,21 +673,77 @@ static int state_healthy(sfm_ekf_t *e)
     return 1;
 }
 
-static void update_quality(sfm_ekf_t *e)
+static void pose_traces(const sfm_ekf_t *e, double tr[2]);
+
+/* 1 while x is at most `good`, falling linearly to 0.1 at `bad`, then as
+ * 0.1 bad / x: a figure past `bad` holds the product at or below 0.1. */
+static double health_ramp(double x, double good, double bad)
 {
-    sfm_ekf_stats_t *s = &e->st;
-    if (!s->initialized) { s->quality = 0; return; }
-    double qf = s->n_measured / 20.0;
+    if (!(x == x)) return 0.0;
+    if (x <= good) return 1.0;
+    if (x <= bad) return 1.0 - 0.9 * (x - good) / (bad - good);
+    return 0.1 * bad / x;
+}
+
+/* The quality a consumer (a flight controller's EV quality gate) reads: 100
+ * times the product of factors in [0, 1], each from the filter's own
+ * evidence, each at most 0.1 when that evidence is bad, so that any single
+ * bad figure gives quality <= 10:
+ *  - features: the measured count's redundancy over Proposition 5's minimum
+ *    N = min_features, (n - N + 1) / (20 - N + 1): at N itself one
+ *    sixteenth (every feature then matters and one outlier moves the pose);
+ *  - NIS per degree of freedom, the window's mean: 1 when the model holds,
+ *    whose 99.9 % point over the window's >= 100 degrees of freedom is about
+ *    1.45: 1 up to 1.5, 0.1 at 3;
+ *  - the update's residual RMS in measurement sigmas (below 1 when the model
+ *    holds, the update absorbs noise): 1 up to 2, 0.1 at 4: the state cannot
+ *    explain its own measurements (an over-confident P hides this from NIS);
+ *  - the pose's standard deviation per axis, translation as a fraction of
+ *    the median scene depth and rotation in radians: 1 up to 0.02, 0.1 at
+ *    0.1 (a tenth of the depth, 6 degrees);
+ *  - the transient's ramp after a start. */
+int sfm_ekf_health_quality(const sfm_ekf_t *e)
+{
+    const sfm_ekf_stats_t *s = &e->st;
+    if (!s->initialized) return 0;
+    const int nmin = e->p.min_features;
+    double qf = (double)(s->n_measured - nmin + 1) / (double)(20 - nmin + 1);
     if (qf > 1.0) qf = 1.0;
-    if (s->n_measured < e->p.min_features) qf *= 0.5;   /* below Proposition 5's N: at most 10 */
-    double qn = s->nis_mean <= 1.5 ? 1.0 : 1.5 / s->nis_mean;
+    if (qf < 0.0) qf = 0.0;
+    double qn = health_ramp(s->nis_mean, 1.5, 3.0);
+    double qr = health_ramp(s->rep_rms_sigma, 2.0, 4.0);
+    double tr[2];
+    pose_traces(e, tr);
+    double sT = sqrt(fmax(tr[0], 0.0) / 3.0) / ekf_median_depth(e), sO = sqrt(fmax(tr[1], 0.0) / 3.0);
+    double qc = health_ramp(fmax(sT, sO), 0.02, 0.1);
     double age = (double)((int)s->frames - s->last_reset_frame);
     double qt = e->p.transient_frames > 0 ? age / e->p.transient_frames : 1.0;
     if (qt > 1.0) qt = 1.0;
-    double q = 100.0 * qf * qn * qt;
-    s->quality = (int)(q + 0.5);
-    if (s->quality < 0) s->quality = 0;
-    if (s->quality > 100) s->quality = 100;
+    double q = 100.0 * qf * qn * qr * qc * qt;
+    if (!(q > 0.0)) return 0;
+    return q >= 100.0 ? 100 : (int)(q + 0.5);
+}
+
+static void update_quality(sfm_ekf_t *e)
+{
+    e->st.quality = sfm_ekf_health_quality(e);
+}
+
+/* The update's residual after it, y - h(x(t|t)), RMS per coordinate in
+ * measurement sigmas over the features it measured (health, quality). */
+static void update_residual(sfm_ekf_t *e, const sfm_meas_t *m)
+{
+    double sq = 0.0;
+    int n = 0;
+    for (int k = 0; k < e->nf; k++) {
+        int mi = e->f[k].meas;
+        double h[2];
+        if (mi < 0 || sfm_ekf_measure(e, k, h, NULL, NULL) < 0) continue;
+        double dx = h[0] - m[mi].x, dy = h[1] - m[mi].y;
+        sq += (dx * dx + dy * dy) / meas_var(e, &m[mi]);
+        n += 2;
+    }
+    e->st.rep_rms_sigma = n ? sqrt(sq / n) : 0.0;
 }
 
 /* A divergence: the filter is emptied and start.c restarts it, anchored at
@@ -698,6 +815,7 @@ static void ekf_frame(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
         e->st.n_measured = e->nf;
         e->st.nis = 0.0;
         e->st.innov_white = 0.0;
+        e->st.rep_rms_sigma = 0.0;
         if (e->st.initialized) {
             sfm_ekf_pose(e, e->last_Rwc, e->last_pwc);
             ekf_start_note_frame(e, m, nm, e->last_Rwc, e->last_pwc);
@@ -739,6 +857,8 @@ static void ekf_frame(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
             sfm_ekf_remove_feature(e, k);
     for (int k = 0; k < e->nf; k++)
         e->f[k].age++;
+    if (!diverged)
+        update_residual(e, m);
 
     /* Keep Omega in the principal ball: Log(exp(.)) is the identity there. */
     if (sfm_vec3_norm(e->x + 3) > 3.14159265358979) {

@@ -190,8 +190,8 @@ def main():
     check(len(rr) == 4 and rr[1] == "0" and 0 <= int(rr[3]) <= 15, "sfm replay of the recording")
     bd = get("LIVE_BAUD ")
     print(f"live: serial at 921600 on the 16550: {bd}")
-    check(bd and bd[0].startswith("exit 3") and "921600" in bd[0] and "115200" in bd[0],
-          "a baud rate the UART cannot make is an error naming both rates")
+    check(bd and bd[0].startswith("exit 4") and "921600" in bd[0] and "115200" in bd[0],
+          "a baud rate the UART cannot make is an output error (exit 4) naming both rates")
     # MAVLink out of the guest
     from pymavlink import mavutil
     data = open(mav_path, "rb").read() if os.path.exists(mav_path) else b""

@@ -284,19 +284,61 @@ static void test_write_round_trip(void)
     c.k3 = 0.0;
     round_trip(&c, "rt_euroc.yaml");
 
-    /* values that need all 17 significant digits, extremes, negative zero */
+    /* values that need all 17 significant digits, subnormals and negative
+     * zero, within the documented ranges (sfm_camera_check) */
     c.width = 1;
-    c.height = 2147483647;
+    c.height = 3;
     c.fx = 1.0 / 3.0;
     c.fy = 0.1 + 0.2;
-    c.cx = -1e300;
-    c.cy = nextafter(240.0, 1e9);
+    c.cx = -0.25;
+    c.cy = nextafter(1.0, 1e9);
     c.k1 = 4.9406564584124654e-324; /* smallest subnormal */
     c.k2 = -0.0;
     c.p1 = 2.2250738585072014e-308;
-    c.p2 = -1.7976931348623157e308;
-    c.k3 = 123456789.123456789;
+    c.p2 = -0.9999999999999999;
+    c.k3 = 123.456789123456789;
     round_trip(&c, "rt_extreme.yaml");
+
+    /* F6: absurd finite values are refused on write and on load, naming
+     * the key and the range */
+    {
+        static const struct { const char *name, *yaml, *key, *why; } bad[] = {
+            { "fx_tiny.yaml", "image_width: 640\nimage_height: 480\ncamera_matrix: {rows: 3, cols: 3, data: [1e-300, 0, 320, 0, 1e-300, 240, 0, 0, 1]}\n",
+              "camera_matrix", "field of view" },
+            { "k1_huge.yaml", "image_width: 640\nimage_height: 480\ncamera_matrix: {rows: 3, cols: 3, data: [500, 0, 320, 0, 500, 240, 0, 0, 1]}\n"
+              "distortion_model: plumb_bob\ndistortion_coefficients: {rows: 1, cols: 5, data: [1e10, 0, 0, 0, 0]}\n",
+              "distortion_coefficients", "radial coefficient" },
+            { "cx_far.yaml", "image_width: 640\nimage_height: 480\ncamera_matrix: {rows: 3, cols: 3, data: [500, 0, 1e9, 0, 500, 240, 0, 0, 1]}\n",
+              "camera_matrix", "principal point" },
+            { "aspect.yaml", "image_width: 640\nimage_height: 480\ncamera_matrix: {rows: 3, cols: 3, data: [500, 0, 320, 0, 5000, 240, 0, 0, 1]}\n",
+              "camera_matrix", "fy / fx" },
+            { "folds.yaml", "image_width: 640\nimage_height: 480\ncamera_matrix: {rows: 3, cols: 3, data: [300, 0, 320, 0, 300, 240, 0, 0, 1]}\n"
+              "distortion_model: plumb_bob\ndistortion_coefficients: {rows: 1, cols: 5, data: [-0.6, 0, 0, 0, 0]}\n",
+              "distortion_coefficients", "turns back" },
+            { "huge.yaml", "image_width: 100000\nimage_height: 480\ncamera_matrix: {rows: 3, cols: 3, data: [500, 0, 320, 0, 500, 240, 0, 0, 1]}\n",
+              "image_width", "image size" },
+        };
+        for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+            const char *path = tmp_path(bad[i].name);
+            FILE *f = fopen(path, "w");
+            CHECK(f != NULL);
+            if (!f) continue;
+            fputs(bad[i].yaml, f);
+            fclose(f);
+            sfm_camera_t o;
+            sfm_status_t st = sfm_camera_yaml_load(path, &o, err, sizeof err);
+            char want[64];
+            snprintf(want, sizeof want, ":3: %s:", bad[i].key);
+            if (!strcmp(bad[i].key, "image_width")) snprintf(want, sizeof want, ":1: %s:", bad[i].key);
+            if (!strcmp(bad[i].key, "distortion_coefficients")) snprintf(want, sizeof want, ":5: %s:", bad[i].key);
+            int ok = st == SFM_E_PARSE && strstr(err, want) != NULL && strstr(err, bad[i].why) != NULL;
+            CHECK(ok);
+            if (!ok) fprintf(stderr, "  %s: status %d err '%s' (want '%s' and '%s')\n", bad[i].name, st, err, want, bad[i].why);
+        }
+        sfm_camera_t w = c;
+        w.width = 640; w.height = 480; w.fx = w.fy = 1e-300; w.cx = 320; w.cy = 240;
+        CHECK(sfm_camera_yaml_write(tmp_path("w_bad.yaml"), &w, err, sizeof err) == SFM_E_ARG && strstr(err, "field of view"));
+    }
 
     /* writer argument errors */
     CHECK(sfm_camera_yaml_write(NULL, &c, err, sizeof err) == SFM_E_ARG);
@@ -310,6 +352,7 @@ static void test_write_round_trip(void)
     c.width = 0;
     CHECK(sfm_camera_yaml_write(tmp_path("never4.yaml"), &c, err, sizeof err) == SFM_E_ARG);
     c.width = 10;
+    c.fy = 1.0; c.cx = 5.0; c.cy = 1.0;   /* a valid camera: only the path is wrong */
     {
         char bad[160];
         snprintf(bad, sizeof bad, "%s/no_such_dir/cam.yaml", g_dir);
@@ -539,7 +582,7 @@ static void test_ros_errors(void)
     expect_error("twodocs.yaml",
                  "image_width: 640\n"
                  "image_height: 480\n"
-                 "camera_matrix: {rows: 3, cols: 3, data: [1, 0, 1, 0, 1, 1, 0, 0, 1]}\n"
+                 "camera_matrix: {rows: 3, cols: 3, data: [500, 0, 320, 0, 500, 240, 0, 0, 1]}\n"
                  "---\n"
                  "image_width: 1\n",
                  SFM_E_PARSE, 5, NULL, "second YAML document");

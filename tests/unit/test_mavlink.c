@@ -187,17 +187,25 @@ static void test_frames(void) {
 static void test_specs(void) {
     sfm_transport_t t;
     char err[256];
-    struct { const char *spec, *want; } bad[] = {
-        {"", "empty"}, {"tcp:1.2.3.4:5", "unknown kind 'tcp'"}, {"udp:127.0.0.1", "udp:HOST:PORT"},
-        {"udp:127.0.0.1:0", "bad port"}, {"udp:127.0.0.1:70000", "bad port"},
-        {"udp:example.com:14550", "not a numeric IPv4"}, {"udp::14550", "udp:HOST:PORT"},
-        {"udpin:", "udpin:PORT"}, {"udpin:abc", "bad port"}, {"serial:/dev/ttyS0", "serial:DEVICE:BAUD"},
-        {"serial:/dev/ttyS0:12345", "unsupported baud"}, {"serial:/nonexistent/tty:57600", "open"},
-        {"serial::57600", "serial:DEVICE:BAUD"}, {"serial:/dev/null:115200", "not a terminal"},
+    /* a malformed spec is the caller's (usage) error; a valid spec the
+     * system refuses (no device, not a terminal) is an output error */
+    struct { const char *spec, *want; int code; } bad[] = {
+        {"", "empty", SFM_TRANSPORT_ESPEC}, {"tcp:1.2.3.4:5", "unknown kind 'tcp'", SFM_TRANSPORT_ESPEC},
+        {"udp:127.0.0.1", "udp:HOST:PORT", SFM_TRANSPORT_ESPEC},
+        {"udp:127.0.0.1:0", "bad port", SFM_TRANSPORT_ESPEC}, {"udp:127.0.0.1:70000", "bad port", SFM_TRANSPORT_ESPEC},
+        {"udp:example.com:14550", "not a numeric IPv4", SFM_TRANSPORT_ESPEC}, {"udp::14550", "udp:HOST:PORT", SFM_TRANSPORT_ESPEC},
+        {"udpin:", "udpin:PORT", SFM_TRANSPORT_ESPEC}, {"udpin:abc", "bad port", SFM_TRANSPORT_ESPEC},
+        {"serial:/dev/ttyS0", "serial:DEVICE:BAUD", SFM_TRANSPORT_ESPEC},
+        {"serial:/dev/ttyS0:12345", "unsupported baud", SFM_TRANSPORT_ESPEC},
+        {"serial:/nonexistent/tty:57600", "No such file", SFM_TRANSPORT_ESYS},
+        {"serial::57600", "serial:DEVICE:BAUD", SFM_TRANSPORT_ESPEC},
+        {"serial:/dev/null:115200", "not a terminal", SFM_TRANSPORT_ESYS},
+        {"file:/nonexistent/dir/x.bin", "No such file", SFM_TRANSPORT_ESYS},
     };
     for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
         int r = sfm_transport_open(&t, bad[i].spec, err, sizeof err);
-        CHECK(r == -1 && strstr(err, bad[i].want) != NULL, "spec '%s': r %d err '%s'", bad[i].spec, r, err);
+        CHECK(r == bad[i].code && strstr(err, bad[i].want) != NULL, "spec '%s': r %d (want %d) err '%s'",
+              bad[i].spec, r, bad[i].code, err);
     }
     CHECK(sfm_transport_send(&t, (const uint8_t *)"x", 1) == -1, "send on a closed transport");
 }

@@ -355,7 +355,7 @@ static const char EUROC_CAM[] =
     "rate_hz: 20\n"
     "resolution: [5, 3]\n"
     "camera_model: pinhole\n"
-    "intrinsics: [458.654, 457.296, 367.215, 248.375]\n"
+    "intrinsics: [4.58654, 4.57296, 2.0, 1.0]\n"
     "distortion_model: radial-tangential\n"
     "distortion_coefficients: [-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05]\n";
 
@@ -763,7 +763,7 @@ static void test_euroc(void)
     CHECK(fabs((t[1] - t[0]) - 0.049999872) < 1e-6 && fabs((t[2] - t[1]) - 0.050000128) < 1e-6,
           "euroc: dt %.9f %.9f", t[1] - t[0], t[2] - t[1]);
     CHECK(sfm_sequence_camera(&g_seq, &cam) == 1 && cam.width == W && cam.height == H &&
-              cam.fx == 458.654 && cam.cy == 248.375 && cam.k1 == -0.28340811 && cam.k3 == 0.0,
+              cam.fx == 4.58654 && cam.cy == 1.0 && cam.k1 == -0.28340811 && cam.k3 == 0.0,
           "euroc: camera");
     CHECK(sfm_sequence_groundtruth(&g_seq, NULL, 0) == 2, "euroc: gt count");
     CHECK(sfm_sequence_groundtruth(&g_seq, gt, 3) == 2, "euroc: gt read");
