@@ -80,6 +80,11 @@ $(BUILD)/tests/%: tests/unit/%.c $(BUILD)/tools/sim.o $(PLIB) $(LIB) $(wildcard 
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_PLAT) -Itests/unit $< $(BUILD)/tools/sim.o $(PLIB) $(LIB) -lyaml -lapriltag -lpng -lgpiod -ldl $(LDLIBS) -o $@
 
+# Fault injection renders its frames in process (tools/render.c without its main).
+$(BUILD)/tests/test_faults: tests/unit/test_faults.c $(BUILD)/bench/render_nomain.o $(BUILD)/tools/sim.o $(PLIB) $(LIB) $(wildcard tests/unit/*.h)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS_PLAT) -Itests/unit $< $(BUILD)/bench/render_nomain.o $(BUILD)/tools/sim.o $(PLIB) $(LIB) -lyaml -lapriltag -lpng -lgpiod -ldl $(LDLIBS) -o $@
+
 $(BUILD)/oracle/%.o: tests/oracle/%.cpp tests/oracle/sfm_oracle.h tests/oracle/sfm_oracle_model.hpp
 	@mkdir -p $(dir $@)
 	$(CXX) $(CXXFLAGS) -c $< -o $@
@@ -137,8 +142,25 @@ $(MAVLINK_H): tools/gen_mavlink.sh $(VENV)/.ok
 $(BUILD)/plat/mavlink_out.o $(BUILD)/tests/test_mavlink: CFLAGS_PLAT += -I$(MAVLINK_DIR)
 $(BUILD)/plat/mavlink_out.o $(BUILD)/tests/test_mavlink: $(MAVLINK_H)
 
-test: deps all venv
+test: deps-test all venv $(BUILD)/soak
 	@sh tests/run.sh $(BUILD)
+
+# What make test needs beyond make demo: clang-14 and libFuzzer (the fuzzers'
+# regression inputs run in make test; make fuzz runs them for SECONDS each).
+.PHONY: deps-test soak
+deps-test:
+	@sh tools/install-deps.sh test
+
+# The bounded soak (issue 12): SOAK_FRAMES simulated frames (occlusion and
+# insertion; short tracks in a room) with P checked symmetric positive definite
+# and the resident size flat, and SOAK_RENDERED rendered 320x240 frames through
+# sfm replay. make test runs a short one (tests/run.sh soak_short).
+SOAK_FRAMES ?= 100000
+SOAK_RENDERED ?= 3000
+$(BUILD)/soak: tests/soak/soak.c $(BUILD)/tools/sim.o $(PLIB) $(LIB) tests/unit/check.h
+	$(CC) $(CFLAGS_PLAT) -Itests/unit $< $(BUILD)/tools/sim.o $(PLIB) $(LIB) -lyaml -lapriltag -lpng -lgpiod -ldl $(LDLIBS) -o $@
+soak: deps all venv $(BUILD)/soak
+	@$(BUILD)/soak --frames $(SOAK_FRAMES) && $(PY) tests/soak/replay_soak.py $(BUILD) $(SOAK_RENDERED)
 
 # OpenCV is only needed for the front-end comparison (make bench), not for make test.
 # V4L2 capture against the kernel's vivid driver in a QEMU guest (also run by make test).
@@ -267,3 +289,6 @@ $(XBUILD)/sfm: $(XBUILD)/plat/sfm_main.o $(XBUILD)/libsfmplat.a $(XBUILD)/libsfm
 
 clean:
 	rm -rf $(BUILD) $(BUILD)-arm64
+
+# libFuzzer harnesses of the input parsers: make fuzz [SECONDS=60], make fuzz-regress
+include tests/fuzz/fuzz.mk

@@ -74,6 +74,14 @@ typedef struct {
     double feat_sum;          /* sum over frames of the features measured */
     double rep_sq;            /* sum of squared reprojection residuals after the update, px^2 */
     uint64_t rep_n;
+    /* camera.skip_repeated: a frame byte-identical to the last one processed
+     * is the same exposure delivered again (a stalled driver; real frames
+     * always differ in their sensor noise): it carries no new information
+     * and, processed, would read as a sudden stop. Skipped, with no output. */
+    uint8_t prev[SFM_MAX_IMAGE_WIDTH * SFM_MAX_IMAGE_HEIGHT];
+    int prev_valid;
+    uint64_t repeated;        /* frames skipped as repeats */
+    int last_repeated;        /* the last step was one: nothing was output */
 } sfm_pipeline_t;
 
 /* Set up the front end, the filter and the tag check for camera `cam` and
@@ -84,7 +92,9 @@ typedef struct {
 sfm_status_t sfm_pipeline_init(sfm_pipeline_t *p, const sfm_runconfig_t *conf, const sfm_camera_t *cam,
                                const sfm_pipeline_sinks_t *out, int deterministic, sfm_clock_fn clock, char *err,
                                size_t errlen);
-/* One frame: image and its time t (s, increasing). stamp_ms is when the
+/* One frame: image and its time t (s, increasing). A repeated frame
+ * (camera.skip_repeated) returns SFM_OK with last_repeated set and nothing
+ * processed or output. stamp_ms is when the
  * frame was in hand on the clock's time base (the latency stage's origin);
  * NAN: the start of this call. Returns the front end's or the filter's
  * status (the frame is then not counted in the outputs). */

@@ -294,6 +294,7 @@ int sfm_cmd_replay(int argc, char **argv)
             break;
         }
         done++;
+        if (g_pl.last_repeated) continue;   /* the same exposure again: no output, nothing to compare */
         const sfm_pose_stamped_t *gt = g_pl.ekf.st.pose_valid && g_gtw.n > 0 ? gt_near(&g_seq, &g_gtw, t) : NULL;
         if (gt) {
             if (acc.n == 0) memcpy(gt_first, gt->p, sizeof gt_first);
@@ -385,8 +386,9 @@ int sfm_cmd_replay(int argc, char **argv)
                     done, g_pl.frames_with_pose, g_pl.first_pose_frame, g_pl.frames_with_pose ? "true" : "false",
                     st->starts, st->reanchors);
             sfm_pipeline_json_num(f, "tracked_features_mean", g_pl.feat_sum / done, "%.3f");
-            fprintf(f, ", \"tracks_full_length\": %d, \"resets\": %u, \"switches\": %u, \"inserted\": %u",
-                    full, st->resets, st->switches, st->inserted);
+            fprintf(f, ", \"tracks_full_length\": %d, \"resets\": %u, \"switches\": %u, \"inserted\": %u, "
+                       "\"repeated_frames\": %llu",
+                    full, st->resets, st->switches, st->inserted, (unsigned long long)g_pl.repeated);
             sfm_pipeline_json_num(f, "reprojection_rms_px", g_pl.rep_n ? sqrt(g_pl.rep_sq / (double)g_pl.rep_n) : NAN,
                                   "%.4f");
             sfm_pipeline_json_num(f, "ms_per_frame_median", med.exact ? med.ms : med.approx_ms, "%.4f");

@@ -30,27 +30,6 @@ static sfm_transport_t g_tx;
 static sfm_gpio_t g_gpio;
 static sfm_recorder_t g_rec;
 static char g_traj_buf[1 << 16]; /* stdio buffer of the trajectory file: no heap in the loop */
-/* the last processed frame: a byte-identical successor is the same exposure
- * delivered again (vivid's loopback, some UVC cameras when the exposure is
- * longer than the frame interval); a real sensor's noise makes two
- * exposures differ. Processing it would read as a sudden stop. */
-static uint8_t g_prev[SFM_MAX_IMAGE_WIDTH * SFM_MAX_IMAGE_HEIGHT];
-static int g_prev_valid;
-
-static int repeated_frame(const sfm_image_t *img)
-{
-    size_t w = (size_t)img->width;
-    int same = g_prev_valid;
-    for (int y = 0; same && y < img->height; y++)
-        same = !memcmp(g_prev + (size_t)y * w, img->buf + (size_t)y * (size_t)img->stride, w);
-    if (!same) {
-        for (int y = 0; y < img->height; y++)
-            memcpy(g_prev + (size_t)y * w, img->buf + (size_t)y * (size_t)img->stride, w);
-        g_prev_valid = 1;
-    }
-    return same;
-}
-
 static double clock_ms(void *ctx) { (void)ctx; return cli_now_ms(); }
 
 static void run_usage(FILE *o)
@@ -167,7 +146,7 @@ int sfm_cmd_run(int argc, char **argv)
     sfm_loop_t loop;
     sfm_loop_start(&loop, 1.0 / g_conf.fps);
     double t_last = -1.0;
-    uint64_t frames = 0, idle = 0, repeated = 0;
+    uint64_t frames = 0, idle = 0;
     while (!g_stop && (max_frames <= 0 || frames < (uint64_t)max_frames)) {
         if (sfm_loop_wait_next(&loop)) g_pl.timing.deadline_misses++;
         sfm_pipeline_cycle_begin(&g_pl);
@@ -181,15 +160,11 @@ int sfm_cmd_run(int argc, char **argv)
             continue;
         }
         t_last = t;
-        if (g_conf.skip_repeated && repeated_frame(&img)) {
-            sfm_pipeline_cycle_end(&g_pl);
-            repeated++;
-            continue;
-        }
-        if (rec_path) sfm_recorder_push(&g_rec, &img, t);
         /* latency from the frame's kernel timestamp (CLOCK_MONOTONIC) */
         sfm_status_t s = sfm_pipeline_step(&g_pl, &img, t, t * 1e3);
         sfm_pipeline_cycle_end(&g_pl);
+        if (g_pl.last_repeated) continue;   /* the same exposure again: not processed, not recorded */
+        if (rec_path) sfm_recorder_push(&g_rec, &img, t);
         if (s != SFM_OK) {
             fprintf(stderr, "sfm: frame %llu: %s\n", (unsigned long long)fseq, sfm_status_str(s));
             continue;
@@ -209,7 +184,7 @@ int sfm_cmd_run(int argc, char **argv)
     fprintf(stderr, "sfm run: %llu frames processed, %llu cycles without a new frame, camera: %llu frames, "
             "%llu dropped, %llu repeated (skipped), %llu reconnects%s%s; mavlink: %llu bytes sent, %llu dropped; filter resets %u\n",
             (unsigned long long)frames, (unsigned long long)idle, (unsigned long long)cs.frames,
-            (unsigned long long)cs.dropped, (unsigned long long)repeated, (unsigned long long)cs.reconnects, cs.last_error[0] ? ", last error: " : "",
+            (unsigned long long)cs.dropped, (unsigned long long)g_pl.repeated, (unsigned long long)cs.reconnects, cs.last_error[0] ? ", last error: " : "",
             cs.last_error, (unsigned long long)g_tx.bytes_sent, (unsigned long long)g_tx.bytes_dropped,
             g_pl.ekf.st.resets);
     sfm_pipeline_print_budget(stderr, &g_pl.timing, 1);
@@ -234,7 +209,7 @@ int sfm_cmd_run(int argc, char **argv)
                        "\"errors\": %llu, \"short_frames\": %llu, \"fps_driver\": %.3f, \"last_error\": \"",
                     (unsigned long long)frames, (unsigned long long)idle, st->resets, st->switches,
                     g_pl.ekf.st.pose_valid ? (int)g_pl.ekf.st.quality : -1, (unsigned long long)cs.frames,
-                    (unsigned long long)cs.dropped, (unsigned long long)repeated, (unsigned long long)cs.reconnects,
+                    (unsigned long long)cs.dropped, (unsigned long long)g_pl.repeated, (unsigned long long)cs.reconnects,
                     (unsigned long long)cs.errors,
                     (unsigned long long)cs.short_frames, cs.fps_actual);
             for (const char *c = cs.last_error; *c; c++)

@@ -269,8 +269,29 @@ static double now_ms(const sfm_pipeline_t *p)
     return p->fe.clock ? p->fe.clock(p->fe.clock_ctx) : 0.0;
 }
 
+static int repeated_frame(sfm_pipeline_t *p, const sfm_image_t *img)
+{
+    size_t w = (size_t)img->width;
+    if (img->width > SFM_MAX_IMAGE_WIDTH || img->height > SFM_MAX_IMAGE_HEIGHT || !img->buf) return 0;
+    int same = p->prev_valid;
+    for (int y = 0; same && y < img->height; y++)
+        same = !memcmp(p->prev + (size_t)y * w, img->buf + (size_t)y * (size_t)img->stride, w);
+    if (!same) {
+        for (int y = 0; y < img->height; y++)
+            memcpy(p->prev + (size_t)y * w, img->buf + (size_t)y * (size_t)img->stride, w);
+        p->prev_valid = 1;
+    }
+    return same;
+}
+
 sfm_status_t sfm_pipeline_step(sfm_pipeline_t *p, const sfm_image_t *img, double t, double stamp_ms)
 {
+    p->last_repeated = 0;
+    if (p->conf.skip_repeated && repeated_frame(p, img)) {
+        p->repeated++;
+        p->last_repeated = 1;
+        return SFM_OK;
+    }
     p->timing.frame = p->frame;
     double t0 = now_ms(p);
     int nm = 0;

@@ -37,7 +37,8 @@ void sfm_runconfig_default(sfm_runconfig_t *c)
     c->reference_depth = 1.0;
 }
 
-typedef enum { K_INT, K_DBL, K_STR, K_BOOL, K_VEC } kind_t;
+/* K_ODD: an odd integer (a window with a centre pixel) */
+typedef enum { K_INT, K_ODD, K_DBL, K_STR, K_BOOL, K_VEC } kind_t;
 typedef struct {
     const char *sec, *key;
     kind_t kind;
@@ -61,11 +62,11 @@ static const keydef_t k_keys[] = {
     { "frontend", "features", K_INT, OFF(fe.target), 8, SFM_MAX_TRACKS, NULL },
     { "frontend", "redetect_below", K_INT, OFF(fe.redetect_below), 0, SFM_MAX_TRACKS, NULL },
     { "frontend", "min_sigma_px", K_DBL, OFF(fe.min_sigma_px), 1e-3, 100, NULL },
-    { "frontend", "klt_win", K_INT, OFF(fe.klt.win), 3, SFM_KLT_MAX_WIN, NULL },
+    { "frontend", "klt_win", K_ODD, OFF(fe.klt.win), 3, SFM_KLT_MAX_WIN, NULL },
     { "frontend", "klt_levels", K_INT, OFF(fe.klt.levels), 1, SFM_MAX_PYR_LEVELS, NULL },
     { "frontend", "klt_max_iter", K_INT, OFF(fe.klt.max_iter), 1, 100, NULL },
     { "frontend", "klt_eps", K_DBL, OFF(fe.klt.eps), 1e-6, 1, NULL },
-    { "frontend", "klt_max_residual", K_DBL, OFF(fe.klt.max_residual), 0, 255, NULL },
+    { "frontend", "klt_max_residual", K_DBL, OFF(fe.klt.max_residual), 0.01, 255, NULL },
     { "frontend", "klt_fb_threshold", K_DBL, OFF(fe.klt.fb_threshold), -1, 100, NULL },
     { "frontend", "corner_quality", K_DBL, OFF(fe.corners.quality), 0, 1, NULL },
     { "frontend", "corner_min_distance", K_INT, OFF(fe.corners.min_distance), 1, 200, NULL },
@@ -77,7 +78,7 @@ static const keydef_t k_keys[] = {
     { "frontend", "patch_eps", K_DBL, OFF(fe.patch.eps), 1e-4, 1, NULL },
     { "frontend", "patch_deform_sigma", K_DBL, OFF(fe.patch.deform_sigma), 0, 1, NULL },
     { "frontend", "patch_max_correction_px", K_DBL, OFF(fe.patch_max_correction_px), 0.01, 100, NULL },
-    { "frontend", "patch_win", K_INT, OFF(fe.patch_win), 3, SFM_PATCH_MAX_WIN, NULL },
+    { "frontend", "patch_win", K_ODD, OFF(fe.patch_win), 3, SFM_PATCH_MAX_WIN, NULL },
     { "mavlink", "endpoint", K_STR, OFF(mavlink_endpoint), SFM_RUNCONFIG_STR, 0, NULL },
     { "mavlink", "sysid", K_INT, OFF(sysid), 1, 255, NULL },
     { "mavlink", "compid", K_INT, OFF(compid), 1, 255, NULL },
@@ -128,14 +129,18 @@ static sfm_status_t set_key(sfm_runconfig_t *c, const keydef_t *k, yaml_document
     double d;
     switch (k->kind) {
     case K_INT:
+    case K_ODD:
     case K_DBL:
         if (!sv || !to_number(sv, &d))
             FAIL("%s:%lu: %s.%s: expected a number", path, line, k->sec, k->key);
-        if (k->kind == K_INT && d != floor(d))
+        if (k->kind != K_DBL && d != floor(d))
             FAIL("%s:%lu: %s.%s: expected an integer, got %s", path, line, k->sec, k->key, sv);
         if (d < k->lo || d > k->hi)
             FAIL("%s:%lu: %s.%s: %g is out of range [%g, %g]", path, line, k->sec, k->key, d, k->lo, k->hi);
-        if (k->kind == K_INT) *(int *)(void *)base = (int)d;
+        if (k->kind == K_ODD && fmod(d, 2.0) == 0.0)
+            FAIL("%s:%lu: %s.%s: expected an odd number (a window centred on its pixel), got %s", path, line, k->sec,
+                 k->key, sv);
+        if (k->kind != K_DBL) *(int *)(void *)base = (int)d;
         else *(double *)(void *)base = d;
         return SFM_OK;
     case K_BOOL:

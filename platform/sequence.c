@@ -999,12 +999,44 @@ static int seq_png_guarded(seq_png_t *c)
     return 0;
 }
 
+/* libpng allocates a chunk's declared length before reading its data (a
+ * 47-byte file declaring a 7 MB tEXt chunk allocates 7 MB): walk the chunk
+ * headers first, refusing an ancillary chunk above SEQ_PNG_CHUNK_MAX and
+ * any chunk that runs past the end of the file. IDAT is streamed by libpng
+ * and only bounded by the file. Returns 0, or 1 with the reason in why. */
+#define SEQ_PNG_CHUNK_MAX 65536u
+static int seq_png_prescan(FILE *f, const char **why)
+{
+    long start = ftell(f);
+    if (start < 0 || fseek(f, 0, SEEK_END) != 0) { *why = "cannot seek"; return 1; }
+    long end = ftell(f);
+    if (fseek(f, start, SEEK_SET) != 0 || end < start) { *why = "cannot seek"; return 1; }
+    long pos = start;
+    for (int guard = 0; guard < 1000000 && pos < end; guard++) {
+        unsigned char h[8];
+        if (fseek(f, pos, SEEK_SET) != 0 || fread(h, 1, 8, f) != 8) { *why = "truncated chunk header"; return 1; }
+        unsigned long len = ((unsigned long)h[0] << 24) | ((unsigned long)h[1] << 16) | ((unsigned long)h[2] << 8) | h[3];
+        int idat = !memcmp(h + 4, "IDAT", 4);
+        if (len > 0x7fffffffUL || (long)len > end - pos - 12) { *why = "a chunk runs past the end of the file"; return 1; }
+        if (!idat && len > SEQ_PNG_CHUNK_MAX) { *why = "an ancillary chunk larger than 64 KiB"; return 1; }
+        pos += 12 + (long)len;
+        if (!memcmp(h + 4, "IEND", 4)) break;
+    }
+    if (fseek(f, start, SEEK_SET) != 0) { *why = "cannot seek"; return 1; }
+    return 0;
+}
+
 /* Decode the PNG in f (its 8 signature bytes already read and checked). */
 static sfm_status_t seq_png_decode(sfm_sequence_t *s, FILE *f, const char *path, char *err,
                                    size_t errlen)
 {
     seq_png_t c;
     int failed;
+    const char *why = NULL;
+
+    if (seq_png_prescan(f, &why)) {
+        return seq_fail(SFM_E_PARSE, err, errlen, path, 0, "corrupt or truncated PNG: %s", why);
+    }
 
     memset(&c, 0, sizeof c);
     c.s = s;
@@ -1016,6 +1048,8 @@ static sfm_status_t seq_png_decode(sfm_sequence_t *s, FILE *f, const char *path,
     if (c.png == NULL) {
         return seq_fail(SFM_E_IO, err, errlen, path, 0, "cannot create a PNG decoder");
     }
+    /* and libpng's own limit, the same (seq_png_prescan) */
+    png_set_chunk_malloc_max(c.png, SEQ_PNG_CHUNK_MAX);
     c.info = png_create_info_struct(c.png);
     if (c.info == NULL) {
         png_destroy_read_struct(&c.png, NULL, NULL);

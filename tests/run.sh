@@ -3,10 +3,20 @@
 # "N passed, N failed" over all checks. Exit 1 if any check or binary failed.
 B=${1:-build}
 pass=0; fail=0; bad=""
-for t in "$B"/tests/test_* tests/test_*.py tests/kernel/run.sh; do
-    [ -f "$t" ] || continue
+# soak_short and fuzz_regress are not files: a short soak (the full one is
+# make soak) and the fuzzers' regression inputs (make fuzz-regress).
+for t in "$B"/tests/test_* tests/test_*.py tests/kernel/run.sh soak_short fuzz_regress; do
+    case "$t" in soak_short|fuzz_regress) ;; *) [ -f "$t" ] || continue ;; esac
     name=$(basename "$t")
     case "$t" in
+        soak_short) out=$( { "$B/soak" --frames 6000 && "$B/venv/bin/python" tests/soak/replay_soak.py "$B" 300; } 2>&1); rc=$?
+                    line=$(printf '%s\n' "$out" | grep -aE '^(soak|replay_soak): [0-9]+ passed' | \
+                           awk '{p+=$2; f+=$4} END {printf "soak_short: %d passed, %d failed\n", p, f}')
+                    out="$out
+$line" ;;
+        fuzz_regress) out=$(make -s --no-print-directory BUILD="$B" fuzz-regress 2>&1); rc=$?
+                      printf '%s\n' "$out" | grep -q SKIPPED && out="$out
+fuzz_regress: 0 passed, 0 failed (skipped: no clang-14)" ;;
         *.py) out=$("$B/venv/bin/python" "$t" "$B" 2>&1); rc=$? ;;
         */kernel/run.sh) out=$(bash "$t" 2>&1); rc=$? ;;
         *) [ -x "$t" ] || continue; out=$("$t" 2>&1); rc=$? ;;

@@ -5,6 +5,8 @@ set -e
 PKGS="build-essential g++ pkg-config libyaml-dev libpng-dev libeigen3-dev libapriltag-dev libgpiod-dev visp-images-data python3 python3-venv valgrind libgtest-dev"
 # "bench": also the libraries only the benchmarks use (OpenCV, for the comparison).
 [ "${1:-}" = bench ] && PKGS="$PKGS libopencv-dev libopenblas-dev stress-ng"
+# "test": also clang and libFuzzer (the fuzzers, tests/fuzz/).
+[ "${1:-}" = test ] && PKGS="$PKGS clang-14 libclang-rt-14-dev"
 # "cross": the arm64 cross compiler and qemu-user to run its output.
 [ "${1:-}" = cross ] && PKGS="gcc-aarch64-linux-gnu libc6-dev-arm64-cross qemu-user-static"
 missing=""

@@ -933,6 +933,9 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
     static int meas_count[SFM_SIM_MAX_POINTS];   /* sphere: measurements per point, trial 0 */
     double *times = malloc(sizeof(double) * (size_t)c->frames * (size_t)c->trials);
     if (!times) { snprintf(err, errlen, "sim: out of memory"); return -1; }
+    /* touched now, so that the resident size is the run's from the start
+     * (a soak measures the filter's, which must stay flat) */
+    memset(times, 0, sizeof(double) * (size_t)c->frames * (size_t)c->trials);
     int ntimes = 0;
     double f_nom = c->focal_px * (1.0 + c->focal_error);
     double w_sum = 0, w_sq = 0; long w_n = 0;
@@ -1147,6 +1150,7 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                 snprintf(err, errlen, "sim: filter error at frame %d: %s", t, sfm_status_str(st));
                 goto done;
             }
+            if (c->filter_observer) c->filter_observer(c->filter_observer_ctx, trial, t, &ekf);
             /* errors */
             double Rwc[9], pwc[3], Rt_wc[9], pt[3];
             sfm_ekf_pose(&ekf, Rwc, pwc);

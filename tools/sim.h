@@ -9,6 +9,8 @@
 #include <stdint.h>
 #include <stdio.h>
 
+#include "sfm_ekf.h"
+
 typedef enum {
     /* the paper's motions (section 4) */
     SIM_FORWARD, SIM_SIDEWAYS, SIM_FIXATING, SIM_GENERAL,
@@ -77,6 +79,10 @@ typedef struct {
     /* trial 0, camera scenes: called once per frame, or NULL */
     void (*observer)(void *ctx, const sim_frame_t *f);
     void *observer_ctx;
+    /* every trial, every frame the filter processed: its state after the
+     * frame (soak checks), or NULL */
+    void (*filter_observer)(void *ctx, int trial, int frame, const sfm_ekf_t *e);
+    void *filter_observer_ctx;
 } sim_config_t;
 
 typedef struct {

@@ -1,0 +1,2 @@
+image_width: 320
+resolution: [320, 240]

@@ -1,0 +1,2 @@
+estimator:
+  q_vee: 1

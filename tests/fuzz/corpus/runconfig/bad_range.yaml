@@ -1,0 +1,2 @@
+camera:
+  width: 100000

@@ -1,0 +1,3 @@
+camera:
+  width: 640
+  hieght: 480

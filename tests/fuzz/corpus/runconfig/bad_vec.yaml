@@ -1,0 +1,2 @@
+extrinsics:
+  p_bc: [1, 2]

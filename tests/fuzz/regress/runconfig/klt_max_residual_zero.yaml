@@ -1,0 +1,2 @@
+frontend:
+  klt_max_residual: 0

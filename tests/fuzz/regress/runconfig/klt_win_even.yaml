@@ -1,0 +1,2 @@
+frontend:
+  klt_win: 4

@@ -1,0 +1,2 @@
+frontend:
+  patch_win: 10
