@@ -107,7 +107,16 @@ def main():
         "quality": quality,
         "named": named,
     }
-    text = json.dumps(summary)
+    # strict JSON: an unknown number (ODOMETRY's NaN position before an estimate) is null
+    def strict(v):
+        if isinstance(v, float) and v != v:
+            return None
+        if isinstance(v, dict):
+            return {k: strict(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [strict(x) for x in v]
+        return v
+    text = json.dumps(strict(summary), allow_nan=False)
     if a.out:
         with open(a.out, "w") as f:
             f.write(text + "\n")

@@ -16,3 +16,14 @@ def check(cond, msg):
 def summary(name, note=""):
     print(f"{name}: {counts['ok']} passed, {counts['fail']} failed{note}")
     return 1 if counts["fail"] else 0
+
+
+def load_json(path):
+    """A summary file as strict JSON (RFC 8259): Python's parser takes NaN and Infinity unless
+    told not to, and no other parser does, so every summary the suite reads is read this way."""
+    import json
+
+    def bad(c):
+        raise ValueError(f"{path}: non-JSON constant {c}")
+    with open(path) as f:
+        return json.loads(f.read(), parse_constant=bad)

@@ -14,7 +14,7 @@ import os
 import subprocess
 import sys
 
-from pycheck import check, counts, summary  # noqa: E402  (tests/pycheck.py)
+from pycheck import check, counts, load_json, summary  # noqa: E402  (tests/pycheck.py)
 import tempfile
 
 import numpy as np
@@ -58,7 +58,7 @@ with tempfile.TemporaryDirectory() as d:
     check(r.returncode == 0, "sfm replay failed: " + r.stderr[-500:])
     if counts["fail"]:
         finish()
-    summ = json.load(open(f"{d}/s.json"))
+    summ = load_json(f"{d}/s.json")
     gt = f"{d}/seq/groundtruth.tum"
 
     # --- evaluate.py against the C summary ---
@@ -66,7 +66,7 @@ with tempfile.TemporaryDirectory() as d:
     check(r.returncode == 0, "evaluate.py failed (%d): %s" % (r.returncode, r.stderr[-800:]))
     check("ATE" in r.stdout and "RPE" in r.stdout and "sim3" in r.stdout and "se3" in r.stdout,
           "evaluate.py printed no ATE/RPE table:\n" + r.stdout)
-    ev = json.load(open(f"{d}/eval/evaluation.json")) if os.path.isfile(f"{d}/eval/evaluation.json") else {}
+    ev = load_json(f"{d}/eval/evaluation.json") if os.path.isfile(f"{d}/eval/evaluation.json") else {}
     check(bool(ev), "no evaluation.json")
     if ev:
         ate, ate_c = ev["ate_m"]["sim3"]["rmse"], summ["ate_rmse_m"]
@@ -106,7 +106,7 @@ with tempfile.TemporaryDirectory() as d:
     r = evaluate(f"{d}/gt_euroc.csv", f"{d}/t.tum", f"{d}/eval_euroc", "--align", "sim3")
     check(r.returncode == 0, "evaluate.py on EuRoC ground truth failed: " + r.stderr[-500:])
     if r.returncode == 0 and ev:
-        e2 = json.load(open(f"{d}/eval_euroc/evaluation.json"))
+        e2 = load_json(f"{d}/eval_euroc/evaluation.json")
         check(e2["gt"]["format"] == "euroc" and ev["gt"]["format"] == "tum", "format not detected")
         check(abs(e2["ate_m"]["sim3"]["rmse"] / ev["ate_m"]["sim3"]["rmse"] - 1) < 1e-6 and "se3" not in e2["ate_m"],
               "EuRoC ground truth gives another ATE (or --align sim3 not honoured)")
@@ -139,7 +139,7 @@ with tempfile.TemporaryDirectory() as d:
     check("whiteness" in r.stdout and "band" in r.stdout, "report.py printed no whiteness verdict:\n" + r.stdout)
     for p in ("budget.png", "whiteness.png", "tracking.png"):
         check(is_png(f"{d}/rep/{p}"), "report.py: %s missing or not a PNG" % p)
-    rep = json.load(open(f"{d}/rep/report.json")) if os.path.isfile(f"{d}/rep/report.json") else {}
+    rep = load_json(f"{d}/rep/report.json") if os.path.isfile(f"{d}/rep/report.json") else {}
     w = rep.get("whiteness", {})
     check(isinstance(w.get("white95"), bool) and w.get("max_dev", -1) >= 0 and w.get("band95", 0) > 0,
           "report.json whiteness: %s" % {k: w.get(k) for k in ("white95", "max_dev", "band95")})

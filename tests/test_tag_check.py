@@ -20,7 +20,7 @@ import os
 import subprocess
 import sys
 
-from pycheck import check, summary  # noqa: E402  (tests/pycheck.py)
+from pycheck import check, load_json, summary  # noqa: E402  (tests/pycheck.py)
 import tempfile
 import time
 
@@ -61,7 +61,7 @@ def replay(seq, d, tag, *extra):
     r = subprocess.run(cmd, stderr=subprocess.PIPE, text=True)
     check(r.returncode == 0, f"{' '.join(cmd)}: {r.stderr[-400:]}")
     traj = [list(map(float, l.split())) for l in open(f"{d}/{tag}.tum")] if r.returncode == 0 else []
-    js = json.load(open(f"{d}/{tag}.json")) if r.returncode == 0 else {}
+    js = load_json(f"{d}/{tag}.json") if r.returncode == 0 else {}
     return traj, js, r.stderr
 
 
@@ -128,7 +128,7 @@ with tempfile.TemporaryDirectory() as d:
     traj_a, js_a, _ = replay(seq, d, "tagA", "--tag-size", str(TAG), "--scale-source", "apriltag", "--config",
                              f"{d}/id.yaml", "--mavlink", f"udp:127.0.0.1:{port}")
     client.wait(timeout=90)
-    rx = json.load(open(f"{d}/rx.json"))
+    rx = load_json(f"{d}/rx.json")
     qual = rx["quality"]
     pos = rx["positions"]
     check(len(pos) == N, f"{len(pos)} ODOMETRY of {N}")

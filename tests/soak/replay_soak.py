@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """replay_soak.py - the rendered half of the bounded soak (issue 12): a long figure8 at 320x240
-(sfm-render) through `sfm replay`, its resident size sampled from /proc every 0.2 s: no
+(sfm-render) through `sfm replay`, its resident size sampled from /proc every 20 ms: no
 non-finite pose, the summary strict JSON, no reset (the input forces none), resident memory flat
 after the first fifth of the frames (the images are read into fixed buffers, the outputs are
 streamed).
@@ -53,7 +53,7 @@ def main():
             r = rss_kb(p.pid)
             if r is not None:
                 samples.append((time.time() - t1, r))
-            time.sleep(0.2)
+            time.sleep(0.02)
         err = p.stderr.read()
         wall = time.time() - t1
         check(p.returncode == 0, f"replay exit {p.returncode}: {err[-400:]}")
