@@ -292,3 +292,4 @@ clean:
 
 # libFuzzer harnesses of the input parsers: make fuzz [SECONDS=60], make fuzz-regress
 include tests/fuzz/fuzz.mk
+include tests/asan.mk

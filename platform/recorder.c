@@ -85,7 +85,7 @@ int sfm_recorder_open(sfm_recorder_t *r, const char *dir, int width, int height,
         snprintf(err, errlen, "%s: bad recording size or path", dir);
         return -1;
     }
-    snprintf(r->dir, sizeof r->dir, "%s", dir);
+    memcpy(r->dir, dir, strlen(dir) + 1);   /* fits: checked above */
     r->width = width;
     r->height = height;
     if (mkdir(dir, 0755) != 0 && errno != EEXIST) {

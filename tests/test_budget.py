@@ -8,9 +8,14 @@ import os
 import subprocess
 import sys
 
-from pycheck import check, summary  # noqa: E402  (tests/pycheck.py, beside this file)
+from pycheck import check, load_json, summary  # noqa: E402  (tests/pycheck.py, beside this file)
 
 B = sys.argv[1] if len(sys.argv) > 1 else "build"
+if os.environ.get("SFM_SANITIZER", "0") not in ("", "0"):
+    # instruction counts of a sanitizer build are not the product's, and callgrind cannot run it
+    print("test_budget: 0 passed, 0 failed (SKIPPED: sanitizer build, SFM_SANITIZER=%s: instruction "
+          "budgets are meaningless under ASan/UBSan and valgrind cannot run ASan binaries)" % os.environ["SFM_SANITIZER"])
+    sys.exit(0)
 here = os.path.dirname(os.path.abspath(__file__))
 js = os.path.join(B, "budget", "test_budget.json")
 r = subprocess.run([sys.executable, os.path.join(here, "..", "tools", "budget.py"), "--build", B, "--json", js],
@@ -20,7 +25,7 @@ sys.stdout.write(r.stdout)
 
 check(os.path.exists(js), "tools/budget.py wrote %s (exit %d: %s)" % (js, r.returncode, r.stderr[-500:]))
 if os.path.exists(js):
-    d = json.load(open(js))
+    d = load_json(js)
     st = d.get("stages", {})
     for name in ("pyramid", "track", "detect", "frontend", "predict", "update", "subfilters", "filter", "frame",
                  "send"):

@@ -23,6 +23,7 @@ T0=$(date +%s)
 lap() { echo "[kernel +$(( $(date +%s) - T0 ))s] $*"; }
 skip() { echo "kernel: 0 passed, 0 failed (SKIPPED: $*)"; exit 0; }
 fail() { echo "kernel: 0 passed, 1 failed ($*)"; exit 1; }
+[ "${SFM_SANITIZER:-0}" = 0 ] || skip "sanitizer run (SFM_SANITIZER=$SFM_SANITIZER): the QEMU guest test builds and runs its own uninstrumented binaries from build/, not the sanitizer build"
 
 [ "$(uname -m)" = x86_64 ] || skip "host is not x86_64"
 export DEBIAN_FRONTEND=noninteractive

@@ -75,8 +75,12 @@ def main():
         k = len(samples) // 5
         flat = len(samples) >= 10
         growth = max(r for _, r in samples[k:]) - samples[k][1] if flat else None
-        check(flat and growth <= 256, f"resident size after the first fifth grew {growth} kB "
-              f"({len(samples)} samples)")
+        if os.environ.get("SFM_SANITIZER"):
+            # AddressSanitizer's quarantine holds freed memory back by design: no flatness to test
+            print(f"replay_soak: SFM_SANITIZER set: the resident-size check is skipped (+{growth} kB)")
+        else:
+            check(flat and growth <= 256, f"resident size after the first fifth grew {growth} kB "
+                  f"({len(samples)} samples)")
         print(f"replay_soak: {FRAMES} frames rendered in {t_render:.0f} s, replayed in {wall:.1f} s; {n} poses, "
               f"0 non-finite; resets {s['resets']}, ATE {s.get('ate_pct_depth')} % of depth; resident "
               f"{samples[k][1] if flat else '?'} kB at a fifth, +{growth} kB to the end over {len(samples)} samples")
