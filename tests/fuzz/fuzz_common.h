@@ -149,4 +149,17 @@ static inline double fuzz_f64(fuzz_bytes_t *b)
     return d;
 }
 
+/* R (row-major) orthonormal and det +1 within tol. */
+static inline int fuzz_is_rotation(const double R[9], double tol)
+{
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) {
+            double d = R[3 * i] * R[3 * j] + R[3 * i + 1] * R[3 * j + 1] + R[3 * i + 2] * R[3 * j + 2];
+            if (!(fabs(d - (i == j ? 1.0 : 0.0)) <= tol)) return 0;
+        }
+    double det = R[0] * (R[4] * R[8] - R[5] * R[7]) - R[1] * (R[3] * R[8] - R[5] * R[6]) +
+                 R[2] * (R[3] * R[7] - R[4] * R[6]);
+    return fabs(det - 1.0) <= tol;
+}
+
 #endif

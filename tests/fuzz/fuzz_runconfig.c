@@ -23,17 +23,6 @@ static int in_set(const char *v, const char *const *set)
     return 0;
 }
 
-static int is_rotation(const double R[9], double tol)
-{
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++) {
-            double d = R[3 * i] * R[3 * j] + R[3 * i + 1] * R[3 * j + 1] + R[3 * i + 2] * R[3 * j + 2];
-            if (!(fabs(d - (i == j ? 1.0 : 0.0)) <= tol)) return 0;
-        }
-    double det = R[0] * (R[4] * R[8] - R[5] * R[7]) - R[1] * (R[3] * R[8] - R[5] * R[6]) +
-                 R[2] * (R[3] * R[7] - R[4] * R[6]);
-    return fabs(det - 1.0) <= tol;
-}
 
 /* check_accepted: what a configuration that sfm_runconfig_load returned SFM_OK
  * for must satisfy (include/sfm_runconfig.h: "wrong types and out-of-range
@@ -182,7 +171,7 @@ static void check_accepted(const sfm_runconfig_t *c)
     /* Documented ranges (SFM_RANGE_* in sfm_config.h, sfm_ekf_params_range). */
 #ifdef SFM_RANGE_ROTATION_TOL
     /* accepted within the tolerance, then projected: a rotation to rounding */
-    FUZZ_CHECK(is_rotation(c->R_bc, 1e-9), "R_bc is not a rotation: [%.17g %.17g %.17g; %.17g %.17g %.17g; %.17g %.17g %.17g]",
+    FUZZ_CHECK(fuzz_is_rotation(c->R_bc, 1e-9), "R_bc is not a rotation: [%.17g %.17g %.17g; %.17g %.17g %.17g; %.17g %.17g %.17g]",
                c->R_bc[0], c->R_bc[1], c->R_bc[2], c->R_bc[3], c->R_bc[4], c->R_bc[5], c->R_bc[6], c->R_bc[7],
                c->R_bc[8]);
 #else

@@ -29,17 +29,6 @@
 #define FUZZ_MAX_SG 64
 #define FUZZ_REC 41
 
-static int is_rotation(const double R[9], double tol)
-{
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++) {
-            double d = R[3 * i] * R[3 * j] + R[3 * i + 1] * R[3 * j + 1] + R[3 * i + 2] * R[3 * j + 2];
-            if (!(fabs(d - (i == j ? 1.0 : 0.0)) <= tol)) return 0;
-        }
-    double det = R[0] * (R[4] * R[8] - R[5] * R[7]) - R[1] * (R[3] * R[8] - R[5] * R[6]) +
-                 R[2] * (R[3] * R[7] - R[4] * R[6]);
-    return fabs(det - 1.0) <= tol;
-}
 
 /* The fields the fit must not change (all but inlier, err_m, err_rad). */
 static int same_inputs(const sfm_tag_sighting_t *a, const sfm_tag_sighting_t *b)
@@ -84,7 +73,7 @@ static void check_accepted(const sfm_tag_sighting_t *sg, const sfm_tag_sighting_
     FUZZ_CHECK(o->inliers >= 3, "valid with %d inliers", o->inliers);
     FUZZ_CHECK(isfinite(o->s) && o->s > 0.0, "valid with s = %g", o->s);
     for (int i = 0; i < 9; i++) FUZZ_FINITE(o->R[i]);
-    FUZZ_CHECK(is_rotation(o->R, 1e-6), "valid with R not a rotation: [%g %g %g; %g %g %g; %g %g %g]", o->R[0], o->R[1],
+    FUZZ_CHECK(fuzz_is_rotation(o->R, 1e-6), "valid with R not a rotation: [%g %g %g; %g %g %g; %g %g %g]", o->R[0], o->R[1],
                o->R[2], o->R[3], o->R[4], o->R[5], o->R[6], o->R[7], o->R[8]);
     for (int i = 0; i < 3; i++) {
         FUZZ_FINITE(o->t[i]);
