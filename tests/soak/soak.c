@@ -4,8 +4,8 @@
  * checking on every frame that the pose is finite, every 25 frames that P
  * is exactly symmetric and positive definite over its free states (its own
  * Cholesky here, independent of the filter's health check), and every 1000
- * frames the resident size (reported; asserted flat by replay_soak.py on
- * the real program, see below). Neither input forces a reset (no outliers, enough features),
+ * frames the resident size net of the simulator's own heap, which must
+ * stay flat. Neither input forces a reset (no outliers, enough features),
  * so the test also demands that there is none.
  *
  *     build/soak [--frames N]      (default 100000, split 60 / 40)
@@ -128,7 +128,6 @@ static void soak(const char *name, sim_config_t *c)
     CHECK(rc == 0, "%s: sim failed: %s", name, err);
     if (rc) return;
     long growth = s.rss_max_kb - s.rss_start_kb;
-    (void)growth;
     printf("soak: %s: %ld frames, %ld non-finite poses, %ld of %ld P checks not symmetric, %ld not positive "
            "definite, resets %d, inserted %d, switches %d, features %.1f, resident %ld kB at frame 2000, "
            "max %ld kB net of the simulator's heap (+%ld kB; its heap +%ld kB), ATE %.4f m, %.3f ms/frame median\n",
@@ -138,12 +137,12 @@ static void soak(const char *name, sim_config_t *c)
     CHECK(s.nonfinite == 0, "%s: %ld frames with a non-finite pose or state", name, s.nonfinite);
     CHECK(s.pd_checks > 0 && s.asym == 0, "%s: P not exactly symmetric in %ld checks", name, s.asym);
     CHECK(s.not_pd == 0, "%s: P not positive definite in %ld checks", name, s.not_pd);
-    /* Resident size: reported, not asserted here: the simulator logs every
-     * track it ever made (its own heap, growing with the run, and malloc
-     * keeps what a realloc moved away from). The estimator's memory is fixed
-     * (src/ has no allocator call; test_alloc counts none after init) and
-     * the whole program's resident size is asserted flat by the rendered
-     * half of the soak (replay_soak.py, sfm replay itself). */
+    /* Resident size net of the simulator's heap (its log of every track
+     * grows with the run, in its own mappings, see main): flat within the
+     * C library's slack. src/ has no allocator call (test_alloc counts none
+     * after init); replay_soak.py asserts the whole real program flat. */
+    CHECK(s.rss_start_kb > 0 && growth <= 128, "%s: resident size net of the simulator's heap grew %ld kB after "
+          "frame 2000", name, growth);
     for (int i = 0; i < s.n_reset_seen && i < 8; i++)
         printf("soak: %s: reset at frame %d: %s\n", name, s.reset_frame[i], sfm_ekf_reset_reason_str(s.reset_reason[i]));
     CHECK(r.resets == 0, "%s: %d resets where the input forces none", name, r.resets);
@@ -158,6 +157,10 @@ int main(int argc, char **argv)
         else { fprintf(stderr, "usage: soak [--frames N]\n"); return 2; }
     }
     if (frames < 4000 || frames > 10000000) { fprintf(stderr, "soak: --frames from 4000 to 1e7\n"); return 2; }
+    /* the simulator's growing arrays (its log of every track) in their own
+     * mappings, so that what a realloc leaves behind goes back to the system
+     * and the resident size net of its heap measures everything else */
+    mallopt(M_MMAP_THRESHOLD, 64 * 1024);
     sim_config_t c;
     sim_default_config(&c);
     c.motion = SIM_ORBIT_IN;

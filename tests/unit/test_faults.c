@@ -14,7 +14,7 @@
  * 100 times, a frame missing, timestamps backwards and jumping by 10 s, half
  * the image occluded, every track lost at once, a moving object filling a
  * third of a static camera's view, the camera stopping before convergence
- * (paper 3.1), a 90 degree turn between two frames. */
+ * for 3.6 s and moving on (paper 3.1), a 90 degree turn between two frames. */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -101,14 +101,17 @@ static int make_frame(const scenario_t *s, int k, double *t, const double **gt)
     case F_MOVER: src = g_hover[k]; *gt = g_gt_hover[k]; break;
     case F_TURN90: src = g_yaw[k]; *gt = g_gt_yaw[k < FAULT ? k : k + 300]; break;
     case F_STOP_EARLY:
-        /* the camera stops at frame 12, before the filter has converged:
-         * the same view, fresh sensor noise */
-        if (k >= 12) { src = g_base[12]; *gt = g_gt_base[12]; }
+        /* the camera stops at frame 12, before the filter has converged
+         * (the same view, fresh sensor noise), and moves on at FAULT from
+         * where it stopped: paper 3.1, convergence cannot happen while it
+         * stands, the filter must converge or start again once it moves */
+        if (k >= 12 && k < FAULT) { src = g_base[12]; *gt = g_gt_base[12]; }
+        else if (k >= FAULT) { src = g_base[k - (FAULT - 12)]; *gt = g_gt_base[k - (FAULT - 12)]; }
         break;
     default: break;
     }
     memcpy(g_img, src, sizeof g_img);
-    if (s->kind == F_STOP_EARLY && k >= 12) {
+    if (s->kind == F_STOP_EARLY && k >= 12 && k < FAULT) {
         unsigned u = 2654435761u * (unsigned)(k + 1);
         for (int i = 0; i < W * H; i++) {
             u = u * 1664525u + 1013904223u;
@@ -321,7 +324,7 @@ int main(void)
         { "half the image occluded (60)", F_HALF, FAULT + 60, 1 },
         { "every track lost at once (1 s stall)", F_ALL_LOST, FAULT + 30, 1 },
         { "mover over a static camera's view", F_MOVER, FAULT + 110, 0 },
-        { "camera stops before convergence", F_STOP_EARLY, 12, 0 },
+        { "camera stops before convergence", F_STOP_EARLY, FAULT, 1 },
         { "90 degree turn between two frames", F_TURN90, FAULT + 1, 1 },
     };
     for (size_t i = 0; i < sizeof sc / sizeof sc[0]; i++) run(&sc[i]);

@@ -34,6 +34,21 @@ int main(int argc, char **argv)
     int rc = test_run_cmd(cmd, out, sizeof out);
     CHECK(rc == 0, "sfm tracks failed (%d): %s", rc, out);
     char path[1200];
+    {
+        /* the summary parses as strict JSON, and the validator refuses what
+         * a C printf would write for an unknown number */
+        static char js[1 << 16];
+        snprintf(path, sizeof path, "%s/s.json", tmp);
+        FILE *jf = fopen(path, "r");
+        size_t jn = jf ? fread(js, 1, sizeof js - 1, jf) : 0;
+        js[jn] = 0;
+        if (jf) fclose(jf);
+        CHECK(jn > 0 && test_json_strict(js), "sfm tracks summary is not strict JSON: %s", js);
+        CHECK(!test_json_strict("{\"a\": nan}") && !test_json_strict("{\"a\": -inf}") &&
+                  !test_json_strict("{\"a\": 1,}") && !test_json_strict("{\"a\": 01}") &&
+                  test_json_strict("{\"a\": [1.5e-3, null, true, \"x\\u00e9\"], \"b\": {}}"),
+              "the strict JSON validator");
+    }
     snprintf(path, sizeof path, "%s/out.tum", tmp);
     int n = test_load_tum(path, est, MAXF);
     int ne = test_load_tum(DATA "/expected.tum", exp_, MAXF);

@@ -33,6 +33,7 @@ int main(int argc, char **argv)
     FILE *f = fopen(path, "r");
     if (f) { size_t n = fread(js, 1, sizeof js - 1, f); js[n] = 0; fclose(f); }
     printf("test_replay_render: %s", js);
+    CHECK(test_json_strict(js), "the summary is not strict JSON");
     CHECK(test_json_num(js, "frames") == 120, "frames");
     CHECK(test_json_num(js, "resets") == 0, "resets");
     double pct = test_json_num(js, "ate_pct_depth");

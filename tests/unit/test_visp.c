@@ -40,6 +40,7 @@ int main(int argc, char **argv)
     FILE *f = fopen(path, "r");
     if (f) { size_t n = fread(js, 1, sizeof js - 1, f); js[n] = 0; fclose(f); }
     printf("test_visp: %s", js);
+    CHECK(test_json_strict(js), "the summary is not strict JSON");
     double frames = test_json_num(js, "frames"), full = test_json_num(js, "tracks_full_length");
     double resets = test_json_num(js, "resets"), rms = test_json_num(js, "reprojection_rms_px");
     CHECK(frames == 80, "frames %g", frames);

@@ -2,6 +2,7 @@
  * files written into it, and their removal. Shared by the parser tests. */
 #ifndef SFM_TESTFS_H
 #define SFM_TESTFS_H
+#include <ctype.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -56,6 +57,80 @@ static inline double test_json_num(const char *js, const char *key)
     snprintf(pat, sizeof pat, "\"%s\": ", key);
     const char *p = strstr(js, pat);
     return p ? strtod(p + strlen(pat), NULL) : -1e300;
+}
+
+/* Strict JSON (RFC 8259) validation of a summary: one value, objects,
+ * arrays, strings with their escapes, numbers in JSON's grammar (no nan,
+ * inf, hex or leading +), true, false, null, and nothing after it but
+ * whitespace. Returns 1 when js is valid, 0 when not. */
+static inline int tj_ws(const char *s, int i) { while (s[i] == ' ' || s[i] == '\t' || s[i] == '\n' || s[i] == '\r') i++; return i; }
+static inline int tj_value(const char *s, int i, int depth);
+static inline int tj_string(const char *s, int i)
+{
+    if (s[i] != '"') return -1;
+    for (i++; s[i] && s[i] != '"'; i++) {
+        if ((unsigned char)s[i] < 0x20) return -1;
+        if (s[i] == '\\') {
+            i++;
+            if (s[i] == 'u') {
+                for (int k = 1; k <= 4; k++) if (!isxdigit((unsigned char)s[i + k])) return -1;
+                i += 4;
+            } else if (!s[i] || !strchr("\"\\/bfnrt", s[i])) return -1;
+        }
+    }
+    return s[i] == '"' ? i + 1 : -1;
+}
+static inline int tj_number(const char *s, int i)
+{
+    int j = i;
+    if (s[j] == '-') j++;
+    if (s[j] == '0') j++;
+    else if (s[j] >= '1' && s[j] <= '9') while (isdigit((unsigned char)s[j])) j++;
+    else return -1;
+    if (s[j] == '.') { j++; if (!isdigit((unsigned char)s[j])) return -1; while (isdigit((unsigned char)s[j])) j++; }
+    if (s[j] == 'e' || s[j] == 'E') {
+        j++;
+        if (s[j] == '+' || s[j] == '-') j++;
+        if (!isdigit((unsigned char)s[j])) return -1;
+        while (isdigit((unsigned char)s[j])) j++;
+    }
+    return j;
+}
+static inline int tj_value(const char *s, int i, int depth)
+{
+    i = tj_ws(s, i);
+    if (depth > 64) return -1;
+    if (s[i] == '{' || s[i] == '[') {
+        char close = s[i] == '{' ? '}' : ']';
+        int obj = s[i] == '{';
+        i = tj_ws(s, i + 1);
+        if (s[i] == close) return i + 1;
+        for (;;) {
+            if (obj) {
+                i = tj_string(s, tj_ws(s, i));
+                if (i < 0) return -1;
+                i = tj_ws(s, i);
+                if (s[i] != ':') return -1;
+                i++;
+            }
+            i = tj_value(s, i, depth + 1);
+            if (i < 0) return -1;
+            i = tj_ws(s, i);
+            if (s[i] == ',') { i++; continue; }
+            return s[i] == close ? i + 1 : -1;
+        }
+    }
+    if (s[i] == '"') return tj_string(s, i);
+    if (!strncmp(s + i, "true", 4)) return i + 4;
+    if (!strncmp(s + i, "false", 5)) return i + 5;
+    if (!strncmp(s + i, "null", 4)) return i + 4;
+    return tj_number(s, i);
+}
+static inline int test_json_strict(const char *js)
+{
+    int i = tj_value(js, 0, 0);
+    if (i < 0) return 0;
+    return js[tj_ws(js, i)] == '\0';
 }
 
 /* Read up to max TUM rows (t tx ty tz qx qy qz qw); -1 if unreadable. */
