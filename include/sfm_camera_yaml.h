@@ -11,7 +11,16 @@
 #include "sfm_camera.h"
 #include "sfm_status.h"
 
-/* Load a camera from a YAML file. Two formats are recognised by their keys:
+/* Extrinsics a calibration file may carry (Kalibr's T_cam_imu): the
+ * camera in the body frame, X_body = R_bc X_cam + p_bc (body = the IMU's
+ * frame as the calibration defined it), row-major, metres. */
+typedef struct {
+    int valid;            /* the file held them */
+    unsigned long line;   /* where (1-based) */
+    double R_bc[9], p_bc[3];
+} sfm_camera_extrinsics_t;
+
+/* Load a camera from a YAML file. Four formats are recognised by their keys:
  *
  * (a) ROS camera_info (camera_calibration_parsers):
  *       image_width, image_height        positive integers (required)
@@ -37,6 +46,29 @@
  *       distortion_coefficients: [k1, k2, p1, p2]         required (k3 = 0)
  *     T_BS, rate_hz, comment and any other keys are ignored.
  *
+ * (c) Kalibr camchain.yaml (or camera.yaml), chosen by a top-level cam0:
+ *       cam0.camera_model: pinhole       required (omni, ds, eucm: not yet)
+ *       cam0.intrinsics: [fu, fv, pu, pv], cam0.resolution: [w, h]   required
+ *       cam0.distortion_model: radtan | none (equidistant, fov: not yet)
+ *       cam0.distortion_coeffs: [k1, k2, r1, r2]   required for radtan
+ *       cam0.T_cam_imu: 4 rows of 4      optional, a rigid transform: the
+ *                                        extrinsics (sfm_camera_yaml_load_ext)
+ *       cam_overlaps, rostopic, timeshift_cam_imu, T_cn_cnm1   ignored; cam1..
+ *       (other cameras of the chain) ignored
+ *
+ * (d) OpenCV FileStorage YAML as OpenCV's calibration sample writes it,
+ *     chosen when camera_matrix or distortion_coefficients is an
+ *     !!opencv-matrix {rows, cols, dt, data}; a first line "%YAML:1.0" (not a
+ *     YAML directive) is read as a comment:
+ *       image_width, image_height        required
+ *       camera_matrix                    required, 3x3, zero skew
+ *       distortion_coefficients          4, 5, 8, 12 or 14 numbers in
+ *                                        OpenCV's order, all beyond k3 zero
+ *     every other key (calibration_time, nframes, avg_reprojection_error,
+ *     per_view_reprojection_errors, ...) ignored.
+ *
+ * (a) and (b) may also start with "%YAML:1.0".
+ *
  * Numbers must be plain (unquoted) decimal scalars; integers must have no
  * fraction; duplicate keys are an error.
  *
@@ -50,6 +82,10 @@
  *   cam.yaml:8: camera_matrix.data: expected 9 numbers, got 8
  * and err[0] = '\0' on success. */
 sfm_status_t sfm_camera_yaml_load(const char *path, sfm_camera_t *cam, char *err, size_t errlen);
+/* The same, and the extrinsics when the file holds them (ext may be NULL;
+ * ext->valid 0 when it holds none). */
+sfm_status_t sfm_camera_yaml_load_ext(const char *path, sfm_camera_t *cam, sfm_camera_extrinsics_t *ext, char *err,
+                                      size_t errlen);
 
 /* Write *cam as a ROS camera_info YAML (plumb_bob, 5 coefficients, every
  * double printed with %.17g) that sfm_camera_yaml_load reads back bit-exact.

@@ -46,6 +46,7 @@ typedef struct {
     int skip_repeated;                     /* skip byte-identical repeats of the last frame */
     char calibration[SFM_RUNCONFIG_STR];   /* path, "" for none */
     double R_bc[9], p_bc[3];               /* camera-to-body, body FRD, metres */
+    int extrinsics_set;                    /* R_bc or p_bc given in the file (else a calibration's may apply) */
     char mavlink_endpoint[SFM_RUNCONFIG_STR];
     int sysid, compid;
     char mavlink_message[32];              /* odometry | vision_position_estimate */

@@ -14,6 +14,7 @@
 #include <yaml.h>
 
 #include "sfm_camera_yaml.h"
+#include "sfm_config.h"
 
 #if defined(__GNUC__)
 #define CY_PRINTF(fmt_idx, arg_idx) __attribute__((format(printf, fmt_idx, arg_idx)))
@@ -692,6 +693,228 @@ static sfm_status_t cy_load_euroc(const cy_ctx_t *C, const yaml_node_t *root, sf
     return SFM_OK;
 }
 
+/* ---- OpenCV FileStorage (calibration.cpp's output) ---------------------- */
+
+/* An !!opencv-matrix {rows, cols, dt, data}: dt must be a floating type
+ * (d or f), rows * cols the count. */
+static sfm_status_t cy_cv_matrix(const cy_ctx_t *C, const yaml_node_t *m, const yaml_node_t *key, const char *name,
+                                 double *out, size_t min_n, size_t max_n, size_t *count, const yaml_node_t **data_node)
+{
+    static const char *const keys[] = {"rows", "cols", "dt", "data", NULL};
+    char kb[CY_ECHO_MAX + 32];
+    char sub[96];
+    sfm_status_t st;
+    int rows = 0, cols = 0;
+
+    if (m == NULL || m->type != YAML_MAPPING_NODE) {
+        return cy_fail(C, m, "%s: expected an !!opencv-matrix {rows, cols, dt, data}, got %s", name, cy_kind(m, kb));
+    }
+    st = cy_check_keys(C, m, name, keys);
+    if (st != SFM_OK) return st;
+    const yaml_node_t *dt = cy_map_get(C, m, "dt", NULL);
+    if (dt != NULL && !cy_scalar_is(dt, "d") && !cy_scalar_is(dt, "f")) {
+        return cy_fail(C, dt, "%s.dt: expected d or f (floating point), got %s", name, cy_kind(dt, kb));
+    }
+    const yaml_node_t *rn = cy_require(C, m, key->start_mark.line + 1, name, "rows", &st);
+    if (st == SFM_OK) { (void)snprintf(sub, sizeof sub, "%s.rows", name); st = cy_int(C, rn, sub, 1, &rows); }
+    if (st != SFM_OK) return st;
+    const yaml_node_t *cn = cy_require(C, m, key->start_mark.line + 1, name, "cols", &st);
+    if (st == SFM_OK) { (void)snprintf(sub, sizeof sub, "%s.cols", name); st = cy_int(C, cn, sub, 1, &cols); }
+    if (st != SFM_OK) return st;
+    const yaml_node_t *dn = cy_require(C, m, key->start_mark.line + 1, name, "data", &st);
+    if (st != SFM_OK) return st;
+    (void)snprintf(sub, sizeof sub, "%s.data", name);
+    st = cy_numbers(C, dn, sub, out, min_n, max_n, count);
+    if (st != SFM_OK) return st;
+    if ((size_t)rows * (size_t)cols != *count) {
+        return cy_fail(C, dn, "%s.data: rows * cols = %d * %d does not match %zu numbers", name, rows, cols, *count);
+    }
+    *data_node = dn;
+    return SFM_OK;
+}
+
+static int cy_is_cv_matrix(const cy_ctx_t *C, const yaml_node_t *n)
+{
+    if (n == NULL || n->type != YAML_MAPPING_NODE) return 0;
+    if (n->tag != NULL && strstr((const char *)n->tag, "opencv-matrix") != NULL) return 1;
+    return cy_map_get(C, n, "dt", NULL) != NULL;
+}
+
+static sfm_status_t cy_load_opencv(const cy_ctx_t *C, const yaml_node_t *root, sfm_camera_t *cam)
+{
+    const size_t root_line = root->start_mark.line + 1;
+    sfm_status_t st;
+    const yaml_node_t *n, *dn;
+    yaml_node_t *key;
+    double k[9], dist[14];
+    size_t cnt;
+
+    /* the sample writes calibration_time, nframes, board_*, flags,
+     * avg_reprojection_error, per-view errors, extrinsics and image points
+     * beside these: every other key is accepted and ignored */
+    st = cy_check_keys(C, root, "", NULL);
+    if (st != SFM_OK) return st;
+    n = cy_require(C, root, root_line, "", "image_width", &st);
+    if (st == SFM_OK) st = cy_pos_int(C, n, "image_width", &cam->width);
+    if (st != SFM_OK) return st;
+    n = cy_require(C, root, root_line, "", "image_height", &st);
+    if (st == SFM_OK) st = cy_pos_int(C, n, "image_height", &cam->height);
+    if (st != SFM_OK) return st;
+    n = cy_map_get(C, root, "camera_matrix", &key);
+    if (n == NULL) return cy_missing(C, root_line, "", "camera_matrix");
+    st = cy_cv_matrix(C, n, key, "camera_matrix", k, 9, 9, &cnt, &dn);
+    if (st != SFM_OK) return st;
+    if (k[1] != 0.0) return cy_fail(C, dn, "camera_matrix.data: nonzero skew %g is not supported", k[1]);
+    if (k[3] != 0.0 || k[6] != 0.0 || k[7] != 0.0 || k[8] != 1.0) {
+        return cy_fail(C, dn, "camera_matrix.data: expected [fx, 0, cx, 0, fy, cy, 0, 0, 1]");
+    }
+    cam->fx = k[0];
+    cam->cx = k[2];
+    cam->fy = k[4];
+    cam->cy = k[5];
+    memset(dist, 0, sizeof dist);
+    n = cy_map_get(C, root, "distortion_coefficients", &key);
+    if (n != NULL) {
+        /* OpenCV's order k1 k2 p1 p2 [k3 [k4 k5 k6 [s1..s4 [tx ty]]]]: the
+         * rational and thin-prism terms are not in this lens model, so they
+         * must be zero */
+        st = cy_cv_matrix(C, n, key, "distortion_coefficients", dist, 4, 14, &cnt, &dn);
+        if (st != SFM_OK) return st;
+        if (cnt != 4 && cnt != 5 && cnt != 8 && cnt != 12 && cnt != 14) {
+            return cy_fail(C, dn, "distortion_coefficients.data: expected 4, 5, 8, 12 or 14 numbers, got %zu", cnt);
+        }
+        for (size_t i = 5; i < cnt; i++) {
+            if (dist[i] != 0.0) {
+                return cy_fail(C, dn, "distortion_coefficients.data[%zu]: %g: OpenCV's rational / thin-prism terms "
+                               "(k4..k6, s1..s4, tx, ty) are not supported; calibrate without CALIB_RATIONAL_MODEL",
+                               i, dist[i]);
+            }
+        }
+    }
+    cam->k1 = dist[0];
+    cam->k2 = dist[1];
+    cam->p1 = dist[2];
+    cam->p2 = dist[3];
+    cam->k3 = dist[4];
+    return SFM_OK;
+}
+
+/* ---- Kalibr camchain.yaml (cam0) ----------------------------------------- */
+
+/* cam0's T_cam_imu: four rows of four numbers, a rigid transform (rotation
+ * within SFM_RANGE_ROTATION_TOL, last row 0 0 0 1), X_cam = R X_imu + t. */
+static sfm_status_t cy_kalibr_T(const cy_ctx_t *C, const yaml_node_t *n, double T[16])
+{
+    char kb[CY_ECHO_MAX + 32];
+    char name[32];
+    size_t cnt;
+
+    if (n == NULL || n->type != YAML_SEQUENCE_NODE || cy_seq_size(n) != 4) {
+        return cy_fail(C, n, "cam0.T_cam_imu: expected 4 rows of 4 numbers, got %s", cy_kind(n, kb));
+    }
+    for (size_t r = 0; r < 4; r++) {
+        const yaml_node_t *row = yaml_document_get_node(C->doc, n->data.sequence.items.start[r]);
+        (void)snprintf(name, sizeof name, "cam0.T_cam_imu[%zu]", r);
+        sfm_status_t st = cy_numbers(C, row, name, T + 4 * r, 4, 4, &cnt);
+        if (st != SFM_OK) return st;
+    }
+    if (T[12] != 0.0 || T[13] != 0.0 || T[14] != 0.0 || T[15] != 1.0) {
+        return cy_fail(C, n, "cam0.T_cam_imu: the last row must be [0, 0, 0, 1]");
+    }
+    double e = 0.0;
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) {
+            double v = -(double)(i == j);
+            for (int k = 0; k < 3; k++) v += T[4 * k + i] * T[4 * k + j];
+            e = fmax(e, fabs(v));
+        }
+    double det = T[0] * (T[5] * T[10] - T[6] * T[9]) - T[1] * (T[4] * T[10] - T[6] * T[8]) +
+                 T[2] * (T[4] * T[9] - T[5] * T[8]);
+    if (!(e <= SFM_RANGE_ROTATION_TOL) || !(fabs(det - 1.0) <= SFM_RANGE_ROTATION_TOL)) {
+        return cy_fail(C, n, "cam0.T_cam_imu: the rotation is not one (max |R^T R - I| = %.3g, det = %.6g)", e, det);
+    }
+    return SFM_OK;
+}
+
+static sfm_status_t cy_load_kalibr(const cy_ctx_t *C, const yaml_node_t *root, sfm_camera_t *cam,
+                                   sfm_camera_extrinsics_t *ext)
+{
+    char kb[CY_ECHO_MAX + 32];
+    sfm_status_t st;
+    yaml_node_t *key;
+    const yaml_node_t *c0 = cy_map_get(C, root, "cam0", &key);
+    int res[2];
+    double in[4], dist[4] = {0, 0, 0, 0};
+    size_t cnt;
+
+    st = cy_check_keys(C, root, "", NULL);
+    if (st != SFM_OK) return st;
+    if (c0 == NULL || c0->type != YAML_MAPPING_NODE) {
+        return cy_fail(C, c0, "cam0: expected a mapping (Kalibr camchain.yaml), got %s", cy_kind(c0, kb));
+    }
+    const size_t line = key->start_mark.line + 1;
+    static const char *const keys[] = {"camera_model", "intrinsics", "distortion_model", "distortion_coeffs",
+                                       "resolution", "T_cam_imu", "cam_overlaps", "rostopic", "timeshift_cam_imu",
+                                       "T_cn_cnm1", NULL};
+    st = cy_check_keys(C, c0, "cam0", keys);
+    if (st != SFM_OK) return st;
+    const yaml_node_t *n = cy_require(C, c0, line, "cam0", "camera_model", &st);
+    if (st != SFM_OK) return st;
+    if (!cy_scalar_is(n, "pinhole")) {
+        return cy_fail(C, n, "cam0.camera_model: %s is not supported yet (pinhole only; omni, ds, eucm: "
+                       "issue 13)", cy_kind(n, kb));
+    }
+    n = cy_require(C, c0, line, "cam0", "intrinsics", &st);
+    if (st == SFM_OK) st = cy_numbers(C, n, "cam0.intrinsics", in, 4, 4, &cnt);
+    if (st != SFM_OK) return st;
+    n = cy_require(C, c0, line, "cam0", "resolution", &st);
+    if (st == SFM_OK) st = cy_pos_ints(C, n, "cam0.resolution", res, 2);
+    if (st != SFM_OK) return st;
+    const yaml_node_t *model = cy_require(C, c0, line, "cam0", "distortion_model", &st);
+    if (st != SFM_OK) return st;
+    if (cy_scalar_is(model, "radtan")) {
+        n = cy_require(C, c0, line, "cam0", "distortion_coeffs", &st);
+        if (st == SFM_OK) st = cy_numbers(C, n, "cam0.distortion_coeffs", dist, 4, 4, &cnt);
+        if (st != SFM_OK) return st;
+    } else if (!cy_scalar_is(model, "none")) {
+        return cy_fail(C, model, "cam0.distortion_model: %s is not supported yet (radtan or none; equidistant, "
+                       "fov: issue 13)", cy_kind(model, kb));
+    }
+    yaml_node_t *tkey = NULL;
+    n = cy_map_get(C, c0, "T_cam_imu", &tkey);
+    if (ext != NULL) memset(ext, 0, sizeof *ext);
+    if (n != NULL) {
+        /* checked whether or not the caller wants it: a bad file is bad */
+        double T[16];
+        st = cy_kalibr_T(C, n, T);
+        if (st != SFM_OK) return st;
+        if (ext != NULL) {
+            /* X_body = R_bc X_cam + p_bc with the IMU's frame as the body's:
+             * R_bc = R^T, p_bc = -R^T t */
+            for (int i = 0; i < 3; i++) {
+                ext->p_bc[i] = 0.0;
+                for (int j = 0; j < 3; j++) ext->R_bc[3 * i + j] = T[4 * j + i];
+            }
+            for (int i = 0; i < 3; i++)
+                for (int j = 0; j < 3; j++) ext->p_bc[i] -= T[4 * j + i] * T[4 * j + 3];
+            ext->valid = 1;
+            ext->line = tkey != NULL ? tkey->start_mark.line + 1 : 0;
+        }
+    }
+    cam->width = res[0];
+    cam->height = res[1];
+    cam->fx = in[0];
+    cam->fy = in[1];
+    cam->cx = in[2];
+    cam->cy = in[3];
+    cam->k1 = dist[0];
+    cam->k2 = dist[1];
+    cam->p1 = dist[2];
+    cam->p2 = dist[3];
+    cam->k3 = 0.0;
+    return SFM_OK;
+}
+
 /* ---- entry points ------------------------------------------------------ */
 
 static sfm_status_t cy_parser_error(const cy_ctx_t *C, const yaml_parser_t *p, FILE *f)
@@ -729,7 +952,19 @@ static sfm_status_t cy_parser_error(const cy_ctx_t *C, const yaml_parser_t *p, F
     }
 }
 
+/* The whole file, read once: OpenCV's FileStorage starts with "%YAML:1.0",
+ * which is no YAML directive (libyaml stops at it), so that line becomes a
+ * comment, keeping every line number. A calibration is a few kB. */
+#define CY_FILE_MAX (1 << 20)
+static unsigned char g_cy_buf[CY_FILE_MAX + 1];
+
 sfm_status_t sfm_camera_yaml_load(const char *path, sfm_camera_t *cam, char *err, size_t errlen)
+{
+    return sfm_camera_yaml_load_ext(path, cam, NULL, err, errlen);
+}
+
+sfm_status_t sfm_camera_yaml_load_ext(const char *path, sfm_camera_t *cam, sfm_camera_extrinsics_t *ext, char *err,
+                                      size_t errlen)
 {
     cy_ctx_t C;
     yaml_parser_t parser;
@@ -766,7 +1001,27 @@ sfm_status_t sfm_camera_yaml_load(const char *path, sfm_camera_t *cam, char *err
         cy_err_at(err, errlen, path, 0, "cannot initialise the YAML parser");
         return SFM_E_IO;
     }
-    yaml_parser_set_input_file(&parser, f);
+    {
+        size_t n = fread(g_cy_buf, 1, CY_FILE_MAX + 1, f);
+        if (ferror(f)) {
+            int e = errno;
+            yaml_parser_delete(&parser);
+            (void)fclose(f);
+            cy_err_at(err, errlen, path, 0, "read error: %s", strerror(e));
+            return SFM_E_IO;
+        }
+        if (n > CY_FILE_MAX) {
+            yaml_parser_delete(&parser);
+            (void)fclose(f);
+            cy_err_at(err, errlen, path, 0, "larger than %d bytes: not a calibration file", CY_FILE_MAX);
+            return SFM_E_PARSE;
+        }
+        g_cy_buf[n] = 0;
+        if (n >= 6 && memcmp(g_cy_buf, "%YAML:", 6) == 0) {
+            g_cy_buf[0] = '#';
+        }
+        yaml_parser_set_input_string(&parser, g_cy_buf, n);
+    }
 
     if (!yaml_parser_load(&parser, &doc)) {
         st = cy_parser_error(&C, &parser, f);
@@ -793,8 +1048,18 @@ sfm_status_t sfm_camera_yaml_load(const char *path, sfm_camera_t *cam, char *err
         const int ros = cy_map_get(&C, root, "camera_matrix", NULL) != NULL ||
                         cy_map_get(&C, root, "image_width", NULL) != NULL ||
                         cy_map_get(&C, root, "image_height", NULL) != NULL;
+        const int kalibr = cy_map_get(&C, root, "cam0", NULL) != NULL;
+        const int opencv = cy_is_cv_matrix(&C, cy_map_get(&C, root, "camera_matrix", NULL)) ||
+                           cy_is_cv_matrix(&C, cy_map_get(&C, root, "distortion_coefficients", NULL));
 
-        if (euroc && ros) {
+        if (ext != NULL) {
+            memset(ext, 0, sizeof *ext);
+        }
+        if (kalibr) {
+            st = cy_load_kalibr(&C, root, &tmp, ext);
+        } else if (opencv) {
+            st = cy_load_opencv(&C, root, &tmp);
+        } else if (euroc && ros) {
             st = cy_fail(&C, root,
                          "mixes ROS camera_info keys (camera_matrix, image_width) and EuRoC "
                          "sensor.yaml keys (intrinsics, resolution, sensor_type)");
@@ -810,14 +1075,14 @@ sfm_status_t sfm_camera_yaml_load(const char *path, sfm_camera_t *cam, char *err
             if (fault != SFM_CAMERA_OK) {
                 const char *key = "?";
                 switch (fault) {
-                case SFM_CAMERA_BAD_SIZE: key = euroc ? "resolution" : "image_width"; break;
+                case SFM_CAMERA_BAD_SIZE: key = kalibr || euroc ? "resolution" : "image_width"; break;
                 case SFM_CAMERA_BAD_FOCAL:
                 case SFM_CAMERA_BAD_ASPECT:
-                case SFM_CAMERA_BAD_CENTRE: key = euroc ? "intrinsics" : "camera_matrix"; break;
-                default: key = "distortion_coefficients"; break;
+                case SFM_CAMERA_BAD_CENTRE: key = kalibr || euroc ? "intrinsics" : "camera_matrix"; break;
+                default: key = kalibr ? "distortion_coeffs" : "distortion_coefficients"; break;
                 }
                 yaml_node_t *kn = NULL;
-                (void)cy_map_get(&C, root, key, &kn);
+                (void)cy_map_get(&C, kalibr ? cy_map_get(&C, root, "cam0", NULL) : root, key, &kn);
                 cy_err_at(err, errlen, path, kn != NULL ? kn->start_mark.line + 1 : 0,
                           "%s: %s (fx=%g fy=%g cx=%g cy=%g k1=%g k2=%g p1=%g p2=%g k3=%g, %dx%d)", key,
                           sfm_camera_fault_str(fault), tmp.fx, tmp.fy, tmp.cx, tmp.cy, tmp.k1, tmp.k2, tmp.p1,

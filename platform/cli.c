@@ -152,3 +152,20 @@ sfm_status_t cli_capture_open(sfm_capture_t *cap, const sfm_runconfig_t *c, char
     return sfm_capture_open(cap, &cp, err, errlen);
 }
 
+
+/* A calibration's extrinsics (Kalibr's T_cam_imu) apply when the
+ * configuration gave none; when both did, the configuration's stand and
+ * the program says so. */
+void cli_apply_extrinsics(sfm_runconfig_t *c, const sfm_camera_extrinsics_t *ext, const char *cal_path)
+{
+    if (ext == NULL || !ext->valid) return;
+    if (c->extrinsics_set) {
+        fprintf(stderr, "sfm: %s:%lu: T_cam_imu ignored: the configuration's extrinsics apply\n", cal_path,
+                ext->line);
+        return;
+    }
+    memcpy(c->R_bc, ext->R_bc, sizeof c->R_bc);
+    memcpy(c->p_bc, ext->p_bc, sizeof c->p_bc);
+    fprintf(stderr, "sfm: extrinsics from %s:%lu (T_cam_imu, the IMU's frame taken as the body's): p_bc %.4f %.4f "
+                    "%.4f m\n", cal_path, ext->line, c->p_bc[0], c->p_bc[1], c->p_bc[2]);
+}

@@ -31,6 +31,9 @@ int sfm_cmd_tags(int argc, char **argv);
 
 #include "sfm_runconfig.h"
 #include "sfm_capture.h"
+#include "sfm_camera_yaml.h"
+/* A calibration's extrinsics into c when the configuration set none. */
+void cli_apply_extrinsics(sfm_runconfig_t *c, const sfm_camera_extrinsics_t *ext, const char *cal_path);
 /* Open the configured camera (device, pixel format, size, rate; 4 buffers). */
 sfm_status_t cli_capture_open(sfm_capture_t *cap, const sfm_runconfig_t *c, char *err, size_t errlen);
 #endif

@@ -181,11 +181,13 @@ int sfm_cmd_replay(int argc, char **argv)
     }
     sfm_camera_t cam;
     if (cam_path) {
-        if (sfm_camera_yaml_load(cam_path, &cam, err, sizeof err) != SFM_OK) {
+        sfm_camera_extrinsics_t ext;
+        if (sfm_camera_yaml_load_ext(cam_path, &cam, &ext, err, sizeof err) != SFM_OK) {
             fprintf(stderr, "sfm: %s\n", err);
             sfm_sequence_close(&g_seq);
             return EXIT_INPUT;
         }
+        cli_apply_extrinsics(&conf, &ext, cam_path);
     } else if (!sfm_sequence_camera(&g_seq, &cam)) {
         fprintf(stderr, "sfm: %s: no calibration: pass --camera CAM.yaml or put camera.yaml beside the images\n",
                 seq_path);

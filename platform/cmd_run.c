@@ -71,10 +71,12 @@ int sfm_cmd_run(int argc, char **argv)
         fprintf(stderr, "sfm: %s: camera.calibration is missing: a calibrated camera is required\n", conf_path);
         return EXIT_INPUT;
     }
-    if (sfm_camera_yaml_load(g_conf.calibration, &cam, err, sizeof err) != SFM_OK) {
+    sfm_camera_extrinsics_t ext;
+    if (sfm_camera_yaml_load_ext(g_conf.calibration, &cam, &ext, err, sizeof err) != SFM_OK) {
         fprintf(stderr, "sfm: %s\n", err);
         return EXIT_INPUT;
     }
+    cli_apply_extrinsics(&g_conf, &ext, g_conf.calibration);
     {
         int cw = cam.width, ch = cam.height;
         double scale = 1.0;

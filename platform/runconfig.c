@@ -295,6 +295,7 @@ sfm_status_t sfm_runconfig_load(const char *path, sfm_runconfig_t *c, char *err,
             rc = set_key(c, k, &doc, kv, path, line, err, errlen);
             if (k->off == OFF(R_bc)) line_R_bc = line;
             if (k->off == OFF(p_bc)) line_p_bc = line;
+            if (k->off == OFF(R_bc) || k->off == OFF(p_bc)) c->extrinsics_set = 1;
         }
     }
     if (rc == SFM_OK) {

@@ -219,6 +219,35 @@ def main():
             r = run([seq, "--trajectory", os.path.join(d, "t.tum"), "--mavlink", spec])
             expect(r, code, word, what=f"F9 --mavlink {spec}")
 
+        # ---- issue 13: the calibration files people have (Kalibr camchain with T_cam_imu, OpenCV's
+        # FileStorage with its %YAML:1.0 header), the same lens as the native camera.yaml
+        kal = os.path.join(d, "camchain.yaml")
+        with open(kal, "w") as f:
+            f.write("cam0:\n  camera_model: pinhole\n  intrinsics: [250, 250, 159.5, 119.5]\n"
+                    "  resolution: [320, 240]\n  distortion_model: radtan\n  distortion_coeffs: [0, 0, 0, 0]\n"
+                    "  T_cam_imu:\n  - [0, 1, 0, 0]\n  - [0, 0, 1, 0]\n  - [1, 0, 0, -0.05]\n  - [0, 0, 0, 1]\n"
+                    "  rostopic: /cam0/image_raw\ncam1:\n  camera_model: pinhole\n")
+        tk = os.path.join(d, "k.tum")
+        r = run([seq, "--camera", kal, "--trajectory", tk])
+        check(r.returncode == 0 and "extrinsics from" in r.stderr and "camchain.yaml:7" in r.stderr,
+              f"a Kalibr camchain: its T_cam_imu becomes the extrinsics, and says so: {r.stderr[-300:]}")
+        check(os.path.isfile(tk) and open(tk).read() == open(ta).read(),
+              "a Kalibr camchain of the same lens gives the native trajectory bit for bit")
+        r = run([seq, "--camera", kal, "--config", near, "--trajectory", tk])
+        check(r.returncode == 0 and "T_cam_imu ignored" in r.stderr,
+              f"the configuration's extrinsics win over a camchain's, and it says so: {r.stderr[-300:]}")
+        cv = os.path.join(d, "opencv.yml")
+        with open(cv, "w") as f:
+            f.write("%YAML:1.0\n---\ncalibration_time: \"now\"\nimage_width: 320\nimage_height: 240\n"
+                    "camera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n"
+                    "   data: [ 250., 0., 159.5, 0., 250., 119.5, 0., 0., 1. ]\n"
+                    "distortion_coefficients: !!opencv-matrix\n   rows: 5\n   cols: 1\n   dt: d\n"
+                    "   data: [ 0., 0., 0., 0., 0. ]\navg_reprojection_error: 0.2\n")
+        to = os.path.join(d, "o.tum")
+        r = run([seq, "--camera", cv, "--trajectory", to])
+        check(r.returncode == 0 and os.path.isfile(to) and open(to).read() == open(ta).read(),
+              f"OpenCV's calibration output of the same lens gives the native trajectory: {r.stderr[-300:]}")
+
         # ---- F2: every summary of a normal run too, strictly
         sj = os.path.join(d, "full.json")
         r = run([seq, "--trajectory", os.path.join(d, "t.tum"), "--summary-json", sj, "--tag-size", "0.16"])

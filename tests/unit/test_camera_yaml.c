@@ -666,6 +666,76 @@ static void test_euroc_errors(void)
                  SFM_E_PARSE, 1, NULL, "mixes");
 }
 
+/* ---- Kalibr camchain, OpenCV FileStorage, the %YAML:1.0 header --------- */
+
+/* Golden files written by hand from each format's documentation
+ * (tests/data/calib): values exact, the Kalibr T_cam_imu turned into the
+ * camera-in-body extrinsics (EuRoC's T_BS, its inverse, to 1e-9). */
+static void test_more_formats(void)
+{
+    char err[512];
+    sfm_camera_t c;
+    sfm_camera_extrinsics_t ext;
+
+    CHECK(sfm_camera_yaml_load_ext("tests/data/calib/kalibr_camchain.yaml", &c, &ext, err, sizeof err) == SFM_OK);
+    if (err[0]) fprintf(stderr, "  kalibr: %s\n", err);
+    CHECK(c.width == 752 && c.height == 480 && c.fx == 458.654 && c.fy == 457.296 && c.cx == 367.215 &&
+          c.cy == 248.375 && c.k1 == -0.28340811 && c.k2 == 0.07395907 && c.p1 == 0.00019359 &&
+          c.p2 == 1.76187114e-05 && c.k3 == 0.0);
+    {
+        static const double R_BS[9] = { 0.0148655429818, -0.999880929698, 0.00414029679422, 0.999557249008,
+                                        0.0149672133247, 0.025715529948, -0.0257744366974, 0.00375618835797,
+                                        0.999660727178 };
+        static const double t_BS[3] = { -0.0216401454975, -0.064676986768, 0.00981073058949 };
+        double e = 0;
+        for (int i = 0; i < 9; i++) e = fmax(e, fabs(ext.R_bc[i] - R_BS[i]));
+        for (int i = 0; i < 3; i++) e = fmax(e, fabs(ext.p_bc[i] - t_BS[i]));
+        CHECK(ext.valid && ext.line == 2 && e < 1e-9);
+        if (!(e < 1e-9)) fprintf(stderr, "  kalibr T_cam_imu -> R_bc, p_bc off EuRoC's T_BS by %g\n", e);
+    }
+    CHECK(sfm_camera_yaml_load_ext("tests/data/calib/opencv_calibration.yml", &c, &ext, err, sizeof err) == SFM_OK);
+    if (err[0]) fprintf(stderr, "  opencv: %s\n", err);
+    CHECK(c.width == 640 && c.height == 480 && c.fx == 5.0123400000000004e+02 && c.fy == 5.0098700000000002e+02 &&
+          c.cx == 319.5 && c.cy == 239.25 && c.k1 == -0.12345 && c.k2 == 0.02345 && c.p1 == 1e-4 &&
+          c.p2 == -2.0000000000000001e-04 && c.k3 == -3.45e-3 && !ext.valid);
+    CHECK(sfm_camera_yaml_load("tests/data/calib/euroc_opencv_header.yaml", &c, err, sizeof err) == SFM_OK);
+    if (err[0]) fprintf(stderr, "  euroc with %%YAML:1.0: %s\n", err);
+    CHECK(c.width == 752 && c.fx == 458.654 && c.k1 == -0.28340811);
+
+    /* errors name file, line and key */
+    expect_error("kalibr_equi.yaml",
+                 "cam0:\n  camera_model: pinhole\n  intrinsics: [458, 457, 367, 248]\n  resolution: [752, 480]\n"
+                 "  distortion_model: equidistant\n  distortion_coeffs: [0.1, 0.01, 0.001, 0.0001]\n",
+                 SFM_E_PARSE, 5, "cam0.distortion_model", "not supported yet");
+    expect_error("kalibr_omni.yaml",
+                 "cam0:\n  camera_model: omni\n  intrinsics: [0.9, 458, 457, 367, 248]\n  resolution: [752, 480]\n"
+                 "  distortion_model: radtan\n  distortion_coeffs: [0, 0, 0, 0]\n",
+                 SFM_E_PARSE, 2, "cam0.camera_model", "not supported yet");
+    expect_error("kalibr_T.yaml",
+                 "cam0:\n  camera_model: pinhole\n  intrinsics: [458, 457, 367, 248]\n  resolution: [752, 480]\n"
+                 "  distortion_model: none\n  T_cam_imu:\n  - [2, 0, 0, 0]\n  - [0, 1, 0, 0]\n  - [0, 0, 1, 0]\n"
+                 "  - [0, 0, 0, 1]\n",
+                 SFM_E_PARSE, 7, "cam0.T_cam_imu", "not one");
+    expect_error("kalibr_key.yaml",
+                 "cam0:\n  camera_model: pinhole\n  intrinsic: [458, 457, 367, 248]\n  resolution: [752, 480]\n"
+                 "  distortion_model: none\n",
+                 SFM_E_PARSE, 3, "cam0.intrinsic", "unknown key");
+    expect_error("cv_rational.yml",
+                 "%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\ncamera_matrix: !!opencv-matrix\n   rows: 3\n"
+                 "   cols: 3\n   dt: d\n   data: [ 500., 0., 319.5, 0., 500., 239.5, 0., 0., 1. ]\n"
+                 "distortion_coefficients: !!opencv-matrix\n   rows: 8\n   cols: 1\n   dt: d\n"
+                 "   data: [ -0.1, 0.01, 0., 0., 0., 0.2, 0., 0. ]\n",
+                 SFM_E_PARSE, 14, "distortion_coefficients.data[5]", "rational");
+    expect_error("cv_dt.yml",
+                 "%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\ncamera_matrix: !!opencv-matrix\n   rows: 3\n"
+                 "   cols: 3\n   dt: u\n   data: [ 500., 0., 319.5, 0., 500., 239.5, 0., 0., 1. ]\n",
+                 SFM_E_PARSE, 8, "camera_matrix.dt", "floating point");
+    expect_error("cv_count.yml",
+                 "%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\ncamera_matrix: !!opencv-matrix\n   rows: 3\n"
+                 "   cols: 2\n   dt: d\n   data: [ 500., 0., 319.5, 0., 500., 239.5, 0., 0., 1. ]\n",
+                 SFM_E_PARSE, 9, "camera_matrix.data", "does not match");
+}
+
 int main(void)
 {
 
@@ -678,6 +748,7 @@ int main(void)
     test_io_and_arg_errors();
     test_ros_errors();
     test_euroc_errors();
+    test_more_formats();
 
     if (testfs_close() != 0)
         ++g_fail;
