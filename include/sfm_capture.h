@@ -35,7 +35,9 @@
 typedef struct {
     const char *device;   /* e.g. "/dev/video0" (copied at open) */
     int width, height;    /* requested; the driver must accept them exactly */
-    uint32_t fourcc;      /* V4L2_PIX_FMT_GREY, V4L2_PIX_FMT_YUYV or V4L2_PIX_FMT_UYVY */
+    /* V4L2_PIX_FMT_GREY, _YUYV, _UYVY (packed 4:2:2), _YUV420 (I420 / YU12),
+     * _NV12, _NV21 (4:2:0, the luma plane read): the grey image is the luma */
+    uint32_t fourcc;
     double fps;           /* requested frame rate (S_PARM); <= 0: driver default */
     int nbuf;             /* driver buffers to request (2..SFM_CAPTURE_MAX_BUFS; 0: 4) */
 } sfm_capture_params_t;

@@ -45,6 +45,14 @@ static double mono_now(void)
     return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
 }
 
+/* Bytes per pixel of the luma samples in a line: 1 for grey and for the
+ * planar and semi-planar 4:2:0 formats (whose first plane is the luma, with
+ * bytesperline its stride), 2 for the packed 4:2:2 ones. */
+static uint32_t luma_step(uint32_t fourcc)
+{
+    return fourcc == V4L2_PIX_FMT_YUYV || fourcc == V4L2_PIX_FMT_UYVY ? 2u : 1u;
+}
+
 static void fourcc_str(uint32_t f, char out[5])
 {
     for (int i = 0; i < 4; i++) {
@@ -133,7 +141,7 @@ static sfm_status_t device_open(sfm_capture_t *c, char *err, size_t errlen)
                 f.fmt.pix.field);
         goto fail;
     }
-    uint32_t bpp = (c->fourcc == V4L2_PIX_FMT_GREY) ? 1u : 2u;
+    uint32_t bpp = luma_step(c->fourcc);
     c->bytesperline = f.fmt.pix.bytesperline;
     if (c->bytesperline < (uint32_t)c->width * bpp) c->bytesperline = (uint32_t)c->width * bpp;
     c->sizeimage = f.fmt.pix.sizeimage;
@@ -345,7 +353,8 @@ sfm_status_t sfm_capture_open(sfm_capture_t *c, const sfm_capture_params_t *p, c
     if (p->width <= 0 || p->height <= 0 || p->width > 8192 || p->height > 8192 ||
         (p->width % 2) != 0 ||
         (p->fourcc != V4L2_PIX_FMT_GREY && p->fourcc != V4L2_PIX_FMT_YUYV &&
-         p->fourcc != V4L2_PIX_FMT_UYVY) ||
+         p->fourcc != V4L2_PIX_FMT_UYVY && p->fourcc != V4L2_PIX_FMT_YUV420 &&
+         p->fourcc != V4L2_PIX_FMT_NV12 && p->fourcc != V4L2_PIX_FMT_NV21) ||
         (p->nbuf != 0 && (p->nbuf < 2 || p->nbuf > SFM_CAPTURE_MAX_BUFS)) ||
         strlen(p->device) >= sizeof c->device) {
         set_err(err, errlen, "%s: invalid capture parameters (size %dx%d, fourcc 0x%08x, nbuf %d)",
@@ -401,7 +410,7 @@ static void copy_luma(const sfm_capture_t *c, uint8_t *dst, const uint8_t *src)
 {
     int w = c->width, h = c->height;
     size_t bpl = c->bytesperline;
-    if (c->fourcc == V4L2_PIX_FMT_GREY) {
+    if (luma_step(c->fourcc) == 1u) {   /* GREY, or the Y plane of YU12 / NV12 / NV21 */
         for (int y = 0; y < h; y++) memcpy(dst + (size_t)y * (size_t)w, src + (size_t)y * bpl, (size_t)w);
         return;
     }
@@ -418,8 +427,8 @@ static void *capture_thread(void *arg)
     sfm_capture_t *c = arg;
     double backoff = SFM_CAPTURE_BACKOFF_MIN_S;
     double last_frame = mono_now();
-    size_t need = (size_t)(c->height - 1) * c->bytesperline +
-                  (size_t)c->width * (c->fourcc == V4L2_PIX_FMT_GREY ? 1u : 2u);
+    /* the luma plane is what is read (4:2:0 chroma planes follow it) */
+    size_t need = (size_t)(c->height - 1) * c->bytesperline + (size_t)c->width * luma_step(c->fourcc);
     while (!atomic_load(&c->stop)) {
         if (c->fd < 0) {
             if (sleep_interruptible(c, backoff)) break;
@@ -430,8 +439,7 @@ static void *capture_thread(void *arg)
                 pthread_mutex_unlock(&c->lock);
                 backoff = SFM_CAPTURE_BACKOFF_MIN_S;
                 last_frame = mono_now();
-                need = (size_t)(c->height - 1) * c->bytesperline +
-                       (size_t)c->width * (c->fourcc == V4L2_PIX_FMT_GREY ? 1u : 2u);
+                need = (size_t)(c->height - 1) * c->bytesperline + (size_t)c->width * luma_step(c->fourcc);
             } else {
                 pthread_mutex_lock(&c->lock);
                 snprintf(c->stats.last_error, sizeof c->stats.last_error, "reconnect: %s", e);

@@ -146,8 +146,12 @@ double cli_median_ms(float *v, size_t n)
 
 sfm_status_t cli_capture_open(sfm_capture_t *cap, const sfm_runconfig_t *c, char *err, size_t errlen)
 {
-    uint32_t fourcc = !strcmp(c->pixel_format, "GREY") ? V4L2_PIX_FMT_GREY
-                    : !strcmp(c->pixel_format, "UYVY") ? V4L2_PIX_FMT_UYVY : V4L2_PIX_FMT_YUYV;
+    const char *pf = c->pixel_format;
+    uint32_t fourcc = !strcmp(pf, "GREY") ? V4L2_PIX_FMT_GREY
+                    : !strcmp(pf, "UYVY") ? V4L2_PIX_FMT_UYVY
+                    : !strcmp(pf, "YU12") || !strcmp(pf, "I420") ? V4L2_PIX_FMT_YUV420
+                    : !strcmp(pf, "NV12") ? V4L2_PIX_FMT_NV12
+                    : !strcmp(pf, "NV21") ? V4L2_PIX_FMT_NV21 : V4L2_PIX_FMT_YUYV;
     sfm_capture_params_t cp = { c->camera_device, c->width, c->height, fourcc, c->fps, 4 };
     return sfm_capture_open(cap, &cp, err, errlen);
 }

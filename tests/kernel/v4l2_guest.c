@@ -1,5 +1,7 @@
 /* v4l2_guest.c - runs as a static program inside the QEMU guest (see run.sh)
  * against the kernel's vivid driver, through platform/capture_v4l2.c:
+ *   0. every pixel format the capture path reads (UYVY, YU12, NV12, NV21,
+ *      GREY): the luma of a frame is the YUYV frame's picture;
  *   1. open /dev/video0 640x480 YUYV, capture >= 20 frames: frame size,
  *      strictly increasing CLOCK_MONOTONIC kernel timestamps, seq order;
  *   2. device loss while capturing: try rmmod vivid (refused while the node
@@ -18,6 +20,7 @@
 #define _DEFAULT_SOURCE 1
 #endif
 #include <errno.h>
+#include <math.h>
 #include <fcntl.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -113,6 +116,73 @@ static int grab(sfm_capture_t *c, int n, double timeout_s, const char *tag)
     return got;
 }
 
+/* The luma of one frame (rows below vivid's on-screen text) in each pixel
+ * format the capture path reads: the packed YUYV frame's is the reference,
+ * every other format's must be the same picture (vivid renders one test
+ * pattern into each). */
+static uint8_t g_ref[640 * 480];
+static int luma_frame(uint32_t fourcc, uint8_t *out)
+{
+    char err[256];
+    sfm_capture_t c;
+    sfm_capture_params_t p = { "/dev/video0", 640, 480, fourcc, 25.0, 4 };
+    if (sfm_capture_open(&c, &p, err, sizeof err) != SFM_OK) {
+        printf("  format 0x%08x: %s\n", fourcc, err);
+        return -1;
+    }
+    int got = 0;
+    if (sfm_capture_start(&c) == SFM_OK) {
+        double end = now() + 10.0;
+        while (got < 3 && now() < end) {   /* the third frame: past any start-up frame */
+            sfm_image_t img;
+            if (sfm_capture_latest(&c, &img, NULL, NULL) == 1) {
+                got++;
+                for (int y = 0; y < 480; y++) memcpy(out + y * 640, img.buf + (size_t)y * (size_t)img.stride, 640);
+            } else {
+                nap_ms(5);
+            }
+        }
+    }
+    sfm_capture_stop(&c);
+    return got == 3 ? 0 : -1;
+}
+
+static void test_formats(void)
+{
+    static uint8_t img[640 * 480];
+    CHECK(luma_frame(V4L2_PIX_FMT_YUYV, g_ref) == 0, "formats: a YUYV reference frame");
+    static const struct { uint32_t fourcc; const char *name; } f[] = {
+        { V4L2_PIX_FMT_UYVY, "UYVY" }, { V4L2_PIX_FMT_YUV420, "YU12 (I420)" }, { V4L2_PIX_FMT_NV12, "NV12" },
+        { V4L2_PIX_FMT_NV21, "NV21" }, { V4L2_PIX_FMT_GREY, "GREY" },
+    };
+    for (size_t i = 0; i < sizeof f / sizeof f[0]; i++) {
+        int r = luma_frame(f[i].fourcc, img);
+        double mad = 0, mean = 0;
+        /* vivid's GREY is its own conversion of the pattern's RGB (another
+         * luma weighting and range than its YUV formats'): the same
+         * picture, so compared by correlation; the YUV formats' luma must
+         * be the same bytes */
+        double sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
+        int nk = 0;
+        for (int k = 64 * 640; k < 480 * 640; k++, nk++) {
+            double x = img[k], y = g_ref[k];
+            mad += fabs(x - y);
+            mean += x;
+            sa += x; sb += y; saa += x * x; sbb += y * y; sab += x * y;
+        }
+        mad /= nk;
+        mean /= nk;
+        double cov = sab / nk - (sa / nk) * (sb / nk), va = saa / nk - (sa / nk) * (sa / nk),
+               vb = sbb / nk - (sb / nk) * (sb / nk);
+        double corr = va > 0 && vb > 0 ? cov / sqrt(va * vb) : 0;
+        int full = f[i].fourcc == V4L2_PIX_FMT_GREY;
+        printf("  format %s: %s, mean luma %.1f, mean |difference| to YUYV's %.2f grey levels, correlation %.4f\n",
+               f[i].name, r == 0 ? "3 frames" : "FAILED", mean, mad, corr);
+        CHECK(r == 0 && (full ? corr > 0.95 : mad < 1.0) && mean > 20.0,
+              "format %s: the same picture as YUYV's luma (|difference| %.2f, correlation %.4f)", f[i].name, mad, corr);
+    }
+}
+
 int main(int argc, char **argv)
 {
     const char *ko = argc > 1 ? argv[1] : "/lib/modules/vivid.ko";
@@ -126,6 +196,8 @@ int main(int argc, char **argv)
     CHECK(st != SFM_OK && (strstr(err, "offered") != NULL || strstr(err, "VIDIOC_") != NULL),
           "odd size rejected with a clear error: %s", err);
     sfm_capture_stop(&c2);
+
+    test_formats();
 
     sfm_capture_params_t p = { "/dev/video0", 640, 480, V4L2_PIX_FMT_YUYV, 25.0, 4 };
     st = sfm_capture_open(&c, &p, err, sizeof err);
