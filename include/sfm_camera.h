@@ -1,24 +1,48 @@
-/* sfm_camera.h - pinhole camera with radial-tangential (plumb_bob) distortion.
+/* sfm_camera.h - the camera: pinhole with radial-tangential (plumb_bob)
+ * distortion, or an equidistant fisheye (Kannala-Brandt).
  *
  * Pixel coordinates (u, v) have their origin at the centre of the top-left
  * pixel, x to the right, y down (OpenCV / ROS convention). Normalized
- * coordinates are x = X/Z, y = Y/Z in the camera frame (z forward).
+ * coordinates are x = X/Z, y = Y/Z in the camera frame (z forward): the
+ * filter's measurements. They hold rays less than 90 degrees off the axis
+ * only; an equidistant lens's pixels beyond (a field of view over 180
+ * degrees) have no normalized point and sfm_camera_undistort refuses them
+ * (SFM_E_NUMERIC): the front end drops such a feature, as one leaving the
+ * image.
  */
 #ifndef SFM_CAMERA_H
 #define SFM_CAMERA_H
 
 #include "sfm_status.h"
 
+/* Lens models (sfm_camera_t.model). */
+enum {
+    /* pinhole with radial-tangential distortion (OpenCV, ROS plumb_bob,
+     * Kalibr radtan): k1 k2 p1 p2 k3 */
+    SFM_LENS_PLUMB_BOB = 0,
+    /* equidistant fisheye (Kannala-Brandt; OpenCV fisheye, ROS and Kalibr
+     * equidistant): theta_d = theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6
+     * + k4 theta^8), the pixel at radius f theta_d from the centre along the
+     * ray's azimuth; p1, p2 must be 0 */
+    SFM_LENS_EQUIDISTANT = 1
+};
+
 typedef struct {
     int width, height;   /* image size, pixels */
     double fx, fy;       /* focal lengths, pixels */
     double cx, cy;       /* principal point, pixels */
-    /* plumb_bob distortion k1 k2 p1 p2 k3 (ROS order), dimensionless */
+    /* distortion, dimensionless: plumb_bob k1 k2 p1 p2 k3 (ROS order);
+     * equidistant k1 k2 k3 k4 (p1 = p2 = 0) */
     double k1, k2, p1, p2, k3;
+    int model;           /* SFM_LENS_*; 0 (plumb_bob) for an initializer without it */
+    double k4;           /* equidistant only */
 } sfm_camera_t;
 
 /* Normalized -> distorted pixel. */
 void sfm_camera_project(const sfm_camera_t *c, double x, double y, double *u, double *v);
+/* The same and its Jacobian d(u, v)/d(x, y), row-major (the inverse's
+ * Newton steps use it; test_camera checks it by central differences). */
+void sfm_camera_project_jacobian(const sfm_camera_t *c, double x, double y, double *u, double *v, double J[4]);
 /* Distorted pixel -> normalized, by a bounded fixed-point iteration.
  * Returns SFM_E_NUMERIC when it does not converge (far outside the image).
  * (src/camera.c: at most 20 damped Newton steps with the analytic 2x2
@@ -34,7 +58,8 @@ typedef enum {
     SFM_CAMERA_BAD_CENTRE,      /* cx, cy outside SFM_RANGE_CENTRE_* of the size */
     SFM_CAMERA_BAD_RADIAL,      /* |k1|, |k2|, |k3| > SFM_RANGE_RADIAL_MAX or not finite */
     SFM_CAMERA_BAD_TANGENTIAL,  /* |p1|, |p2| > SFM_RANGE_TANGENTIAL_MAX or not finite */
-    SFM_CAMERA_FOLDS            /* the radial map turns back before the image corners */
+    SFM_CAMERA_FOLDS,           /* the radial map turns back before the image corners */
+    SFM_CAMERA_BAD_MODEL        /* an unknown model, or tangential terms with the equidistant one */
 } sfm_camera_fault_t;
 /* A calibration that describes a lens: every value finite and in its
  * documented range, and the distortion invertible over the image (the

@@ -430,6 +430,23 @@ static yaml_node_t *cy_require(const cy_ctx_t *C, const yaml_node_t *map, size_t
     return v;
 }
 
+/* Four coefficients: radtan's k1 k2 p1 p2 (k3 = 0), or equidistant's k1..k4. */
+static void cam_set_dist4(sfm_camera_t *cam, int equidistant, const double d[4])
+{
+    cam->model = equidistant ? SFM_LENS_EQUIDISTANT : SFM_LENS_PLUMB_BOB;
+    cam->k1 = d[0];
+    cam->k2 = d[1];
+    if (equidistant) {
+        cam->k3 = d[2];
+        cam->k4 = d[3];
+        cam->p1 = cam->p2 = 0.0;
+    } else {
+        cam->p1 = d[2];
+        cam->p2 = d[3];
+        cam->k3 = cam->k4 = 0.0;
+    }
+}
+
 /* ---- ROS camera_info --------------------------------------------------- */
 
 /* A {rows, cols, data} matrix mapping; data holds between min_n and max_n
@@ -576,15 +593,32 @@ static sfm_status_t cy_load_ros(const cy_ctx_t *C, const yaml_node_t *root, sfm_
         return cy_fail(C, model, "distortion_model: expected a string, got %s", cy_kind(model, kb));
     } else if (cy_scalar_is(model, "plumb_bob")) {
         plumb_bob = 1;
+    } else if (cy_scalar_is(model, "equidistant")) {
+        plumb_bob = 2;   /* ROS's fisheye: D = [k1, k2, k3, k4] */
     } else if (cy_scalar_is(model, "none")) {
         plumb_bob = 0;
     } else {
-        return cy_fail(C, model, "distortion_model: unknown model %s (expected plumb_bob or none)",
+        return cy_fail(C, model, "distortion_model: unknown model %s (expected plumb_bob, equidistant or none)",
                        cy_kind(model, kb));
     }
     memset(dist, 0, sizeof dist);
     n = cy_map_get(C, root, "distortion_coefficients", &key);
-    if (plumb_bob) {
+    if (plumb_bob == 2) {
+        if (n == NULL) {
+            return cy_missing(C, model->start_mark.line + 1, "", "distortion_coefficients");
+        }
+        st = cy_ros_matrix(C, n, key, "distortion_coefficients", 1, 0, dist, 4, 4, &cnt, &dn);
+        if (st != SFM_OK) {
+            return st;
+        }
+        cam->model = SFM_LENS_EQUIDISTANT;
+        cam->k1 = dist[0];
+        cam->k2 = dist[1];
+        cam->k3 = dist[2];
+        cam->k4 = dist[3];
+        cam->p1 = cam->p2 = 0.0;
+        return SFM_OK;
+    } else if (plumb_bob) {
         if (n == NULL) {
             return cy_missing(C, model->start_mark.line + 1, "", "distortion_coefficients");
         }
@@ -667,8 +701,9 @@ static sfm_status_t cy_load_euroc(const cy_ctx_t *C, const yaml_node_t *root, sf
     if (st != SFM_OK) {
         return st;
     }
-    if (!cy_scalar_is(model, "radial-tangential") && !cy_scalar_is(model, "radtan")) {
-        return cy_fail(C, model, "distortion_model: unknown model %s (expected radial-tangential)",
+    const int equi = cy_scalar_is(model, "equidistant");
+    if (!equi && !cy_scalar_is(model, "radial-tangential") && !cy_scalar_is(model, "radtan")) {
+        return cy_fail(C, model, "distortion_model: unknown model %s (expected radial-tangential or equidistant)",
                        cy_kind(model, kb));
     }
     n = cy_require(C, root, root_line, "", "distortion_coefficients", &st);
@@ -685,11 +720,7 @@ static sfm_status_t cy_load_euroc(const cy_ctx_t *C, const yaml_node_t *root, sf
     cam->fy = in[1];
     cam->cx = in[2];
     cam->cy = in[3];
-    cam->k1 = dist[0];
-    cam->k2 = dist[1];
-    cam->p1 = dist[2];
-    cam->p2 = dist[3];
-    cam->k3 = 0.0;
+    cam_set_dist4(cam, equi, dist);
     return SFM_OK;
 }
 
@@ -872,12 +903,13 @@ static sfm_status_t cy_load_kalibr(const cy_ctx_t *C, const yaml_node_t *root, s
     if (st != SFM_OK) return st;
     const yaml_node_t *model = cy_require(C, c0, line, "cam0", "distortion_model", &st);
     if (st != SFM_OK) return st;
-    if (cy_scalar_is(model, "radtan")) {
+    const int equi = cy_scalar_is(model, "equidistant");
+    if (cy_scalar_is(model, "radtan") || equi) {
         n = cy_require(C, c0, line, "cam0", "distortion_coeffs", &st);
         if (st == SFM_OK) st = cy_numbers(C, n, "cam0.distortion_coeffs", dist, 4, 4, &cnt);
         if (st != SFM_OK) return st;
     } else if (!cy_scalar_is(model, "none")) {
-        return cy_fail(C, model, "cam0.distortion_model: %s is not supported yet (radtan or none; equidistant, "
+        return cy_fail(C, model, "cam0.distortion_model: %s is not supported yet (radtan, equidistant or none; "
                        "fov: issue 13)", cy_kind(model, kb));
     }
     yaml_node_t *tkey = NULL;
@@ -907,11 +939,7 @@ static sfm_status_t cy_load_kalibr(const cy_ctx_t *C, const yaml_node_t *root, s
     cam->fy = in[1];
     cam->cx = in[2];
     cam->cy = in[3];
-    cam->k1 = dist[0];
-    cam->k2 = dist[1];
-    cam->p1 = dist[2];
-    cam->p2 = dist[3];
-    cam->k3 = 0.0;
+    cam_set_dist4(cam, equi, dist);
     return SFM_OK;
 }
 
@@ -1150,29 +1178,39 @@ sfm_status_t sfm_camera_yaml_write(const char *path, const sfm_camera_t *cam, ch
         cy_err_at(err, errlen, path, 0, "cannot open for writing: %s", strerror(e));
         return SFM_E_IO;
     }
-    ok = fprintf(f,
-                 "image_width: %d\n"
-                 "image_height: %d\n"
-                 "camera_name: sfm_camera\n"
-                 "camera_matrix:\n"
-                 "  rows: 3\n"
-                 "  cols: 3\n"
-                 "  data: [%.17g, 0, %.17g, 0, %.17g, %.17g, 0, 0, 1]\n"
-                 "distortion_model: plumb_bob\n"
-                 "distortion_coefficients:\n"
-                 "  rows: 1\n"
-                 "  cols: 5\n"
-                 "  data: [%.17g, %.17g, %.17g, %.17g, %.17g]\n"
-                 "rectification_matrix:\n"
-                 "  rows: 3\n"
-                 "  cols: 3\n"
-                 "  data: [1, 0, 0, 0, 1, 0, 0, 0, 1]\n"
-                 "projection_matrix:\n"
-                 "  rows: 3\n"
-                 "  cols: 4\n"
-                 "  data: [%.17g, 0, %.17g, 0, 0, %.17g, %.17g, 0, 0, 0, 1, 0]\n",
-                 cam->width, cam->height, cam->fx, cam->cx, cam->fy, cam->cy, cam->k1, cam->k2,
-                 cam->p1, cam->p2, cam->k3, cam->fx, cam->cx, cam->fy, cam->cy) > 0;
+    {
+        const int equi = cam->model == SFM_LENS_EQUIDISTANT;
+        char dist[160];
+        if (equi) {
+            (void)snprintf(dist, sizeof dist, "  cols: 4\n  data: [%.17g, %.17g, %.17g, %.17g]\n", cam->k1, cam->k2,
+                           cam->k3, cam->k4);
+        } else {
+            (void)snprintf(dist, sizeof dist, "  cols: 5\n  data: [%.17g, %.17g, %.17g, %.17g, %.17g]\n", cam->k1,
+                           cam->k2, cam->p1, cam->p2, cam->k3);
+        }
+        ok = fprintf(f,
+                     "image_width: %d\n"
+                     "image_height: %d\n"
+                     "camera_name: sfm_camera\n"
+                     "camera_matrix:\n"
+                     "  rows: 3\n"
+                     "  cols: 3\n"
+                     "  data: [%.17g, 0, %.17g, 0, %.17g, %.17g, 0, 0, 1]\n"
+                     "distortion_model: %s\n"
+                     "distortion_coefficients:\n"
+                     "  rows: 1\n"
+                     "%s"
+                     "rectification_matrix:\n"
+                     "  rows: 3\n"
+                     "  cols: 3\n"
+                     "  data: [1, 0, 0, 0, 1, 0, 0, 0, 1]\n"
+                     "projection_matrix:\n"
+                     "  rows: 3\n"
+                     "  cols: 4\n"
+                     "  data: [%.17g, 0, %.17g, 0, 0, %.17g, %.17g, 0, 0, 0, 1, 0]\n",
+                     cam->width, cam->height, cam->fx, cam->cx, cam->fy, cam->cy, equi ? "equidistant" : "plumb_bob",
+                     dist, cam->fx, cam->cx, cam->fy, cam->cy) > 0;
+    }
     if (ferror(f)) {
         ok = 0;
     }

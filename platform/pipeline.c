@@ -353,7 +353,13 @@ sfm_status_t sfm_pipeline_step(sfm_pipeline_t *p, const sfm_image_t *img, double
         if (mi < 0 || mi >= nm) continue;
         double h[2];
         if (sfm_ekf_measure(e, k, h, NULL, NULL) < 0) continue;
-        double dx = (h[0] - p->meas[mi].x) * p->cam.fx, dy = (h[1] - p->meas[mi].y) * p->cam.fx;
+        /* in pixels through the lens (normalized units times fx are not
+         * pixels off a wide lens's axis); y carries fy / fx (to_meas) */
+        const double ry = p->cam.fx / p->cam.fy;
+        double uh, vh, um, vm;
+        sfm_camera_project(&p->cam, h[0], h[1] * ry, &uh, &vh);
+        sfm_camera_project(&p->cam, p->meas[mi].x, p->meas[mi].y * ry, &um, &vm);
+        double dx = uh - um, dy = vh - vm;
         p->rep_sq += dx * dx + dy * dy;
         p->rep_n++;
     }

@@ -1,4 +1,6 @@
-/* camera.c - pinhole camera with plumb_bob (radial-tangential) distortion.
+/* camera.c - pinhole camera with plumb_bob (radial-tangential) distortion,
+ * and the equidistant fisheye (Kannala-Brandt, see sfm_camera.h) through the
+ * same Newton inverse with its own map and Jacobian (cam_distort_equi).
  *
  * Model (OpenCV / ROS camera_info "plumb_bob"), normalized (x, y) -> pixel:
  *   r2     = x^2 + y^2
@@ -32,9 +34,46 @@
 /* Distortion of a normalized point; also the Jacobian d(xd,yd)/d(x,y) when
  * j is non-NULL (row-major j[0]=dxd/dx j[1]=dxd/dy j[2]=dyd/dx j[3]=dyd/dy)
  * and the radial factor when rad_out is non-NULL. */
+/* Equidistant: (xd, yd) = s (x, y) with s = theta_d(theta) / r, theta =
+ * atan r; the Jacobian s I + (ds/dr / r) (x, y)(x, y)^T. Near the axis s ->
+ * 1 and ds/dr / r -> theta_d''s second-order terms, taken from the series
+ * so that the division by r stays away from 0. */
+static void cam_distort_equi(const sfm_camera_t *c, double x, double y, double *xd, double *yd, double j[4],
+                             double *rad_out)
+{
+    const double r2 = x * x + y * y, r = sqrt(r2);
+    double s, dsr;   /* s and (ds/dr) / r */
+    if (r < 1e-6) {
+        /* theta = r - r^3/3, theta_d = theta + k1 theta^3: s = 1 + (k1 - 1/3) r^2 */
+        s = 1.0 + (c->k1 - 1.0 / 3.0) * r2;
+        dsr = 2.0 * (c->k1 - 1.0 / 3.0);
+    } else {
+        const double th = atan(r), t2 = th * th;
+        const double thd = th * (1.0 + t2 * (c->k1 + t2 * (c->k2 + t2 * (c->k3 + t2 * c->k4))));
+        const double dthd = 1.0 + t2 * (3.0 * c->k1 + t2 * (5.0 * c->k2 + t2 * (7.0 * c->k3 + t2 * 9.0 * c->k4)));
+        s = thd / r;
+        dsr = (dthd / (1.0 + r2) * r - thd) / (r2 * r);
+    }
+    *xd = s * x;
+    *yd = s * y;
+    if (j != NULL) {
+        j[0] = s + dsr * x * x;
+        j[1] = dsr * x * y;
+        j[2] = j[1];
+        j[3] = s + dsr * y * y;
+    }
+    if (rad_out != NULL) {
+        *rad_out = s;
+    }
+}
+
 static void cam_distort(const sfm_camera_t *c, double x, double y,
                         double *xd, double *yd, double j[4], double *rad_out)
 {
+    if (c->model == SFM_LENS_EQUIDISTANT) {
+        cam_distort_equi(c, x, y, xd, yd, j, rad_out);
+        return;
+    }
     const double x2 = x * x;
     const double y2 = y * y;
     const double xy = x * y;
@@ -68,6 +107,22 @@ void sfm_camera_project(const sfm_camera_t *c, double x, double y, double *u, do
     cam_distort(c, x, y, &xd, &yd, NULL, NULL);
     *u = c->fx * xd + c->cx;
     *v = c->fy * yd + c->cy;
+}
+
+void sfm_camera_project_jacobian(const sfm_camera_t *c, double x, double y, double *u, double *v, double J[4])
+{
+    double xd, yd, j[4];
+
+    if (c == NULL || u == NULL || v == NULL || J == NULL) {
+        return;
+    }
+    cam_distort(c, x, y, &xd, &yd, j, NULL);
+    *u = c->fx * xd + c->cx;
+    *v = c->fy * yd + c->cy;
+    J[0] = c->fx * j[0];
+    J[1] = c->fx * j[1];
+    J[2] = c->fy * j[2];
+    J[3] = c->fy * j[3];
 }
 
 /* Pixel residual of the normalized point (x, y) against (u, v). */
@@ -134,7 +189,7 @@ sfm_status_t sfm_camera_undistort(const sfm_camera_t *c, double u, double v, dou
     }
     if (!(isfinite(u) && isfinite(v) && isfinite(c->cx) && isfinite(c->cy) &&
           isfinite(c->k1) && isfinite(c->k2) && isfinite(c->k3) &&
-          isfinite(c->p1) && isfinite(c->p2))) {
+          isfinite(c->p1) && isfinite(c->p2) && isfinite(c->k4))) {
         return SFM_E_NUMERIC;
     }
 
@@ -276,6 +331,25 @@ static int radial_reaches(const sfm_camera_t *c, double rd_max)
     return 0;
 }
 
+/* The equidistant map theta -> theta_d increasing until it reaches the
+ * corner's theta_d, or 135 degrees off the axis (beyond any lens here). */
+static int equi_reaches(const sfm_camera_t *c, double rd_max)
+{
+    const double th_max = 3.0 * 3.14159265358979323846 / 4.0, h = th_max / 4096.0;
+    for (int i = 1; i <= 4096; i++) {
+        double th = h * (double)i, t2 = th * th;
+        double thd = th * (1.0 + t2 * (c->k1 + t2 * (c->k2 + t2 * (c->k3 + t2 * c->k4))));
+        double dthd = 1.0 + t2 * (3.0 * c->k1 + t2 * (5.0 * c->k2 + t2 * (7.0 * c->k3 + t2 * 9.0 * c->k4)));
+        if (!(dthd > 0.0)) {
+            return 0;
+        }
+        if (thd >= rd_max) {
+            return 1;
+        }
+    }
+    return 1;
+}
+
 sfm_camera_fault_t sfm_camera_check(const sfm_camera_t *c)
 {
     const double deg = 3.14159265358979323846 / 180.0;
@@ -303,6 +377,11 @@ sfm_camera_fault_t sfm_camera_check(const sfm_camera_t *c)
     if (!(fabs(c->p1) <= SFM_RANGE_TANGENTIAL_MAX && fabs(c->p2) <= SFM_RANGE_TANGENTIAL_MAX)) {
         return SFM_CAMERA_BAD_TANGENTIAL;
     }
+    if ((c->model != SFM_LENS_PLUMB_BOB && c->model != SFM_LENS_EQUIDISTANT) ||
+        (c->model == SFM_LENS_EQUIDISTANT && (c->p1 != 0.0 || c->p2 != 0.0)) ||
+        (c->model == SFM_LENS_PLUMB_BOB && c->k4 != 0.0) || !(fabs(c->k4) <= SFM_RANGE_RADIAL_MAX)) {
+        return SFM_CAMERA_BAD_MODEL;
+    }
     /* the farthest corner's distorted radius in normalized units */
     double rd_max = 0.0;
     for (int k = 0; k < 4; k++) {
@@ -310,7 +389,11 @@ sfm_camera_fault_t sfm_camera_check(const sfm_camera_t *c)
         double x = (u - c->cx) / c->fx, y = (v - c->cy) / c->fy;
         rd_max = fmax(rd_max, sqrt(x * x + y * y));
     }
-    if (rd_max > 0.0 && !radial_reaches(c, rd_max)) {
+    if (c->model == SFM_LENS_EQUIDISTANT) {
+        if (rd_max > 0.0 && !equi_reaches(c, rd_max)) {
+            return SFM_CAMERA_FOLDS;
+        }
+    } else if (rd_max > 0.0 && !radial_reaches(c, rd_max)) {
         return SFM_CAMERA_FOLDS;
     }
     return SFM_CAMERA_OK;
@@ -329,6 +412,7 @@ const char *sfm_camera_fault_str(sfm_camera_fault_t f)
     case SFM_CAMERA_BAD_RADIAL: return "a radial coefficient k1, k2, k3 beyond +-" CAM_STR(SFM_RANGE_RADIAL_MAX) " or not finite";
     case SFM_CAMERA_BAD_TANGENTIAL: return "a tangential coefficient p1, p2 beyond +-" CAM_STR(SFM_RANGE_TANGENTIAL_MAX) " or not finite";
     case SFM_CAMERA_FOLDS: return "the radial distortion turns back before the image corners (not invertible over the image)";
+    case SFM_CAMERA_BAD_MODEL: return "an unknown lens model, or p1, p2 or k4 where the model has none";
     }
     return "unknown";
 }

@@ -92,7 +92,12 @@ static int slot_take(sfm_frontend_t *f, const sfm_image_t *img, double u, double
 /* Pixel to the filter's measurement: undistorted normalized coordinates
  * scaled to the nominal focal fx (the filter has one focal; fy/fx is
  * folded into y), and the tracker's pixel covariance as an isotropic
- * variance in those units. */
+ * variance in those units: a pixel variance s^2 maps through the inverse
+ * lens Jacobian to s^2 J^-1 J^-T, whose larger eigenvalue is taken so that
+ * no direction is over-trusted. Without distortion that is s^2 / fx^2; a
+ * wide lens's edge, where the lens compresses the rays (a fisheye's
+ * normalized coordinates grow as tan theta), is trusted as little as it
+ * deserves. */
 static int to_meas(const sfm_frontend_t *f, uint32_t id, double u, double v, const double cov[3], sfm_meas_t *m)
 {
     double x, y;
@@ -105,7 +110,22 @@ static int to_meas(const sfm_frontend_t *f, uint32_t id, double u, double v, con
     double floor_px = f->p.min_sigma_px * f->p.min_sigma_px;
     if (!(var_px > floor_px))
         var_px = floor_px;
-    m->var = cov ? var_px / (f->cam.fx * f->cam.fx) : 0.0;
+    if (!cov) {
+        m->var = 0.0;
+        return 1;
+    }
+    double uu, vv, J[4];
+    sfm_camera_project_jacobian(&f->cam, x, y, &uu, &vv, J);
+    /* d(u, v) / d(x, y') with y' = y fy / fx */
+    const double r = f->cam.fx / f->cam.fy;
+    const double a = J[0], b = J[1] * r, c = J[2], d = J[3] * r, det = a * d - b * c;
+    if (!(fabs(det) > 0.0) || !isfinite(det))
+        return 0;
+    /* J^-1 J^-T = adj adj^T / det^2, adj = [d -b; -c a] */
+    const double m00 = (d * d + b * b) / (det * det), m11 = (c * c + a * a) / (det * det),
+                 m01 = -(d * c + b * a) / (det * det);
+    const double tr = 0.5 * (m00 + m11), df = 0.5 * (m00 - m11);
+    m->var = var_px * (tr + sqrt(df * df + m01 * m01));
     return 1;
 }
 

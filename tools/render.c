@@ -934,8 +934,13 @@ render_scene_t *sfm_render_scene_create(const render_config_t *cfg, char *err, s
     }
     if (!(c->fx > 0) || !(c->fy > 0) || !isfinite(c->fx) || !isfinite(c->fy) || !isfinite(c->cx) ||
         !isfinite(c->cy) || !isfinite(c->k1) || !isfinite(c->k2) || !isfinite(c->p1) || !isfinite(c->p2) ||
-        !isfinite(c->k3)) {
+        !isfinite(c->k3) || !isfinite(c->k4)) {
         set_err(err, errlen, "camera: focal lengths must be > 0 and every parameter finite");
+        return NULL;
+    }
+    if (sfm_camera_check(c) != SFM_CAMERA_OK) {
+        /* what sfm would refuse to read is not rendered */
+        set_err(err, errlen, "camera: %s", sfm_camera_fault_str(sfm_camera_check(c)));
         return NULL;
     }
     if (cfg->frames < 1 || cfg->frames > 1000000) { set_err(err, errlen, "frames must be 1..1000000"); return NULL; }
@@ -1472,7 +1477,8 @@ static void usage(FILE *f)
             "usage: sfm-render --out DIR [--traj forward|sideways|fixating|hover|figure8|yaw360|orbit-in|orbit-out|\n"
             "                  yaw360t|arc] [--frames N] [--start-time 0]\n"
             "                  [--width 640 --height 480] [--fx 500 --fy 500 --cx 319.5 --cy 239.5]\n"
-            "                  [--k1 0 --k2 0 --p1 0 --p2 0 --k3 0] [--texture photo|noise] [--photo-dir DIR]\n"
+            "                  [--k1 0 --k2 0 --p1 0 --p2 0 --k3 0] [--lens plumb_bob|equidistant [--k4 0]]\n"
+            "                  [--texture photo|noise] [--photo-dir DIR]\n"
             "                  [--supersample 3] [--noise-sigma 1.0] [--blur 0] [--seed 1] [--tag-size 0.16]\n"
             "                  [--tag-id 0] [--png] [--flow] [--quiet]\n"
             "--cx, --cy default to the image centre ((width-1)/2, (height-1)/2).\n"
@@ -1529,7 +1535,11 @@ int main(int argc, char **argv)
         if (!strcmp(a, "--out")) out = v;
         else if (!strcmp(a, "--photo-dir")) c.photo_dir = v;
         else if (!strcmp(a, "--traj")) ok = sfm_render_parse_traj(v, &c.traj);
-        else if (!strcmp(a, "--texture")) {
+        else if (!strcmp(a, "--lens")) {
+            if (!strcmp(v, "plumb_bob")) c.cam.model = SFM_LENS_PLUMB_BOB;
+            else if (!strcmp(v, "equidistant")) c.cam.model = SFM_LENS_EQUIDISTANT;
+            else ok = 0;
+        } else if (!strcmp(a, "--texture")) {
             if (!strcmp(v, "photo")) c.texture = RENDER_TEX_PHOTO;
             else if (!strcmp(v, "noise")) c.texture = RENDER_TEX_NOISE;
             else ok = 0;
@@ -1554,6 +1564,7 @@ int main(int argc, char **argv)
             else if (!strcmp(a, "--k1")) c.cam.k1 = d;
             else if (!strcmp(a, "--k2")) c.cam.k2 = d;
             else if (!strcmp(a, "--k3")) c.cam.k3 = d;
+            else if (!strcmp(a, "--k4")) c.cam.k4 = d;
             else if (!strcmp(a, "--p1")) c.cam.p1 = d;
             else if (!strcmp(a, "--p2")) c.cam.p2 = d;
             else if (!strcmp(a, "--noise-sigma")) { c.noise_sigma = d; ok = ok && d >= 0; }

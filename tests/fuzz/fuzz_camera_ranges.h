@@ -75,7 +75,23 @@ static inline void fuzz_check_camera(const sfm_camera_t *c, int file_size)
          * must increase until it gets there */
         double dx = fmax(fabs(c->cx), fabs(W - 1 - c->cx)) / c->fx, dy = fmax(fabs(c->cy), fabs(H - 1 - c->cy)) / c->fy;
         double rd = sqrt(dx * dx + dy * dy);
-        for (int i = 1; i <= 256; i++) {
+        /* the equidistant lens: theta_d(theta) = theta (1 + k1 t^2 + k2 t^4 + k3 t^6 + k4 t^8)
+         * increasing until the corner's theta_d (or 135 degrees), p1 = p2 = 0 */
+        if (c->model == SFM_LENS_EQUIDISTANT) {
+            FUZZ_CHECK(c->p1 == 0.0 && c->p2 == 0.0 && fabs(c->k4) <= SFM_RANGE_RADIAL_MAX,
+                       "equidistant with p1 %g p2 %g k4 %g", c->p1, c->p2, c->k4);
+            for (int i = 1; i <= 256; i++) {
+                double th = 2.356194490192345 * i / 256.0, t2 = th * th;
+                double g = th * (1.0 + t2 * (c->k1 + t2 * (c->k2 + t2 * (c->k3 + t2 * c->k4))));
+                double d = 1.0 + t2 * (3.0 * c->k1 + t2 * (5.0 * c->k2 + t2 * (7.0 * c->k3 + t2 * 9.0 * c->k4)));
+                if (g >= rd) break;
+                FUZZ_CHECK(d > -1e-6, "equidistant map folds at theta = %g before the corner's %g", th, rd);
+            }
+            rd = 0.0;   /* the polynomial check below is plumb_bob's */
+        } else {
+            FUZZ_CHECK(c->model == SFM_LENS_PLUMB_BOB && c->k4 == 0.0, "model %d k4 %g", c->model, c->k4);
+        }
+        for (int i = 1; i <= 256 && rd > 0.0; i++) {
             double r = 4.0 * rd * i / 256.0, r2 = r * r;
             double g = r * (1.0 + c->k1 * r2 + c->k2 * r2 * r2 + c->k3 * r2 * r2 * r2);
             double d = 1.0 + 3.0 * c->k1 * r2 + 5.0 * c->k2 * r2 * r2 + 7.0 * c->k3 * r2 * r2 * r2;

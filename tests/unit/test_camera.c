@@ -1,6 +1,7 @@
 /* test_camera.c - unit test for src/camera.c (plumb_bob project / undistort). */
 #include <math.h>
 #include <stdio.h>
+#include <string.h>
 
 #include "sfm_camera.h"
 
@@ -21,6 +22,7 @@ static sfm_camera_t cam_distorted(void)
 {
     sfm_camera_t c;
 
+    memset(&c, 0, sizeof c);   /* model plumb_bob, k4 0 */
     c.width = 640;
     c.height = 480;
     c.fx = 458.654;
@@ -247,6 +249,78 @@ static void test_no_valid_preimage(void)
     }
 }
 
+/* The equidistant lens: project against theta_d = theta (1 + k1 t^2 + ...)
+ * written out here, the pixel round trip over a 170 degree field of view,
+ * the inverse's refusal beyond 90 degrees, and the Jacobian the inverse uses
+ * checked by central differences through sfm_camera_project. */
+static void test_equidistant(void)
+{
+    sfm_camera_t c;
+    memset(&c, 0, sizeof c);
+    c.width = 640; c.height = 480; c.fx = 200.0; c.fy = 201.0; c.cx = 321.0; c.cy = 238.5;
+    c.model = SFM_LENS_EQUIDISTANT;
+    c.k1 = 0.02; c.k2 = -0.004; c.k3 = 0.0006; c.k4 = -0.00005;
+    CHECK(sfm_camera_check(&c) == SFM_CAMERA_OK);
+    double worst_f = 0, worst_rt = 0, worst_px = 0;
+    int n_rt = 0;
+    for (int i = 0; i < 400; i++) {
+        /* a ray up to 85 degrees off the axis, all azimuths */
+        double th = 85.0 * 3.14159265358979 / 180.0 * (double)(i % 20) / 19.0, az = 0.37 * i;
+        double x = tan(th) * cos(az), y = tan(th) * sin(az), u, v;
+        sfm_camera_project(&c, x, y, &u, &v);
+        double t2 = th * th, thd = th * (1 + t2 * (c.k1 + t2 * (c.k2 + t2 * (c.k3 + t2 * c.k4))));
+        double ur = c.fx * thd * cos(az) + c.cx, vr = c.fy * thd * sin(az) + c.cy;
+        worst_f = fmax(worst_f, fmax(fabs(u - ur), fabs(v - vr)));
+        double xb, yb;
+        if (sfm_camera_undistort(&c, u, v, &xb, &yb) == SFM_OK) {
+            double ub, vb;
+            sfm_camera_project(&c, xb, yb, &ub, &vb);
+            worst_px = fmax(worst_px, hypot(ub - u, vb - v));
+            worst_rt = fmax(worst_rt, hypot(xb - x, yb - y) / (1.0 + hypot(x, y)));
+            n_rt++;
+        }
+    }
+    CHECK(worst_f < 1e-9);
+    CHECK(n_rt == 400 && worst_px < 1e-6 && worst_rt < 1e-9);
+    printf("test_camera: equidistant to 85 deg: projection vs formula %.2e px, round trip %.2e px (%d points)\n",
+           worst_f, worst_px, n_rt);
+    /* 100 degrees off the axis: a pixel of the lens, no normalized point */
+    {
+        double th = 100.0 * 3.14159265358979 / 180.0, t2 = th * th;
+        double thd = th * (1 + t2 * (c.k1 + t2 * (c.k2 + t2 * (c.k3 + t2 * c.k4))));
+        double xb, yb;
+        CHECK(sfm_camera_undistort(&c, c.cx + c.fx * thd, c.cy, &xb, &yb) == SFM_E_NUMERIC);
+    }
+    /* the Jacobian by central differences, both models, near the axis and
+     * far from it (the equidistant series branch below r = 1e-6 included) */
+    {
+        sfm_camera_t pb = cam_distorted();
+        double worst = 0;
+        for (int m = 0; m < 2; m++) {
+            const sfm_camera_t *cc = m ? &pb : &c;
+            static const double pts[][2] = { { 0, 0 }, { 5e-7, -3e-7 }, { 0.1, 0.05 }, { -0.6, 0.4 }, { 2.0, -3.0 } };
+            for (int i = 0; i < 5; i++) {
+                if (m && hypot(pts[i][0], pts[i][1]) > 1.0) continue;   /* plumb_bob beyond its fold */
+                double u, v, J[4], h = 1e-6;
+                sfm_camera_project_jacobian(cc, pts[i][0], pts[i][1], &u, &v, J);
+                for (int k = 0; k < 2; k++) {
+                    double up, vp, um, vm;
+                    sfm_camera_project(cc, pts[i][0] + (k == 0) * h, pts[i][1] + (k == 1) * h, &up, &vp);
+                    sfm_camera_project(cc, pts[i][0] - (k == 0) * h, pts[i][1] - (k == 1) * h, &um, &vm);
+                    double du = (up - um) / (2 * h), dv = (vp - vm) / (2 * h);
+                    worst = fmax(worst, fmax(fabs(du - J[k]), fabs(dv - J[2 + k])) / (1.0 + fabs(J[k]) + fabs(J[2 + k])));
+                }
+            }
+        }
+        CHECK(worst < 1e-6);
+        printf("test_camera: Jacobians against central differences: worst relative %.2e\n", worst);
+    }
+    /* the lens with tangential terms is not a lens of this model */
+    sfm_camera_t bad = c;
+    bad.p1 = 1e-3;
+    CHECK(sfm_camera_check(&bad) == SFM_CAMERA_BAD_MODEL);
+}
+
 int main(void)
 {
     test_project_matches_formula();
@@ -255,6 +329,7 @@ int main(void)
     test_zero_distortion_is_pinhole();
     test_null_and_bad_args();
     test_no_valid_preimage();
+    test_equidistant();
     printf("test_camera: %d passed, %d failed\n", g_pass, g_fail);
     return g_fail != 0;
 }

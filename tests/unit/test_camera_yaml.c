@@ -264,6 +264,7 @@ static void round_trip(const sfm_camera_t *in, const char *name)
     CHECK(same_bits(out.p1, in->p1));
     CHECK(same_bits(out.p2, in->p2));
     CHECK(same_bits(out.k3, in->k3));
+    CHECK(out.model == in->model && same_bits(out.k4, in->k4));
 }
 
 static void test_write_round_trip(void)
@@ -271,6 +272,7 @@ static void test_write_round_trip(void)
     char err[256];
     sfm_camera_t c;
 
+    memset(&c, 0, sizeof c);
     c.width = 752;
     c.height = 480;
     c.fx = 458.654;
@@ -637,9 +639,9 @@ static void test_euroc_errors(void)
                  "sensor_type: camera\n"
                  "resolution: [752, 480]\n"
                  "intrinsics: [458.654, 457.296, 367.215, 248.375]\n"
-                 "distortion_model: equidistant\n"
+                 "distortion_model: fov\n"
                  "distortion_coefficients: [-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05]\n",
-                 SFM_E_PARSE, 4, "distortion_model", "'equidistant'");
+                 SFM_E_PARSE, 4, "distortion_model", "'fov'");
     expect_error("eu_miss.yaml",
                  "# cam0\n"
                  "sensor_type: camera\n"
@@ -702,10 +704,35 @@ static void test_more_formats(void)
     if (err[0]) fprintf(stderr, "  euroc with %%YAML:1.0: %s\n", err);
     CHECK(c.width == 752 && c.fx == 458.654 && c.k1 == -0.28340811);
 
+    /* the equidistant (fisheye) lens in the three formats that name it, and
+     * a round trip through the writer */
+    {
+        static const char *const files[3] = {
+            "image_width: 640\nimage_height: 480\ncamera_matrix: {rows: 3, cols: 3, data: [230, 0, 320, 0, 230, 240, 0, 0, 1]}\n"
+            "distortion_model: equidistant\ndistortion_coefficients: {rows: 1, cols: 4, data: [0.01, -0.002, 0.0003, -0.00004]}\n",
+            "sensor_type: camera\nresolution: [640, 480]\ncamera_model: pinhole\nintrinsics: [230, 230, 320, 240]\n"
+            "distortion_model: equidistant\ndistortion_coefficients: [0.01, -0.002, 0.0003, -0.00004]\n",
+            "cam0:\n  camera_model: pinhole\n  intrinsics: [230, 230, 320, 240]\n  resolution: [640, 480]\n"
+            "  distortion_model: equidistant\n  distortion_coeffs: [0.01, -0.002, 0.0003, -0.00004]\n",
+        };
+        for (int i = 0; i < 3; i++) {
+            char name[32];
+            snprintf(name, sizeof name, "equi%d.yaml", i);
+            const char *path = write_file(name, files[i]);
+            sfm_camera_t e;
+            memset(&e, 0, sizeof e);
+            CHECK(sfm_camera_yaml_load(path, &e, err, sizeof err) == SFM_OK);
+            if (err[0]) fprintf(stderr, "  %s: %s\n", name, err);
+            CHECK(e.model == SFM_LENS_EQUIDISTANT && e.k1 == 0.01 && e.k2 == -0.002 && e.k3 == 0.0003 &&
+                  e.k4 == -0.00004 && e.p1 == 0.0 && e.p2 == 0.0 && e.fx == 230.0);
+            if (i == 0) round_trip(&e, "rt_equi.yaml");
+        }
+    }
+
     /* errors name file, line and key */
     expect_error("kalibr_equi.yaml",
                  "cam0:\n  camera_model: pinhole\n  intrinsics: [458, 457, 367, 248]\n  resolution: [752, 480]\n"
-                 "  distortion_model: equidistant\n  distortion_coeffs: [0.1, 0.01, 0.001, 0.0001]\n",
+                 "  distortion_model: fov\n  distortion_coeffs: [0.9]\n",
                  SFM_E_PARSE, 5, "cam0.distortion_model", "not supported yet");
     expect_error("kalibr_omni.yaml",
                  "cam0:\n  camera_model: omni\n  intrinsics: [0.9, 458, 457, 367, 248]\n  resolution: [752, 480]\n"

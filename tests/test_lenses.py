@@ -1,0 +1,73 @@
+#!/usr/bin/env python3
+"""test_lenses.py - the equidistant (fisheye) lens through the whole path (issue 13): sfm-render
+renders a figure eight through a 140 degree and a 200 degree diagonal equidistant lens (the
+latter's edges beyond 90 degrees off the axis, which have no normalized point: rendered black
+and never measured), writes its camera.yaml (distortion_model: equidistant), and sfm replay must
+track it: a pose on at least 90 % of the frames, no reset, ATE under 0.5 % of the scene depth,
+reprojection RMS (pixels, through the lens) under 1 px. A plumb_bob camera of the same focal on
+the 140 degree case cannot describe the lens: its error must be far larger, or the test would
+not be testing the model.
+
+    build/venv/bin/python tests/test_lenses.py build
+Prints "test_lenses: N passed, N failed"."""
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+
+from pycheck import check, load_json, summary  # noqa: E402  (tests/pycheck.py)
+
+B = sys.argv[1] if len(sys.argv) > 1 else "build"
+
+
+def main():
+    d = tempfile.mkdtemp(prefix="test_lenses.")
+    try:
+        res = {}
+        for name, fx, k in (("equidistant 140 deg", 130, ("0.02", "-0.004")), ("equidistant 200 deg", 80, ("0", "0"))):
+            seq = os.path.join(d, name.replace(" ", "_"))
+            subprocess.run([os.path.join(B, "sfm-render"), "--out", seq, "--traj", "figure8", "--frames", "150",
+                            "--width", "320", "--height", "240", "--fx", str(fx), "--fy", str(fx), "--lens",
+                            "equidistant", "--k1", k[0], "--k2", k[1], "--supersample", "1", "--quiet"],
+                           check=True, capture_output=True)
+            cam = open(os.path.join(seq, "camera.yaml")).read()
+            check("distortion_model: equidistant" in cam, f"{name}: camera.yaml names the lens")
+            sj = os.path.join(d, "s.json")
+            r = subprocess.run([os.path.join(B, "sfm"), "replay", seq, "--trajectory", os.path.join(d, "t.tum"),
+                                "--summary-json", sj], capture_output=True, text=True)
+            check(r.returncode == 0, f"{name}: replay exit {r.returncode}: {r.stderr[-300:]}")
+            s = load_json(sj) if r.returncode == 0 else {}
+            res[name] = s
+            print(f"test_lenses: {name}: {s.get('frames_with_pose')} of 150 frames with a pose, resets "
+                  f"{s.get('resets')}, ATE {s.get('ate_pct_depth')} % of depth, reprojection "
+                  f"{s.get('reprojection_rms_px')} px, {s.get('tracked_features_mean')} features")
+            check(s.get("frames_with_pose", 0) >= 135 and s.get("resets") == 0, f"{name}: tracked throughout")
+            check(s.get("ate_pct_depth") is not None and s["ate_pct_depth"] < 0.5, f"{name}: ATE under 0.5 %")
+            check(s.get("reprojection_rms_px") is not None and s["reprojection_rms_px"] < 1.0,
+                  f"{name}: reprojection under 1 px")
+        # the same images read through a pinhole without distortion: the model matters
+        seq = os.path.join(d, "equidistant_140_deg")
+        wrong = os.path.join(d, "pinhole.yaml")
+        with open(wrong, "w") as f:
+            f.write("image_width: 320\nimage_height: 240\ncamera_matrix: {rows: 3, cols: 3, "
+                    "data: [130, 0, 159.5, 0, 130, 119.5, 0, 0, 1]}\n")
+        sj = os.path.join(d, "w.json")
+        subprocess.run([os.path.join(B, "sfm"), "replay", seq, "--camera", wrong, "--trajectory",
+                        os.path.join(d, "w.tum"), "--summary-json", sj], capture_output=True, text=True)
+        w = load_json(sj) if os.path.isfile(sj) else {}
+        good = res.get("equidistant 140 deg", {}).get("ate_pct_depth")
+        bad = w.get("ate_pct_depth")
+        print(f"test_lenses: the 140 degree lens read as a pinhole: ATE {bad} % (with its model {good} %), "
+              f"resets {w.get('resets')}, reprojection {w.get('reprojection_rms_px')} px")
+        check(good is not None and (bad is None or bad > 5 * good or w.get("resets", 0) > 0 or
+                                    (w.get("reprojection_rms_px") or 0) > 5 * res["equidistant 140 deg"]
+                                    ["reprojection_rms_px"]),
+              "a pinhole model on the fisheye images is clearly worse: the lens model is what tracks it")
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
+    return summary("test_lenses")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
