@@ -58,13 +58,15 @@ typedef enum {
     SFM_CAMERA_BAD_CENTRE,      /* cx, cy outside SFM_RANGE_CENTRE_* of the size */
     SFM_CAMERA_BAD_RADIAL,      /* |k1|, |k2|, |k3| > SFM_RANGE_RADIAL_MAX or not finite */
     SFM_CAMERA_BAD_TANGENTIAL,  /* |p1|, |p2| > SFM_RANGE_TANGENTIAL_MAX or not finite */
-    SFM_CAMERA_FOLDS,           /* the radial map turns back before the image corners */
+    SFM_CAMERA_FOLDS,           /* the radial map turns back before the nearest image edge */
     SFM_CAMERA_BAD_MODEL        /* an unknown model, or tangential terms with the equidistant one */
 } sfm_camera_fault_t;
 /* A calibration that describes a lens: every value finite and in its
- * documented range, and the distortion invertible over the image (the
- * radial map r (1 + k1 r^2 + k2 r^4 + k3 r^6) increasing out to the radius
- * of the farthest corner; tangential terms are small by the range and not
+ * documented range, and the distortion invertible over the image's
+ * inscribed field (the radial map, r (1 + k1 r^2 + k2 r^4 + k3 r^6) or the
+ * equidistant theta_d(theta), increasing out to the nearest image edge;
+ * corner pixels beyond a fold have no ray and are refused by
+ * sfm_camera_undistort; tangential terms are small by the range and not
  * part of that test). */
 sfm_camera_fault_t sfm_camera_check(const sfm_camera_t *c);
 /* One line naming the fault and its range, for messages. */

@@ -147,7 +147,7 @@
 #define SFM_RANGE_CENTRE_MAX 1.5
 /* |k1|, |k2|, |k3| and |p1|, |p2| (normalized coordinates). Beyond them the
  * polynomial describes no lens; within them the radial map must also be
- * monotonic out to the image corners (sfm_camera_check). */
+ * monotonic out to the nearest image edge (sfm_camera_check). */
 #define SFM_RANGE_RADIAL_MAX 1000.0
 #define SFM_RANGE_TANGENTIAL_MAX 1.0
 /* A rotation in a configuration: |R^T R - I| (max element) and |det R - 1|

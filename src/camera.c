@@ -311,9 +311,9 @@ sfm_status_t sfm_camera_fit_size(sfm_camera_t *c, int width, int height, double 
     return SFM_OK;
 }
 
-/* Fold test: walk the radial map in steps of a 256th of the
- * corner radius (bounded: 64 corner radii), the map's slope must stay
- * positive until it reaches the corner. */
+/* Fold test: walk the radial map in steps of a 256th of the edge radius
+ * (bounded: 64 of them), the map's slope must stay positive until it
+ * reaches it. */
 static int radial_reaches(const sfm_camera_t *c, double rd_max)
 {
     const double h = rd_max / 256.0;
@@ -332,7 +332,7 @@ static int radial_reaches(const sfm_camera_t *c, double rd_max)
 }
 
 /* The equidistant map theta -> theta_d increasing until it reaches the
- * corner's theta_d, or 135 degrees off the axis (beyond any lens here). */
+ * edge's theta_d, or 135 degrees off the axis (beyond any lens here). */
 static int equi_reaches(const sfm_camera_t *c, double rd_max)
 {
     const double th_max = 3.0 * 3.14159265358979323846 / 4.0, h = th_max / 4096.0;
@@ -382,13 +382,14 @@ sfm_camera_fault_t sfm_camera_check(const sfm_camera_t *c)
         (c->model == SFM_LENS_PLUMB_BOB && c->k4 != 0.0) || !(fabs(c->k4) <= SFM_RANGE_RADIAL_MAX)) {
         return SFM_CAMERA_BAD_MODEL;
     }
-    /* the farthest corner's distorted radius in normalized units */
-    double rd_max = 0.0;
-    for (int k = 0; k < 4; k++) {
-        double u = (k & 1) ? w - 0.5 : -0.5, v = (k & 2) ? hgt - 0.5 : -0.5;
-        double x = (u - c->cx) / c->fx, y = (v - c->cy) / c->fy;
-        rd_max = fmax(rd_max, sqrt(x * x + y * y));
-    }
+    /* The nearest image edge's distorted radius in normalized units: the
+     * map must be invertible over the image's inscribed field. Pixels
+     * beyond it (the corners of a strongly barrelled lens whose polynomial
+     * turns back, a fisheye's field past 180 degrees) may have no ray:
+     * undistortion refuses them and they are never measured, as if
+     * vignetted. */
+    double rd_max = fmin(fmin(c->cx + 0.5, w - 0.5 - c->cx) / c->fx, fmin(c->cy + 0.5, hgt - 0.5 - c->cy) / c->fy);
+    if (rd_max < 0.0) rd_max = 0.0;
     if (c->model == SFM_LENS_EQUIDISTANT) {
         if (rd_max > 0.0 && !equi_reaches(c, rd_max)) {
             return SFM_CAMERA_FOLDS;
@@ -411,7 +412,7 @@ const char *sfm_camera_fault_str(sfm_camera_fault_t f)
     case SFM_CAMERA_BAD_CENTRE: return "principal point outside " CAM_STR(SFM_RANGE_CENTRE_MIN) ".." CAM_STR(SFM_RANGE_CENTRE_MAX) " times the image size";
     case SFM_CAMERA_BAD_RADIAL: return "a radial coefficient k1, k2, k3 beyond +-" CAM_STR(SFM_RANGE_RADIAL_MAX) " or not finite";
     case SFM_CAMERA_BAD_TANGENTIAL: return "a tangential coefficient p1, p2 beyond +-" CAM_STR(SFM_RANGE_TANGENTIAL_MAX) " or not finite";
-    case SFM_CAMERA_FOLDS: return "the radial distortion turns back before the image corners (not invertible over the image)";
+    case SFM_CAMERA_FOLDS: return "the radial distortion turns back before the nearest image edge (not invertible over the image)";
     case SFM_CAMERA_BAD_MODEL: return "an unknown lens model, or p1, p2 or k4 where the model has none";
     }
     return "unknown";

@@ -10,9 +10,10 @@
  *   fy / fx in [ASPECT_MIN, ASPECT_MAX];
  *   cx in [CENTRE_MIN W, CENTRE_MAX W], cy likewise with H;
  *   |k1|, |k2|, |k3| <= RADIAL_MAX, |p1|, |p2| <= TANGENTIAL_MAX;
- *   the radial map r (1 + k1 r^2 + k2 r^4 + k3 r^6) not decreasing before it
- *   reaches the farthest pixel centre's radius (sampled, a small tolerance:
- *   only a clear fold is reported). */
+ *   the radial map r (1 + k1 r^2 + k2 r^4 + k3 r^6) (or the equidistant
+ *   theta_d(theta)) not decreasing before it reaches the nearest image
+ *   edge's radius (sampled, a small tolerance: only a clear fold is
+ *   reported). */
 #ifndef SFM_FUZZ_CAMERA_RANGES_H
 #define SFM_FUZZ_CAMERA_RANGES_H
 
@@ -70,11 +71,10 @@ static inline void fuzz_check_camera(const sfm_camera_t *c, int file_size)
                    fabs(c->k3) <= SFM_RANGE_RADIAL_MAX,
                "radial k1 %g k2 %g k3 %g beyond %g", c->k1, c->k2, c->k3, (double)SFM_RANGE_RADIAL_MAX);
     {
-        /* the nearest-to-centre bound of the farthest corner's radius (pixel
-         * centres, normalized); the map r g(r) = r (1 + k1 r^2 + k2 r^4 + k3 r^6)
-         * must increase until it gets there */
-        double dx = fmax(fabs(c->cx), fabs(W - 1 - c->cx)) / c->fx, dy = fmax(fabs(c->cy), fabs(H - 1 - c->cy)) / c->fy;
-        double rd = sqrt(dx * dx + dy * dy);
+        /* the documented rule: invertible out to the nearest image edge
+         * (pixel centres), below which the map must increase */
+        double dx = fmin(c->cx, W - 1 - c->cx) / c->fx, dy = fmin(c->cy, H - 1 - c->cy) / c->fy;
+        double rd = fmax(0.0, fmin(dx, dy));
         /* the equidistant lens: theta_d(theta) = theta (1 + k1 t^2 + k2 t^4 + k3 t^6 + k4 t^8)
          * increasing until the corner's theta_d (or 135 degrees), p1 = p2 = 0 */
         if (c->model == SFM_LENS_EQUIDISTANT) {
