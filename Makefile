@@ -160,7 +160,7 @@ SOAK_RENDERED ?= 3000
 $(BUILD)/soak: tests/soak/soak.c $(BUILD)/tools/sim.o $(PLIB) $(LIB) tests/unit/check.h
 	$(CC) $(CFLAGS_PLAT) -Itests/unit $< $(BUILD)/tools/sim.o $(PLIB) $(LIB) -lyaml -lapriltag -lpng -lgpiod -ldl $(LDLIBS) -o $@
 soak: deps all venv $(BUILD)/soak
-	@$(BUILD)/soak --frames $(SOAK_FRAMES) && $(PY) tests/soak/replay_soak.py $(BUILD) $(SOAK_RENDERED)
+	@sh tests/soak/run.sh $(BUILD) $(SOAK_FRAMES) $(SOAK_RENDERED)
 
 # OpenCV is only needed for the front-end comparison (make bench), not for make test.
 # V4L2 capture against the kernel's vivid driver in a QEMU guest (also run by make test).

@@ -9,11 +9,7 @@ for t in "$B"/tests/test_* tests/test_*.py tests/kernel/run.sh soak_short fuzz_r
     case "$t" in soak_short|fuzz_regress) ;; *) [ -f "$t" ] || continue ;; esac
     name=$(basename "$t")
     case "$t" in
-        soak_short) out=$( { "$B/soak" --frames 6000 && "$B/venv/bin/python" tests/soak/replay_soak.py "$B" 300; } 2>&1); rc=$?
-                    line=$(printf '%s\n' "$out" | grep -aE '^(soak|replay_soak): [0-9]+ passed' | \
-                           awk '{p+=$2; f+=$4} END {printf "soak_short: %d passed, %d failed\n", p, f}')
-                    out="$out
-$line" ;;
+        soak_short) out=$(sh tests/soak/run.sh "$B" 6000 300 2>&1 | sed 's/^soak_total:/soak_short:/'); rc=$? ;;
         fuzz_regress) out=$(make -s --no-print-directory BUILD="$B" fuzz-regress 2>&1); rc=$?
                       printf '%s\n' "$out" | grep -q SKIPPED && out="$out
 fuzz_regress: 0 passed, 0 failed (skipped: no clang-14)" ;;
