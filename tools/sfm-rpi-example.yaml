@@ -4,11 +4,11 @@
 
 camera:
   device: /dev/video0          # V4L2 capture node
-  pixel_format: YUYV           # GREY, YUYV or UYVY (only the luma plane is used)
+  pixel_format: YUYV           # GREY, YUYV, UYVY, YU12 (I420), NV12 or NV21 (only the luma is used)
   width: 640
   height: 480
   fps: 30                      # the estimator loop runs at this rate
-  calibration: /etc/sfm/camera.yaml   # ROS camera_info or EuRoC sensor.yaml
+  calibration: /etc/sfm/camera.yaml   # ROS camera_info, Kalibr camchain, OpenCV or EuRoC sensor.yaml
 
 extrinsics:
   # camera to body (FRD: x forward, y right, z down): X_body = R_bc X_cam + p_bc
