@@ -18,6 +18,9 @@ void sfm_so3_jl(const double w[3], double J[9]);      /* left Jacobian */
 void sfm_so3_jl_inv(const double w[3], double J[9]);  /* its inverse */
 /* Angle of R (radians, 0..pi). */
 double sfm_so3_angle(const double R[9]);
+/* How far R (row-major) is from a rotation: max |R^T R - I| over the
+ * elements, and det R in *det (configuration checks). */
+double sfm_so3_orth_error(const double R[9], double *det);
 
 /* Small 3x3 helpers shared by the core (row-major). */
 void sfm_mat3_mul(const double A[9], const double B[9], double C[9]);      /* C = A B */

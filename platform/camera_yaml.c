@@ -15,6 +15,7 @@
 
 #include "sfm_camera_yaml.h"
 #include "sfm_config.h"
+#include "sfm_so3.h"
 
 #if defined(__GNUC__)
 #define CY_PRINTF(fmt_idx, arg_idx) __attribute__((format(printf, fmt_idx, arg_idx)))
@@ -430,6 +431,17 @@ static yaml_node_t *cy_require(const cy_ctx_t *C, const yaml_node_t *map, size_t
     return v;
 }
 
+/* resolution [w, h] and intrinsics [fu, fv, cu, cv] (EuRoC, Kalibr). */
+static void cam_set_pinhole(sfm_camera_t *cam, const int res[2], const double in[4])
+{
+    cam->width = res[0];
+    cam->height = res[1];
+    cam->fx = in[0];
+    cam->fy = in[1];
+    cam->cx = in[2];
+    cam->cy = in[3];
+}
+
 /* Four coefficients: radtan's k1 k2 p1 p2 (k3 = 0), or equidistant's k1..k4. */
 static void cam_set_dist4(sfm_camera_t *cam, int equidistant, const double d[4])
 {
@@ -714,12 +726,7 @@ static sfm_status_t cy_load_euroc(const cy_ctx_t *C, const yaml_node_t *root, sf
         return st;
     }
 
-    cam->width = res[0];
-    cam->height = res[1];
-    cam->fx = in[0];
-    cam->fy = in[1];
-    cam->cx = in[2];
-    cam->cy = in[3];
+    cam_set_pinhole(cam, res, in);
     cam_set_dist4(cam, equi, dist);
     return SFM_OK;
 }
@@ -852,15 +859,9 @@ static sfm_status_t cy_kalibr_T(const cy_ctx_t *C, const yaml_node_t *n, double 
     if (T[12] != 0.0 || T[13] != 0.0 || T[14] != 0.0 || T[15] != 1.0) {
         return cy_fail(C, n, "cam0.T_cam_imu: the last row must be [0, 0, 0, 1]");
     }
-    double e = 0.0;
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++) {
-            double v = -(double)(i == j);
-            for (int k = 0; k < 3; k++) v += T[4 * k + i] * T[4 * k + j];
-            e = fmax(e, fabs(v));
-        }
-    double det = T[0] * (T[5] * T[10] - T[6] * T[9]) - T[1] * (T[4] * T[10] - T[6] * T[8]) +
-                 T[2] * (T[4] * T[9] - T[5] * T[8]);
+    const double R[9] = { T[0], T[1], T[2], T[4], T[5], T[6], T[8], T[9], T[10] };
+    double det;
+    double e = sfm_so3_orth_error(R, &det);
     if (!(e <= SFM_RANGE_ROTATION_TOL) || !(fabs(det - 1.0) <= SFM_RANGE_ROTATION_TOL)) {
         return cy_fail(C, n, "cam0.T_cam_imu: the rotation is not one (max |R^T R - I| = %.3g, det = %.6g)", e, det);
     }
@@ -933,12 +934,7 @@ static sfm_status_t cy_load_kalibr(const cy_ctx_t *C, const yaml_node_t *root, s
             ext->line = tkey != NULL ? tkey->start_mark.line + 1 : 0;
         }
     }
-    cam->width = res[0];
-    cam->height = res[1];
-    cam->fx = in[0];
-    cam->fy = in[1];
-    cam->cx = in[2];
-    cam->cy = in[3];
+    cam_set_pinhole(cam, res, in);
     cam_set_dist4(cam, equi, dist);
     return SFM_OK;
 }

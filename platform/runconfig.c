@@ -1,5 +1,6 @@
 /* runconfig.c - YAML run configuration, see sfm_runconfig.h. */
 #include "sfm_runconfig.h"
+#include "sfm_so3.h"
 
 #include <errno.h>
 #include <math.h>
@@ -180,15 +181,8 @@ static sfm_status_t set_key(sfm_runconfig_t *c, const keydef_t *k, yaml_document
  * converges quadratically from this close); else -1 with the residuals. */
 static int rotation_fix(double R[9], double *orth, double *det)
 {
-    double d = R[0] * (R[4] * R[8] - R[5] * R[7]) - R[1] * (R[3] * R[8] - R[5] * R[6]) +
-               R[2] * (R[3] * R[7] - R[4] * R[6]);
-    double e = 0.0;
-    for (int i = 0; i < 3; i++)
-        for (int j = 0; j < 3; j++) {
-            double v = -(double)(i == j);
-            for (int k = 0; k < 3; k++) v += R[3 * k + i] * R[3 * k + j];
-            e = fmax(e, fabs(v));
-        }
+    double d;
+    double e = sfm_so3_orth_error(R, &d);
     *orth = e;
     *det = d;
     if (!(e <= SFM_RANGE_ROTATION_TOL && fabs(d - 1.0) <= SFM_RANGE_ROTATION_TOL)) return -1;

@@ -2,6 +2,7 @@
 #include "sfm_so3.h"
 
 #include <math.h>
+#include <stddef.h>
 
 /* Below this angle the closed forms lose digits to cancellation (1 - cos t
  * is ~t^2/2); Taylor series to 4th order are exact in double there. */
@@ -176,4 +177,19 @@ double sfm_vec3_dot(const double a[3], const double b[3])
 double sfm_vec3_norm(const double a[3])
 {
     return sqrt(sfm_vec3_dot(a, a));
+}
+
+double sfm_so3_orth_error(const double R[9], double *det)
+{
+    double e = 0.0;
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) {
+            double v = -(double)(i == j);
+            for (int k = 0; k < 3; k++) v += R[3 * k + i] * R[3 * k + j];
+            e = fmax(e, fabs(v));
+        }
+    if (det != NULL)
+        *det = R[0] * (R[4] * R[8] - R[5] * R[7]) - R[1] * (R[3] * R[8] - R[5] * R[6]) +
+               R[2] * (R[3] * R[7] - R[4] * R[6]);
+    return e;
 }
