@@ -141,8 +141,13 @@ static void soak(const char *name, sim_config_t *c)
      * grows with the run, in its own mappings, see main): flat within the
      * C library's slack. src/ has no allocator call (test_alloc counts none
      * after init); replay_soak.py asserts the whole real program flat. */
-    CHECK(s.rss_start_kb > 0 && growth <= 128, "%s: resident size net of the simulator's heap grew %ld kB after "
-          "frame 2000", name, growth);
+    if (getenv("SFM_SANITIZER") != NULL)
+        /* AddressSanitizer's quarantine holds freed memory back by design,
+         * and its allocator is not the one mallinfo2 reports */
+        printf("soak: %s: SFM_SANITIZER set: the resident-size check is skipped (+%ld kB)\n", name, growth);
+    else
+        CHECK(s.rss_start_kb > 0 && growth <= 128, "%s: resident size net of the simulator's heap grew %ld kB after "
+              "frame 2000", name, growth);
     for (int i = 0; i < s.n_reset_seen && i < 8; i++)
         printf("soak: %s: reset at frame %d: %s\n", name, s.reset_frame[i], sfm_ekf_reset_reason_str(s.reset_reason[i]));
     CHECK(r.resets == 0, "%s: %d resets where the input forces none", name, r.resets);
