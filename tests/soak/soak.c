@@ -15,6 +15,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <malloc.h>
+#include <sys/mman.h>
 #include <unistd.h>
 
 #include "check.h"
@@ -31,6 +32,7 @@ typedef struct {
 } soak_t;
 
 static double W[SFM_STATE_MAX * SFM_STATE_MAX];
+static int g_locked;   /* mlockall held: every static page resident from the start */
 
 static long heap_kb(void)
 {
@@ -141,7 +143,10 @@ static void soak(const char *name, sim_config_t *c)
      * grows with the run, in its own mappings, see main): flat within the
      * C library's slack. src/ has no allocator call (test_alloc counts none
      * after init); replay_soak.py asserts the whole real program flat. */
-    if (getenv("SFM_SANITIZER") != NULL)
+    if (!g_locked)
+        printf("soak: %s: mlockall refused (not root, RLIMIT_MEMLOCK): the filter's static tables are touched page "
+               "by page as its state first grows, so the resident-size check is skipped (+%ld kB)\n", name, growth);
+    else if (getenv("SFM_SANITIZER") != NULL)
         /* AddressSanitizer's quarantine holds freed memory back by design,
          * and its allocator is not the one mallinfo2 reports */
         printf("soak: %s: SFM_SANITIZER set: the resident-size check is skipped (+%ld kB)\n", name, growth);
@@ -166,6 +171,10 @@ int main(int argc, char **argv)
      * mappings, so that what a realloc leaves behind goes back to the system
      * and the resident size net of its heap measures everything else */
     mallopt(M_MMAP_THRESHOLD, 64 * 1024);
+    /* as the deployed program with --mlock: the filter's static tables (P
+     * alone is 356 kB) resident from the start, not first touched when the
+     * state first reaches a size, which would read as growth */
+    g_locked = mlockall(MCL_CURRENT | MCL_FUTURE) == 0;
     sim_config_t c;
     sim_default_config(&c);
     c.motion = SIM_ORBIT_IN;
