@@ -143,13 +143,13 @@ static void soak(const char *name, sim_config_t *c)
      * grows with the run, in its own mappings, see main): flat within the
      * C library's slack. src/ has no allocator call (test_alloc counts none
      * after init); replay_soak.py asserts the whole real program flat. */
-    if (!g_locked)
-        printf("soak: %s: mlockall refused (not root, RLIMIT_MEMLOCK): the filter's static tables are touched page "
-               "by page as its state first grows, so the resident-size check is skipped (+%ld kB)\n", name, growth);
-    else if (getenv("SFM_SANITIZER") != NULL)
+    if (getenv("SFM_SANITIZER") != NULL)
         /* AddressSanitizer's quarantine holds freed memory back by design,
          * and its allocator is not the one mallinfo2 reports */
         printf("soak: %s: SFM_SANITIZER set: the resident-size check is skipped (+%ld kB)\n", name, growth);
+    else if (!g_locked)
+        printf("soak: %s: mlockall refused (not root, RLIMIT_MEMLOCK): the filter's static tables are touched page "
+               "by page as its state first grows, so the resident-size check is skipped (+%ld kB)\n", name, growth);
     else
         CHECK(s.rss_start_kb > 0 && growth <= 128, "%s: resident size net of the simulator's heap grew %ld kB after "
               "frame 2000", name, growth);
@@ -174,7 +174,9 @@ int main(int argc, char **argv)
     /* as the deployed program with --mlock: the filter's static tables (P
      * alone is 356 kB) resident from the start, not first touched when the
      * state first reaches a size, which would read as growth */
-    g_locked = mlockall(MCL_CURRENT | MCL_FUTURE) == 0;
+    /* not under the sanitizer: its shadow memory is terabytes of reserved
+     * address space, which mlockall would try to make resident */
+    g_locked = getenv("SFM_SANITIZER") == NULL && mlockall(MCL_CURRENT | MCL_FUTURE) == 0;
     sim_config_t c;
     sim_default_config(&c);
     c.motion = SIM_ORBIT_IN;
