@@ -197,25 +197,20 @@ int sfm_cmd_replay(int argc, char **argv)
     {
         /* the calibration against the images: the same size, or scaled
          * when only the resolution differs (F1: never silently wrong) */
-        sfm_image_t img0;
-        double t0, scale = 1.0;
+        double scale = 1.0;
+        const int iw = g_seq.width, ih = g_seq.height;   /* every image's, checked at open */
         int cw = cam.width, ch = cam.height;
         if (sfm_sequence_count(&g_seq) > 0 && cam_path) {
-            if (sfm_sequence_read(&g_seq, 0, &img0, &t0, err, sizeof err) != SFM_OK) {
-                fprintf(stderr, "sfm: %s\n", err);
-                sfm_sequence_close(&g_seq);
-                return EXIT_INPUT;
-            }
-            if (sfm_camera_fit_size(&cam, img0.width, img0.height, &scale) != SFM_OK) {
+            if (sfm_camera_fit_size(&cam, iw, ih, &scale) != SFM_OK) {
                 fprintf(stderr, "sfm: %s: the calibration is for %dx%d but the images of %s are %dx%d (not the same "
                                 "aspect ratio within %gx: recalibrate at this resolution)\n", cam_path, cw, ch,
-                        seq_path, img0.width, img0.height, SFM_CAMERA_MAX_RESCALE);
+                        seq_path, iw, ih, SFM_CAMERA_MAX_RESCALE);
                 sfm_sequence_close(&g_seq);
                 return EXIT_INPUT;
             }
             if (scale != 1.0)
                 fprintf(stderr, "sfm: %s: calibration for %dx%d scaled by %g to the images' %dx%d\n", cam_path, cw, ch,
-                        scale, img0.width, img0.height);
+                        scale, iw, ih);
         }
     }
     sfm_pipeline_sinks_t out;

@@ -176,8 +176,6 @@ static void run(const scenario_t *s)
     static int valid[NF], qual[NF];
     static unsigned resets[NF];
     int nonfinite = 0, repeats = 0;
-    sfm_align_acc_t acc;
-    sfm_align_acc_init(&acc);
     for (int k = 0; k < NF; k++) {
         double t;
         const double *gt;
@@ -199,12 +197,10 @@ static void run(const scenario_t *s)
         memcpy(Rf[k], g_pl.R_f, sizeof Rf[k]);
         memcpy(gR[k], gt, sizeof gR[k]);
         memcpy(gp[k], gt + 9, sizeof gp[k]);
-        if (k < FAULT && s->kind != F_STOP_EARLY) sfm_align_acc_add(&acc, pf[k], gp[k]);
     }
     CHECK(nonfinite == 0, "%s: %d non-finite numbers in published poses", s->name, nonfinite);
     if (s->kind == F_REPEAT)
         CHECK(repeats == 99, "%s: %d of the 99 repeats skipped as the same exposure", s->name, repeats);
-    (void)acc;
     /* Trust, per segment of constant reset counter (a consumer re-aligns at
      * a step): the similarity of the segment's frames to the truth, the
      * rotation aligned from the rotations (a turn in place has no
