@@ -41,7 +41,7 @@ MAVLINK_DIR := $(BUILD)/mavlink
 MAVLINK_H   := $(MAVLINK_DIR)/common/mavlink.h
 
 .PHONY: all deps test bench budget costmodel fc demo results clean venv eval compare-frontend
-all: $(LIB) $(PLIB) $(BUILD)/sfm-sim $(BUILD)/sfm $(BUILD)/sfm-render $(UNIT_BIN) $(BUILD)/tests/test_oracle $(BUILD)/tests/test_oracle_selfcheck $(BUILD)/bench_ekf $(BUILD)/bench_frames $(BUILD)/sfm-fc
+all: $(LIB) $(PLIB) $(BUILD)/sfm-sim $(BUILD)/sfm $(BUILD)/sfm-render $(BUILD)/sfm-calibrate $(UNIT_BIN) $(BUILD)/tests/test_oracle $(BUILD)/tests/test_oracle_selfcheck $(BUILD)/bench_ekf $(BUILD)/bench_frames $(BUILD)/sfm-fc
 
 deps:
 	@sh tools/install-deps.sh
@@ -62,28 +62,31 @@ $(PLIB): $(PLAT_OBJ)
 	ar rcs $@ $^
 
 $(BUILD)/sfm-sim: $(BUILD)/tools/sfm_sim_main.o $(BUILD)/tools/sim.o $(PLIB) $(LIB)
-	$(CC) $^ -lyaml -lpng -lgpiod $(LDLIBS) -o $@
-$(BUILD)/sfm-render: $(BUILD)/tools/render_main.o $(PLIB) $(LIB)
-	$(CC) $^ -lyaml -lapriltag -lpng -lgpiod $(LDLIBS) -o $@
+	$(CC) $^ -lyaml -lpng -ljpeg -lgpiod $(LDLIBS) -o $@
+# sfm calibrate's solver: OpenCV (tools/calibrate.cpp), Eigen for the covariance
+$(BUILD)/sfm-calibrate: tools/calibrate.cpp $(PLIB) $(LIB) $(wildcard include/*.h)
+	$(CXX) $(CXXFLAGS) -I/usr/include/opencv4 $< $(PLIB) $(LIB) -lopencv_calib3d -lopencv_imgproc -lopencv_core -lapriltag -lyaml -lpng -ljpeg -lgpiod $(LDLIBS) -o $@
+$(BUILD)/sfm-render: $(BUILD)/tools/render_main.o $(BUILD)/tools/render_target.o $(PLIB) $(LIB)
+	$(CC) $^ -lyaml -lapriltag -lpng -ljpeg -lgpiod $(LDLIBS) -o $@
 $(BUILD)/tools/render_main.o: tools/render.c tools/render.h $(wildcard include/*.h)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_PLAT) -c $< -o $@
 # tests that link the renderer's functions
 $(BUILD)/tests/test_render $(BUILD)/tests/test_frontend: LDLIBS += -lapriltag
 $(BUILD)/sfm: $(BUILD)/plat/sfm_main.o $(PLIB) $(LIB)
-	$(CC) $^ -lyaml -lapriltag -lpng -lgpiod $(LDLIBS) -o $@
+	$(CC) $^ -lyaml -lapriltag -lpng -ljpeg -lgpiod $(LDLIBS) -o $@
 $(BUILD)/plat/sfm_main.o: platform/sfm_main.c $(wildcard include/*.h)
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS_PLAT) -c $< -o $@
 
 $(BUILD)/tests/%: tests/unit/%.c $(BUILD)/tools/sim.o $(PLIB) $(LIB) $(wildcard tests/unit/*.h)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_PLAT) -Itests/unit $< $(BUILD)/tools/sim.o $(PLIB) $(LIB) -lyaml -lapriltag -lpng -lgpiod -ldl $(LDLIBS) -o $@
+	$(CC) $(CFLAGS_PLAT) -Itests/unit $< $(BUILD)/tools/sim.o $(PLIB) $(LIB) -lyaml -lapriltag -lpng -ljpeg -lgpiod -ldl $(LDLIBS) -o $@
 
 # Fault injection renders its frames in process (tools/render.c without its main).
 $(BUILD)/tests/test_faults: tests/unit/test_faults.c $(BUILD)/bench/render_nomain.o $(BUILD)/tools/sim.o $(PLIB) $(LIB) $(wildcard tests/unit/*.h)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS_PLAT) -Itests/unit $< $(BUILD)/bench/render_nomain.o $(BUILD)/tools/sim.o $(PLIB) $(LIB) -lyaml -lapriltag -lpng -lgpiod -ldl $(LDLIBS) -o $@
+	$(CC) $(CFLAGS_PLAT) -Itests/unit $< $(BUILD)/bench/render_nomain.o $(BUILD)/tools/sim.o $(PLIB) $(LIB) -lyaml -lapriltag -lpng -ljpeg -lgpiod -ldl $(LDLIBS) -o $@
 
 $(BUILD)/oracle/%.o: tests/oracle/%.cpp tests/oracle/sfm_oracle.h tests/oracle/sfm_oracle_model.hpp
 	@mkdir -p $(dir $@)
@@ -131,7 +134,7 @@ $(BUILD)/sfm-fc: tools/sfm_fc.py
 
 # The per-frame path over a periodic rendered motion (worst frame, instruction budgets).
 $(BUILD)/bench_frames: tests/bench/frames.c $(PLIB) $(LIB)
-	$(CC) $(CFLAGS_PLAT) $< $(PLIB) $(LIB) -lyaml -lapriltag -lpng -lgpiod $(LDLIBS) -o $@
+	$(CC) $(CFLAGS_PLAT) $< $(PLIB) $(LIB) -lyaml -lapriltag -lpng -ljpeg -lgpiod $(LDLIBS) -o $@
 
 $(BUILD)/bench_ekf: tests/bench/bench_ekf.cpp $(ORACLE_OBJ) $(LIB)
 	$(CXX) $(CXXFLAGS) -Itests/oracle $< $(ORACLE_OBJ) $(LIB) -o $@
@@ -158,7 +161,7 @@ deps-test:
 SOAK_FRAMES ?= 100000
 SOAK_RENDERED ?= 3000
 $(BUILD)/soak: tests/soak/soak.c $(BUILD)/tools/sim.o $(PLIB) $(LIB) tests/unit/check.h
-	$(CC) $(CFLAGS_PLAT) -Itests/unit $< $(BUILD)/tools/sim.o $(PLIB) $(LIB) -lyaml -lapriltag -lpng -lgpiod -ldl $(LDLIBS) -o $@
+	$(CC) $(CFLAGS_PLAT) -Itests/unit $< $(BUILD)/tools/sim.o $(PLIB) $(LIB) -lyaml -lapriltag -lpng -ljpeg -lgpiod -ldl $(LDLIBS) -o $@
 soak: deps all venv $(BUILD)/soak
 	@sh tests/soak/run.sh $(BUILD) $(SOAK_FRAMES) $(SOAK_RENDERED)
 
@@ -191,7 +194,7 @@ $(BUILD)/bench/render_nomain.o: tools/render.c tools/render.h
 $(BUILD)/bench_frontend: tests/bench/bench_frontend.cpp $(BUILD)/bench/render_nomain.o $(PLIB) $(LIB)
 	@sh tools/install-deps.sh bench
 	$(CXX) $(CXXFLAGS) -Itools -isystem /usr/include/opencv4 $< $(BUILD)/bench/render_nomain.o $(PLIB) $(LIB) \
-		-lopencv_video -lopencv_imgproc -lopencv_core -lyaml -lapriltag -lpng -lgpiod -lm -o $@
+		-lopencv_video -lopencv_imgproc -lopencv_core -lyaml -lapriltag -lpng -ljpeg -lgpiod -lm -o $@
 
 # Instructions per stage per frame under callgrind against SFM_BUDGET_INSN_* (also run by make test).
 budget: deps all
@@ -281,11 +284,11 @@ $(XBUILD)/plat/mavlink_out.o: $(MAVLINK_H)
 $(XBUILD)/libsfmplat.a: $(XPLAT_OBJ)
 	$(XAR) rcs $@ $^
 $(XBUILD)/bench_frames: tests/bench/frames.c $(XBUILD)/libsfmplat.a $(XBUILD)/libsfm.a
-	$(XCC) $(XCFLAGS_PLAT) $^ $(XLDFLAGS) -lyaml -lapriltag -lpng -lgpiod $(LDLIBS) -o $@
+	$(XCC) $(XCFLAGS_PLAT) $^ $(XLDFLAGS) -lyaml -lapriltag -lpng -ljpeg -lgpiod $(LDLIBS) -o $@
 $(BUILD)/qemu_icount: tools/qemu_icount.c
 	$(CC) $(CFLAGS_PLAT) $< -o $@
 $(XBUILD)/sfm: $(XBUILD)/plat/sfm_main.o $(XBUILD)/libsfmplat.a $(XBUILD)/libsfm.a
-	$(XCC) $^ $(XLDFLAGS) -lyaml -lapriltag -lpng -lgpiod $(LDLIBS) -o $@
+	$(XCC) $^ $(XLDFLAGS) -lyaml -lapriltag -lpng -ljpeg -lgpiod $(LDLIBS) -o $@
 
 clean:
 	rm -rf $(BUILD) $(BUILD)-arm64

@@ -23,6 +23,7 @@
 #include <stdint.h>
 
 #include "sfm_image.h"
+#include "sfm_mjpeg.h"
 #include "sfm_status.h"
 
 #define SFM_CAPTURE_MAX_BUFS 16      /* driver (mmap) buffers */
@@ -36,7 +37,10 @@ typedef struct {
     const char *device;   /* e.g. "/dev/video0" (copied at open) */
     int width, height;    /* requested; the driver must accept them exactly */
     /* V4L2_PIX_FMT_GREY, _YUYV, _UYVY (packed 4:2:2), _YUV420 (I420 / YU12),
-     * _NV12, _NV21 (4:2:0, the luma plane read): the grey image is the luma */
+     * _NV12, _NV21 (4:2:0, the luma plane read): the grey image is the luma;
+     * _MJPEG / _JPEG: each frame decoded to grey in the capture thread
+     * (sfm_mjpeg.h: libjpeg-turbo, no heap per frame; a damaged frame is
+     * dropped and counted in corrupt_frames) */
     uint32_t fourcc;
     double fps;           /* requested frame rate (S_PARM); <= 0: driver default */
     int nbuf;             /* driver buffers to request (2..SFM_CAPTURE_MAX_BUFS; 0: 4) */
@@ -50,6 +54,7 @@ typedef struct {
     uint64_t reconnects;    /* successful reopens after a device error or stall */
     uint64_t errors;        /* device errors and stalls seen by the thread */
     uint64_t short_frames;  /* buffers with fewer bytes than one frame (discarded) */
+    uint64_t corrupt_frames; /* MJPEG frames the decoder refused (truncated, corrupt, wrong size) */
     double fps_actual;      /* frame interval the driver reported after S_PARM, as fps (0 unknown) */
     char last_error[256];   /* "" if none */
 } sfm_capture_stats_t;
@@ -77,6 +82,9 @@ typedef struct {
     int slot_state[SFM_CAPTURE_RING];
     uint64_t slot_seq[SFM_CAPTURE_RING];
     double slot_t[SFM_CAPTURE_RING];
+    double slot_decode_ms[SFM_CAPTURE_RING]; /* MJPEG decode time of the slot's frame, ms */
+    double taken_decode_ms;                  /* that of the frame the consumer holds */
+    sfm_mjpeg_t mjpeg;                       /* the capture thread's decoder (MJPEG only) */
     int writing;            /* producer's slot, -1 none */
     int reading;            /* consumer's slot, -1 none */
     uint64_t next_seq;      /* seq of the next published frame (from 1) */
@@ -105,6 +113,10 @@ sfm_status_t sfm_capture_start(sfm_capture_t *c);
  * 0 if none; -1 for invalid arguments. The view stays valid until the next
  * call or sfm_capture_stop (the consumer owns that slot). t_s, seq may be NULL. */
 int sfm_capture_latest(sfm_capture_t *c, sfm_image_t *img, double *t_s, uint64_t *seq);
+/* MJPEG decode time (ms, the capture thread's clock) of the frame the last
+ * sfm_capture_latest returned; NaN for the raw formats or before a frame.
+ * The consumer adds it to the budget table (stage "decode"). */
+double sfm_capture_decode_ms(const sfm_capture_t *c);
 /* Copy of the statistics (thread safe). */
 void sfm_capture_get_stats(sfm_capture_t *c, sfm_capture_stats_t *out);
 /* Stop the thread, STREAMOFF, unmap, close, free the ring. Safe to call on a
@@ -119,5 +131,11 @@ void sfm_capture_stop(sfm_capture_t *c);
 sfm_status_t sfm_capture_open_ring_only(sfm_capture_t *c, int width, int height);
 uint8_t *sfm_capture_ring_begin(sfm_capture_t *c);
 void sfm_capture_ring_commit(sfm_capture_t *c, double t_s);
+/* A ring as above for GREY or MJPEG / JPEG frames, and the capture thread's
+ * whole per-buffer path (length check, luma copy or MJPEG decode into the
+ * ring, drop and count of refused frames) on one buffer of len bytes: the
+ * MJPEG path is tested with frames the test encodes (vivid offers none). */
+sfm_status_t sfm_capture_open_ring_only_fmt(sfm_capture_t *c, int width, int height, uint32_t fourcc);
+sfm_status_t sfm_capture_push(sfm_capture_t *c, const uint8_t *buf, size_t len, double t_s);
 
 #endif

@@ -87,6 +87,12 @@
 #define SFM_BUDGET_MS_SEND 0.2     /* encode and hand to the transport */
 /* frame in hand (capture ring / file) to the last MAVLink byte written */
 #define SFM_BUDGET_MS_LATENCY 6.0
+/* MJPEG to grey (libjpeg-turbo, platform/mjpeg.c) in the capture thread,
+ * which runs on its own core beside the frame: it bounds the camera's
+ * rate, not the frame's 5 ms. Measured 0.69 ms median, 0.85 ms max at
+ * 640x480 on the x86-64 host (build/tests/test_mjpeg); 4 ms leaves 5x for a
+ * slower board's core. */
+#define SFM_BUDGET_MS_DECODE 4.0
 /* ---- instruction budget (instructions per frame, worst frame) -----------
  * Unlike time, an instruction count is the same on every run of the same
  * build: `make budget` (tools/budget.py, also run by `make test`) counts

@@ -1,7 +1,7 @@
 /* sfm_runconfig.h - the YAML run configuration (libyaml), one file for the
  * live program and replay. Sections and keys (all optional; defaults in
  * sfm_runconfig_default; tools/sfm-rpi-example.yaml is a commented example):
- *   camera:     device, pixel_format (GREY|YUYV|UYVY|YU12|I420|NV12|NV21), width, height, fps,
+ *   camera:     device, pixel_format (GREY|YUYV|UYVY|YU12|I420|NV12|NV21|MJPG|MJPEG|JPEG), width, height, fps,
  *               calibration (ROS camera_info, EuRoC sensor.yaml, Kalibr
  *               camchain.yaml or OpenCV FileStorage YAML path),
  *               skip_repeated (true: a frame byte-identical to the last one
@@ -41,7 +41,7 @@ typedef struct {
     sfm_frontend_params_t fe;
     double sigma_px;                       /* measurement noise, pixels */
     char camera_device[SFM_RUNCONFIG_STR];
-    char pixel_format[8];                  /* GREY, YUYV, UYVY, YU12 (= I420), NV12, NV21 */
+    char pixel_format[8];                  /* GREY, YUYV, UYVY, YU12 (= I420), NV12, NV21, MJPG (= MJPEG), JPEG */
     int width, height;                     /* pixels */
     double fps;                            /* frames per second */
     int skip_repeated;                     /* skip byte-identical repeats of the last frame */

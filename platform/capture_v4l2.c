@@ -4,6 +4,7 @@
 #define _DEFAULT_SOURCE 1
 #endif
 #include "sfm_capture.h"
+#include "sfm_mjpeg.h"
 
 #include <errno.h>
 #include <fcntl.h>
@@ -11,6 +12,7 @@
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <math.h>
 #include <string.h>
 #include <sys/ioctl.h>
 #include <sys/mman.h>
@@ -48,6 +50,8 @@ static double mono_now(void)
 /* Bytes per pixel of the luma samples in a line: 1 for grey and for the
  * planar and semi-planar 4:2:0 formats (whose first plane is the luma, with
  * bytesperline its stride), 2 for the packed 4:2:2 ones. */
+static int is_jpeg(uint32_t fourcc) { return fourcc == V4L2_PIX_FMT_MJPEG || fourcc == V4L2_PIX_FMT_JPEG; }
+
 static uint32_t luma_step(uint32_t fourcc)
 {
     return fourcc == V4L2_PIX_FMT_YUYV || fourcc == V4L2_PIX_FMT_UYVY ? 2u : 1u;
@@ -224,7 +228,9 @@ static sfm_status_t ring_alloc(sfm_capture_t *c)
         c->slot_state[i] = SFM_SLOT_FREE;
         c->slot_seq[i] = 0;
         c->slot_t[i] = 0.0;
+        c->slot_decode_ms[i] = NAN;
     }
+    c->taken_decode_ms = NAN;
     c->writing = -1;
     c->reading = -1;
     c->next_seq = 1;
@@ -295,6 +301,7 @@ int sfm_capture_latest(sfm_capture_t *c, sfm_image_t *img, double *t_s, uint64_t
     c->reading = best;
     uint64_t s = c->slot_seq[best];
     double t = c->slot_t[best];
+    c->taken_decode_ms = is_jpeg(c->fourcc) ? c->slot_decode_ms[best] : NAN;
     pthread_mutex_unlock(&c->lock);
     img->width = c->width;
     img->height = c->height;
@@ -343,6 +350,21 @@ sfm_status_t sfm_capture_open_ring_only(sfm_capture_t *c, int width, int height)
     return st;
 }
 
+sfm_status_t sfm_capture_open_ring_only_fmt(sfm_capture_t *c, int width, int height, uint32_t fourcc)
+{
+    if (!is_jpeg(fourcc) && fourcc != V4L2_PIX_FMT_GREY) return SFM_E_ARG;
+    sfm_status_t st = sfm_capture_open_ring_only(c, width, height);
+    if (st != SFM_OK) return st;
+    c->fourcc = fourcc;
+    c->bytesperline = (uint32_t)width;
+    snprintf(c->device, sizeof c->device, "(test ring)");
+    if (is_jpeg(fourcc) && sfm_mjpeg_open(&c->mjpeg, width, height, NULL, 0) != SFM_OK) {
+        sfm_capture_stop(c);
+        return SFM_E_FULL;
+    }
+    return SFM_OK;
+}
+
 sfm_status_t sfm_capture_open(sfm_capture_t *c, const sfm_capture_params_t *p, char *err, size_t errlen)
 {
     if (err != NULL && errlen > 0) err[0] = '\0';
@@ -354,7 +376,7 @@ sfm_status_t sfm_capture_open(sfm_capture_t *c, const sfm_capture_params_t *p, c
         (p->width % 2) != 0 ||
         (p->fourcc != V4L2_PIX_FMT_GREY && p->fourcc != V4L2_PIX_FMT_YUYV &&
          p->fourcc != V4L2_PIX_FMT_UYVY && p->fourcc != V4L2_PIX_FMT_YUV420 &&
-         p->fourcc != V4L2_PIX_FMT_NV12 && p->fourcc != V4L2_PIX_FMT_NV21) ||
+         p->fourcc != V4L2_PIX_FMT_NV12 && p->fourcc != V4L2_PIX_FMT_NV21 && !is_jpeg(p->fourcc)) ||
         (p->nbuf != 0 && (p->nbuf < 2 || p->nbuf > SFM_CAPTURE_MAX_BUFS)) ||
         strlen(p->device) >= sizeof c->device) {
         set_err(err, errlen, "%s: invalid capture parameters (size %dx%d, fourcc 0x%08x, nbuf %d)",
@@ -370,6 +392,12 @@ sfm_status_t sfm_capture_open(sfm_capture_t *c, const sfm_capture_params_t *p, c
     c->fourcc = p->fourcc;
     c->fps = p->fps;
     c->nbuf = p->nbuf ? p->nbuf : 4;
+    char jerr[160];
+    if (is_jpeg(c->fourcc) && sfm_mjpeg_open(&c->mjpeg, c->width, c->height, jerr, sizeof jerr) != SFM_OK) {
+        set_err(err, errlen, "%s: %s", c->device, jerr);
+        sfm_capture_stop(c);
+        return SFM_E_FULL;
+    }
     st = device_open(c, err, errlen);
     if (st == SFM_OK) {
         st = ring_alloc(c);
@@ -422,13 +450,64 @@ static void copy_luma(const sfm_capture_t *c, uint8_t *dst, const uint8_t *src)
     }
 }
 
+/* Bytes a buffer must hold to be read: the whole luma plane (4:2:0 chroma
+ * planes follow it), or for MJPEG the SOI marker's 2 bytes (the decoder
+ * checks the rest). */
+static size_t frame_need(const sfm_capture_t *c)
+{
+    if (is_jpeg(c->fourcc)) return 2u;
+    return (size_t)(c->height - 1) * c->bytesperline + (size_t)c->width * luma_step(c->fourcc);
+}
+
+/* One driver buffer into the ring: the luma copied, or the JPEG decoded
+ * straight into the slot. A frame the decoder refuses is not published (the
+ * slot stays the producer's and is reused) and is counted. */
+static void publish(sfm_capture_t *c, const uint8_t *src, size_t bytesused, double t_s)
+{
+    uint8_t *dst = sfm_capture_ring_begin(c);
+    if (dst == NULL) return;
+    if (!is_jpeg(c->fourcc)) {
+        copy_luma(c, dst, src);
+        sfm_capture_ring_commit(c, t_s);
+        return;
+    }
+    double t0 = mono_now();
+    sfm_status_t st = sfm_mjpeg_decode(&c->mjpeg, src, bytesused, dst, c->width);
+    double ms = (mono_now() - t0) * 1e3;
+    if (st == SFM_OK) {
+        pthread_mutex_lock(&c->lock);
+        c->slot_decode_ms[c->writing] = ms;
+        pthread_mutex_unlock(&c->lock);
+        sfm_capture_ring_commit(c, t_s);
+        return;
+    }
+    pthread_mutex_lock(&c->lock);
+    c->stats.corrupt_frames++;
+    snprintf(c->stats.last_error, sizeof c->stats.last_error, "%.60s: MJPEG frame dropped: %.170s", c->device,
+             c->mjpeg.last_error);
+    pthread_mutex_unlock(&c->lock);
+}
+
+sfm_status_t sfm_capture_push(sfm_capture_t *c, const uint8_t *buf, size_t len, double t_s)
+{
+    if (c == NULL || buf == NULL || c->ring_mem == NULL) return SFM_E_ARG;
+    if (len < frame_need(c)) {
+        pthread_mutex_lock(&c->lock);
+        c->stats.short_frames++;
+        pthread_mutex_unlock(&c->lock);
+        return SFM_OK;
+    }
+    publish(c, buf, len, t_s);
+    return SFM_OK;
+}
+
 static void *capture_thread(void *arg)
 {
     sfm_capture_t *c = arg;
     double backoff = SFM_CAPTURE_BACKOFF_MIN_S;
     double last_frame = mono_now();
     /* the luma plane is what is read (4:2:0 chroma planes follow it) */
-    size_t need = (size_t)(c->height - 1) * c->bytesperline + (size_t)c->width * luma_step(c->fourcc);
+    size_t need = frame_need(c);
     while (!atomic_load(&c->stop)) {
         if (c->fd < 0) {
             if (sleep_interruptible(c, backoff)) break;
@@ -439,7 +518,7 @@ static void *capture_thread(void *arg)
                 pthread_mutex_unlock(&c->lock);
                 backoff = SFM_CAPTURE_BACKOFF_MIN_S;
                 last_frame = mono_now();
-                need = (size_t)(c->height - 1) * c->bytesperline + (size_t)c->width * luma_step(c->fourcc);
+                need = frame_need(c);
             } else {
                 pthread_mutex_lock(&c->lock);
                 snprintf(c->stats.last_error, sizeof c->stats.last_error, "reconnect: %s", e);
@@ -480,10 +559,9 @@ static void *capture_thread(void *arg)
             continue;
         }
         last_frame = mono_now();
-        if ((b.flags & V4L2_BUF_FLAG_ERROR) == 0 && b.bytesused >= need && c->maplen[b.index] >= need) {
-            uint8_t *dst = sfm_capture_ring_begin(c);
-            copy_luma(c, dst, c->map[b.index]);
-            sfm_capture_ring_commit(c, (double)b.timestamp.tv_sec + (double)b.timestamp.tv_usec * 1e-6);
+        if ((b.flags & V4L2_BUF_FLAG_ERROR) == 0 && b.bytesused >= need && c->maplen[b.index] >= need &&
+            b.bytesused <= c->maplen[b.index]) {
+            publish(c, c->map[b.index], b.bytesused, (double)b.timestamp.tv_sec + (double)b.timestamp.tv_usec * 1e-6);
         } else {
             pthread_mutex_lock(&c->lock);
             c->stats.short_frames++;
@@ -513,8 +591,14 @@ void sfm_capture_stop(sfm_capture_t *c)
     }
     if (c->fd >= 0 || c->nmapped > 0) device_close(c);
     free(c->ring_mem);
+    sfm_mjpeg_close(&c->mjpeg);
     c->ring_mem = NULL;
     c->writing = -1;
     c->reading = -1;
     /* the mutex stays initialised so get_stats still works after stop */
+}
+
+double sfm_capture_decode_ms(const sfm_capture_t *c)
+{
+    return c != NULL && c->reading >= 0 ? c->taken_decode_ms : NAN;
 }

@@ -151,7 +151,9 @@ sfm_status_t cli_capture_open(sfm_capture_t *cap, const sfm_runconfig_t *c, char
                     : !strcmp(pf, "UYVY") ? V4L2_PIX_FMT_UYVY
                     : !strcmp(pf, "YU12") || !strcmp(pf, "I420") ? V4L2_PIX_FMT_YUV420
                     : !strcmp(pf, "NV12") ? V4L2_PIX_FMT_NV12
-                    : !strcmp(pf, "NV21") ? V4L2_PIX_FMT_NV21 : V4L2_PIX_FMT_YUYV;
+                    : !strcmp(pf, "NV21") ? V4L2_PIX_FMT_NV21
+                    : !strcmp(pf, "MJPG") || !strcmp(pf, "MJPEG") ? V4L2_PIX_FMT_MJPEG
+                    : !strcmp(pf, "JPEG") ? V4L2_PIX_FMT_JPEG : V4L2_PIX_FMT_YUYV;
     sfm_capture_params_t cp = { c->camera_device, c->width, c->height, fourcc, c->fps, 4 };
     return sfm_capture_open(cap, &cp, err, errlen);
 }

@@ -166,6 +166,9 @@ int sfm_cmd_run(int argc, char **argv)
         sfm_status_t s = sfm_pipeline_step(&g_pl, &img, t, t * 1e3);
         sfm_pipeline_cycle_end(&g_pl);
         if (g_pl.last_repeated) continue;   /* the same exposure again: not processed, not recorded */
+        /* the capture thread's decode of this frame, beside the frame's own stages */
+        double dec_ms = sfm_capture_decode_ms(&g_cap);
+        if (!isnan(dec_ms)) sfm_timing_add(&g_pl.timing, SFM_STAGE_DECODE, dec_ms);
         if (rec_path) sfm_recorder_push(&g_rec, &img, t);
         if (s != SFM_OK) {
             fprintf(stderr, "sfm: frame %llu: %s\n", (unsigned long long)fseq, sfm_status_str(s));
@@ -208,12 +211,12 @@ int sfm_cmd_run(int argc, char **argv)
             const sfm_ekf_stats_t *st = sfm_ekf_stats(&g_pl.ekf);
             fprintf(f, "{\"frames\": %llu, \"idle_cycles\": %llu, \"resets\": %u, \"switches\": %u, "
                        "\"quality\": %d, \"camera\": {\"frames\": %llu, \"dropped\": %llu, \"repeated\": %llu, \"reconnects\": %llu, "
-                       "\"errors\": %llu, \"short_frames\": %llu, \"fps_driver\": %.3f, \"last_error\": \"",
+                       "\"errors\": %llu, \"short_frames\": %llu, \"corrupt_frames\": %llu, \"fps_driver\": %.3f, \"last_error\": \"",
                     (unsigned long long)frames, (unsigned long long)idle, st->resets, st->switches,
                     g_pl.ekf.st.pose_valid ? (int)g_pl.ekf.st.quality : -1, (unsigned long long)cs.frames,
                     (unsigned long long)cs.dropped, (unsigned long long)g_pl.repeated, (unsigned long long)cs.reconnects,
                     (unsigned long long)cs.errors,
-                    (unsigned long long)cs.short_frames, cs.fps_actual);
+                    (unsigned long long)cs.short_frames, (unsigned long long)cs.corrupt_frames, cs.fps_actual);
             for (const char *c = cs.last_error; *c; c++)
                 if (*c == '"' || *c == '\\') fprintf(f, "\\%c", *c);
                 else if ((unsigned char)*c >= 0x20) fputc(*c, f);

@@ -51,7 +51,7 @@ typedef struct {
 #define OFF(f) offsetof(sfm_runconfig_t, f)
 static const keydef_t k_keys[] = {
     { "camera", "device", K_STR, OFF(camera_device), SFM_RUNCONFIG_STR, 0, NULL },
-    { "camera", "pixel_format", K_STR, OFF(pixel_format), 8, 0, "GREY|YUYV|UYVY|YU12|I420|NV12|NV21" },
+    { "camera", "pixel_format", K_STR, OFF(pixel_format), 8, 0, "GREY|YUYV|UYVY|YU12|I420|NV12|NV21|MJPG|MJPEG|JPEG" },
     { "camera", "width", K_INT, OFF(width), 16, SFM_MAX_IMAGE_WIDTH, NULL },
     { "camera", "height", K_INT, OFF(height), 16, SFM_MAX_IMAGE_HEIGHT, NULL },
     { "camera", "fps", K_DBL, OFF(fps), 1, 240, NULL },

@@ -18,6 +18,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <unistd.h>
 
 #include "sfm_camera.h"
 #include "sfm_camera_yaml.h"
@@ -51,6 +52,7 @@ typedef struct {
 } sfm_cmd_t;
 
 static int cmd_tracks(int argc, char **argv);
+static int cmd_calibrate(int argc, char **argv);
 
 static const sfm_cmd_t g_cmds[] = {
     { "tracks", cmd_tracks, "run the filter on a pixel tracks CSV, write the trajectory" },
@@ -58,6 +60,7 @@ static const sfm_cmd_t g_cmds[] = {
     { "run", sfm_cmd_run, "live: camera -> estimator -> MAVLink" },
     { "record", sfm_cmd_record, "camera -> a sequence folder for replay" },
     { "tags", sfm_cmd_tags, "AprilTags in one image: ids, corners, camera-from-tag poses" },
+    { "calibrate", cmd_calibrate, "camera intrinsics from a recorded sequence of a Kalibr AprilTag grid" },
 };
 #define N_CMDS ((int)(sizeof g_cmds / sizeof g_cmds[0]))
 
@@ -69,6 +72,36 @@ static unsigned char g_keep[SFM_MAIN_MAX_OBS];
 static double g_ms_max;
 static long g_ms_max_frame = -1;
 static float g_ms[SFM_MAIN_MAX_TIMED];
+
+/* ---- calibrate --------------------------------------------------------------
+ * The solver is OpenCV's (C++, tools/calibrate.cpp): a separate program,
+ * build/sfm-calibrate beside this one, so that the estimator does not link
+ * OpenCV. `sfm calibrate ARGS` runs it with ARGS. */
+static int cmd_calibrate(int argc, char **argv)
+{
+    char self[4096];
+    ssize_t n = readlink("/proc/self/exe", self, sizeof self - 32);
+    if (n <= 0) {
+        fprintf(stderr, "sfm calibrate: cannot find this program's path (/proc/self/exe): %s\n", strerror(errno));
+        return 1;
+    }
+    self[n] = '\0';
+    char *slash = strrchr(self, '/');
+    if (slash == NULL) return 1;
+    snprintf(slash + 1, 32, "sfm-calibrate");
+    char *args[256];
+    if (argc > 255) {
+        fprintf(stderr, "sfm calibrate: too many arguments\n");
+        return 2;
+    }
+    args[0] = self;
+    for (int i = 1; i < argc; i++) args[i] = argv[i];
+    args[argc] = NULL;
+    execv(self, args);
+    fprintf(stderr, "sfm calibrate: %s: %s (built by make beside sfm; it needs Debian's libopencv-calib3d-dev)\n", self,
+            strerror(errno));
+    return 1;
+}
 
 /* ---- top level ------------------------------------------------------------ */
 

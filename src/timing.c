@@ -111,7 +111,7 @@ const char *sfm_stage_name(sfm_stage_t s)
 {
     static const char *const names[SFM_STAGE_COUNT] = { "pyramid", "track", "detect", "frontend", "predict",
                                                         "update", "subfilters", "filter", "frame", "send",
-                                                        "latency" };
+                                                        "latency", "decode" };
     return s >= 0 && s < SFM_STAGE_COUNT ? names[s] : "?";
 }
 
@@ -120,7 +120,8 @@ double sfm_stage_budget_ms(sfm_stage_t s)
     static const double b[SFM_STAGE_COUNT] = { SFM_BUDGET_MS_PYRAMID, SFM_BUDGET_MS_TRACK, SFM_BUDGET_MS_DETECT,
                                                SFM_BUDGET_MS_FRONTEND, SFM_BUDGET_MS_PREDICT, SFM_BUDGET_MS_UPDATE,
                                                SFM_BUDGET_MS_SUBFILTERS, SFM_BUDGET_MS_FILTER, SFM_BUDGET_MS_FRAME,
-                                               SFM_BUDGET_MS_SEND, SFM_BUDGET_MS_LATENCY };
+                                               SFM_BUDGET_MS_SEND, SFM_BUDGET_MS_LATENCY,
+                                               SFM_BUDGET_MS_DECODE };
     return s >= 0 && s < SFM_STAGE_COUNT ? b[s] : 0.0;
 }
 
@@ -129,6 +130,6 @@ double sfm_stage_budget_insn(sfm_stage_t s)
     static const double b[SFM_STAGE_COUNT] = { SFM_BUDGET_INSN_PYRAMID, SFM_BUDGET_INSN_TRACK, SFM_BUDGET_INSN_DETECT,
                                                SFM_BUDGET_INSN_FRONTEND, SFM_BUDGET_INSN_PREDICT, SFM_BUDGET_INSN_UPDATE,
                                                SFM_BUDGET_INSN_SUBFILTERS, SFM_BUDGET_INSN_FILTER, SFM_BUDGET_INSN_FRAME,
-                                               SFM_BUDGET_INSN_SEND, 0.0 };
+                                               SFM_BUDGET_INSN_SEND, 0.0, 0.0 };
     return s >= 0 && s < SFM_STAGE_COUNT ? b[s] : 0.0;
 }

@@ -16,7 +16,7 @@
 # is printed on stderr and `make cross` skips the sfm part.
 set -u
 [ $# -eq 2 ] || { echo "usage: $0 SYSROOT DEBDIR" >&2; exit 2; }
-PKGS="libyaml-dev libyaml-0-2 libpng-dev libpng16-16 zlib1g-dev zlib1g libgpiod-dev libgpiod2 libapriltag-dev libapriltag3"
+PKGS="libyaml-dev libyaml-0-2 libpng-dev libpng16-16 libjpeg62-turbo-dev libjpeg62-turbo zlib1g-dev zlib1g libgpiod-dev libgpiod2 libapriltag-dev libapriltag3"
 fail() { echo "arm64-sysroot: $*" >&2; exit 1; }
 
 mkdir -p "$1" "$2" || fail "cannot create $1 or $2"
@@ -98,10 +98,10 @@ find "$SYSROOT" -type l | while read -r l; do
     case $t in /*) ln -sfn "$SYSROOT$t" "$l" ;; esac
 done
 
-for f in usr/include/yaml.h usr/include/png.h usr/include/zlib.h usr/include/gpiod.h usr/include/apriltag/apriltag.h; do
+for f in usr/include/yaml.h usr/include/png.h usr/include/jpeglib.h usr/include/zlib.h usr/include/gpiod.h usr/include/apriltag/apriltag.h; do
     [ -f "$SYSROOT/$f" ] || fail "$f missing from the unpacked packages"
 done
-for l in yaml png z gpiod apriltag; do
+for l in yaml png jpeg z gpiod apriltag; do
     [ -e "$SYSROOT/usr/lib/aarch64-linux-gnu/lib$l.so" ] || [ -e "$SYSROOT/lib/aarch64-linux-gnu/lib$l.so" ] ||
         fail "lib$l.so (arm64) missing from the unpacked packages"
 done

@@ -2,7 +2,7 @@
 # Installs what sfm-ekf needs on Debian / Ubuntu / Raspberry Pi OS, only when
 # missing. Run as root or with sudo available. Idempotent.
 set -e
-PKGS="build-essential g++ pkg-config libyaml-dev libpng-dev libeigen3-dev libapriltag-dev libgpiod-dev visp-images-data python3 python3-venv valgrind libgtest-dev"
+PKGS="build-essential g++ pkg-config libyaml-dev libpng-dev libjpeg-dev libeigen3-dev libopencv-calib3d-dev libapriltag-dev libgpiod-dev visp-images-data python3 python3-venv valgrind libgtest-dev"
 # "bench": also the libraries only the benchmarks use (OpenCV, for the comparison).
 [ "${1:-}" = bench ] && PKGS="$PKGS libopencv-dev libopenblas-dev stress-ng"
 # "test": also clang and libFuzzer (the fuzzers, tests/fuzz/).

@@ -76,6 +76,7 @@
  *   additive Gaussian noise (per-frame generator from the seed), 8-bit clamp.
  */
 #include "render.h"
+#include "render_target.h"
 
 #include <errno.h>
 #include <math.h>
@@ -1481,6 +1482,10 @@ static void usage(FILE *f)
             "                  [--texture photo|noise] [--photo-dir DIR]\n"
             "                  [--supersample 3] [--noise-sigma 1.0] [--blur 0] [--seed 1] [--tag-size 0.16]\n"
             "                  [--tag-id 0] [--png] [--flow] [--quiet]\n"
+            "       sfm-render --out DIR --target target.yaml [--views 40] [lens, --supersample, --noise-sigma, --seed]\n"
+            "                  views of a Kalibr AprilTag grid (tools/render_target.c) for `sfm calibrate`:\n"
+            "                  DIR/000000.pgm ..., camera.yaml (the true lens), target.yaml, board_poses.txt,\n"
+            "                  corners.csv (the true pixel of every tag corner)\n"
             "--cx, --cy default to the image centre ((width-1)/2, (height-1)/2).\n"
             "--start-time S: frame k is the trajectory at t = S + k / 30 s (timestamps stay k / 30).\n"
             "One full turn: orbit-in 420 frames, orbit-out 600, yaw360 and yaw360t frames 0..N-1;\n"
@@ -1517,7 +1522,8 @@ int main(int argc, char **argv)
     render_config_t c;
     sfm_render_default_config(&c);
     const char *out = NULL;
-    int png = 0, flow = 0, have_cx = 0, have_cy = 0;
+    int png = 0, flow = 0, have_cx = 0, have_cy = 0, views = 40;
+    const char *target = NULL;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
         if (!strcmp(a, "--help") || !strcmp(a, "-h")) { usage(stdout); return 0; }
@@ -1534,6 +1540,8 @@ int main(int argc, char **argv)
         int n = 0, ok = 1;
         if (!strcmp(a, "--out")) out = v;
         else if (!strcmp(a, "--photo-dir")) c.photo_dir = v;
+        else if (!strcmp(a, "--target")) target = v;
+        else if (!strcmp(a, "--views")) { ok = parse_int(v, &n) && n >= 1 && n <= 10000; views = n; }
         else if (!strcmp(a, "--traj")) ok = sfm_render_parse_traj(v, &c.traj);
         else if (!strcmp(a, "--lens")) {
             if (!strcmp(v, "plumb_bob")) c.cam.model = SFM_LENS_PLUMB_BOB;
@@ -1588,6 +1596,19 @@ int main(int argc, char **argv)
         fprintf(stderr, "sfm-render: missing --out DIR\n");
         usage(stderr);
         return 2;
+    }
+    if (target != NULL) {
+        char terr[512] = "";
+        if (sfm_camera_check(&c.cam) != SFM_CAMERA_OK) {
+            fprintf(stderr, "sfm-render: the lens is out of range (sfm_camera_check)\n");
+            return 2;
+        }
+        double t0 = now_s();
+        int trc = sfm_render_target_write(&c.cam, target, views, c.supersample, c.noise_sigma, c.seed, out,
+                                          c.quiet ? NULL : stderr, terr, sizeof terr);
+        if (trc != 0) fprintf(stderr, "sfm-render: %s\n", terr);
+        else printf("sfm-render: wrote %d views of %s to %s in %.2f s\n", views, target, out, now_s() - t0);
+        return trc;
     }
     if (flow && !c.quiet)
         fprintf(stderr, "sfm-render: note: --flow writes no files; ground-truth flow is sfm_render_flow() "

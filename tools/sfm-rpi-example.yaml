@@ -4,7 +4,7 @@
 
 camera:
   device: /dev/video0          # V4L2 capture node
-  pixel_format: YUYV           # GREY, YUYV, UYVY, YU12 (I420), NV12 or NV21 (only the luma is used)
+  pixel_format: YUYV           # GREY, YUYV, UYVY, YU12 (I420), NV12, NV21 (the luma is used) or MJPG (decoded to grey)
   width: 640
   height: 480
   fps: 30                      # the estimator loop runs at this rate

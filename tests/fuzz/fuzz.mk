@@ -22,7 +22,7 @@ SECONDS     ?= 60
 FUZZ_CC     ?= clang-14
 FUZZ_DIR    := $(BUILD)/fuzz
 FUZZ_SRCDIR := tests/fuzz
-FUZZ_NAMES  := runconfig camera_yaml tracks_csv sequence mavlink_rx tagcheck
+FUZZ_NAMES  := runconfig camera_yaml tracks_csv sequence mavlink_rx tagcheck mjpeg
 FUZZ_BINS   := $(patsubst %,$(FUZZ_DIR)/fuzz_%,$(FUZZ_NAMES))
 
 FUZZ_SAN    := -fsanitize=address,undefined -fno-sanitize-recover=undefined
@@ -32,7 +32,7 @@ FUZZ_BASE   := -std=c11 -D_POSIX_C_SOURCE=200809L -Iinclude -Itools -I$(MAVLINK_
 FUZZ_OBJ_CFLAGS := $(FUZZ_BASE) $(FUZZ_SAN) -fsanitize=fuzzer-no-link
 # the harnesses: linked with libFuzzer
 FUZZ_CFLAGS := $(FUZZ_BASE) $(FUZZ_SAN) -fsanitize=fuzzer
-FUZZ_LDLIBS := -lyaml -lpng -lapriltag -lm -pthread
+FUZZ_LDLIBS := -lyaml -lpng -ljpeg -lapriltag -lm -pthread
 
 # What each harness needs from platform/ (all of src/ comes from an archive).
 FUZZ_PLAT_runconfig   := runconfig
@@ -41,6 +41,7 @@ FUZZ_PLAT_tracks_csv  := tracks_csv
 FUZZ_PLAT_sequence    := sequence camera_yaml
 FUZZ_PLAT_mavlink_rx  := mavlink_out
 FUZZ_PLAT_tagcheck    := tagcheck tags align
+FUZZ_PLAT_mjpeg       := mjpeg
 
 # -max_len per harness (bytes)
 FUZZ_MAXLEN_runconfig   := 4096
@@ -49,6 +50,7 @@ FUZZ_MAXLEN_tracks_csv  := 8192
 FUZZ_MAXLEN_sequence    := 16384
 FUZZ_MAXLEN_mavlink_rx  := 2048
 FUZZ_MAXLEN_tagcheck    := 2700
+FUZZ_MAXLEN_mjpeg       := 8192
 
 FUZZ_CORE_OBJ := $(patsubst src/%.c,$(FUZZ_DIR)/obj/core/%.o,$(wildcard src/*.c))
 FUZZ_HDRS     := $(wildcard include/*.h src/*.h platform/*.h) $(FUZZ_SRCDIR)/fuzz_common.h
@@ -84,9 +86,13 @@ fuzz-build: $(FUZZ_BINS)
 $(FUZZ_DIR)/gen_mavlink_seeds: $(FUZZ_SRCDIR)/gen_mavlink_seeds.c platform/mavlink_out.c $(MAVLINK_H) $(FUZZ_HDRS)
 	@mkdir -p $(dir $@)
 	$(FUZZ_CC) -std=c11 -D_POSIX_C_SOURCE=200809L -Iinclude -I$(MAVLINK_DIR) -O1 $< platform/mavlink_out.c -lm -o $@
-fuzz-seeds: $(FUZZ_DIR)/gen_mavlink_seeds
+$(FUZZ_DIR)/gen_mjpeg_seeds: $(FUZZ_SRCDIR)/gen_mjpeg_seeds.c
+	@mkdir -p $(dir $@)
+	$(FUZZ_CC) -std=c11 -O1 $< -ljpeg -o $@
+fuzz-seeds: $(FUZZ_DIR)/gen_mavlink_seeds $(FUZZ_DIR)/gen_mjpeg_seeds
 	python3 $(FUZZ_SRCDIR)/gen_seeds.py
 	$(FUZZ_DIR)/gen_mavlink_seeds $(FUZZ_SRCDIR)/corpus/mavlink_rx
+	$(FUZZ_DIR)/gen_mjpeg_seeds $(FUZZ_SRCDIR)/corpus/mjpeg
 
 fuzz: $(FUZZ_BINS)
 	@sh $(FUZZ_SRCDIR)/run.sh fuzz $(FUZZ_DIR) $(SECONDS) $(FUZZ_SPECS)

@@ -68,7 +68,7 @@ grep -q "^$VIVID:" "$M/modules.dep" || skip "vivid not in $KPKG"
 # itself (dynamic: its shared libraries are copied from the host)
 B=$K/build; mkdir -p "$B"
 CFLAGS="-std=c11 -O2 -Wall -Wextra -Wshadow -Wconversion -Werror -Wvla -Iinclude -Itests/unit -D_POSIX_C_SOURCE=200809L -D_DEFAULT_SOURCE"
-gcc $CFLAGS -pthread tests/kernel/v4l2_guest.c platform/capture_v4l2.c -lm -o "$B/v4l2_guest" || fail "guest program build"
+gcc $CFLAGS -pthread tests/kernel/v4l2_guest.c platform/capture_v4l2.c platform/mjpeg.c -ljpeg -lm -o "$B/v4l2_guest" || fail "guest program build"
 gcc $CFLAGS -static tests/kernel/vivid_feed.c -o "$B/vivid_feed" || fail "vivid_feed build"
 gcc $CFLAGS -static tests/kernel/seq_match.c -o "$B/seq_match" || fail "seq_match build"
 gcc -O2 -Wall -Wextra -Werror -shared -fPIC tests/kernel/heapcount.c -o "$B/heapcount.so" -ldl || fail "heapcount build"
