@@ -24,7 +24,13 @@ enum {
      * equidistant): theta_d = theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6
      * + k4 theta^8), the pixel at radius f theta_d from the centre along the
      * ray's azimuth; p1, p2 must be 0 */
-    SFM_LENS_EQUIDISTANT = 1
+    SFM_LENS_EQUIDISTANT = 1,
+    /* unified omnidirectional (Mei; Kalibr omni + radtan): the ray's unit
+     * vector s = (x, y, 1) / |(x, y, 1)| is projected from a centre xi
+     * behind the sphere's, m = (s_x, s_y) / (s_z + xi), then distorted as
+     * radial-tangential (k1 k2 p1 p2; k3 = 0, Kalibr's radtan has four) and
+     * mapped by fx fy cx cy; xi in [0, SFM_RANGE_OMNI_XI_MAX] (0: plumb_bob) */
+    SFM_LENS_OMNI = 2
 };
 
 typedef struct {
@@ -36,6 +42,7 @@ typedef struct {
     double k1, k2, p1, p2, k3;
     int model;           /* SFM_LENS_*; 0 (plumb_bob) for an initializer without it */
     double k4;           /* equidistant only */
+    double xi;           /* omni only: mirror parameter, dimensionless */
 } sfm_camera_t;
 
 /* Normalized -> distorted pixel. */
@@ -49,6 +56,27 @@ void sfm_camera_project_jacobian(const sfm_camera_t *c, double x, double y, doub
  * Jacobian, converged below 1e-9 px; SFM_E_ARG for NULL pointers or
  * fx/fy <= 0; *x, *y are written only on SFM_OK.) */
 sfm_status_t sfm_camera_undistort(const sfm_camera_t *c, double u, double v, double *x, double *y);
+/* Unit bearing vectors, for rays the normalized plane cannot hold (90
+ * degrees off the axis and beyond: a fisheye over 180 degrees, omni with
+ * xi > 1). b is in the camera frame (z along the optical axis), any length
+ * > 0 for project, unit length from unproject.
+ *   plumb_bob:   the normalized point b / b_z; only b_z > 0.
+ *   equidistant: theta = atan2(|b_xy|, b_z) in [0, pi], theta_d(theta)
+ *                along the azimuth; the inverse solves theta_d for theta by
+ *                a bounded Newton iteration on the increasing part.
+ *   omni:        m = b_xy / (|b| (s_z + xi)), s_z + xi > 0; the inverse
+ *                undoes the radtan part (Newton), then the unified model in
+ *                closed form, (f m, f - xi) with f = (xi + sqrt(1 + (1 - xi^2)
+ *                |m|^2)) / (1 + |m|^2).
+ * Both return SFM_OK, or SFM_E_NUMERIC for a ray or pixel the model does not
+ * map (behind a pinhole, beyond an equidistant fold, outside omni's
+ * domain), SFM_E_ARG for NULL or fx, fy <= 0. For rays within 90 degrees
+ * they agree with sfm_camera_project / sfm_camera_undistort (test_camera).
+ * The filter itself works in normalized coordinates (the paper's model (2)
+ * holds each feature as its first normalized projection): features beyond
+ * 90 degrees are dropped there; the renderer images them. */
+sfm_status_t sfm_camera_project_bearing(const sfm_camera_t *c, const double b[3], double *u, double *v);
+sfm_status_t sfm_camera_unproject_bearing(const sfm_camera_t *c, double u, double v, double b[3]);
 /* What sfm_camera_check found (the ranges are SFM_RANGE_* in sfm_config.h). */
 typedef enum {
     SFM_CAMERA_OK = 0,

@@ -47,9 +47,11 @@ typedef struct {
  *     T_BS, rate_hz, comment and any other keys are ignored.
  *
  * (c) Kalibr camchain.yaml (or camera.yaml), chosen by a top-level cam0:
- *       cam0.camera_model: pinhole       required (omni, ds, eucm: not yet)
- *       cam0.intrinsics: [fu, fv, pu, pv], cam0.resolution: [w, h]   required
- *       cam0.distortion_model: radtan | none (equidistant, fov: not yet)
+ *       cam0.camera_model: pinhole | omni   required (ds, eucm: not yet)
+ *       cam0.intrinsics: [fu, fv, pu, pv] ([xi, fu, fv, pu, pv] for omni),
+ *       cam0.resolution: [w, h]   required
+ *       cam0.distortion_model: radtan | equidistant | none (omni: radtan or
+ *                                        none; fov: not yet)
  *       cam0.distortion_coeffs: [k1, k2, r1, r2]   required for radtan
  *       cam0.T_cam_imu: 4 rows of 4      optional, a rigid transform: the
  *                                        extrinsics (sfm_camera_yaml_load_ext)
@@ -87,8 +89,10 @@ sfm_status_t sfm_camera_yaml_load(const char *path, sfm_camera_t *cam, char *err
 sfm_status_t sfm_camera_yaml_load_ext(const char *path, sfm_camera_t *cam, sfm_camera_extrinsics_t *ext, char *err,
                                       size_t errlen);
 
-/* Write *cam as a ROS camera_info YAML (plumb_bob, 5 coefficients, every
- * double printed with %.17g) that sfm_camera_yaml_load reads back bit-exact.
+/* Write *cam as a ROS camera_info YAML (plumb_bob, 5 coefficients, or
+ * equidistant, 4; every double printed with %.17g) that sfm_camera_yaml_load
+ * reads back bit-exact; an omni camera (which camera_info cannot describe)
+ * as a Kalibr camchain.yaml with cam0 only.
  * rectification_matrix is the identity and projection_matrix is [K | 0].
  * camera_name is "sfm_camera".
  * Returns SFM_E_ARG for NULL arguments or a camera with non-positive size or

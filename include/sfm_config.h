@@ -156,6 +156,9 @@
  * monotonic out to the nearest image edge (sfm_camera_check). */
 #define SFM_RANGE_RADIAL_MAX 1000.0
 #define SFM_RANGE_TANGENTIAL_MAX 1.0
+/* Kalibr omni's xi (0: a plain pinhole; catadioptric and wide lenses
+ * calibrate to 0.5-2) */
+#define SFM_RANGE_OMNI_XI_MAX 3.0
 /* A rotation in a configuration: |R^T R - I| (max element) and |det R - 1|
  * within this (four significant digits typed by hand), then projected to
  * the nearest rotation. */

@@ -876,7 +876,7 @@ static sfm_status_t cy_load_kalibr(const cy_ctx_t *C, const yaml_node_t *root, s
     yaml_node_t *key;
     const yaml_node_t *c0 = cy_map_get(C, root, "cam0", &key);
     int res[2];
-    double in[4], dist[4] = {0, 0, 0, 0};
+    double in[5], dist[4] = {0, 0, 0, 0};
     size_t cnt;
 
     st = cy_check_keys(C, root, "", NULL);
@@ -892,19 +892,30 @@ static sfm_status_t cy_load_kalibr(const cy_ctx_t *C, const yaml_node_t *root, s
     if (st != SFM_OK) return st;
     const yaml_node_t *n = cy_require(C, c0, line, "cam0", "camera_model", &st);
     if (st != SFM_OK) return st;
-    if (!cy_scalar_is(n, "pinhole")) {
-        return cy_fail(C, n, "cam0.camera_model: %s is not supported yet (pinhole only; omni, ds, eucm: "
+    /* omni (unified): intrinsics [xi, fu, fv, pu, pv] (Kalibr's order) */
+    const int omni = cy_scalar_is(n, "omni");
+    if (!cy_scalar_is(n, "pinhole") && !omni) {
+        return cy_fail(C, n, "cam0.camera_model: %s is not supported yet (pinhole or omni; ds, eucm: "
                        "issue 13)", cy_kind(n, kb));
     }
     n = cy_require(C, c0, line, "cam0", "intrinsics", &st);
-    if (st == SFM_OK) st = cy_numbers(C, n, "cam0.intrinsics", in, 4, 4, &cnt);
+    if (st == SFM_OK) st = cy_numbers(C, n, "cam0.intrinsics", in, omni ? 5 : 4, omni ? 5 : 4, &cnt);
     if (st != SFM_OK) return st;
+    double xi = 0.0;
+    if (omni) {
+        xi = in[0];
+        for (int i = 0; i < 4; i++) in[i] = in[i + 1];
+    }
     n = cy_require(C, c0, line, "cam0", "resolution", &st);
     if (st == SFM_OK) st = cy_pos_ints(C, n, "cam0.resolution", res, 2);
     if (st != SFM_OK) return st;
     const yaml_node_t *model = cy_require(C, c0, line, "cam0", "distortion_model", &st);
     if (st != SFM_OK) return st;
     const int equi = cy_scalar_is(model, "equidistant");
+    if (omni && equi) {
+        return cy_fail(C, model, "cam0.distortion_model: equidistant with camera_model omni is not a Kalibr model "
+                       "(omni takes radtan or none)");
+    }
     if (cy_scalar_is(model, "radtan") || equi) {
         n = cy_require(C, c0, line, "cam0", "distortion_coeffs", &st);
         if (st == SFM_OK) st = cy_numbers(C, n, "cam0.distortion_coeffs", dist, 4, 4, &cnt);
@@ -936,6 +947,10 @@ static sfm_status_t cy_load_kalibr(const cy_ctx_t *C, const yaml_node_t *root, s
     }
     cam_set_pinhole(cam, res, in);
     cam_set_dist4(cam, equi, dist);
+    if (omni) {
+        cam->model = SFM_LENS_OMNI;
+        cam->xi = xi;
+    }
     return SFM_OK;
 }
 
@@ -1167,6 +1182,11 @@ sfm_status_t sfm_camera_yaml_write(const char *path, const sfm_camera_t *cam, ch
         return SFM_E_ARG;
     }
 
+    if (cam->model == SFM_LENS_OMNI && cam->k3 != 0.0) {
+        cy_err_at(err, errlen, path, 0, "invalid camera: omni with k3 = %g (Kalibr's radtan has 4 coefficients)", cam->k3);
+        return SFM_E_ARG;
+    }
+
     f = fopen(path, "w");
     if (f == NULL) {
         int e = errno;
@@ -1174,7 +1194,19 @@ sfm_status_t sfm_camera_yaml_write(const char *path, const sfm_camera_t *cam, ch
         cy_err_at(err, errlen, path, 0, "cannot open for writing: %s", strerror(e));
         return SFM_E_IO;
     }
-    {
+    if (cam->model == SFM_LENS_OMNI) {
+        /* ROS camera_info has no omni model: Kalibr's camchain.yaml, which
+         * the loader reads back (cam0 only, no T_cam_imu) */
+        ok = fprintf(f,
+                     "cam0:\n"
+                     "  camera_model: omni\n"
+                     "  intrinsics: [%.17g, %.17g, %.17g, %.17g, %.17g]\n"
+                     "  distortion_model: radtan\n"
+                     "  distortion_coeffs: [%.17g, %.17g, %.17g, %.17g]\n"
+                     "  resolution: [%d, %d]\n",
+                     cam->xi, cam->fx, cam->fy, cam->cx, cam->cy, cam->k1, cam->k2, cam->p1, cam->p2, cam->width,
+                     cam->height) > 0;
+    } else {
         const int equi = cam->model == SFM_LENS_EQUIDISTANT;
         char dist[160];
         if (equi) {

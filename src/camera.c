@@ -1,6 +1,7 @@
 /* camera.c - pinhole camera with plumb_bob (radial-tangential) distortion,
- * and the equidistant fisheye (Kannala-Brandt, see sfm_camera.h) through the
- * same Newton inverse with its own map and Jacobian (cam_distort_equi).
+ * the equidistant fisheye (Kannala-Brandt, see sfm_camera.h) and the unified
+ * omnidirectional model (Kalibr omni) through the same Newton inverse with
+ * their own maps and Jacobians (cam_distort_equi, cam_distort_omni).
  *
  * Model (OpenCV / ROS camera_info "plumb_bob"), normalized (x, y) -> pixel:
  *   r2     = x^2 + y^2
@@ -67,6 +68,34 @@ static void cam_distort_equi(const sfm_camera_t *c, double x, double y, double *
     }
 }
 
+static void cam_distort_radtan(const sfm_camera_t *c, double x, double y, double *xd, double *yd, double j[4],
+                               double *rad_out);
+
+/* Unified (omni): m = (x, y) / (1 + xi n), n = |(x, y, 1)| (the unit
+ * vector's (s_x, s_y) / (s_z + xi), divided through by s_z = 1 / n), then
+ * radial-tangential on m. dm/d(x, y) = a I - xi a^2 / n (x, y)(x, y)^T with
+ * a = 1 / (1 + xi n). The radial factor handed on is a times the radtan
+ * factor: both positive on the invertible part. */
+static void cam_distort_omni(const sfm_camera_t *c, double x, double y, double *xd, double *yd, double j[4],
+                             double *rad_out)
+{
+    const double n = sqrt(1.0 + x * x + y * y), a = 1.0 / (1.0 + c->xi * n);
+    const double mx = a * x, my = a * y;
+    double jr[4], rad;
+    cam_distort_radtan(c, mx, my, xd, yd, j != NULL ? jr : NULL, &rad);
+    if (j != NULL) {
+        const double b = c->xi * a * a / n;
+        const double m00 = a - b * x * x, m01 = -b * x * y, m11 = a - b * y * y;
+        j[0] = jr[0] * m00 + jr[1] * m01;
+        j[1] = jr[0] * m01 + jr[1] * m11;
+        j[2] = jr[2] * m00 + jr[3] * m01;
+        j[3] = jr[2] * m01 + jr[3] * m11;
+    }
+    if (rad_out != NULL) {
+        *rad_out = a * rad;
+    }
+}
+
 static void cam_distort(const sfm_camera_t *c, double x, double y,
                         double *xd, double *yd, double j[4], double *rad_out)
 {
@@ -74,6 +103,16 @@ static void cam_distort(const sfm_camera_t *c, double x, double y,
         cam_distort_equi(c, x, y, xd, yd, j, rad_out);
         return;
     }
+    if (c->model == SFM_LENS_OMNI) {
+        cam_distort_omni(c, x, y, xd, yd, j, rad_out);
+        return;
+    }
+    cam_distort_radtan(c, x, y, xd, yd, j, rad_out);
+}
+
+static void cam_distort_radtan(const sfm_camera_t *c, double x, double y, double *xd, double *yd, double j[4],
+                               double *rad_out)
+{
     const double x2 = x * x;
     const double y2 = y * y;
     const double xy = x * y;
@@ -189,13 +228,27 @@ sfm_status_t sfm_camera_undistort(const sfm_camera_t *c, double u, double v, dou
     }
     if (!(isfinite(u) && isfinite(v) && isfinite(c->cx) && isfinite(c->cy) &&
           isfinite(c->k1) && isfinite(c->k2) && isfinite(c->k3) &&
-          isfinite(c->p1) && isfinite(c->p2) && isfinite(c->k4))) {
+          isfinite(c->p1) && isfinite(c->p2) && isfinite(c->k4) && isfinite(c->xi))) {
         return SFM_E_NUMERIC;
     }
 
-    /* Initial guess: the undistorted pinhole inverse. */
+    /* Initial guess: the undistorted pinhole inverse; for omni the unified
+     * model's closed-form inverse with the distortion left out: the unit
+     * vector (f mx, f my, f - xi), f = (xi + sqrt(1 + (1 - xi^2) rho^2)) /
+     * (1 + rho^2), rho = |m|, divided by its z = f - xi (rays short of 90
+     * deg; otherwise the pinhole guess). */
     px = (u - c->cx) / c->fx;
     py = (v - c->cy) / c->fy;
+    if (c->model == SFM_LENS_OMNI) {
+        double r2 = px * px + py * py, disc = 1.0 + (1.0 - c->xi * c->xi) * r2;
+        if (disc >= 0.0) {
+            double f = (c->xi + sqrt(disc)) / (1.0 + r2), z = f - c->xi;
+            if (z > 1e-6) {
+                px *= f / z;
+                py *= f / z;
+            }
+        }
+    }
     res = cam_residual(c, px, py, u, v, &ru, &rv, j);
 
     for (it = 0; it <= CAM_UNDIST_MAX_ITERS; ++it) {
@@ -269,6 +322,138 @@ sfm_status_t sfm_camera_undistort(const sfm_camera_t *c, double u, double v, dou
         }
     }
     return SFM_E_NUMERIC;
+}
+
+/* ---- bearings (sfm_camera.h) ---- */
+
+static double equi_thd(const sfm_camera_t *c, double th)
+{
+    const double t2 = th * th;
+    return th * (1.0 + t2 * (c->k1 + t2 * (c->k2 + t2 * (c->k3 + t2 * c->k4))));
+}
+
+sfm_status_t sfm_camera_project_bearing(const sfm_camera_t *c, const double b[3], double *u, double *v)
+{
+    if (c == NULL || b == NULL || u == NULL || v == NULL) {
+        return SFM_E_ARG;
+    }
+    if (!(c->fx > 0.0 && c->fy > 0.0)) {
+        return SFM_E_ARG;
+    }
+    const double n = sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
+    if (!(n > 0.0) || !isfinite(n)) {
+        return SFM_E_NUMERIC;
+    }
+    if (c->model == SFM_LENS_EQUIDISTANT) {
+        const double rho = sqrt(b[0] * b[0] + b[1] * b[1]), th = atan2(rho, b[2]);
+        const double thd = equi_thd(c, th);
+        double ca = 1.0, sa = 0.0;
+        if (rho > 0.0) {
+            ca = b[0] / rho;
+            sa = b[1] / rho;
+        }
+        *u = c->fx * thd * ca + c->cx;
+        *v = c->fy * thd * sa + c->cy;
+        return SFM_OK;
+    }
+    if (c->model == SFM_LENS_OMNI) {
+        const double den = b[2] / n + c->xi;
+        if (!(den > 1e-12)) {
+            return SFM_E_NUMERIC;
+        }
+        double xd, yd;
+        cam_distort_radtan(c, b[0] / n / den, b[1] / n / den, &xd, &yd, NULL, NULL);
+        *u = c->fx * xd + c->cx;
+        *v = c->fy * yd + c->cy;
+        return SFM_OK;
+    }
+    if (!(b[2] > 0.0)) {
+        return SFM_E_NUMERIC;
+    }
+    sfm_camera_project(c, b[0] / b[2], b[1] / b[2], u, v);
+    return SFM_OK;
+}
+
+sfm_status_t sfm_camera_unproject_bearing(const sfm_camera_t *c, double u, double v, double b[3])
+{
+    if (c == NULL || b == NULL) {
+        return SFM_E_ARG;
+    }
+    if (!(c->fx > 0.0 && c->fy > 0.0)) {
+        return SFM_E_ARG;
+    }
+    if (c->model == SFM_LENS_EQUIDISTANT) {
+        const double mx = (u - c->cx) / c->fx, my = (v - c->cy) / c->fy, rd = sqrt(mx * mx + my * my);
+        if (!isfinite(rd)) {
+            return SFM_E_NUMERIC;
+        }
+        /* theta_d(theta) = rd on [0, pi]: Newton from theta = rd, kept in
+         * the bracket [lo, hi] where theta_d - rd changes sign (bisection
+         * when a step leaves it), at most 60 steps */
+        const double pi = 3.14159265358979323846;
+        double lo = 0.0, hi = pi;
+        if (equi_thd(c, hi) < rd) {
+            return SFM_E_NUMERIC;   /* beyond the lens's 360 degrees */
+        }
+        double th = rd < pi ? rd : 0.5 * pi;
+        int ok = 0;
+        for (int it = 0; it < 60; it++) {
+            const double t2 = th * th, f = equi_thd(c, th) - rd;
+            const double df = 1.0 + t2 * (3.0 * c->k1 + t2 * (5.0 * c->k2 + t2 * (7.0 * c->k3 + t2 * 9.0 * c->k4)));
+            if (fabs(f) < 1e-14 * (1.0 + rd)) {
+                ok = 1;
+                break;
+            }
+            if (f > 0.0) hi = th;
+            else lo = th;
+            double nt = df > 0.0 ? th - f / df : -1.0;
+            if (!(nt > lo && nt < hi)) nt = 0.5 * (lo + hi);
+            th = nt;
+        }
+        /* on the increasing part of the map only (a fold is not a lens) */
+        const double t2 = th * th;
+        if (!ok || !(1.0 + t2 * (3.0 * c->k1 + t2 * (5.0 * c->k2 + t2 * (7.0 * c->k3 + t2 * 9.0 * c->k4))) > 0.0)) {
+            return SFM_E_NUMERIC;
+        }
+        const double s = sin(th);
+        b[0] = rd > 0.0 ? s * mx / rd : 0.0;
+        b[1] = rd > 0.0 ? s * my / rd : 0.0;
+        b[2] = cos(th);
+        return SFM_OK;
+    }
+    if (c->model == SFM_LENS_OMNI) {
+        /* the radtan part alone: a plumb_bob camera with the same pixels */
+        sfm_camera_t r = *c;
+        r.model = SFM_LENS_PLUMB_BOB;
+        r.xi = 0.0;
+        double mx, my;
+        sfm_status_t st = sfm_camera_undistort(&r, u, v, &mx, &my);
+        if (st != SFM_OK) {
+            return st;
+        }
+        const double r2 = mx * mx + my * my, disc = 1.0 + (1.0 - c->xi * c->xi) * r2;
+        if (!(disc >= 0.0)) {
+            return SFM_E_NUMERIC;
+        }
+        const double f = (c->xi + sqrt(disc)) / (1.0 + r2);
+        double s[3] = { f * mx, f * my, f - c->xi };
+        const double n = sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]);
+        if (!(n > 0.0) || !(s[2] / n + c->xi > 0.0)) {
+            return SFM_E_NUMERIC;
+        }
+        for (int i = 0; i < 3; i++) b[i] = s[i] / n;
+        return SFM_OK;
+    }
+    double x, y;
+    sfm_status_t st = sfm_camera_undistort(c, u, v, &x, &y);
+    if (st != SFM_OK) {
+        return st;
+    }
+    const double n = sqrt(x * x + y * y + 1.0);
+    b[0] = x / n;
+    b[1] = y / n;
+    b[2] = 1.0 / n;
+    return SFM_OK;
 }
 
 /* A calibration holds for the resolution it was made at. The same sensor
@@ -350,6 +535,32 @@ static int equi_reaches(const sfm_camera_t *c, double rd_max)
     return 1;
 }
 
+/* Omni: the normalized radius r maps to rho = r / (1 + xi sqrt(1 + r^2)),
+ * increasing towards 1 / xi at 90 degrees; then the radtan polynomial. Walk
+ * rho up to the edge's distorted radius or to 90 degrees (beyond which the
+ * image holds rays the normalized plane cannot: refused per pixel), the
+ * radtan slope positive on the way. */
+static int omni_reaches(const sfm_camera_t *c, double rd_max)
+{
+    const double rho_max = c->xi > 0.0 ? 1.0 / c->xi : 1e300;
+    const double h = fmin(rd_max, rho_max) / 4096.0;
+    for (int i = 1; i <= 4096 * 16; i++) {
+        double r = h * (double)i, r2 = r * r;
+        if (r >= rho_max) {
+            return 1;
+        }
+        double g = r * (1.0 + r2 * (c->k1 + r2 * (c->k2 + r2 * c->k3)));
+        double dg = 1.0 + r2 * (3.0 * c->k1 + r2 * (5.0 * c->k2 + r2 * 7.0 * c->k3));
+        if (!(dg > 0.0)) {
+            return 0;
+        }
+        if (g >= rd_max) {
+            return 1;
+        }
+    }
+    return 0;
+}
+
 sfm_camera_fault_t sfm_camera_check(const sfm_camera_t *c)
 {
     const double deg = 3.14159265358979323846 / 180.0;
@@ -360,7 +571,12 @@ sfm_camera_fault_t sfm_camera_check(const sfm_camera_t *c)
     double w = (double)c->width, hgt = (double)c->height;
     double f_lo = w / (2.0 * tan(0.5 * SFM_RANGE_FOV_MAX_DEG * deg));
     double f_hi = w / (2.0 * tan(0.5 * SFM_RANGE_FOV_MIN_DEG * deg));
-    if (!(c->fx >= f_lo && c->fx <= f_hi)) {
+    /* omni: the focal length near the axis is fx / (1 + xi) */
+    double f_axis = c->model == SFM_LENS_OMNI && c->xi >= 0.0 ? c->fx / (1.0 + c->xi) : c->fx;
+    if (c->model == SFM_LENS_OMNI && !(c->xi >= 0.0 && c->xi <= SFM_RANGE_OMNI_XI_MAX)) {
+        return SFM_CAMERA_BAD_MODEL;
+    }
+    if (!(f_axis >= f_lo && f_axis <= f_hi)) {
         return SFM_CAMERA_BAD_FOCAL;
     }
     if (!(c->fy >= SFM_RANGE_ASPECT_MIN * c->fx && c->fy <= SFM_RANGE_ASPECT_MAX * c->fx)) {
@@ -377,9 +593,11 @@ sfm_camera_fault_t sfm_camera_check(const sfm_camera_t *c)
     if (!(fabs(c->p1) <= SFM_RANGE_TANGENTIAL_MAX && fabs(c->p2) <= SFM_RANGE_TANGENTIAL_MAX)) {
         return SFM_CAMERA_BAD_TANGENTIAL;
     }
-    if ((c->model != SFM_LENS_PLUMB_BOB && c->model != SFM_LENS_EQUIDISTANT) ||
+    if ((c->model != SFM_LENS_PLUMB_BOB && c->model != SFM_LENS_EQUIDISTANT && c->model != SFM_LENS_OMNI) ||
         (c->model == SFM_LENS_EQUIDISTANT && (c->p1 != 0.0 || c->p2 != 0.0)) ||
-        (c->model == SFM_LENS_PLUMB_BOB && c->k4 != 0.0) || !(fabs(c->k4) <= SFM_RANGE_RADIAL_MAX)) {
+        (c->model != SFM_LENS_EQUIDISTANT && c->k4 != 0.0) || (c->model != SFM_LENS_OMNI && c->xi != 0.0) ||
+        (c->model == SFM_LENS_OMNI && c->k3 != 0.0) ||
+        !(fabs(c->k4) <= SFM_RANGE_RADIAL_MAX)) {
         return SFM_CAMERA_BAD_MODEL;
     }
     /* The nearest image edge's distorted radius in normalized units: the
@@ -392,6 +610,10 @@ sfm_camera_fault_t sfm_camera_check(const sfm_camera_t *c)
     if (rd_max < 0.0) rd_max = 0.0;
     if (c->model == SFM_LENS_EQUIDISTANT) {
         if (rd_max > 0.0 && !equi_reaches(c, rd_max)) {
+            return SFM_CAMERA_FOLDS;
+        }
+    } else if (c->model == SFM_LENS_OMNI) {
+        if (rd_max > 0.0 && !omni_reaches(c, rd_max)) {
             return SFM_CAMERA_FOLDS;
         }
     } else if (rd_max > 0.0 && !radial_reaches(c, rd_max)) {
@@ -413,7 +635,7 @@ const char *sfm_camera_fault_str(sfm_camera_fault_t f)
     case SFM_CAMERA_BAD_RADIAL: return "a radial coefficient k1, k2, k3 beyond +-" CAM_STR(SFM_RANGE_RADIAL_MAX) " or not finite";
     case SFM_CAMERA_BAD_TANGENTIAL: return "a tangential coefficient p1, p2 beyond +-" CAM_STR(SFM_RANGE_TANGENTIAL_MAX) " or not finite";
     case SFM_CAMERA_FOLDS: return "the radial distortion turns back before the nearest image edge (not invertible over the image)";
-    case SFM_CAMERA_BAD_MODEL: return "an unknown lens model, or p1, p2 or k4 where the model has none";
+    case SFM_CAMERA_BAD_MODEL: return "an unknown lens model, p1, p2, k3, k4 or xi where the model has none, or xi outside 0.." CAM_STR(SFM_RANGE_OMNI_XI_MAX);
     }
     return "unknown";
 }

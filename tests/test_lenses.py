@@ -1,8 +1,11 @@
 #!/usr/bin/env python3
-"""test_lenses.py - the equidistant (fisheye) lens through the whole path (issue 13): sfm-render
-renders a figure eight through a 140 degree and a 200 degree diagonal equidistant lens (the
-latter's edges beyond 90 degrees off the axis, which have no normalized point: rendered black
-and never measured), writes its camera.yaml (distortion_model: equidistant), and sfm replay must
+"""test_lenses.py - the equidistant (fisheye) and unified (Kalibr omni) lenses through the whole
+path (issue 13): sfm-render renders a figure eight through a 140 degree and a 200 degree diagonal
+equidistant lens (the latter's corners beyond 90 degrees off the axis: rendered through the
+lens's unit bearings, sfm_camera_unproject_bearing, and tracked by the front end, but they have
+no normalized point, so the filter never measures them) and an omni lens with xi 0.9, writes its camera.yaml
+(distortion_model: equidistant; omni as a Kalibr camchain, which ROS camera_info cannot hold),
+and sfm replay must
 track it: a pose on at least 90 % of the frames, no reset, ATE under 0.5 % of the scene depth,
 reprojection RMS (pixels, through the lens) under 1 px. A plumb_bob camera of the same focal on
 the 140 degree case cannot describe the lens: its error must be far larger, or the test would
@@ -25,14 +28,18 @@ def main():
     d = tempfile.mkdtemp(prefix="test_lenses.")
     try:
         res = {}
-        for name, fx, k in (("equidistant 140 deg", 130, ("0.02", "-0.004")), ("equidistant 200 deg", 80, ("0", "0"))):
+        for name, fx, k, lens in (("equidistant 140 deg", 130, ("0.02", "-0.004"), ["--lens", "equidistant"]),
+                                  ("equidistant 200 deg", 80, ("0", "0"), ["--lens", "equidistant"]),
+                                  # Kalibr's unified model: focal near the axis fx / (1 + xi) = 130
+                                  ("omni xi 0.9", 247, ("-0.03", "0.004"), ["--lens", "omni", "--xi", "0.9"])):
             seq = os.path.join(d, name.replace(" ", "_"))
             subprocess.run([os.path.join(B, "sfm-render"), "--out", seq, "--traj", "figure8", "--frames", "150",
-                            "--width", "320", "--height", "240", "--fx", str(fx), "--fy", str(fx), "--lens",
-                            "equidistant", "--k1", k[0], "--k2", k[1], "--supersample", "1", "--quiet"],
+                            "--width", "320", "--height", "240", "--fx", str(fx), "--fy", str(fx), *lens,
+                            "--k1", k[0], "--k2", k[1], "--supersample", "1", "--quiet"],
                            check=True, capture_output=True)
             cam = open(os.path.join(seq, "camera.yaml")).read()
-            check("distortion_model: equidistant" in cam, f"{name}: camera.yaml names the lens")
+            check(("distortion_model: equidistant" in cam) if "equi" in name else ("camera_model: omni" in cam),
+                  f"{name}: camera.yaml names the lens")
             sj = os.path.join(d, "s.json")
             r = subprocess.run([os.path.join(B, "sfm"), "replay", seq, "--trajectory", os.path.join(d, "t.tum"),
                                 "--summary-json", sj], capture_output=True, text=True)

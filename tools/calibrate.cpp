@@ -21,6 +21,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <list>
 #include <string>
 #include <vector>
 
@@ -283,6 +284,7 @@ int main(int argc, char **argv)
     const char *seq_path = nullptr, *target_path = nullptr, *out = "camera.yaml", *report = nullptr,
                *coverage = nullptr, *truth = nullptr, *model_s = "plumb_bob";
     int min_tags = 4, max_views = 80, outlier_rounds = 1, rectify = 1;
+    std::list<std::string> eq_values;   // --name=value strings (stable addresses)
     for (int i = 1; i < argc; i++) {
         std::string a = argv[i];
         std::string v;
@@ -291,7 +293,7 @@ int main(int argc, char **argv)
         if (has_eq) { v = a.substr(eq + 1); a = a.substr(0, eq); }
         if (a == "-h" || a == "--help") { usage(stdout); return EXIT_OK; }
         auto val = [&](const char **dst) -> bool {
-            if (has_eq) { *dst = strdup(v.c_str()); return true; }
+            if (has_eq) { eq_values.push_back(v); *dst = eq_values.back().c_str(); return true; }
             if (i + 1 >= argc) return false;
             *dst = argv[++i];
             return true;
@@ -363,8 +365,23 @@ int main(int argc, char **argv)
     int n = sfm_sequence_count(&g_seq);
     // libapriltag as platform/tags.c sets it up (sfm_tags.h): full resolution,
     // no blur, edge refinement, 2 bits corrected; one thread (deterministic)
-    apriltag_family_t *tf = tag36h11_create();
-    apriltag_detector_t *td = apriltag_detector_create();
+    // owned for the whole run and freed on every return (the leak checker
+    // of make test-asan looks at the error exits too)
+    struct Detector {
+        apriltag_family_t *tf = tag36h11_create();
+        apriltag_detector_t *td = apriltag_detector_create();
+        ~Detector()
+        {
+            if (td) apriltag_detector_destroy(td);
+            if (tf) tag36h11_destroy(tf);
+        }
+    } det;
+    apriltag_family_t *tf = det.tf;
+    apriltag_detector_t *td = det.td;
+    if (tf == nullptr || td == nullptr) {
+        std::fprintf(stderr, "sfm calibrate: cannot create the AprilTag detector\n");
+        return EXIT_FAIL;
+    }
     apriltag_detector_add_family_bits(td, tf, 2);
     td->quad_decimate = 1.0f;
     td->quad_sigma = 0.0f;
@@ -444,7 +461,7 @@ int main(int argc, char **argv)
     std::vector<double> std_cv;
     const int nd = model == SFM_LENS_EQUIDISTANT ? 4 : 5, ni = 4 + nd;
     std::vector<double> p(ni);
-    sfm_camera_t base = { W, H, 1, 1, 0, 0, 0, 0, 0, 0, 0, model, 0 };
+    sfm_camera_t base = { W, H, 1, 1, 0, 0, 0, 0, 0, 0, 0, model, 0, 0 };
     std::vector<double> rms_rounds;
     long outliers = 0;
     const int nstage = rectify ? 4 : 2;
@@ -657,8 +674,6 @@ int main(int argc, char **argv)
     static const char *names_pb[] = { "fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3" };
     static const char *names_eq[] = { "fx", "fy", "cx", "cy", "k1", "k2", "k3", "k4" };
     const char **names = model == SFM_LENS_EQUIDISTANT ? names_eq : names_pb;
-    apriltag_detector_destroy(td);
-    tag36h11_destroy(tf);
     std::printf("sfm calibrate: model %s, %zu views, %ld corners: reprojection RMS %.4f px (OpenCV's own %.4f px)\n",
                 model == SFM_LENS_EQUIDISTANT ? "equidistant" : "plumb_bob", views.size(), m / 2, rms, rms_cv);
     for (int i = 0; i < ni; i++)

@@ -69,7 +69,8 @@
  *             the turns) looking at the furniture and the back wall, towards
  *             the arc's centre (0, 7.78), 25 deg of yaw per pass; one pass =
  *             180 frames, there and back = 420 frames
- * Image formation: per sub-pixel ray from a table of sfm_camera_undistort'ed
+ * Image formation (beyond 90 degrees off the axis: the lens's unit bearings,
+ * sfm_camera_unproject_bearing): per sub-pixel ray from a table of sfm_camera_undistort'ed
  *   sub-pixel centres, nearest hit among the room and the (yawed) boxes, s x s
  *   box filter, optional motion blur (the mean of B sub-frames at
  *   k - 1 + j / B, j = 1..B: the last is the ground-truth pose of frame k),
@@ -153,7 +154,9 @@ struct render_scene {
     double C0[3], R0[9], axis[3];
     double hov_a[6][3], hov_f[6][3], hov_ph[6][3];
     int sw, sh;                 /* sub-pixel grid */
-    float *ray;                 /* 3 floats per sub-pixel: x, y, delta (NaN x when invalid) */
+    float *ray;                 /* 4 floats per sub-pixel: direction x, y, z (z = 1: the normalized point;
+                                   beyond 90 degrees a unit bearing, z <= 0 possible), delta (NaN x when
+                                   the pixel has no ray) */
 };
 
 /* ------------------------------------------------------------- small math */
@@ -739,7 +742,7 @@ static int build_rays(render_scene_t *sc, char *err, size_t errlen)
     sc->sw = cam->width * s;
     sc->sh = cam->height * s;
     size_t n = (size_t)sc->sw * (size_t)sc->sh;
-    sc->ray = malloc(sizeof(float) * 3 * n);
+    sc->ray = malloc(sizeof(float) * 4 * n);
     if (sc->ray == NULL) { set_err(err, errlen, "out of memory (ray table, %zu sub-pixels)", n); return -1; }
     double *xy = malloc(sizeof(double) * 2 * n);
     if (xy == NULL) { set_err(err, errlen, "out of memory"); return -1; }
@@ -767,9 +770,29 @@ static int build_rays(render_scene_t *sc, char *err, size_t errlen)
                 double area = fabs(ax * by - ay * bx);
                 if (area > 0 && isfinite(area)) delta = sqrt(area);
             }
-            sc->ray[3 * k] = (float)xy[2 * k];
-            sc->ray[3 * k + 1] = (float)xy[2 * k + 1];
-            sc->ray[3 * k + 2] = (float)delta;
+            sc->ray[4 * k] = (float)xy[2 * k];
+            sc->ray[4 * k + 1] = (float)xy[2 * k + 1];
+            sc->ray[4 * k + 2] = 1.0f;
+            sc->ray[4 * k + 3] = (float)delta;
+            /* no normalized point (90 degrees off the axis and beyond, a
+             * fisheye over 180 degrees or omni): the lens's unit bearing,
+             * its footprint the angle to the next sub-pixel's (the trace's
+             * distance is then Euclidean) */
+            double b[3], b2[3];
+            if (isnan(xy[2 * k]) && sfm_camera_unproject_bearing(cam, ((double)i + 0.5) / s - 0.5,
+                                                                 ((double)j + 0.5) / s - 0.5, b) == SFM_OK) {
+                double da = dflt;
+                if (sfm_camera_unproject_bearing(cam, ((double)i + 1.5) / s - 0.5, ((double)j + 0.5) / s - 0.5, b2) ==
+                    SFM_OK) {
+                    double dot = b[0] * b2[0] + b[1] * b2[1] + b[2] * b2[2];
+                    da = acos(dot > 1.0 ? 1.0 : dot);
+                    if (!(da > 0.0)) da = dflt;
+                }
+                sc->ray[4 * k] = (float)b[0];
+                sc->ray[4 * k + 1] = (float)b[1];
+                sc->ray[4 * k + 2] = (float)b[2];
+                sc->ray[4 * k + 3] = (float)da;
+            }
         }
     free(xy);
     return 0;
@@ -935,7 +958,7 @@ render_scene_t *sfm_render_scene_create(const render_config_t *cfg, char *err, s
     }
     if (!(c->fx > 0) || !(c->fy > 0) || !isfinite(c->fx) || !isfinite(c->fy) || !isfinite(c->cx) ||
         !isfinite(c->cy) || !isfinite(c->k1) || !isfinite(c->k2) || !isfinite(c->p1) || !isfinite(c->p2) ||
-        !isfinite(c->k3) || !isfinite(c->k4)) {
+        !isfinite(c->k3) || !isfinite(c->k4) || !isfinite(c->xi)) {
         set_err(err, errlen, "camera: focal lengths must be > 0 and every parameter finite");
         return NULL;
     }
@@ -1127,15 +1150,25 @@ static void render_pass(const render_scene_t *sc, double f, double weight, doubl
         for (int u = 0; u < W; u++) {
             double sum = 0;
             for (int j = 0; j < s; j++) {
-                const float *rr = sc->ray + 3 * ((size_t)(v * s + j) * (size_t)sc->sw + (size_t)u * (size_t)s);
-                for (int i = 0; i < s; i++, rr += 3) {
-                    double x = (double)rr[0], y = (double)rr[1];
+                const float *rr = sc->ray + 4 * ((size_t)(v * s + j) * (size_t)sc->sw + (size_t)u * (size_t)s);
+                for (int i = 0; i < s; i++, rr += 4) {
+                    double x = (double)rr[0], y = (double)rr[1], z = (double)rr[2];
                     if (isnan(x)) continue;
-                    double d[3] = { R[0] * x + R[1] * y + R[2], R[3] * x + R[4] * y + R[5], R[6] * x + R[7] * y + R[8] };
+                    /* z = 1 for a normalized point: the same products as (x, y, 1) */
+                    double d[3];
+                    if (z == 1.0) {
+                        d[0] = R[0] * x + R[1] * y + R[2];
+                        d[1] = R[3] * x + R[4] * y + R[5];
+                        d[2] = R[6] * x + R[7] * y + R[8];
+                    } else {
+                        d[0] = R[0] * x + R[1] * y + R[2] * z;
+                        d[1] = R[3] * x + R[4] * y + R[5] * z;
+                        d[2] = R[6] * x + R[7] * y + R[8] * z;
+                    }
                     double t;
                     int sf = trace(sc, C, d, &t);
                     double P[3] = { C[0] + t * d[0], C[1] + t * d[1], C[2] + t * d[2] };
-                    sum += shade_point(sc, sf, P, d, t, (double)rr[2]);
+                    sum += shade_point(sc, sf, P, d, t, (double)rr[3]);
                 }
             }
             acc[(size_t)v * (size_t)W + (size_t)u] += ws * sum;
@@ -1478,7 +1511,7 @@ static void usage(FILE *f)
             "usage: sfm-render --out DIR [--traj forward|sideways|fixating|hover|figure8|yaw360|orbit-in|orbit-out|\n"
             "                  yaw360t|arc] [--frames N] [--start-time 0]\n"
             "                  [--width 640 --height 480] [--fx 500 --fy 500 --cx 319.5 --cy 239.5]\n"
-            "                  [--k1 0 --k2 0 --p1 0 --p2 0 --k3 0] [--lens plumb_bob|equidistant [--k4 0]]\n"
+            "                  [--k1 0 --k2 0 --p1 0 --p2 0 --k3 0] [--lens plumb_bob|equidistant [--k4 0]|omni --xi X]\n"
             "                  [--texture photo|noise] [--photo-dir DIR]\n"
             "                  [--supersample 3] [--noise-sigma 1.0] [--blur 0] [--seed 1] [--tag-size 0.16]\n"
             "                  [--tag-id 0] [--png] [--flow] [--quiet]\n"
@@ -1546,6 +1579,7 @@ int main(int argc, char **argv)
         else if (!strcmp(a, "--lens")) {
             if (!strcmp(v, "plumb_bob")) c.cam.model = SFM_LENS_PLUMB_BOB;
             else if (!strcmp(v, "equidistant")) c.cam.model = SFM_LENS_EQUIDISTANT;
+            else if (!strcmp(v, "omni")) c.cam.model = SFM_LENS_OMNI;
             else ok = 0;
         } else if (!strcmp(a, "--texture")) {
             if (!strcmp(v, "photo")) c.texture = RENDER_TEX_PHOTO;
@@ -1573,6 +1607,7 @@ int main(int argc, char **argv)
             else if (!strcmp(a, "--k2")) c.cam.k2 = d;
             else if (!strcmp(a, "--k3")) c.cam.k3 = d;
             else if (!strcmp(a, "--k4")) c.cam.k4 = d;
+            else if (!strcmp(a, "--xi")) c.cam.xi = d;
             else if (!strcmp(a, "--p1")) c.cam.p1 = d;
             else if (!strcmp(a, "--p2")) c.cam.p2 = d;
             else if (!strcmp(a, "--noise-sigma")) { c.noise_sigma = d; ok = ok && d >= 0; }

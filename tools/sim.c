@@ -532,7 +532,7 @@ static int cam_alloc(cam_state_t *s, const sim_config_t *c, sim_scene_t scene, i
     s->W = c->width; s->H = c->height; s->np = np;
     s->max_tracks = c->max_tracks > 0 ? c->max_tracks : 64;
     s->dmin = c->depth_min; s->dmax = c->depth_max;
-    sfm_camera_t cam = { s->W, s->H, c->focal_px, c->focal_px, 0.5 * s->W, 0.5 * s->H, c->k1, c->k2, 0, 0, 0, SFM_LENS_PLUMB_BOB, 0 };
+    sfm_camera_t cam = { s->W, s->H, c->focal_px, c->focal_px, 0.5 * s->W, 0.5 * s->H, c->k1, c->k2, 0, 0, 0, SFM_LENS_PLUMB_BOB, 0, 0 };
     s->cam = cam;
     s->cam_nom = cam;
     s->cam_nom.fx = s->cam_nom.fy = f_nom;
@@ -1312,7 +1312,7 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
     }
     if (c->camera_path) {
         sfm_camera_t cam = { c->width, c->height, f_nom, f_nom, 0.5 * c->width, 0.5 * c->height,
-                             sphere ? 0.0 : c->k1, sphere ? 0.0 : c->k2, 0, 0, 0, SFM_LENS_PLUMB_BOB, 0 };
+                             sphere ? 0.0 : c->k1, sphere ? 0.0 : c->k2, 0, 0, 0, SFM_LENS_PLUMB_BOB, 0, 0 };
         char e2[256];
         if (sfm_camera_yaml_write(c->camera_path, &cam, e2, sizeof e2) != SFM_OK) {
             snprintf(err, errlen, "%s", e2);

@@ -34,6 +34,8 @@ static inline void fuzz_check_camera(const sfm_camera_t *c, int file_size)
     FUZZ_FINITE(c->p1);
     FUZZ_FINITE(c->p2);
     FUZZ_FINITE(c->k3);
+    FUZZ_FINITE(c->k4);
+    FUZZ_FINITE(c->xi);
     FUZZ_CHECK(c->fx > 0.0 && c->fy > 0.0, "fx %g fy %g", c->fx, c->fy);
     const double W = c->width, H = c->height;
 #if defined(SFM_RANGE_CAM_SIZE_MIN) && defined(SFM_RANGE_CAM_SIZE_MAX)
@@ -50,8 +52,10 @@ static inline void fuzz_check_camera(const sfm_camera_t *c, int file_size)
         const double deg = 3.14159265358979323846 / 180.0;
         const double f_lo = W / (2.0 * tan(0.5 * SFM_RANGE_FOV_MAX_DEG * deg));
         const double f_hi = W / (2.0 * tan(0.5 * SFM_RANGE_FOV_MIN_DEG * deg));
-        /* one part in 1e9 of slack for the loader's own rounding of the bounds */
-        FUZZ_CHECK(c->fx >= f_lo * (1 - 1e-9) && c->fx <= f_hi * (1 + 1e-9),
+        /* one part in 1e9 of slack for the loader's own rounding of the bounds;
+         * omni's focal length near the axis is fx / (1 + xi) */
+        const double fa = c->model == SFM_LENS_OMNI ? c->fx / (1.0 + c->xi) : c->fx;
+        FUZZ_CHECK(fa >= f_lo * (1 - 1e-9) && fa <= f_hi * (1 + 1e-9),
                    "fx %g: field of view outside %g..%g deg (fx in [%g, %g] for width %d)", c->fx,
                    (double)SFM_RANGE_FOV_MIN_DEG, (double)SFM_RANGE_FOV_MAX_DEG, f_lo, f_hi, c->width);
     }
@@ -88,11 +92,19 @@ static inline void fuzz_check_camera(const sfm_camera_t *c, int file_size)
                 FUZZ_CHECK(d > -1e-6, "equidistant map folds at theta = %g before the corner's %g", th, rd);
             }
             rd = 0.0;   /* the polynomial check below is plumb_bob's */
+        } else if (c->model == SFM_LENS_OMNI) {
+            /* unified: rho = r / (1 + xi sqrt(1 + r^2)) < 1 / xi short of 90 degrees, then radtan
+             * on rho (k3 = 0: Kalibr's four coefficients) */
+            FUZZ_CHECK(c->xi >= 0.0 && c->xi <= SFM_RANGE_OMNI_XI_MAX && c->k3 == 0.0 && c->k4 == 0.0,
+                       "omni with xi %g k3 %g k4 %g", c->xi, c->k3, c->k4);
         } else {
-            FUZZ_CHECK(c->model == SFM_LENS_PLUMB_BOB && c->k4 == 0.0, "model %d k4 %g", c->model, c->k4);
+            FUZZ_CHECK(c->model == SFM_LENS_PLUMB_BOB && c->k4 == 0.0 && c->xi == 0.0, "model %d k4 %g xi %g",
+                       c->model, c->k4, c->xi);
         }
+        const double rho_end = c->model == SFM_LENS_OMNI && c->xi > 0.0 ? 1.0 / c->xi : 1e300;
         for (int i = 1; i <= 256 && rd > 0.0; i++) {
             double r = 4.0 * rd * i / 256.0, r2 = r * r;
+            if (r >= rho_end) break;
             double g = r * (1.0 + c->k1 * r2 + c->k2 * r2 * r2 + c->k3 * r2 * r2 * r2);
             double d = 1.0 + 3.0 * c->k1 * r2 + 5.0 * c->k2 * r2 * r2 + 7.0 * c->k3 * r2 * r2 * r2;
             if (g >= rd) break;

@@ -21,7 +21,7 @@ static int same_camera(const sfm_camera_t *a, const sfm_camera_t *b)
 {
     return a->width == b->width && a->height == b->height && a->fx == b->fx && a->fy == b->fy &&
            a->cx == b->cx && a->cy == b->cy && a->k1 == b->k1 && a->k2 == b->k2 && a->p1 == b->p1 &&
-           a->p2 == b->p2 && a->k3 == b->k3;
+           a->p2 == b->p2 && a->k3 == b->k3 && a->k4 == b->k4 && a->xi == b->xi && a->model == b->model;
 }
 
 /* check_accepted: a camera sfm_camera_yaml_load returned SFM_OK for

@@ -122,7 +122,7 @@ static void check_accepted(const sfm_runconfig_t *c)
     FUZZ_CHECK(f->patch_win >= 3 && f->patch_win <= SFM_PATCH_MAX_WIN && (f->patch_win & 1),
                "patch_win %d (odd, 3..%d)", f->patch_win, SFM_PATCH_MAX_WIN);
     {
-        sfm_camera_t cam = { 640, 480, 500.0, 500.0, 319.5, 239.5, 0, 0, 0, 0, 0, SFM_LENS_PLUMB_BOB, 0 };
+        sfm_camera_t cam = { 640, 480, 500.0, 500.0, 319.5, 239.5, 0, 0, 0, 0, 0, SFM_LENS_PLUMB_BOB, 0, 0 };
         sfm_status_t s = sfm_frontend_init(&g_fe, f, &cam);
         FUZZ_CHECK(s == SFM_OK,
                    "sfm_frontend_init refuses the accepted frontend section: %s (klt win %d levels %d "

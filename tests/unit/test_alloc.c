@@ -94,7 +94,7 @@ int main(void)
         texture(imgs[t], 1.5 * t, 0.3 * t);
     sfm_frontend_params_t fp;
     sfm_frontend_default_params(&fp);
-    sfm_camera_t cam = { IW, IH, 250.0, 250.0, 159.5, 119.5, 0, 0, 0, 0, 0, SFM_LENS_PLUMB_BOB, 0 };
+    sfm_camera_t cam = { IW, IH, 250.0, 250.0, 159.5, 119.5, 0, 0, 0, 0, 0, SFM_LENS_PLUMB_BOB, 0, 0 };
     CHECK(sfm_frontend_init(&FE, &fp, &cam) == SFM_OK, "frontend init");
     CHECK(sfm_ekf_init(&E2, &p) == SFM_OK, "ekf init");
     heap_calls = 0;

@@ -321,6 +321,143 @@ static void test_equidistant(void)
     CHECK(sfm_camera_check(&bad) == SFM_CAMERA_BAD_MODEL);
 }
 
+/* The unified (omni) model against its formula from the unit vector, round
+ * trips to 85 degrees, Jacobian by central differences, and its ranges. */
+static void test_omni(void)
+{
+    static const double xis[3] = { 0.5, 0.93, 1.6 };
+    double worst_f = 0, worst_px = 0, worst_rt = 0, worst_j = 0;
+    int n_rt = 0, n = 0;
+    for (int m = 0; m < 3; m++) {
+        sfm_camera_t c;
+        memset(&c, 0, sizeof c);
+        c.width = 640; c.height = 480; c.cx = 318.0; c.cy = 241.5;
+        c.model = SFM_LENS_OMNI;
+        c.xi = xis[m];
+        c.fx = 240.0 * (1.0 + c.xi); c.fy = 0.998 * c.fx;
+        c.k1 = -0.05; c.k2 = 0.01; c.p1 = 4e-4; c.p2 = -2e-4;
+        CHECK(sfm_camera_check(&c) == SFM_CAMERA_OK);
+        for (int i = 0; i < 400; i++) {
+            double th = 85.0 * 3.14159265358979 / 180.0 * (double)(i % 20) / 19.0, az = 0.37 * i;
+            double x = tan(th) * cos(az), y = tan(th) * sin(az), u, v;
+            sfm_camera_project(&c, x, y, &u, &v);
+            /* the formula on the unit vector s: m = (s_x, s_y) / (s_z + xi), then radtan */
+            double sx = sin(th) * cos(az), sy = sin(th) * sin(az), sz = cos(th);
+            double mx = sx / (sz + c.xi), my = sy / (sz + c.xi), r2 = mx * mx + my * my;
+            double rad = 1 + c.k1 * r2 + c.k2 * r2 * r2;
+            double xd = mx * rad + 2 * c.p1 * mx * my + c.p2 * (r2 + 2 * mx * mx);
+            double yd = my * rad + c.p1 * (r2 + 2 * my * my) + 2 * c.p2 * mx * my;
+            worst_f = fmax(worst_f, fmax(fabs(u - (c.fx * xd + c.cx)), fabs(v - (c.fy * yd + c.cy))));
+            double xb, yb;
+            n++;
+            if (sfm_camera_undistort(&c, u, v, &xb, &yb) == SFM_OK) {
+                double ub, vb;
+                sfm_camera_project(&c, xb, yb, &ub, &vb);
+                worst_px = fmax(worst_px, hypot(ub - u, vb - v));
+                worst_rt = fmax(worst_rt, hypot(xb - x, yb - y) / (1.0 + hypot(x, y)));
+                n_rt++;
+            }
+            if (i % 7 == 0) {
+                double J[4], h = 1e-6 * (1.0 + hypot(x, y));
+                sfm_camera_project_jacobian(&c, x, y, &u, &v, J);
+                for (int k = 0; k < 2; k++) {
+                    double up, vp, um, vm;
+                    sfm_camera_project(&c, x + (k == 0) * h, y + (k == 1) * h, &up, &vp);
+                    sfm_camera_project(&c, x - (k == 0) * h, y - (k == 1) * h, &um, &vm);
+                    double du = (up - um) / (2 * h), dv = (vp - vm) / (2 * h);
+                    worst_j = fmax(worst_j, fmax(fabs(du - J[k]), fabs(dv - J[2 + k])) / (1.0 + fabs(J[k]) + fabs(J[2 + k])));
+                }
+            }
+        }
+        /* ranges: xi, k3 (Kalibr's radtan has four), xi on another model */
+        sfm_camera_t bad = c;
+        bad.xi = 3.5;
+        CHECK(sfm_camera_check(&bad) == SFM_CAMERA_BAD_MODEL);
+        bad = c;
+        bad.k3 = 0.01;
+        CHECK(sfm_camera_check(&bad) == SFM_CAMERA_BAD_MODEL);
+        bad = c;
+        bad.model = SFM_LENS_PLUMB_BOB;
+        CHECK(sfm_camera_check(&bad) == SFM_CAMERA_BAD_MODEL);
+        /* a radtan that turns back inside the image: folds */
+        bad = c;
+        bad.k1 = -2.5;
+        bad.k2 = 0.0;
+        CHECK(sfm_camera_check(&bad) == SFM_CAMERA_FOLDS);
+    }
+    CHECK(worst_f < 1e-9);
+    CHECK(n_rt == n && worst_px < 1e-6 && worst_rt < 1e-9);
+    CHECK(worst_j < 1e-6);
+    printf("test_camera: omni (xi 0.5, 0.93, 1.6) to 85 deg: projection vs formula %.2e px, round trip %.2e px "
+           "(%d of %d points), Jacobian worst relative %.2e\n", worst_f, worst_px, n_rt, n, worst_j);
+    /* xi = 0 is plumb_bob */
+    sfm_camera_t a = cam_distorted(), b = a;
+    b.model = SFM_LENS_OMNI;
+    b.k3 = 0.0;
+    a.k3 = 0.0;
+    double ua, va, ub, vb;
+    sfm_camera_project(&a, 0.3, -0.2, &ua, &va);
+    sfm_camera_project(&b, 0.3, -0.2, &ub, &vb);
+    CHECK(fabs(ua - ub) < 1e-12 && fabs(va - vb) < 1e-12);
+}
+
+/* Bearings: beyond 90 degrees for equidistant (a 200-degree lens) and omni
+ * (xi 1.6 images the sphere's back half too); equal to the normalized path
+ * within 90 degrees; refused where the model has no ray. */
+static void test_bearings(void)
+{
+    sfm_camera_t eq, om, pb = cam_distorted();
+    memset(&eq, 0, sizeof eq);
+    eq.width = 320; eq.height = 240; eq.fx = 80.0; eq.fy = 80.5; eq.cx = 160.2; eq.cy = 119.7;
+    eq.model = SFM_LENS_EQUIDISTANT;
+    eq.k1 = 0.01; eq.k2 = -0.002; eq.k3 = 0.0002; eq.k4 = -0.00001;
+    om = eq;
+    om.model = SFM_LENS_OMNI;
+    om.k3 = om.k4 = 0.0;
+    om.xi = 1.6;
+    om.fx = 130.0 * 2.6; om.fy = 0.999 * om.fx;
+    om.k1 = -0.02; om.k2 = 0.003; om.p1 = 2e-4; om.p2 = -1e-4;
+    CHECK(sfm_camera_check(&eq) == SFM_CAMERA_OK && sfm_camera_check(&om) == SFM_CAMERA_OK);
+    double worst_rt = 0, worst_same = 0;
+    int n = 0, n_beyond = 0;
+    for (int m = 0; m < 2; m++) {
+        const sfm_camera_t *c = m ? &om : &eq;
+        const double th_max = (m ? 110.0 : 100.0) * 3.14159265358979 / 180.0;
+        for (int i = 0; i < 600; i++) {
+            double th = th_max * (double)(i % 30) / 29.0, az = 0.41 * i;
+            double b[3] = { sin(th) * cos(az), sin(th) * sin(az), cos(th) }, u, v, bb[3];
+            CHECK(sfm_camera_project_bearing(c, b, &u, &v) == SFM_OK);
+            if (sfm_camera_unproject_bearing(c, u, v, bb) != SFM_OK) {
+                CHECK(0);
+                continue;
+            }
+            n++;
+            n_beyond += th > 1.5707963267949;
+            worst_rt = fmax(worst_rt, sqrt((bb[0] - b[0]) * (bb[0] - b[0]) + (bb[1] - b[1]) * (bb[1] - b[1]) +
+                                           (bb[2] - b[2]) * (bb[2] - b[2])));
+            if (th < 1.55) {   /* the normalized path agrees */
+                double u2, v2;
+                sfm_camera_project(c, b[0] / b[2], b[1] / b[2], &u2, &v2);
+                worst_same = fmax(worst_same, hypot(u2 - u, v2 - v));
+            }
+        }
+    }
+    CHECK(worst_rt < 1e-9 && worst_same < 1e-9 && n == 1200 && n_beyond > 100);
+    printf("test_camera: bearings: %d rays (%d beyond 90 deg) round trip %.2e, normalized path agrees to %.2e px\n", n,
+           n_beyond, worst_rt, worst_same);
+    /* where the model has no ray */
+    double back[3] = { 0.1, 0.0, -1.0 }, u, v, b[3];
+    CHECK(sfm_camera_project_bearing(&pb, back, &u, &v) == SFM_E_NUMERIC);
+    sfm_camera_t om2 = om;
+    om2.xi = 0.5;   /* s_z + xi <= 0: behind the unified model's projection centre */
+    double behind[3] = { 0.1, 0.0, -1.0 };
+    CHECK(sfm_camera_project_bearing(&om2, behind, &u, &v) == SFM_E_NUMERIC);
+    double zero[3] = { 0, 0, 0 };
+    CHECK(sfm_camera_project_bearing(&eq, zero, &u, &v) == SFM_E_NUMERIC);
+    CHECK(sfm_camera_unproject_bearing(&eq, 1e9, 0, b) == SFM_E_NUMERIC);
+    CHECK(sfm_camera_unproject_bearing(NULL, 0, 0, b) == SFM_E_ARG);
+}
+
 int main(void)
 {
     test_project_matches_formula();
@@ -330,6 +467,8 @@ int main(void)
     test_null_and_bad_args();
     test_no_valid_preimage();
     test_equidistant();
+    test_omni();
+    test_bearings();
     printf("test_camera: %d passed, %d failed\n", g_pass, g_fail);
     return g_fail != 0;
 }

@@ -264,7 +264,7 @@ static void round_trip(const sfm_camera_t *in, const char *name)
     CHECK(same_bits(out.p1, in->p1));
     CHECK(same_bits(out.p2, in->p2));
     CHECK(same_bits(out.k3, in->k3));
-    CHECK(out.model == in->model && same_bits(out.k4, in->k4));
+    CHECK(out.model == in->model && same_bits(out.k4, in->k4) && same_bits(out.xi, in->xi));
 }
 
 static void test_write_round_trip(void)
@@ -695,6 +695,15 @@ static void test_more_formats(void)
         CHECK(ext.valid && ext.line == 2 && e < 1e-9);
         if (!(e < 1e-9)) fprintf(stderr, "  kalibr T_cam_imu -> R_bc, p_bc off EuRoC's T_BS by %g\n", e);
     }
+    /* Kalibr's unified (omni) model: intrinsics [xi, fu, fv, pu, pv], radtan
+     * (tests/data/calib/kalibr_omni_camchain.yaml, written from Kalibr's
+     * "Supported models" page), and the writer's camchain round trip */
+    CHECK(sfm_camera_yaml_load_ext("tests/data/calib/kalibr_omni_camchain.yaml", &c, &ext, err, sizeof err) == SFM_OK);
+    if (err[0]) fprintf(stderr, "  kalibr omni: %s\n", err);
+    CHECK(c.model == SFM_LENS_OMNI && c.xi == 0.80065662 && c.fx == 833.006 && c.fy == 830.345 && c.cx == 373.850 &&
+          c.cy == 253.749 && c.k1 == -0.0250953 && c.k2 == 0.0211456 && c.p1 == -0.00105726 && c.p2 == 0.000397283 &&
+          c.k3 == 0.0 && c.k4 == 0.0 && c.width == 752 && ext.valid);
+    round_trip(&c, "rt_omni.yaml");
     CHECK(sfm_camera_yaml_load_ext("tests/data/calib/opencv_calibration.yml", &c, &ext, err, sizeof err) == SFM_OK);
     if (err[0]) fprintf(stderr, "  opencv: %s\n", err);
     CHECK(c.width == 640 && c.height == 480 && c.fx == 5.0123400000000004e+02 && c.fy == 5.0098700000000002e+02 &&
@@ -734,10 +743,18 @@ static void test_more_formats(void)
                  "cam0:\n  camera_model: pinhole\n  intrinsics: [458, 457, 367, 248]\n  resolution: [752, 480]\n"
                  "  distortion_model: fov\n  distortion_coeffs: [0.9]\n",
                  SFM_E_PARSE, 5, "cam0.distortion_model", "not supported yet");
-    expect_error("kalibr_omni.yaml",
-                 "cam0:\n  camera_model: omni\n  intrinsics: [0.9, 458, 457, 367, 248]\n  resolution: [752, 480]\n"
-                 "  distortion_model: radtan\n  distortion_coeffs: [0, 0, 0, 0]\n",
+    expect_error("kalibr_ds.yaml",
+                 "cam0:\n  camera_model: ds\n  intrinsics: [-0.2, 0.6, 458, 457, 367, 248]\n  resolution: [752, 480]\n"
+                 "  distortion_model: none\n",
                  SFM_E_PARSE, 2, "cam0.camera_model", "not supported yet");
+    expect_error("kalibr_omni_equi.yaml",
+                 "cam0:\n  camera_model: omni\n  intrinsics: [0.9, 458, 457, 367, 248]\n  resolution: [752, 480]\n"
+                 "  distortion_model: equidistant\n  distortion_coeffs: [0, 0, 0, 0]\n",
+                 SFM_E_PARSE, 5, "cam0.distortion_model", "omni takes radtan");
+    expect_error("kalibr_omni_4.yaml",
+                 "cam0:\n  camera_model: omni\n  intrinsics: [458, 457, 367, 248]\n  resolution: [752, 480]\n"
+                 "  distortion_model: none\n",
+                 SFM_E_PARSE, 3, "cam0.intrinsics", "5");
     expect_error("kalibr_T.yaml",
                  "cam0:\n  camera_model: pinhole\n  intrinsics: [458, 457, 367, 248]\n  resolution: [752, 480]\n"
                  "  distortion_model: none\n  T_cam_imu:\n  - [2, 0, 0, 0]\n  - [0, 1, 0, 0]\n  - [0, 0, 1, 0]\n"

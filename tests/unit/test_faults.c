@@ -162,7 +162,7 @@ static void run(const scenario_t *s)
 {
     static sfm_runconfig_t conf;
     sfm_runconfig_default(&conf);
-    sfm_camera_t cam = { W, H, 250, 250, 159.5, 119.5, 0, 0, 0, 0, 0, SFM_LENS_PLUMB_BOB, 0 };
+    sfm_camera_t cam = { W, H, 250, 250, 159.5, 119.5, 0, 0, 0, 0, 0, SFM_LENS_PLUMB_BOB, 0, 0 };
     sfm_pipeline_sinks_t out;
     memset(&out, 0, sizeof out);
     char err[256];

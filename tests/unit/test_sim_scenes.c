@@ -113,7 +113,7 @@ static int run(sim_config_t *c, sim_result_t *res)
 {
     memset(&g_rec, 0, sizeof g_rec);
     sfm_camera_t cam = { c->width, c->height, c->focal_px, c->focal_px, 0.5 * c->width, 0.5 * c->height,
-                         c->k1, c->k2, 0, 0, 0, SFM_LENS_PLUMB_BOB, 0 };
+                         c->k1, c->k2, 0, 0, 0, SFM_LENS_PLUMB_BOB, 0, 0 };
     g_rec.cam = cam;
     c->observer = observe;
     c->observer_ctx = &g_rec;
