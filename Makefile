@@ -251,7 +251,7 @@ XTESTS := $(XBUILD)/test_jacobians $(XBUILD)/test_alloc $(XBUILD)/test_timing
 XSYSROOT := $(XBUILD)/sysroot
 XSYSLIB  := $(XSYSROOT)/usr/lib/aarch64-linux-gnu $(XSYSROOT)/lib/aarch64-linux-gnu
 XPLAT_OBJ := $(patsubst platform/%.c,$(XBUILD)/plat/%.o,$(PLAT_SRC))
-XCFLAGS_PLAT := $(CFLAGS_PLAT) -isystem $(XSYSROOT)/usr/include
+XCFLAGS_PLAT := $(CFLAGS_PLAT) -isystem $(XSYSROOT)/usr/include -isystem $(XSYSROOT)/usr/include/aarch64-linux-gnu
 XLDFLAGS := $(foreach d,$(XSYSLIB),-L$(d) -Wl,-rpath-link,$(d))
 .PHONY: cross cross-sfm
 cross: $(XTESTS)
