@@ -498,12 +498,18 @@ sfm_status_t sfm_camera_fit_size(sfm_camera_t *c, int width, int height, double 
 
 /* Fold test: walk the radial map in steps of a 256th of the edge radius
  * (bounded: 64 of them), the map's slope must stay positive until it
- * reaches it. */
-static int radial_reaches(const sfm_camera_t *c, double rd_max)
+ * reaches it, or until r_end. Omni: the normalized radius maps to rho = r /
+ * (1 + xi sqrt(1 + r^2)), which grows towards 1 / xi at 90 degrees, and the
+ * radtan polynomial acts on rho: walk rho, and stop at 1 / xi (beyond it the
+ * image holds rays the normalized plane cannot: refused per pixel). */
+static int radial_reaches(const sfm_camera_t *c, double rd_max, double r_end)
 {
     const double h = rd_max / 256.0;
     for (int i = 1; i <= 256 * 64; i++) {
         double r = h * (double)i, r2 = r * r;
+        if (r >= r_end) {
+            return 1;
+        }
         double g = r * (1.0 + r2 * (c->k1 + r2 * (c->k2 + r2 * c->k3)));
         double dg = 1.0 + r2 * (3.0 * c->k1 + r2 * (5.0 * c->k2 + r2 * 7.0 * c->k3));
         if (!(dg > 0.0)) {
@@ -533,32 +539,6 @@ static int equi_reaches(const sfm_camera_t *c, double rd_max)
         }
     }
     return 1;
-}
-
-/* Omni: the normalized radius r maps to rho = r / (1 + xi sqrt(1 + r^2)),
- * increasing towards 1 / xi at 90 degrees; then the radtan polynomial. Walk
- * rho up to the edge's distorted radius or to 90 degrees (beyond which the
- * image holds rays the normalized plane cannot: refused per pixel), the
- * radtan slope positive on the way. */
-static int omni_reaches(const sfm_camera_t *c, double rd_max)
-{
-    const double rho_max = c->xi > 0.0 ? 1.0 / c->xi : 1e300;
-    const double h = fmin(rd_max, rho_max) / 4096.0;
-    for (int i = 1; i <= 4096 * 16; i++) {
-        double r = h * (double)i, r2 = r * r;
-        if (r >= rho_max) {
-            return 1;
-        }
-        double g = r * (1.0 + r2 * (c->k1 + r2 * (c->k2 + r2 * c->k3)));
-        double dg = 1.0 + r2 * (3.0 * c->k1 + r2 * (5.0 * c->k2 + r2 * 7.0 * c->k3));
-        if (!(dg > 0.0)) {
-            return 0;
-        }
-        if (g >= rd_max) {
-            return 1;
-        }
-    }
-    return 0;
 }
 
 sfm_camera_fault_t sfm_camera_check(const sfm_camera_t *c)
@@ -613,10 +593,10 @@ sfm_camera_fault_t sfm_camera_check(const sfm_camera_t *c)
             return SFM_CAMERA_FOLDS;
         }
     } else if (c->model == SFM_LENS_OMNI) {
-        if (rd_max > 0.0 && !omni_reaches(c, rd_max)) {
+        if (rd_max > 0.0 && !radial_reaches(c, rd_max, c->xi > 0.0 ? 1.0 / c->xi : INFINITY)) {
             return SFM_CAMERA_FOLDS;
         }
-    } else if (rd_max > 0.0 && !radial_reaches(c, rd_max)) {
+    } else if (rd_max > 0.0 && !radial_reaches(c, rd_max, INFINITY)) {
         return SFM_CAMERA_FOLDS;
     }
     return SFM_CAMERA_OK;
