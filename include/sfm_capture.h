@@ -132,9 +132,10 @@ sfm_status_t sfm_capture_open_ring_only(sfm_capture_t *c, int width, int height)
 uint8_t *sfm_capture_ring_begin(sfm_capture_t *c);
 void sfm_capture_ring_commit(sfm_capture_t *c, double t_s);
 /* A ring as above for GREY or MJPEG / JPEG frames, and the capture thread's
- * whole per-buffer path (length check, luma copy or MJPEG decode into the
- * ring, drop and count of refused frames) on one buffer of len bytes: the
- * MJPEG path is tested with frames the test encodes (vivid offers none). */
+ * own per-buffer path, which it calls after each DQBUF (length check, luma
+ * copy or MJPEG decode into the ring, drop and count of refused frames), on
+ * one buffer of len bytes: the MJPEG path is tested with frames the test
+ * encodes (vivid offers none). */
 sfm_status_t sfm_capture_open_ring_only_fmt(sfm_capture_t *c, int width, int height, uint32_t fourcc);
 sfm_status_t sfm_capture_push(sfm_capture_t *c, const uint8_t *buf, size_t len, double t_s);
 

@@ -47,11 +47,11 @@ static double mono_now(void)
     return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
 }
 
+static int is_jpeg(uint32_t fourcc) { return fourcc == V4L2_PIX_FMT_MJPEG || fourcc == V4L2_PIX_FMT_JPEG; }
+
 /* Bytes per pixel of the luma samples in a line: 1 for grey and for the
  * planar and semi-planar 4:2:0 formats (whose first plane is the luma, with
  * bytesperline its stride), 2 for the packed 4:2:2 ones. */
-static int is_jpeg(uint32_t fourcc) { return fourcc == V4L2_PIX_FMT_MJPEG || fourcc == V4L2_PIX_FMT_JPEG; }
-
 static uint32_t luma_step(uint32_t fourcc)
 {
     return fourcc == V4L2_PIX_FMT_YUYV || fourcc == V4L2_PIX_FMT_UYVY ? 2u : 1u;
@@ -488,6 +488,8 @@ static void publish(sfm_capture_t *c, const uint8_t *src, size_t bytesused, doub
     pthread_mutex_unlock(&c->lock);
 }
 
+/* The capture thread's path for one dequeued buffer of len bytes (also the
+ * test hook, sfm_capture.h). */
 sfm_status_t sfm_capture_push(sfm_capture_t *c, const uint8_t *buf, size_t len, double t_s)
 {
     if (c == NULL || buf == NULL || c->ring_mem == NULL) return SFM_E_ARG;
@@ -506,8 +508,6 @@ static void *capture_thread(void *arg)
     sfm_capture_t *c = arg;
     double backoff = SFM_CAPTURE_BACKOFF_MIN_S;
     double last_frame = mono_now();
-    /* the luma plane is what is read (4:2:0 chroma planes follow it) */
-    size_t need = frame_need(c);
     while (!atomic_load(&c->stop)) {
         if (c->fd < 0) {
             if (sleep_interruptible(c, backoff)) break;
@@ -518,7 +518,6 @@ static void *capture_thread(void *arg)
                 pthread_mutex_unlock(&c->lock);
                 backoff = SFM_CAPTURE_BACKOFF_MIN_S;
                 last_frame = mono_now();
-                need = frame_need(c);
             } else {
                 pthread_mutex_lock(&c->lock);
                 snprintf(c->stats.last_error, sizeof c->stats.last_error, "reconnect: %s", e);
@@ -559,9 +558,11 @@ static void *capture_thread(void *arg)
             continue;
         }
         last_frame = mono_now();
-        if ((b.flags & V4L2_BUF_FLAG_ERROR) == 0 && b.bytesused >= need && c->maplen[b.index] >= need &&
-            b.bytesused <= c->maplen[b.index]) {
-            publish(c, c->map[b.index], b.bytesused, (double)b.timestamp.tv_sec + (double)b.timestamp.tv_usec * 1e-6);
+        /* a buffer the driver flags or overfills is short of a frame too;
+         * sfm_capture_push checks the length against the format */
+        if ((b.flags & V4L2_BUF_FLAG_ERROR) == 0 && b.bytesused <= c->maplen[b.index]) {
+            sfm_capture_push(c, c->map[b.index], b.bytesused,
+                             (double)b.timestamp.tv_sec + (double)b.timestamp.tv_usec * 1e-6);
         } else {
             pthread_mutex_lock(&c->lock);
             c->stats.short_frames++;

@@ -32,6 +32,35 @@
  * optical axis) are treated as divergence. */
 #define CAM_UNDIST_MAX_NORM 1e4
 
+/* The equidistant map theta -> theta_d and its slope. */
+static double equi_thd(const sfm_camera_t *c, double th)
+{
+    const double t2 = th * th;
+    return th * (1.0 + t2 * (c->k1 + t2 * (c->k2 + t2 * (c->k3 + t2 * c->k4))));
+}
+
+static double equi_dthd(const sfm_camera_t *c, double th)
+{
+    const double t2 = th * th;
+    return 1.0 + t2 * (3.0 * c->k1 + t2 * (5.0 * c->k2 + t2 * (7.0 * c->k3 + t2 * 9.0 * c->k4)));
+}
+
+/* The unified model's inverse with the distortion left out: the unit vector
+ * (f mx, f my, f - xi) of the point m, f = (xi + sqrt(1 + (1 - xi^2) |m|^2))
+ * / (1 + |m|^2). 0 when m is outside the model's domain. */
+static int omni_lift(double xi, double mx, double my, double s[3])
+{
+    const double r2 = mx * mx + my * my, disc = 1.0 + (1.0 - xi * xi) * r2;
+    if (!(disc >= 0.0)) {
+        return 0;
+    }
+    const double f = (xi + sqrt(disc)) / (1.0 + r2);
+    s[0] = f * mx;
+    s[1] = f * my;
+    s[2] = f - xi;
+    return 1;
+}
+
 /* Distortion of a normalized point; also the Jacobian d(xd,yd)/d(x,y) when
  * j is non-NULL (row-major j[0]=dxd/dx j[1]=dxd/dy j[2]=dyd/dx j[3]=dyd/dy)
  * and the radial factor when rad_out is non-NULL. */
@@ -49,9 +78,8 @@ static void cam_distort_equi(const sfm_camera_t *c, double x, double y, double *
         s = 1.0 + (c->k1 - 1.0 / 3.0) * r2;
         dsr = 2.0 * (c->k1 - 1.0 / 3.0);
     } else {
-        const double th = atan(r), t2 = th * th;
-        const double thd = th * (1.0 + t2 * (c->k1 + t2 * (c->k2 + t2 * (c->k3 + t2 * c->k4))));
-        const double dthd = 1.0 + t2 * (3.0 * c->k1 + t2 * (5.0 * c->k2 + t2 * (7.0 * c->k3 + t2 * 9.0 * c->k4)));
+        const double th = atan(r);
+        const double thd = equi_thd(c, th), dthd = equi_dthd(c, th);
         s = thd / r;
         dsr = (dthd / (1.0 + r2) * r - thd) / (r2 * r);
     }
@@ -233,20 +261,15 @@ sfm_status_t sfm_camera_undistort(const sfm_camera_t *c, double u, double v, dou
     }
 
     /* Initial guess: the undistorted pinhole inverse; for omni the unified
-     * model's closed-form inverse with the distortion left out: the unit
-     * vector (f mx, f my, f - xi), f = (xi + sqrt(1 + (1 - xi^2) rho^2)) /
-     * (1 + rho^2), rho = |m|, divided by its z = f - xi (rays short of 90
-     * deg; otherwise the pinhole guess). */
+     * model's closed-form inverse with the distortion left out (omni_lift),
+     * divided by its z (rays short of 90 deg; otherwise the pinhole guess). */
     px = (u - c->cx) / c->fx;
     py = (v - c->cy) / c->fy;
     if (c->model == SFM_LENS_OMNI) {
-        double r2 = px * px + py * py, disc = 1.0 + (1.0 - c->xi * c->xi) * r2;
-        if (disc >= 0.0) {
-            double f = (c->xi + sqrt(disc)) / (1.0 + r2), z = f - c->xi;
-            if (z > 1e-6) {
-                px *= f / z;
-                py *= f / z;
-            }
+        double s[3];
+        if (omni_lift(c->xi, px, py, s) && s[2] > 1e-6) {
+            px = s[0] / s[2];
+            py = s[1] / s[2];
         }
     }
     res = cam_residual(c, px, py, u, v, &ru, &rv, j);
@@ -326,12 +349,6 @@ sfm_status_t sfm_camera_undistort(const sfm_camera_t *c, double u, double v, dou
 
 /* ---- bearings (sfm_camera.h) ---- */
 
-static double equi_thd(const sfm_camera_t *c, double th)
-{
-    const double t2 = th * th;
-    return th * (1.0 + t2 * (c->k1 + t2 * (c->k2 + t2 * (c->k3 + t2 * c->k4))));
-}
-
 sfm_status_t sfm_camera_project_bearing(const sfm_camera_t *c, const double b[3], double *u, double *v)
 {
     if (c == NULL || b == NULL || u == NULL || v == NULL) {
@@ -398,8 +415,7 @@ sfm_status_t sfm_camera_unproject_bearing(const sfm_camera_t *c, double u, doubl
         double th = rd < pi ? rd : 0.5 * pi;
         int ok = 0;
         for (int it = 0; it < 60; it++) {
-            const double t2 = th * th, f = equi_thd(c, th) - rd;
-            const double df = 1.0 + t2 * (3.0 * c->k1 + t2 * (5.0 * c->k2 + t2 * (7.0 * c->k3 + t2 * 9.0 * c->k4)));
+            const double f = equi_thd(c, th) - rd, df = equi_dthd(c, th);
             if (fabs(f) < 1e-14 * (1.0 + rd)) {
                 ok = 1;
                 break;
@@ -411,8 +427,7 @@ sfm_status_t sfm_camera_unproject_bearing(const sfm_camera_t *c, double u, doubl
             th = nt;
         }
         /* on the increasing part of the map only (a fold is not a lens) */
-        const double t2 = th * th;
-        if (!ok || !(1.0 + t2 * (3.0 * c->k1 + t2 * (5.0 * c->k2 + t2 * (7.0 * c->k3 + t2 * 9.0 * c->k4))) > 0.0)) {
+        if (!ok || !(equi_dthd(c, th) > 0.0)) {
             return SFM_E_NUMERIC;
         }
         const double s = sin(th);
@@ -431,12 +446,10 @@ sfm_status_t sfm_camera_unproject_bearing(const sfm_camera_t *c, double u, doubl
         if (st != SFM_OK) {
             return st;
         }
-        const double r2 = mx * mx + my * my, disc = 1.0 + (1.0 - c->xi * c->xi) * r2;
-        if (!(disc >= 0.0)) {
+        double s[3];
+        if (!omni_lift(c->xi, mx, my, s)) {
             return SFM_E_NUMERIC;
         }
-        const double f = (c->xi + sqrt(disc)) / (1.0 + r2);
-        double s[3] = { f * mx, f * my, f - c->xi };
         const double n = sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]);
         if (!(n > 0.0) || !(s[2] / n + c->xi > 0.0)) {
             return SFM_E_NUMERIC;
@@ -528,9 +541,8 @@ static int equi_reaches(const sfm_camera_t *c, double rd_max)
 {
     const double th_max = 3.0 * 3.14159265358979323846 / 4.0, h = th_max / 4096.0;
     for (int i = 1; i <= 4096; i++) {
-        double th = h * (double)i, t2 = th * th;
-        double thd = th * (1.0 + t2 * (c->k1 + t2 * (c->k2 + t2 * (c->k3 + t2 * c->k4))));
-        double dthd = 1.0 + t2 * (3.0 * c->k1 + t2 * (5.0 * c->k2 + t2 * (7.0 * c->k3 + t2 * 9.0 * c->k4)));
+        double th = h * (double)i;
+        double thd = equi_thd(c, th), dthd = equi_dthd(c, th);
         if (!(dthd > 0.0)) {
             return 0;
         }
@@ -551,11 +563,11 @@ sfm_camera_fault_t sfm_camera_check(const sfm_camera_t *c)
     double w = (double)c->width, hgt = (double)c->height;
     double f_lo = w / (2.0 * tan(0.5 * SFM_RANGE_FOV_MAX_DEG * deg));
     double f_hi = w / (2.0 * tan(0.5 * SFM_RANGE_FOV_MIN_DEG * deg));
-    /* omni: the focal length near the axis is fx / (1 + xi) */
-    double f_axis = c->model == SFM_LENS_OMNI && c->xi >= 0.0 ? c->fx / (1.0 + c->xi) : c->fx;
     if (c->model == SFM_LENS_OMNI && !(c->xi >= 0.0 && c->xi <= SFM_RANGE_OMNI_XI_MAX)) {
         return SFM_CAMERA_BAD_MODEL;
     }
+    /* omni: the focal length near the axis is fx / (1 + xi) */
+    double f_axis = c->model == SFM_LENS_OMNI ? c->fx / (1.0 + c->xi) : c->fx;
     if (!(f_axis >= f_lo && f_axis <= f_hi)) {
         return SFM_CAMERA_BAD_FOCAL;
     }

@@ -213,19 +213,26 @@ void cam_from(const sfm_camera_t &base, const double *p, int nd, sfm_camera_t *c
     }
 }
 
-// residual (u, v) of one board point with intrinsics p and pose (r, t)
-bool project(const sfm_camera_t &base, const double *p, int nd, const double *pose, const cv::Point3d &X,
-             double uv[2])
+// pixel (u, v) of one board point with intrinsics p and pose (R, t)
+bool project_Rt(const sfm_camera_t &base, const double *p, int nd, const double R[9], const double t[3],
+                const cv::Point3d &X, double uv[2])
 {
     sfm_camera_t c;
     cam_from(base, p, nd, &c);
-    double R[9];
-    rodrigues(pose, R);
     double Xc[3];
-    for (int i = 0; i < 3; i++) Xc[i] = R[3 * i] * X.x + R[3 * i + 1] * X.y + R[3 * i + 2] * X.z + pose[3 + i];
+    for (int i = 0; i < 3; i++) Xc[i] = R[3 * i] * X.x + R[3 * i + 1] * X.y + R[3 * i + 2] * X.z + t[i];
     if (Xc[2] <= 1e-9) return false;
     sfm_camera_project(&c, Xc[0] / Xc[2], Xc[1] / Xc[2], &uv[0], &uv[1]);
     return std::isfinite(uv[0]) && std::isfinite(uv[1]);
+}
+
+// the same with the pose as OpenCV's (rvec, t)
+bool project(const sfm_camera_t &base, const double *p, int nd, const double *pose, const cv::Point3d &X,
+             double uv[2])
+{
+    double R[9];
+    rodrigues(pose, R);
+    return project_Rt(base, p, nd, R, pose + 3, X, uv);
 }
 
 bool write_coverage(const char *path, int w, int h, const std::vector<View> &views, int cells_x, int cells_y,
@@ -283,7 +290,7 @@ int main(int argc, char **argv)
 {
     const char *seq_path = nullptr, *target_path = nullptr, *out = "camera.yaml", *report = nullptr,
                *coverage = nullptr, *truth = nullptr, *model_s = "plumb_bob";
-    int min_tags = 4, max_views = 80, outlier_rounds = 1, rectify = 1;
+    int min_tags = 4, max_views = 80, outliers = 1, rectify = 1;
     std::list<std::string> eq_values;   // --name=value strings (stable addresses)
     for (int i = 1; i < argc; i++) {
         std::string a = argv[i];
@@ -316,7 +323,7 @@ int main(int argc, char **argv)
         else if (a == "--truth") ok = val(&truth);
         else if (a == "--min-tags") ok = ival(&min_tags, 1, 1000);
         else if (a == "--max-views") ok = ival(&max_views, 3, 10000);
-        else if (a == "--outliers") ok = ival(&outlier_rounds, 0, 1);
+        else if (a == "--outliers") ok = ival(&outliers, 0, 1);
         else if (a == "--rectify") ok = ival(&rectify, 0, 1);
         else if (a.rfind("-", 0) == 0) {
             std::fprintf(stderr, "sfm calibrate: unknown option %s\n", a.c_str());
@@ -462,8 +469,6 @@ int main(int argc, char **argv)
     const int nd = model == SFM_LENS_EQUIDISTANT ? 4 : 5, ni = 4 + nd;
     std::vector<double> p(ni);
     sfm_camera_t base = { W, H, 1, 1, 0, 0, 0, 0, 0, 0, 0, model, 0, 0 };
-    std::vector<double> rms_rounds;
-    long outliers = 0;
     const int nstage = rectify ? 4 : 2;
     for (int round = 0; round < nstage; round++) {
         if (round == 2) {
@@ -481,7 +486,7 @@ int main(int argc, char **argv)
             std::printf("sfm calibrate: tags detected again through the lens estimate's local pinhole views: "
                         "%ld corners (%ld before); %zu views left with fewer than %d tags\n", after, before,
                         nv - views.size(), min_tags);
-        } else if (round > 0 && outlier_rounds > 0) {
+        } else if (round > 0 && outliers > 0) {
             // a corner libapriltag misplaced (seen up to 2.4 px off on
             // rendered boards, against 0.1 px typical) pulls the fit: drop
             // corners beyond 4 RMS (and 1 px) of the last solve, solve again
@@ -510,7 +515,6 @@ int main(int argc, char **argv)
                 v.img.swap(im);
                 v.id.swap(ids);
                         }
-            outliers += dropped;
             std::printf("sfm calibrate: %ld corners beyond %.2f px dropped as outliers\n", dropped, lim);
         }
         std_cv.clear();
@@ -575,19 +579,9 @@ int main(int argc, char **argv)
         }
         p[0] = K.at<double>(0, 0); p[1] = K.at<double>(1, 1); p[2] = K.at<double>(0, 2); p[3] = K.at<double>(1, 2);
         for (int i = 0; i < nd; i++) p[(size_t)(4 + i)] = D.at<double>(i);
-        rms_rounds.push_back(rms_cv);
         std::printf("sfm calibrate: round %d (%s): reprojection RMS %.4f px, fx %.3f fy %.3f cx %.3f cy %.3f\n", round,
                     round == 0 ? "libapriltag's corners" : round == 1 ? "without the outliers" : round == 2 ? "corners from the rectified views" : "without their outliers", rms_cv, p[0],
                     p[1], p[2], p[3]);
-    }
-    if (const char *dump = std::getenv("SFM_CALIBRATE_DUMP")) {   // debugging: the corners used
-        FILE *fd = std::fopen(dump, "w");
-        if (fd) {
-            for (auto &v : views)
-                for (size_t k = 0; k < v.img.size(); k++)
-                    std::fprintf(fd, "%d,%.6f,%.6f,%.6f,%.6f\n", v.frame, v.obj[k].x, v.obj[k].y, v.img[k].x, v.img[k].y);
-            std::fclose(fd);
-        }
     }
     std::vector<double> poses(6 * views.size());
     for (size_t v = 0; v < views.size(); v++)
@@ -604,36 +598,47 @@ int main(int argc, char **argv)
     std::vector<int> count(16 * 12, 0);
     for (size_t v = 0; v < views.size(); v++) {
         double vs = 0.0;
+        // the view's rotation and its +-h perturbations, once for all its points
+        const double hr = 1e-7, *pose = &poses[6 * v];
+        double R0[9], Rp[3][9], Rm[3][9];
+        rodrigues(pose, R0);
+        for (int a = 0; a < 3; a++) {
+            double rp[3] = { pose[0], pose[1], pose[2] }, rm[3] = { pose[0], pose[1], pose[2] };
+            rp[a] += hr;
+            rm[a] -= hr;
+            rodrigues(rp, Rp[a]);
+            rodrigues(rm, Rm[a]);
+        }
         for (size_t k = 0; k < views[v].obj.size(); k++) {
             double uv[2];
-            if (!project(base, p.data(), nd, &poses[6 * v], views[v].obj[k], uv)) {
+            if (!project_Rt(base, p.data(), nd, R0, pose + 3, views[v].obj[k], uv)) {
                 std::fprintf(stderr, "sfm calibrate: view %zu: a board point projects behind the camera\n", v);
                 return EXIT_FAIL;
             }
             double du = uv[0] - views[v].img[k].x, dv = uv[1] - views[v].img[k].y;
             vs += du * du + dv * dv;
             m += 2;
-            // local Jacobian over the intrinsics and this view's pose
+            // local Jacobian over the intrinsics and this view's pose (rvec, t)
             Eigen::Matrix<double, 2, Eigen::Dynamic> J(2, ni + 6);
             for (int j = 0; j < ni + 6; j++) {
-                std::vector<double> pp = p;
-                double pose_p[6], pose_m[6];
-                std::memcpy(pose_p, &poses[6 * v], sizeof pose_p);
-                std::memcpy(pose_m, &poses[6 * v], sizeof pose_m);
-                std::vector<double> pm = p;
-                double hstep;
+                std::vector<double> pp = p, pm = p;
+                const double *Ra = R0, *Rb = R0;
+                double tp[3] = { pose[3], pose[4], pose[5] }, tm[3] = { pose[3], pose[4], pose[5] };
+                double hstep = hr;
                 if (j < ni) {
                     hstep = 1e-6 * std::max(1.0, std::fabs(p[(size_t)j]));
                     pp[(size_t)j] += hstep;
                     pm[(size_t)j] -= hstep;
+                } else if (j < ni + 3) {
+                    Ra = Rp[j - ni];
+                    Rb = Rm[j - ni];
                 } else {
-                    hstep = 1e-7;
-                    pose_p[j - ni] += hstep;
-                    pose_m[j - ni] -= hstep;
+                    tp[j - ni - 3] += hstep;
+                    tm[j - ni - 3] -= hstep;
                 }
                 double a[2], b[2];
-                project(base, pp.data(), nd, pose_p, views[v].obj[k], a);
-                project(base, pm.data(), nd, pose_m, views[v].obj[k], b);
+                project_Rt(base, pp.data(), nd, Ra, tp, views[v].obj[k], a);
+                project_Rt(base, pm.data(), nd, Rb, tm, views[v].obj[k], b);
                 J(0, j) = (a[0] - b[0]) / (2 * hstep);
                 J(1, j) = (a[1] - b[1]) / (2 * hstep);
             }

@@ -253,6 +253,35 @@ static void test_no_valid_preimage(void)
  * written out here, the pixel round trip over a 170 degree field of view,
  * the inverse's refusal beyond 90 degrees, and the Jacobian the inverse uses
  * checked by central differences through sfm_camera_project. */
+/* Worst relative difference between the analytic Jacobian at (x, y) and
+ * central differences of step h. */
+static double jacobian_fd_error(const sfm_camera_t *c, double x, double y, double h)
+{
+    double u, v, J[4], worst = 0.0;
+    sfm_camera_project_jacobian(c, x, y, &u, &v, J);
+    for (int k = 0; k < 2; k++) {
+        double up, vp, um, vm;
+        sfm_camera_project(c, x + (k == 0) * h, y + (k == 1) * h, &up, &vp);
+        sfm_camera_project(c, x - (k == 0) * h, y - (k == 1) * h, &um, &vm);
+        double du = (up - um) / (2 * h), dv = (vp - vm) / (2 * h);
+        worst = fmax(worst, fmax(fabs(du - J[k]), fabs(dv - J[2 + k])) / (1.0 + fabs(J[k]) + fabs(J[2 + k])));
+    }
+    return worst;
+}
+
+/* Pixel (u, v) of the normalized (x, y) back through undistort: 1 when it
+ * converged, with the worst pixel and normalized round-trip errors updated. */
+static int round_trip_into(const sfm_camera_t *c, double x, double y, double u, double v, double *worst_px,
+                           double *worst_rt)
+{
+    double xb, yb, ub, vb;
+    if (sfm_camera_undistort(c, u, v, &xb, &yb) != SFM_OK) return 0;
+    sfm_camera_project(c, xb, yb, &ub, &vb);
+    *worst_px = fmax(*worst_px, hypot(ub - u, vb - v));
+    *worst_rt = fmax(*worst_rt, hypot(xb - x, yb - y) / (1.0 + hypot(x, y)));
+    return 1;
+}
+
 static void test_equidistant(void)
 {
     sfm_camera_t c;
@@ -271,14 +300,7 @@ static void test_equidistant(void)
         double t2 = th * th, thd = th * (1 + t2 * (c.k1 + t2 * (c.k2 + t2 * (c.k3 + t2 * c.k4))));
         double ur = c.fx * thd * cos(az) + c.cx, vr = c.fy * thd * sin(az) + c.cy;
         worst_f = fmax(worst_f, fmax(fabs(u - ur), fabs(v - vr)));
-        double xb, yb;
-        if (sfm_camera_undistort(&c, u, v, &xb, &yb) == SFM_OK) {
-            double ub, vb;
-            sfm_camera_project(&c, xb, yb, &ub, &vb);
-            worst_px = fmax(worst_px, hypot(ub - u, vb - v));
-            worst_rt = fmax(worst_rt, hypot(xb - x, yb - y) / (1.0 + hypot(x, y)));
-            n_rt++;
-        }
+        n_rt += round_trip_into(&c, x, y, u, v, &worst_px, &worst_rt);
     }
     CHECK(worst_f < 1e-9);
     CHECK(n_rt == 400 && worst_px < 1e-6 && worst_rt < 1e-9);
@@ -301,15 +323,7 @@ static void test_equidistant(void)
             static const double pts[][2] = { { 0, 0 }, { 5e-7, -3e-7 }, { 0.1, 0.05 }, { -0.6, 0.4 }, { 2.0, -3.0 } };
             for (int i = 0; i < 5; i++) {
                 if (m && hypot(pts[i][0], pts[i][1]) > 1.0) continue;   /* plumb_bob beyond its fold */
-                double u, v, J[4], h = 1e-6;
-                sfm_camera_project_jacobian(cc, pts[i][0], pts[i][1], &u, &v, J);
-                for (int k = 0; k < 2; k++) {
-                    double up, vp, um, vm;
-                    sfm_camera_project(cc, pts[i][0] + (k == 0) * h, pts[i][1] + (k == 1) * h, &up, &vp);
-                    sfm_camera_project(cc, pts[i][0] - (k == 0) * h, pts[i][1] - (k == 1) * h, &um, &vm);
-                    double du = (up - um) / (2 * h), dv = (vp - vm) / (2 * h);
-                    worst = fmax(worst, fmax(fabs(du - J[k]), fabs(dv - J[2 + k])) / (1.0 + fabs(J[k]) + fabs(J[2 + k])));
-                }
+                worst = fmax(worst, jacobian_fd_error(cc, pts[i][0], pts[i][1], 1e-6));
             }
         }
         CHECK(worst < 1e-6);
@@ -348,26 +362,9 @@ static void test_omni(void)
             double xd = mx * rad + 2 * c.p1 * mx * my + c.p2 * (r2 + 2 * mx * mx);
             double yd = my * rad + c.p1 * (r2 + 2 * my * my) + 2 * c.p2 * mx * my;
             worst_f = fmax(worst_f, fmax(fabs(u - (c.fx * xd + c.cx)), fabs(v - (c.fy * yd + c.cy))));
-            double xb, yb;
             n++;
-            if (sfm_camera_undistort(&c, u, v, &xb, &yb) == SFM_OK) {
-                double ub, vb;
-                sfm_camera_project(&c, xb, yb, &ub, &vb);
-                worst_px = fmax(worst_px, hypot(ub - u, vb - v));
-                worst_rt = fmax(worst_rt, hypot(xb - x, yb - y) / (1.0 + hypot(x, y)));
-                n_rt++;
-            }
-            if (i % 7 == 0) {
-                double J[4], h = 1e-6 * (1.0 + hypot(x, y));
-                sfm_camera_project_jacobian(&c, x, y, &u, &v, J);
-                for (int k = 0; k < 2; k++) {
-                    double up, vp, um, vm;
-                    sfm_camera_project(&c, x + (k == 0) * h, y + (k == 1) * h, &up, &vp);
-                    sfm_camera_project(&c, x - (k == 0) * h, y - (k == 1) * h, &um, &vm);
-                    double du = (up - um) / (2 * h), dv = (vp - vm) / (2 * h);
-                    worst_j = fmax(worst_j, fmax(fabs(du - J[k]), fabs(dv - J[2 + k])) / (1.0 + fabs(J[k]) + fabs(J[2 + k])));
-                }
-            }
+            n_rt += round_trip_into(&c, x, y, u, v, &worst_px, &worst_rt);
+            if (i % 7 == 0) worst_j = fmax(worst_j, jacobian_fd_error(&c, x, y, 1e-6 * (1.0 + hypot(x, y))));
         }
         /* ranges: xi, k3 (Kalibr's radtan has four), xi on another model */
         sfm_camera_t bad = c;
