@@ -74,7 +74,8 @@ static const struct {
 
 static void check_accepted(const sfm_runconfig_t *c)
 {
-    static const char *const pixfmt[] = { "GREY", "YUYV", "UYVY", NULL };
+    static const char *const pixfmt[] = { "GREY", "YUYV", "UYVY", "YU12", "I420", "NV12", "NV21",
+                                           "MJPG", "MJPEG", "JPEG", NULL };
     static const char *const msgs[] = { "odometry", "vision_position_estimate", NULL };
     static const char *const fams[] = { "tag36h11", "tag25h9", "tag16h5", "tagStandard41h12", NULL };
     static const char *const scales[] = { "none", "reference_depth", "apriltag", NULL };

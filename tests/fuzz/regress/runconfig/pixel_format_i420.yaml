@@ -1,0 +1,2 @@
+camera:
+  pixel_format: I420
