@@ -13,6 +13,7 @@
 #include "sfm_linalg.h"
 #include "sfm_so3.h"
 #include "ekf_internal.h"
+#include "gauge.h"
 
 #define LD SFM_STATE_MAX
 /* the update's block rows (3 m of SFM_STATE_MAX, m = 2 SFM_EKF_BLOCK) and
@@ -58,7 +59,7 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
     p->subminimal = 0;
     p->transient_frames = 30; /* paper 3.3: one second of video */
     p->output_jump_tol = 0.02;
-    p->fix_ref_directions = SFM_GAUGE_DEFERRED;
+    p->fix_ref_directions = SFM_GAUGE_FIRST_CAMERA;
     /* 10 %: the two-view depths then sit well inside the range where the
      * filter's linearization holds (see sub_linearity) */
     p->init_rel_sigma = 0.1;
@@ -653,11 +654,14 @@ static int state_healthy(sfm_ekf_t *e)
             return 0;
     }
     /* Full positive-definiteness check on the free states every second;
-     * frozen (reference) rows are exactly zero by design and skipped. */
+     * frozen (reference) rows are exactly zero by design and skipped, and
+     * so is the first camera's copy: it is never measured, and its
+     * covariance is the gauge's share (gauge.c), of rank as low as one (a
+     * scale switch moves T0 along T0 alone), which is not a failure. */
     if (e->st.frames % 30 == 0) {
         int idx[SFM_STATE_MAX], k = 0;
         for (int i = 0; i < e->n; i++)
-            if (PIX(e, i, i) > 0.0) idx[k++] = i;
+            if (PIX(e, i, i) > 0.0 && (e->i_clone < 0 || i < e->i_clone || i >= e->i_clone + 6)) idx[k++] = i;
         for (int a = 0; a < k; a++)
             for (int b = 0; b < k; b++)
                 e->W[(long)a * k + b] = PIX(e, idx[a], idx[b]);
@@ -938,6 +942,17 @@ static void ekf_fix_directions(sfm_ekf_t *e)
         }
         if (best < 0) break;
         pick[np++] = best;
+    }
+    /* The world moves to where the references' estimates say: carry the
+     * error of the fixed directions into the other states (gauge.c), the
+     * first camera's copy above all, before their states go. */
+    if (np == 3) {
+        int feat[7], comp[7], m = 0;
+        for (int t = 0; t < np; t++)
+            for (int c = 0; c < 2; c++) { feat[m] = pick[t]; comp[m++] = c; }
+        for (int k = 0; k < e->nf && m < 7; k++)
+            if (e->f[k].roles & SFM_ROLE_DEPTH) { feat[m] = k; comp[m++] = 2; }
+        if (m == 7) (void)ekf_gauge_change(e, feat, comp, m);
     }
     int drop[6], nd = 0;
     double kap = e->i_kappa >= 0 ? e->x[e->i_kappa] : 1.0;

@@ -1,6 +1,7 @@
 /* ekf_internal.h - functions shared inside the filter: the state table
- * (ekf_state.c, which calls none of the others) and the stages ekf.c runs
- * (start.c, anchor.c, subfilter.c, which use only the state table). */
+ * (ekf_state.c, which calls only gauge.c, a leaf: gauge.h) and the stages
+ * ekf.c runs (start.c, anchor.c, subfilter.c, which use only the state
+ * table). */
 #ifndef SFM_EKF_INTERNAL_H
 #define SFM_EKF_INTERNAL_H
 

@@ -12,6 +12,7 @@
 #include "sfm_linalg.h"
 #include "sfm_so3.h"
 #include "ekf_internal.h"
+#include "gauge.h"
 
 #define LD SFM_STATE_MAX
 #define PIX(e, i, j) ((e)->P[(long)(i) * LD + (j)])
@@ -174,6 +175,35 @@ void ekf_drop_states(sfm_ekf_t *e, const int *drop, int nd)
     e->n = nn;
 }
 
+/* (3.2) The roles of lost feature k pass to stand-in `best`: the world
+ * becomes the one the new references fix at their estimates, and the
+ * covariance says so (gauge.c). Three directions and a depth (7
+ * coordinates) or, before the directions are fixed, the depth alone; any
+ * other set leaves P as it is. */
+static void gauge_switch(sfm_ekf_t *e, int k, int best, unsigned roles)
+{
+    int feat[8], comp[8], m = 0, ndir = 0, ndep = 0;
+    for (int j = 0; j < e->nf; j++) {
+        unsigned r = j == k ? 0u : e->f[j].roles;
+        if (j == best) r |= roles;
+        if ((r & SFM_ROLE_DIR) && ndir < 3) {
+            feat[m] = j; comp[m++] = 0;
+            feat[m] = j; comp[m++] = 1;
+            ndir++;
+        }
+        if ((r & SFM_ROLE_DEPTH) && ndep < 1) { feat[m] = j; comp[m++] = 2; ndep++; }
+    }
+    /* the change is carried to first order; it holds while the stand-in's
+     * depth is known to init_rel_sigma (the start's test of a depth good
+     * enough to fix the scale). A worse one would make the unit itself a
+     * guess, and the linearization of exp(-sigma) with it. */
+    const sfm_feature_t *b = &e->f[best];
+    double rel = (roles & SFM_ROLE_DEPTH) && b->il >= 0 && e->x[b->il] > 0.0
+                 ? sqrt(fmax(PIX(e, b->il, b->il), 0.0)) / e->x[b->il] : 0.0;
+    if (ndep == 1 && (ndir == 0 || (ndir == 3 && !(roles & SFM_ROLE_DIR))) && rel <= e->p.init_rel_sigma)
+        (void)ekf_gauge_change(e, feat, comp, m);
+}
+
 void sfm_ekf_remove_feature(sfm_ekf_t *e, int k)
 {
     sfm_feature_t *f = &e->f[k];
@@ -203,6 +233,7 @@ void sfm_ekf_remove_feature(sfm_ekf_t *e, int k)
             }
         }
         if (best >= 0) {
+            gauge_switch(e, k, best, roles);
             sfm_ekf_make_reference(e, best, roles);
             e->st.switches++;
         }

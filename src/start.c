@@ -377,14 +377,38 @@ static int start_rotation(sfm_ekf_t *e, int np, const double Rk[9])
     sfm_so3_log(Rk, Om);
     double PTO[36] = { 0 }, pV[3], pw[3];
     double sig2 = p->meas_var;
+    /* a translation too small to show as parallax: at most init_rel_sigma's
+     * parallax threshold times the typical depth */
+    const double tmax = sqrt(2.0 * sig2) / p->init_rel_sigma * p->rho_init;
     for (int i = 0; i < 3; i++) {
-        /* a translation too small to show as parallax: at most
-         * init_rel_sigma's parallax threshold times the typical depth */
-        double tmax = sqrt(2.0 * sig2) / p->init_rel_sigma * p->rho_init;
         PTO[i * 7] = tmax * tmax;
         PTO[(3 + i) * 7] = 2.0 * sig2 / np;
         pV[i] = p->p0_V;
         pw[i] = p->p0_omega;
+    }
+    /* The fit took the rotation that best explains the tracks; a lateral
+     * translation delta_T it cannot see (the bas-relief ambiguity) is in it
+     * as the rotation delta_theta = (delta_T x e_z) / rho that moves the
+     * image the same way, rho the typical depth. So the camera's errors are
+     * tied: [delta_T; delta_Omega] = [I; B] delta_T + rotation noise with
+     * B = -J_l(Omega)^-1 e_z^ / rho. Without the tie the rotation's sigma is
+     * that of the noise alone, 2 sigma^2 / n: on sfm-sim's hover, which
+     * translates 4.7 cm at 2.3 m in the window and starts here, the start's
+     * rotation was 0.018 rad off with a sigma of 0.0002 and the first
+     * camera's position NEES stayed in the thousands. */
+    {
+        double Ji[9], ez[9] = { 0, -1, 0, 1, 0, 0, 0, 0, 0 }, B[9];
+        sfm_so3_jl_inv(Om, Ji);
+        sfm_mat3_mul(Ji, ez, B);
+        for (int i = 0; i < 9; i++) B[i] *= -1.0 / p->rho_init;
+        for (int a = 0; a < 3; a++)
+            for (int b = 0; b < 3; b++) {
+                double bb = 0.0;
+                for (int c = 0; c < 3; c++) bb += B[a * 3 + c] * B[b * 3 + c];
+                double t2 = tmax * tmax;
+                PTO[(3 + a) * 6 + b] = PTO[b * 6 + 3 + a] = B[a * 3 + b] * t2;   /* P_theta,T = B P_TT */
+                PTO[(3 + a) * 6 + 3 + b] += bb * t2;
+            }
     }
     start_motion(e, zero, Om, zero, w, PTO, pV, pw);
     double y0[SFM_MAX_FRAME_MEAS][2], lam[SFM_MAX_FRAME_MEAS], y0v[SFM_MAX_FRAME_MEAS], lamv[SFM_MAX_FRAME_MEAS];

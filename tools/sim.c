@@ -1013,6 +1013,16 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
             if (!truth) { snprintf(err, errlen, "%s: cannot write", c->truth_path); goto done; }
         }
         double prev_R[9] = { 0 }, prev_c[3] = { 0 };
+        /* The filter's output frame is its first anchor camera and its unit
+         * that anchor's depth reference (ref_depth units); the anchor is not
+         * always frame 0 (tracks lost before the start move it). So the
+         * truth is compared in that camera, at that scale, from the first
+         * start on: the true poses of the last SIM_POSE_RING frames are kept
+         * to find the anchor's. */
+        enum { SIM_POSE_RING = 2 * SFM_INIT_FRAMES };
+        static double ring_R[SIM_POSE_RING][9], ring_T[SIM_POSE_RING][3];
+        double anc_R[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 }, anc_T[3] = { 0, 0, 0 };
+        int anc_set = 0;
         for (int t = 0; t < c->frames; t++) {
             double R[9], T[3];
             int nm = 0;
@@ -1151,13 +1161,37 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                 goto done;
             }
             if (c->filter_observer) c->filter_observer(c->filter_observer_ctx, trial, t, &ekf);
+            memcpy(ring_R[t % SIM_POSE_RING], R, sizeof R);
+            memcpy(ring_T[t % SIM_POSE_RING], T, sizeof T);
+            if (!sphere && !anc_set && ekf.st.starts > 0) {
+                int a = t - ekf.st.start_frames;
+                anc_set = 1;
+                if (a >= 0 && t - a < SIM_POSE_RING) {
+                    memcpy(anc_R, ring_R[a % SIM_POSE_RING], sizeof anc_R);
+                    memcpy(anc_T, ring_T[a % SIM_POSE_RING], sizeof anc_T);
+                    for (int k = 0; k < ekf.nf; k++)
+                        if ((ekf.f[k].roles & SFM_ROLE_DEPTH) && ekf.f[k].id < (uint32_t)cs.ntr) {
+                            double Xa[3];
+                            sfm_mat3_vec(anc_R, cs.tr[ekf.f[k].id].Xw, Xa);
+                            if (Xa[2] + anc_T[2] > 0.0) s_m = (Xa[2] + anc_T[2]) / p.ref_depth;
+                            break;
+                        }
+                }
+            }
             /* errors */
             double Rwc[9], pwc[3], Rt_wc[9], pt[3];
             sfm_ekf_pose(&ekf, Rwc, pwc);
             if (!sphere) for (int k = 0; k < 3; k++) pwc[k] *= s_m;
-            for (int a = 0; a < 3; a++) for (int b = 0; b < 3; b++) Rt_wc[a * 3 + b] = R[b * 3 + a];
-            sfm_mat3_vec(Rt_wc, T, pt);
-            for (int k = 0; k < 3; k++) pt[k] = -pt[k];
+            {
+                /* camera t in the anchor camera: R_a R^T, R_a c_t + T_a */
+                double Rct[9], ct[3];
+                for (int a = 0; a < 3; a++) for (int b = 0; b < 3; b++) Rct[a * 3 + b] = R[b * 3 + a];
+                sfm_mat3_vec(Rct, T, ct);
+                for (int k = 0; k < 3; k++) ct[k] = -ct[k];
+                sfm_mat3_mul(anc_R, Rct, Rt_wc);
+                sfm_mat3_vec(anc_R, ct, pt);
+                for (int k = 0; k < 3; k++) pt[k] += anc_T[k];
+            }
             double dp[3] = { pwc[0] - pt[0], pwc[1] - pt[1], pwc[2] - pt[2] };
             double dR[9];
             sfm_mat3_mul_tn(Rwc, Rt_wc, dR);
@@ -1205,6 +1239,7 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                 cont_starts = ekf.st.starts;
                 cont_have = 1;
             }
+            double nees_frame = NAN, sig_frame = NAN;
             if (ekf.st.pose_valid) {
                 double C[36], Cp[9];
                 sfm_ekf_pose_cov(&ekf, C);
@@ -1217,7 +1252,9 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                     z[0] = dp[0] / L[0];
                     z[1] = (dp[1] - L[3] * z[0]) / L[4];
                     z[2] = (dp[2] - L[6] * z[0] - L[7] * z[1]) / L[8];
-                    nees_sum += z[0] * z[0] + z[1] * z[1] + z[2] * z[2];
+                    nees_frame = z[0] * z[0] + z[1] * z[1] + z[2] * z[2];
+                    sig_frame = sqrt(Cp[0] + Cp[4] + Cp[8]);
+                    nees_sum += nees_frame;
                     nees_n++;
                 }
             }
@@ -1260,9 +1297,9 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                     fe_sum += fabs(ekf.x[ekf.i_kappa] * f_nom - c->focal_px) / c->focal_px * 100.0;
             }
             if (c->csv)
-                fprintf(c->csv, "%d,%d,%.6f,%.6f,%.6f,%d,%d,%u,%u,%.4f,%d\n", trial, t, se_frame, te, re,
+                fprintf(c->csv, "%d,%d,%.6f,%.6f,%.6f,%d,%d,%u,%u,%.4f,%d,%.4f,%.6f\n", trial, t, se_frame, te, re,
                         ekf.nf, ekf.st.n_subfilters, ekf.st.resets, ekf.st.switches, ekf.st.nis,
-                        ekf.st.quality);
+                        ekf.st.quality, nees_frame, sig_frame);
         }
         if (!c->no_filter) {
             if (n_trial_err < 1000) trial_err[n_trial_err++] = tw_n ? tw_sum / (double)tw_n : NAN;

@@ -52,13 +52,25 @@ static long rss_kb(void)
 
 /* Cholesky of the free block (rows with a positive diagonal: reference
  * states are exactly zero by design), without the library's routine. */
-static int free_block_pd(const sfm_ekf_t *e)
+/* P on the states with a variance (a frozen reference's rows are zero by
+ * design) positive definite. The first camera's copy (T0, Omega0) holds
+ * only the gauge's share (src/gauge.c), of rank as low as one: with it,
+ * positive semidefinite, checked as definite after adding 1e-9 of its
+ * largest variance to its diagonal. */
+static int free_block_pd(const sfm_ekf_t *e, int with_clone)
 {
     int idx[SFM_STATE_MAX], k = 0;
-    for (int i = 0; i < e->n; i++)
-        if (e->P[(long)i * LDP + i] > 0.0) idx[k++] = i;
+    double cmax = 0.0;
+    for (int i = 0; i < 6 && e->i_clone >= 0; i++) cmax = fmax(cmax, e->P[(long)(e->i_clone + i) * LDP + e->i_clone + i]);
+    for (int i = 0; i < e->n; i++) {
+        int clone = e->i_clone >= 0 && i >= e->i_clone && i < e->i_clone + 6;
+        if (clone ? (with_clone && cmax > 0.0) : e->P[(long)i * LDP + i] > 0.0) idx[k++] = i;
+    }
     for (int a = 0; a < k; a++)
-        for (int b = 0; b <= a; b++) W[(long)a * k + b] = e->P[(long)idx[a] * LDP + idx[b]];
+        for (int b = 0; b <= a; b++) {
+            int clone = e->i_clone >= 0 && idx[a] >= e->i_clone && idx[a] < e->i_clone + 6;
+            W[(long)a * k + b] = e->P[(long)idx[a] * LDP + idx[b]] + (a == b && clone ? 1e-9 * cmax : 0.0);
+        }
     for (int j = 0; j < k; j++) {
         double d = W[(long)j * k + j];
         for (int t = 0; t < j; t++) d -= W[(long)j * k + t] * W[(long)j * k + t];
@@ -100,7 +112,7 @@ static void observe(void *ctx, int trial, int frame, const sfm_ekf_t *e)
             for (int j = 0; j < i; j++)
                 if (e->P[(long)i * LDP + j] != e->P[(long)j * LDP + i]) { sym = 0; break; }
         s->asym += !sym;
-        s->not_pd += !free_block_pd(e);
+        s->not_pd += !free_block_pd(e, 0) || !free_block_pd(e, 1);
         s->pd_checks++;
     }
     if (s->frames % 1000 == 0) {

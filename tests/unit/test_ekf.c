@@ -71,6 +71,7 @@ static void test_zero_gain(void)
 {
     sfm_ekf_params_t p;
     sfm_ekf_default_params(&p);
+    p.fix_ref_directions = SFM_GAUGE_DEFERRED;   /* three directions frozen, as (3.2) switches them */
     sfm_ekf_init(&E, &p);
     make_scene(30);
     sfm_meas_t m[64];

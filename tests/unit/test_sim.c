@@ -20,7 +20,7 @@ static sim_result_t run(sim_motion_t motion, int frames, int trials, const char 
     if (extra && !strcmp(extra, "subminimal+insert")) { c.subminimal = 1; c.insert_rate = 10; }
     if (extra && !strcmp(extra, "switch")) { c.switch_every = 10; c.switch_start = 60; }
     if (extra && !strcmp(extra, "focal")) { c.estimate_focal = 1; c.focal_error = 0.2; }
-    if (extra && !strcmp(extra, "camgauge")) { c.params[0] = "fix_ref_directions=0"; c.nparams = 1; }
+    if (extra && !strcmp(extra, "deferred")) { c.params[0] = "fix_ref_directions=2"; c.nparams = 1; }
     if (extra && !strcmp(extra, "literal")) { c.params[0] = "fix_ref_directions=1"; c.nparams = 1; }
     sim_result_t r;
     char err[256];
@@ -34,27 +34,34 @@ int main(void)
     /* Fig. 1 (a)-(c): 10 trials of 800 frames, 40 points, 0.5 px. Median over
      * trials of the per-trial mean structure error (last 400 frames). */
     const sim_motion_t mo[3] = { SIM_FORWARD, SIM_SIDEWAYS, SIM_FIXATING };
-    /* medians: the paper's 1 mm where met. The two-view start (issue 9)
-     * regressed forward (median trial 3.4 mm) and the tails of forward and
-     * sideways: on this scene (relief +-25 % at 1 m, a camera starting at
-     * rest) two views often cannot settle the relief within the 60-frame
-     * window, and 1 of 10 trials starts in the mirrored relief. The bounds
-     * hold today's figures with margin; docs/RESULTS.md has the numbers. */
-    const double median_bound[3] = { 4.0, 1.2, 1.0 }, mean_bound[3] = { 10.0, 10.0, 1.0 };
-    const double worst_bound[3] = { 60.0, 80.0, 3.0 };
+    /* The paper's 1 mm, median over trials, on all three motions (issue 9):
+     * with the first-camera gauge and no direction frozen, forward 0.83 mm
+     * (2.2 mm before, deferred freeze), sideways 0.46, fixating 0.44. The
+     * bounds hold today's figures with margin; docs/RESULTS.md has more.
+     * Position NEES (issue 11), the mean over frames and trials of e^T C^-1 e
+     * with the covariance the filter sends: a trial's error is nearly
+     * constant over its frames, so the 10 trials are about 10 draws of a
+     * chi-square with 3 dof, and a consistent filter's mean lies in
+     * chi2(30) / 10 at 95 %, [1.68, 4.70]. Forward is outside it (11):
+     * reported, bounded against regression, not called consistent. */
+    const double median_bound[3] = { 1.0, 1.0, 1.0 }, mean_bound[3] = { 1.5, 1.0, 1.0 };
+    const double worst_bound[3] = { 3.0, 1.5, 1.0 };
+    const double nees_lo[3] = { 0.0, 1.68, 1.68 }, nees_hi[3] = { 15.0, 4.70, 4.70 };
     for (int i = 0; i < 3; i++) {
         sim_result_t r = run(mo[i], 800, 10, NULL);
         printf("test_sim: %s: structure error median trial %.3f mm, mean %.3f mm, worst trial %.3f mm, "
-               "repositioning %.4f m %.4f rad, resets %d\n", sim_motion_name(mo[i]),
+               "repositioning %.4f m %.4f rad, resets %d, position NEES %.2f\n", sim_motion_name(mo[i]),
                r.structure_error_mm_median_trial, r.structure_error_mm_mean, r.structure_error_mm_worst_trial,
-               r.translation_error_m, r.rotation_error_rad, r.resets);
+               r.translation_error_m, r.rotation_error_rad, r.resets, r.nees_pos_mean);
+        CHECK(r.nees_pos_mean >= nees_lo[i] && r.nees_pos_mean <= nees_hi[i], "%s: position NEES %.2f outside [%.2f, %.2f]",
+              sim_motion_name(mo[i]), r.nees_pos_mean, nees_lo[i], nees_hi[i]);
         CHECK(r.structure_error_mm_median_trial < median_bound[i], "%s: median structure error %.3f mm >= %.1f",
               sim_motion_name(mo[i]), r.structure_error_mm_median_trial, median_bound[i]);
         CHECK(r.structure_error_mm_mean < mean_bound[i], "%s: mean structure error %.3f mm >= %.1f",
               sim_motion_name(mo[i]), r.structure_error_mm_mean, mean_bound[i]);
         /* Fig. 3: repositioning error after each cycle, paper about 2 cm /
-         * 0.03 rad; forward today 4.7 cm / 0.047 rad (the tail above) */
-        const double rep_m = i == 0 ? 0.06 : 0.02, rep_rad = i == 0 ? 0.06 : 0.03;
+         * 0.03 rad; today 2-3.4 mm and rad */
+        const double rep_m = 0.01, rep_rad = 0.01;
         CHECK(r.translation_error_m < rep_m, "%s: repositioning %.4f m", sim_motion_name(mo[i]), r.translation_error_m);
         CHECK(r.rotation_error_rad < rep_rad, "%s: repositioning %.4f rad", sim_motion_name(mo[i]), r.rotation_error_rad);
         CHECK(r.resets == 0, "%s: %d resets", sim_motion_name(mo[i]), r.resets);
@@ -62,17 +69,31 @@ int main(void)
         CHECK(r.structure_error_mm_worst_trial < worst_bound[i], "%s: worst trial %.3f mm", sim_motion_name(mo[i]),
               r.structure_error_mm_worst_trial);
     }
-    /* The alternative gauge (first camera and one depth fixed, no noisy
-     * direction frozen): better for forward motion, where a frozen noisy
-     * direction near the focus of expansion biases the scale. */
-    const double cam_bound[3] = { 2.5, 1.0, 1.0 };   /* forward: 1.9 mm today (see above) */
+    /* The deferred gauge (three directions frozen after the transient, the
+     * minimal realization (2)), its freeze carried by the covariance
+     * (gauge.c): consistent on sideways and fixating too, but its scale is
+     * worse fixed (see sfm_ekf.h, fix_ref_directions). */
+    const double def_bound[3] = { 2.5, 1.5, 1.5 };
     for (int i = 0; i < 3; i++) {
-        sim_result_t r = run(mo[i], 800, 10, "camgauge");
-        printf("test_sim: %s, first-camera gauge: median trial %.3f mm, mean %.3f mm, worst %.3f mm\n",
+        sim_result_t r = run(mo[i], 800, 10, "deferred");
+        printf("test_sim: %s, deferred gauge: median trial %.3f mm, mean %.3f mm, worst %.3f mm, position NEES %.2f\n",
                sim_motion_name(mo[i]), r.structure_error_mm_median_trial, r.structure_error_mm_mean,
-               r.structure_error_mm_worst_trial);
-        CHECK(r.structure_error_mm_median_trial < cam_bound[i], "%s, first-camera gauge: median %.3f mm >= %.1f mm",
-              sim_motion_name(mo[i]), r.structure_error_mm_median_trial, cam_bound[i]);
+               r.structure_error_mm_worst_trial, r.nees_pos_mean);
+        CHECK(r.structure_error_mm_median_trial < def_bound[i], "%s, deferred gauge: median %.3f mm >= %.1f mm",
+              sim_motion_name(mo[i]), r.structure_error_mm_median_trial, def_bound[i]);
+        CHECK(r.nees_pos_mean < (i == 0 ? 15.0 : 6.0), "%s, deferred gauge: position NEES %.2f",
+              sim_motion_name(mo[i]), r.nees_pos_mean);
+    }
+    /* A hovering camera starts rotation-only (too little parallax in the
+     * window) though it has moved: the rotation fit holds the translation
+     * it cannot see, and the start's covariance must say so (start.c,
+     * start_rotation). Untied, the NEES was 1282 and the position 3 cm off. */
+    {
+        sim_result_t h = run(SIM_HOVER, 300, 3, NULL);
+        printf("test_sim: hover: position NEES %.2f, error %.4f m, rotation %.4f rad\n", h.nees_pos_mean,
+               h.translation_error_m, h.rotation_error_rad);
+        CHECK(h.nees_pos_mean < 30.0, "hover: position NEES %.2f", h.nees_pos_mean);
+        CHECK(h.translation_error_m < 0.015, "hover: position error %.4f m", h.translation_error_m);
     }
     /* Fig. 1 (d): 20 forced switches of the scale reference in 200 frames
      * after a 60-frame start; paper about 1 cm drift. */
