@@ -82,12 +82,13 @@ def experiments():
                     ["--motion", "sideways", "--frames", "260"] + COMMON +
                     ["--period", str(PERIOD), "--switch-every", "10", "--switch-start", "60",
                      "--param", "fix_ref_directions=1"], csv=False))
-    # The same with the alternative gauge (first camera fixed, only the scale
-    # reference's depth fixed: no noisy direction frozen).
+    # The same with the deferred gauge (the first camera during the transient,
+    # then three directions frozen at their estimates: the minimal
+    # realization, an option; the default fixes the first camera throughout).
     for i, m in enumerate(MOTIONS):
-        runs.append(Run("G%d" % (i + 1), "Fig. 1 (%s) %s, first-camera gauge" % ("abc"[i], m),
+        runs.append(Run("G%d" % (i + 1), "Fig. 1 (%s) %s, deferred gauge" % ("abc"[i], m),
                         ["--motion", m, "--frames", "800"] + COMMON +
-                        ["--period", str(PERIOD), "--param", "fix_ref_directions=0"], csv=False))
+                        ["--period", str(PERIOD), "--param", "fix_ref_directions=2"], csv=False))
     # Fig. 1 (d): 200 frames with 20 switches, after a 60-frame start so that
     # the switches hit a converged filter (the transient and the ambiguity
     # check take the first 60 frames).
@@ -467,7 +468,7 @@ def main():
                  "%s mm / %s mm" % (fmt(jp4["structure_error_mm_mean"]), fmt(jp4.get("structure_error_mm_median_trial", float("nan")))),
                  v_approx(jp4["structure_error_mm_mean"], PAPER_DRIFT_MM), "P4"))
     for i, lab in enumerate("abc"):
-        struct_row("G%d" % (i + 1), lab, "first-camera gauge (option)", "median")
+        struct_row("G%d" % (i + 1), lab, "deferred gauge, three directions frozen (option)", "median")
 
     # Fig. 1 (d)
     drift = {}
