@@ -2,11 +2,12 @@
  *
  * Model (2) sees the scene only up to a similarity of the world (rotation,
  * translation, scale: 7 directions the measurements cannot see, Proposition
- * 4). The filter fixes them by the gauge of Remark 1: the directions y0 of
- * three references (6 coordinates: rotation and translation of the world)
- * and the inverse depth lambda of one (the scale). The output is expressed
- * in the first camera's frame through the copy T0, Omega0 of that camera's
- * pose in the world.
+ * 4). The default gauge fixes rotation and translation by the first camera
+ * and the scale by the inverse depth lambda of one reference; the paper's
+ * (Remark 1, fix_ref_directions = deferred) fixes rotation and translation
+ * by the directions y0 of three references instead (6 coordinates). The
+ * output is expressed in the first camera's frame through the copy T0,
+ * Omega0 of that camera's pose in the world.
  *
  * When the gauge changes, from "the world is the first camera" to "the world
  * is where the three references' current estimates say" (the deferred
@@ -18,8 +19,11 @@
  * expressed in the moved world. Zeroing their rows and columns of P instead
  * (what the filter did before) throws that variance away: the first camera's
  * copy stays exact although the world moved with an error, and the output's
- * covariance is too small by exactly the gauge's share. Measured: the
- * position NEES of sfm-sim's paper scenes was 15-37 against 3.
+ * covariance is too small by exactly the gauge's share. Measured
+ * (sfm-sim, 10 trials of 800 frames, position NEES against 3): the deferred
+ * freeze carried, sideways 16.1 -> 4.1, fixating 12.3 -> 5.5; the depth
+ * switches carried, on scenes that switch often (3 trials), tracks of 15-60
+ * frames 114 -> 44, orbit looking outward 209 -> 117.
  *
  * Here, with g = [w (rad), d (world units), sigma (log scale)] and the world
  * moved as X' = exp(sigma) (exp(w^) X + d):
@@ -35,9 +39,9 @@
  * the exact first-order transform (the value is unchanged: g(x_hat) = 0).
  * The fixed coordinates' rows of P' vanish; the rest, the first camera's
  * copy included, carry the gauge's uncertainty. m is 7 (three direction
- * references and a depth reference) or 1 (scale only: before the deferred
- * freeze the rotation and translation gauge is the first camera, fixed by
- * the prior). D and M are central differences of the maps above, which
+ * references and a depth reference) or 1 (scale only: with the first
+ * camera's gauge, and before the deferred freeze, rotation and translation
+ * are fixed by the first camera's exact prior). D and M are central differences of the maps above, which
  * cannot drift from them; tests/unit/test_gauge.c checks P' against the
  * Jacobian of the exact nonlinear change (g solved by Newton) on random
  * states. Cost O(m n^2), once per freeze or switch. */
