@@ -95,6 +95,30 @@ int main(void)
         CHECK(h.nees_pos_mean < 30.0, "hover: position NEES %.2f", h.nees_pos_mean);
         CHECK(h.translation_error_m < 0.015, "hover: position error %.4f m", h.translation_error_m);
     }
+    /* The truth is compared in the filter's own first anchor camera, at that
+     * anchor's reference depth: with tracks of 15-60 frames (seed 2) the
+     * anchor is frame 1 and the depth reference another point than frame
+     * 0's; compared in frame 0 at frame 0's point, the scale was off and the
+     * error grew with the path (0.31 m, NEES 526). Today 0.15 m and 74: the
+     * filter's own drift over 109 switches, bounded here against regression
+     * (README, "Position covariance"). */
+    {
+        sim_config_t c;
+        sim_default_config(&c);
+        c.motion = SIM_ARC;
+        c.frames = 300;
+        c.trials = 1;
+        c.seed = 2;
+        c.life_min = 15;
+        c.life_max = 60;
+        sim_result_t r;
+        char err[256];
+        CHECK(sim_run(&c, &r, err, sizeof err) == 0, "sim failed: %s", err);
+        printf("test_sim: arc, tracks of 15-60 frames, seed 2: position error %.4f m, NEES %.1f\n",
+               r.translation_error_m, r.nees_pos_mean);
+        CHECK(r.translation_error_m < 0.2 && r.nees_pos_mean < 200.0, "arc, seed 2: position error %.4f m, NEES %.1f",
+              r.translation_error_m, r.nees_pos_mean);
+    }
     /* Fig. 1 (d): 20 forced switches of the scale reference in 200 frames
      * after a 60-frame start; paper about 1 cm drift. */
     sim_result_t d = run(SIM_SIDEWAYS, 260, 10, "switch");
