@@ -15,19 +15,22 @@
  *   9..11        omega    rotational velocity, rad per frame (left-applied:
  *                         R(t+1) = exp(omega^) R(t))
  *   12           kappa    focal scale f / f_nominal (only with estimate_focal)
- *   next 6       T0, Omega0  a copy of T, Omega at the first frame (constant,
- *                         never measured: it leaves every other estimate
- *                         unchanged and lets the output be expressed in the
- *                         first camera's frame although the gauge is fixed by
- *                         the reference points, not by P0 of T and Omega)
+ *   next 6       T0, Omega0  the first camera's pose in the world, as T,
+ *                         Omega (never measured: it lets the output be
+ *                         expressed in the first camera's frame; exact until
+ *                         the gauge changes, then it carries the gauge's
+ *                         uncertainty, src/gauge.c, and moves with the
+ *                         states it is correlated with)
  *   then per feature, in the order they were inserted:
  *                y0 (2)   normalized direction of the point in the world frame
  *                         (the anchor camera): X_w = [y0; 1] / lambda
  *                lambda   inverse depth of the point in the world frame,
  *                         1 / X_w,z, 1 / reference units
- *   The gauge (paper, Proposition 4 and Remark 1): features 1-3 have no y0
- *   state and feature 1 no lambda, so the filter's dimension is 3N+5 (3N+6
- *   with focal), plus the 6 output-frame copies.
+ *   The gauge (paper, Proposition 4): feature 1 has no lambda (the scale)
+ *   and the first camera fixes rotation and translation, so the filter's
+ *   dimension is 3N+11 (3N+12 with focal), plus T0, Omega0; with the
+ *   paper's deferred gauge (Remark 1) features 1-3 lose their y0 states
+ *   after the transient: 3N+5 (fix_ref_directions below).
  *
  * Depth as inverse depth. Model (2) writes the point as y0 rho; with
  * lambda = 1 / rho and pi's invariance to scale, its measurement is
