@@ -175,11 +175,20 @@ void ekf_drop_states(sfm_ekf_t *e, const int *drop, int nd)
     e->n = nn;
 }
 
-/* (3.2) The roles of lost feature k pass to stand-in `best`: the world
- * becomes the one the new references fix at their estimates, and the
- * covariance says so (gauge.c). Three directions and a depth (7
- * coordinates) or, before the directions are fixed, the depth alone; any
- * other set leaves P as it is. */
+/* (3.2) The roles of lost feature k pass to stand-in `best`: with the
+ * three-direction gauge, the world becomes the one the new references fix
+ * at their estimates, and the covariance says so (gauge.c), for a depth
+ * switch (a change of scale alone). Not carried:
+ * - a direction switch: three nearby directions fix the world's translation
+ *   badly, and carried, the switch moved it by as much (orbit looking
+ *   outward, ATE 0.23 -> 6.8 %);
+ * - any switch under the first camera's gauge, whose rotation and
+ *   translation are fixed by the prior alone: the scale's uncertainty,
+ *   carried into that unobservable gauge switch after switch, made a
+ *   60 000-frame orbit (tests/soak) diverge to 800 km;
+ * - a stand-in whose depth is not known to init_rel_sigma (the start's test
+ *   of a depth good enough to fix the scale): the first-order change of a
+ *   unit known to 50 % does not hold. */
 static void gauge_switch(sfm_ekf_t *e, int k, int best, unsigned roles)
 {
     int feat[8], comp[8], m = 0, ndir = 0, ndep = 0;
@@ -193,14 +202,10 @@ static void gauge_switch(sfm_ekf_t *e, int k, int best, unsigned roles)
         }
         if ((r & SFM_ROLE_DEPTH) && ndep < 1) { feat[m] = j; comp[m++] = 2; ndep++; }
     }
-    /* the change is carried to first order; it holds while the stand-in's
-     * depth is known to init_rel_sigma (the start's test of a depth good
-     * enough to fix the scale). A worse one would make the unit itself a
-     * guess, and the linearization of exp(-sigma) with it. */
     const sfm_feature_t *b = &e->f[best];
     double rel = (roles & SFM_ROLE_DEPTH) && b->il >= 0 && e->x[b->il] > 0.0
-                 ? sqrt(fmax(PIX(e, b->il, b->il), 0.0)) / e->x[b->il] : 0.0;
-    if (ndep == 1 && (ndir == 0 || (ndir == 3 && !(roles & SFM_ROLE_DIR))) && rel <= e->p.init_rel_sigma)
+                 ? sqrt(fmax(PIX(e, b->il, b->il), 0.0)) / e->x[b->il] : INFINITY;
+    if (ndep == 1 && ndir == 3 && !(roles & SFM_ROLE_DIR) && rel <= e->p.init_rel_sigma)
         (void)ekf_gauge_change(e, feat, comp, m);
 }
 

@@ -151,6 +151,11 @@ static void soak(const char *name, sim_config_t *c)
     CHECK(s.nonfinite == 0, "%s: %ld frames with a non-finite pose or state", name, s.nonfinite);
     CHECK(s.pd_checks > 0 && s.asym == 0, "%s: P not exactly symmetric in %ld checks", name, s.asym);
     CHECK(s.not_pd == 0, "%s: P not positive definite in %ld checks", name, s.not_pd);
+    /* Not an accuracy figure (a 33-minute orbit without loop closure drifts
+     * 6-8 m): a bound that catches a divergence without a reset, as the
+     * first-camera gauge with carried scale switches was (804 km). */
+    CHECK(r.translation_error_m < 50.0, "%s: position error %.1f m: diverged without a reset", name,
+          r.translation_error_m);
     /* Resident size net of the simulator's heap (its log of every track
      * grows with the run, in its own mappings, see main): flat within the
      * C library's slack. src/ has no allocator call (test_alloc counts none
