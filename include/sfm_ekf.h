@@ -104,17 +104,19 @@ typedef struct {
      * at transient_frames at the latest. 0 publishes at the start. */
     double output_jump_tol;
     /* Gauge. Always: the depth of reference feature 1 (the scale), passed
-     * to a stand-in when it is lost (3.2), the covariance carrying the
-     * change (gauge.c).
+     * to a stand-in when it is lost (3.2); the covariance carries that
+     * change (gauge.c) only under the three-direction gauge (see
+     * ekf_state.c, gauge_switch, for why).
      * SFM_GAUGE_FIRST_CAMERA (default): the first camera fixes rotation and
      *   translation (T0 = Omega0 = 0, P0 zero, as in 3.3) and every y0 stays
      *   a state. No direction is ever frozen, so no reference-direction
-     *   switch moves the world: on sfm-sim's paper scenes (10 trials) the
-     *   position NEES is 2.8 / 11.2 / 2.6 (sideways, forward, fixating)
-     *   against 16.1 / 17.8 / 12.3 for the deferred freeze as it was, and
-     *   3.4 / 11.1 / 4.0 for the freeze carried by gauge.c, whose
-     *   three-direction gauge fixes the scale badly (fixating's structure
-     *   error 0.43 mm here, 0.94 mm with the carried freeze).
+     *   switch moves the world: on sfm-sim's paper scenes (10 trials of
+     *   800 frames) the position NEES is 2.6 / 11.4 / 2.7 (sideways,
+     *   forward, fixating) against 34.3 / 24.3 / 26.3 for the deferred
+     *   freeze as it was, and 4.1 / 11.5 / 5.5 for the freeze carried by
+     *   gauge.c, whose three-direction gauge fixes the scale badly
+     *   (fixating's structure error 0.44 mm here, 0.91 mm with the carried
+     *   freeze).
      * SFM_GAUGE_DEFERRED: the first camera during the transient, then the
      *   directions of three references frozen at their estimates (the
      *   minimal realization (2) of dimension 3N+5), the freeze carried by

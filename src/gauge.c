@@ -21,9 +21,8 @@
  * copy stays exact although the world moved with an error, and the output's
  * covariance is too small by exactly the gauge's share. Measured
  * (sfm-sim, 10 trials of 800 frames, position NEES against 3): the deferred
- * freeze carried, sideways 16.1 -> 4.1, fixating 12.3 -> 5.5; the depth
- * switches carried, on scenes that switch often (3 trials), tracks of 15-60
- * frames 114 -> 44, orbit looking outward 209 -> 117.
+ * freeze carried, sideways 34.3 -> 4.1, fixating 26.3 -> 5.5. Which
+ * switches are carried, and why not the others: ekf_state.c, gauge_switch.
  *
  * Here, with g = [w (rad), d (world units), sigma (log scale)] and the world
  * moved as X' = exp(sigma) (exp(w^) X + d):

@@ -36,7 +36,7 @@ int main(void)
     const sim_motion_t mo[3] = { SIM_FORWARD, SIM_SIDEWAYS, SIM_FIXATING };
     /* The paper's 1 mm, median over trials, on all three motions (issue 9):
      * with the first-camera gauge and no direction frozen, forward 0.83 mm
-     * (2.2 mm before, deferred freeze), sideways 0.46, fixating 0.44. The
+     * (1.09 mm before, deferred freeze), sideways 0.46, fixating 0.44. The
      * bounds hold today's figures with margin; docs/RESULTS.md has more.
      * Position NEES (issue 11), the mean over frames and trials of e^T C^-1 e
      * with the covariance the filter sends: a trial's error is nearly
