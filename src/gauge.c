@@ -37,11 +37,10 @@
  *   P' = A P A^T,
  * the exact first-order transform (the value is unchanged: g(x_hat) = 0).
  * The fixed coordinates' rows of P' vanish; the rest, the first camera's
- * copy included, carry the gauge's uncertainty. m is 7 (three direction
- * references and a depth reference) or 1 (scale only: with the first
- * camera's gauge, and before the deferred freeze, rotation and translation
- * are fixed by the first camera's exact prior). D and M are central differences of the maps above, which
- * cannot drift from them; tests/unit/test_gauge.c checks P' against the
+ * copy included, carry the gauge's uncertainty. m is 7: three direction
+ * references and a depth reference (with the first camera's gauge nothing
+ * is carried, ekf_state.c says why). D and M are central differences of
+ * the maps above, which cannot drift from them; tests/unit/test_gauge.c checks P' against the
  * Jacobian of the exact nonlinear change (g solved by Newton) on random
  * states. Cost O(m n^2), once per freeze or switch. */
 #include <math.h>
@@ -152,20 +151,17 @@ static int solve_square(double *A, double *B, int m)
 
 int ekf_gauge_change(sfm_ekf_t *e, const int *feat, const int *comp, int m)
 {
-    if (!(m == GDIM || m == 1) || e->i_kappa >= 0 || e->n > SFM_STATE_MAX)
+    if (m != GDIM || e->i_kappa >= 0 || e->n > SFM_STATE_MAX)
         return 0;
     const int n = e->n;
-    /* the components of g the constraints fix: all 7, or the scale alone */
-    int gi[GDIM];
-    for (int a = 0; a < m; a++) gi[a] = m == 1 ? 6 : a;
     static const double h = 1e-6;
     double D[GDIM][SFM_STATE_MAX], M[GDIM * GDIM], xp[SFM_STATE_MAX], xm[SFM_STATE_MAX];
     double cp[GDIM], cm[GDIM];
     for (int a = 0; a < m; a++) {
         double g[GDIM] = { 0 };
-        g[gi[a]] = h;
+        g[a] = h;
         map_all(e, g, feat, comp, m, xp, cp);
-        g[gi[a]] = -h;
+        g[a] = -h;
         map_all(e, g, feat, comp, m, xm, cm);
         for (int i = 0; i < n; i++) D[a][i] = (xp[i] - xm[i]) / (2 * h);
         for (int i = 0; i < m; i++) M[i * m + a] = (cp[i] - cm[i]) / (2 * h);

@@ -4,13 +4,13 @@
 
 #include "sfm_ekf.h"
 
-/* The new gauge fixes the m coordinates (feature feat[i], component comp[i]:
- * 0, 1 for y0, 2 for lambda) at their current values: m = 7 (three
- * directions and one depth) or m = 1 (one depth: the scale alone). P becomes
+/* The new gauge fixes the m = 7 coordinates (feature feat[i], component
+ * comp[i]: 0, 1 for y0, 2 for lambda; three directions and one depth) at
+ * their current values. P becomes
  * the covariance of the state in the world that gauge defines; the values
  * are unchanged. The coordinates that are states get zero rows, columns and
  * process noise; the caller drops or keeps them. Returns 0 (nothing changed)
- * when m is neither, with the focal state, or when the constraints do not
+ * when m is not 7, with the focal state, or when the constraints do not
  * fix the gauge (collinear directions). */
 int ekf_gauge_change(sfm_ekf_t *e, const int *feat, const int *comp, int m);
 

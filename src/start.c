@@ -401,11 +401,11 @@ static int start_rotation(sfm_ekf_t *e, int np, const double Rk[9])
         sfm_so3_jl_inv(Om, Ji);
         sfm_mat3_mul(Ji, ez, B);
         for (int i = 0; i < 9; i++) B[i] *= -1.0 / p->rho_init;
+        const double t2 = tmax * tmax;
         for (int a = 0; a < 3; a++)
             for (int b = 0; b < 3; b++) {
                 double bb = 0.0;
                 for (int c = 0; c < 3; c++) bb += B[a * 3 + c] * B[b * 3 + c];
-                double t2 = tmax * tmax;
                 PTO[(3 + a) * 6 + b] = PTO[b * 6 + 3 + a] = B[a * 3 + b] * t2;   /* P_theta,T = B P_TT */
                 PTO[(3 + a) * 6 + 3 + b] += bb * t2;
             }

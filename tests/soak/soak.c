@@ -50,13 +50,12 @@ static long rss_kb(void)
     return res < 0 ? -1 : res * (sysconf(_SC_PAGESIZE) / 1024);
 }
 
-/* Cholesky of the free block (rows with a positive diagonal: reference
- * states are exactly zero by design), without the library's routine. */
 /* P on the states with a variance (a frozen reference's rows are zero by
- * design) positive definite. The first camera's copy (T0, Omega0) holds
- * only the gauge's share (src/gauge.c), of rank as low as one: with it,
- * positive semidefinite, checked as definite after adding 1e-9 of its
- * largest variance to its diagonal. */
+ * design) positive definite, by a Cholesky without the library's routine.
+ * The first camera's copy (T0, Omega0) holds only the gauge's share
+ * (src/gauge.c), which may be rank-deficient: with it, positive
+ * semidefinite, checked as definite after adding 1e-9 of its largest
+ * variance to its diagonal. */
 static int free_block_pd(const sfm_ekf_t *e, int with_clone)
 {
     int idx[SFM_STATE_MAX], k = 0;

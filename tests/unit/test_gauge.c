@@ -81,8 +81,6 @@ static void constraints(const sfm_ekf_t *e, const double *x, const double g[7], 
 static int solve_g(const sfm_ekf_t *e, const double *x, const int *feat, const int *comp, int m,
                    const double *c0, double g[7])
 {
-    int gi[7];
-    for (int a = 0; a < m; a++) gi[a] = m == 1 ? 6 : a;
     memset(g, 0, 7 * sizeof(double));
     for (int it = 0; it < 20; it++) {
         double c[7], J[49], r[7];
@@ -93,7 +91,7 @@ static int solve_g(const sfm_ekf_t *e, const double *x, const int *feat, const i
         for (int a = 0; a < m; a++) {
             double gp[7], gm[7], cp[7], cm[7];
             memcpy(gp, g, sizeof gp); memcpy(gm, g, sizeof gm);
-            gp[gi[a]] += 1e-7; gm[gi[a]] -= 1e-7;
+            gp[a] += 1e-7; gm[a] -= 1e-7;
             constraints(e, x, gp, feat, comp, m, cp);
             constraints(e, x, gm, feat, comp, m, cm);
             for (int i = 0; i < m; i++) J[i * m + a] = (cp[i] - cm[i]) / 2e-7;
@@ -111,7 +109,7 @@ static int solve_g(const sfm_ekf_t *e, const double *x, const int *feat, const i
         }
         if (sfm_chol(N, m, m) != SFM_OK) return 0;
         sfm_chol_solve(N, m, m, b);
-        for (int a = 0; a < m; a++) g[gi[a]] += b[a];
+        for (int a = 0; a < m; a++) g[a] += b[a];
     }
     return 1;
 }
@@ -216,10 +214,28 @@ int main(void)
         feat[m] = dref; comp[m++] = 2;
         worst7 = fmax(worst7, compare(feat, comp, m, "freeze"));
 
-        /* a depth switch before the directions are fixed: the scale alone */
-        random_filter(&seed, 10);
-        int f1[1] = { 4 }, c1[1] = { 2 };
-        worst1 = fmax(worst1, compare(f1, c1, 1, "scale"));
+        /* a depth switch after the freeze (the only switch the filter
+         * carries, ekf_state.c): three constant directions, the stand-in's
+         * free inverse depth */
+        random_filter(&seed, 12);
+        for (int k = 0; k < E.nf; k++) if (E.f[k].roles & SFM_ROLE_DEPTH) dref = k;
+        m = 0;
+        int stand_in = -1;
+        for (int k = 0, nd = 0; k < E.nf; k++) {
+            if (k == dref) continue;
+            sfm_feature_t *f = &E.f[k];
+            if (nd < 3) {   /* a constant, as a fixed reference is */
+                f->y0[0] = E.x[f->iy]; f->y0[1] = E.x[f->iy + 1];
+                int drop[2] = { f->iy, f->iy + 1 };
+                ekf_drop_states(&E, drop, 2);
+                feat[m] = k; comp[m++] = 0; feat[m] = k; comp[m++] = 1; nd++;
+            } else if (stand_in < 0 && f->il >= 0) {
+                stand_in = k;
+            }
+        }
+        CHECK(stand_in >= 0, "no stand-in with an inverse-depth state");
+        feat[m] = stand_in; comp[m++] = 2;
+        worst1 = fmax(worst1, compare(feat, comp, m, "depth switch"));
 
         /* a direction switch after the freeze: two constant directions, a
          * free one, the constant depth */
@@ -240,7 +256,7 @@ int main(void)
         feat[m] = dref; comp[m++] = 2;
         worst_fixed = fmax(worst_fixed, compare(feat, comp, m, "switch"));
 
-        /* rotation and translation only: the output pose covariance holds */
+        /* the freeze again: the output rotation's covariance holds */
         random_filter(&seed, 10);
         for (int k = 0; k < E.nf; k++) if (E.f[k].roles & SFM_ROLE_DEPTH) dref = k;
         m = 0;
@@ -249,11 +265,9 @@ int main(void)
             feat[m] = k; comp[m++] = 0; feat[m] = k; comp[m++] = 1; nd++;
         }
         feat[m] = dref; comp[m++] = 2;
-        /* no scale part: the depth reference's own y0 and lambda states
-         * would move it; a reference point at the world origin's depth
-         * axis with its y0 exact is not enough in general, so compare the
-         * pose covariance with the scale's share removed: cov of the
-         * direction of p and of the rotation */
+        /* R_wc = R0 R^T does not depend on the world (R' = R Rg^T, R0' =
+         * R0 Rg^T) nor on its scale: its covariance must not move; the
+         * position's scales with the unit and does */
         double C0[36], C1[36];
         sfm_ekf_pose_cov(&E, C0);
         (void)compare(feat, comp, m, "pose");
@@ -264,10 +278,10 @@ int main(void)
         worst_pose = fmax(worst_pose, e / mx);
     }
     printf("test_gauge: P' against the exact change's Jacobian, worst relative difference: "
-           "freeze (7) %.2e, scale (1) %.2e, switch (7, 2 constant) %.2e; output rotation covariance change %.2e\n",
+           "freeze %.2e, depth switch %.2e, direction switch %.2e; output rotation covariance change %.2e\n",
            worst7, worst1, worst_fixed, worst_pose);
     CHECK(worst7 < 1e-5, "freeze: %g", worst7);   /* central differences of a Newton solve: about 1e-6 */
-    CHECK(worst1 < 1e-5, "scale: %g", worst1);
+    CHECK(worst1 < 1e-5, "depth switch: %g", worst1);
     CHECK(worst_fixed < 1e-5, "switch: %g", worst_fixed);
     CHECK(worst_pose < 1e-6, "the output rotation's covariance moved with the gauge: %g", worst_pose);
     return CHECK_DONE("test_gauge");
