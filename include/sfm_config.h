@@ -41,6 +41,14 @@
  * ambiguity (start.c); spaced evenly, the spacing doubling as the wait
  * grows. */
 #define SFM_START_KEYFRAMES 8
+/* Cameras of the start's window bundle adjustment (startba.c): the current
+ * frame, the previous one (the velocities) and up to this minus 2 of the
+ * keyframes, spread over the window. Its reduced camera system is 6 x this
+ * square, and its cost per system grows with this squared. */
+#define SFM_STARTBA_CAMS 6
+#if SFM_STARTBA_CAMS < 4
+#error "SFM_STARTBA_CAMS: the current frame, the previous one and at least two keyframes"
+#endif
 /* Features per block of the update (9)-(10): the block's 2B measurements
  * are one batch update, the blocks follow one another (the same estimate as
  * one batch, exact arithmetic). The covariance then passes through the

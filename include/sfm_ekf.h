@@ -61,6 +61,7 @@
 #include "sfm_config.h"
 #include "sfm_status.h"
 #include "sfm_timing.h"
+#include "sfm_startba.h"
 #include "sfm_twoview.h"
 
 /* One measured feature in one frame. */
@@ -138,6 +139,11 @@ typedef struct {
     int init_max_frames;   /* < SFM_INIT_FRAMES */
     int init_ransac_iters; /* hypotheses per RANSAC candidate */
     int init_ba_iters;     /* Levenberg-Marquardt systems per two-view bundle adjustment */
+    /* Levenberg-Marquardt systems per frame of the window bundle adjustment
+     * (startba.c: the anchor's points and the poses of frames k, k-1 and
+     * of keyframes between, from the two-view solution); 0: the filter
+     * starts from the two-view solution alone */
+    int init_window_systems;
     /* the relief (Necker / bas-relief) alternative's extra cost, squared
      * sigmas, before a start is taken without waiting for init_max_frames */
     double init_min_evidence;
@@ -293,7 +299,7 @@ typedef struct {
     sfm_twoview_t tv;
     /* frames between the anchor and now, for the relief's evidence */
     sfm_meas_t kf[SFM_START_KEYFRAMES][SFM_MAX_FRAME_MEAS];
-    int kf_n[SFM_START_KEYFRAMES], n_kf, kf_step;
+    int kf_n[SFM_START_KEYFRAMES], kf_frame[SFM_START_KEYFRAMES], n_kf, kf_step;
     sfm_tv_view_t views[SFM_START_KEYFRAMES];
     double evidence;                 /* relief evidence of the last start (squared sigmas) */
     double nonlinearity;             /* start_nonlinearity of the last two-view solve (measurement sigmas) */
@@ -305,6 +311,14 @@ typedef struct {
     unsigned char warm_have[SFM_MAX_FRAME_MEAS];
     sfm_tv_sol_t warm_sol;           /* mapped onto the current pairs */
     unsigned char warm_ok[SFM_MAX_FRAME_MEAS];
+    /* the window bundle adjustment of this frame (start.c, start_window;
+     * mv_active: its solution and covariance are in tv, and
+     * sfm_startba_cov_pp gives the points') */
+    sfm_startba_t mv;
+    sfm_tv_view_t mv_views[SFM_STARTBA_CAMS - 1];
+    int mv_view_frame[SFM_STARTBA_CAMS - 1];
+    sfm_startba_sol_t mv_init;
+    int mv_active;
 } sfm_ekf_start_t;
 
 typedef struct {

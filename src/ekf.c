@@ -67,6 +67,7 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
     p->init_max_frames = 60;
     p->init_ransac_iters = 64;
     p->init_ba_iters = 12;
+    p->init_window_systems = 12;
     /* the relief settled 1000:1 (2 ln 1000 squared sigmas), else wait, up
      * to init_max_frames, then take the likelier one */
     p->init_min_evidence = 13.82;
@@ -123,7 +124,8 @@ static const ekf_param_def_t k_params[] = {
     PI(gate_max_misses, 1, 1000), PI(sub_min_frames, 1, 10000), PI(sub_max_frames, 2, 100000),
     PI(max_features, 3, SFM_MAX_FEATURES), PI(max_subfilters, 0, SFM_MAX_SUBFILTERS), PI(joseph, 0, 1),
     PI(fix_ref_directions, 0, 2), PI(sub_insert_now, 0, 1), PI(init_max_frames, 1, SFM_INIT_FRAMES - 1),
-    PI(init_ransac_iters, 1, 100000), PI(init_ba_iters, 1, 1000), PI(anchor_min_frames, 1, 100000),
+    PI(init_ransac_iters, 1, 100000), PI(init_ba_iters, 1, 1000),
+    PI(init_window_systems, 0, 1000), PI(anchor_min_frames, 1, 100000),
 };
 #undef PD
 #undef PI

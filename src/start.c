@@ -95,6 +95,7 @@ static void keep_keyframe(sfm_ekf_t *e, const sfm_meas_t *m, int nm, int frame)
         for (int i = 0; i < SFM_START_KEYFRAMES / 2; i++) {
             memcpy(S->kf[i], S->kf[2 * i + 1], (size_t)S->kf_n[2 * i + 1] * sizeof(sfm_meas_t));
             S->kf_n[i] = S->kf_n[2 * i + 1];
+            S->kf_frame[i] = S->kf_frame[2 * i + 1];
         }
         S->n_kf = SFM_START_KEYFRAMES / 2;
         S->kf_step *= 2;
@@ -102,6 +103,7 @@ static void keep_keyframe(sfm_ekf_t *e, const sfm_meas_t *m, int nm, int frame)
     }
     memcpy(S->kf[S->n_kf], m, (size_t)nm * sizeof *m);
     S->kf_n[S->n_kf] = nm;
+    S->kf_frame[S->n_kf] = frame;
     S->n_kf++;
 }
 
@@ -122,6 +124,121 @@ static int build_views(sfm_ekf_t *e, int np)
         if (seen >= 8) nv++;
     }
     return nv;
+}
+
+/* Covariance of two start points: the window bundle adjustment's when
+ * it ran this frame, else the two-view solve's. */
+static void start_cov_pp(const sfm_ekf_start_t *S, int i, int j, double C[9])
+{
+    if (S->mv_active) sfm_startba_cov_pp(&S->mv, i, j, C);
+    else sfm_twoview_cov_pp(&S->tv, i, j, C);
+}
+
+/* The window bundle adjustment (startba.c) of the two-view solution: the
+ * anchor's inlier points and the poses of frame k, of frame k-1 (the
+ * velocities) and of every keyframe, so the start holds all the window's
+ * frames, not two. Its result replaces the two-view one in S->tv (pose of
+ * k and its covariance, each point's regression on it, the previous
+ * frame's pose) and S->mv_active says so. At most init_window_systems
+ * systems. */
+static void start_window(sfm_ekf_t *e, int np, int frame)
+{
+    sfm_ekf_start_t *S = &e->start;
+    sfm_twoview_t *tv = &S->tv;
+    S->mv_active = 0;
+    if (e->p.init_window_systems <= 0 || np > SFM_MAX_FEATURES || !tv->ok) return;
+    const int a0 = S->anchor_frame;
+    /* the views: frame k-1 (unless it is the anchor), then the keyframes
+     * other than k-1 */
+    int nv = 0, prev_view = -1;
+    const int use_prev = S->prev_frame == frame - 1 && a0 != frame - 1;
+    /* the keyframes other than k-1, at most SFM_STARTBA_CAMS - 2 of them,
+     * spread evenly over the window (the relief is in the spread) */
+    int kfl[SFM_START_KEYFRAMES], nk = 0, pick[SFM_START_KEYFRAMES], npick = 0;
+    for (int q = 0; q < S->n_kf; q++)
+        if (S->kf_frame[q] != frame - 1 && S->kf_frame[q] < frame) kfl[nk++] = q;
+    const int kmax = SFM_STARTBA_CAMS - 2;
+    for (int q = 0; q < nk && q < kmax; q++)   /* nk > kmax: indices 0 .. nk-1 in kmax even steps, distinct */
+        pick[npick++] = kfl[nk <= kmax ? q : (int)(((long)q * (nk - 1)) / (kmax - 1))];
+    for (int src = use_prev ? -1 : 0; src < npick && nv < SFM_STARTBA_CAMS - 1; src++) {
+        const int kq = src < 0 ? 0 : pick[src];
+        const sfm_meas_t *m = src < 0 ? S->prev : S->kf[kq];
+        const int nm = src < 0 ? S->n_prev : S->kf_n[kq];
+        const int f = src < 0 ? frame - 1 : S->kf_frame[kq];
+        sfm_tv_view_t *w = &S->mv_views[nv];
+        int seen = 0;
+        for (int i = 0; i < np; i++) {
+            int j = find_id(m, nm, S->anchor[S->pair_meas[i]].id);
+            w->seen[i] = (unsigned char)(j >= 0 && tv->inlier[i]);
+            if (j >= 0) { w->z[i][0] = m[j].x / e->p.kappa_init; w->z[i][1] = m[j].y / e->p.kappa_init; seen += tv->inlier[i] != 0; }
+        }
+        if (seen < 8) continue;
+        if (src < 0) prev_view = nv;
+        S->mv_view_frame[nv++] = f;
+    }
+    /* The starting point: the two-view solution, a view's pose the
+     * two-view motion interpolated; every camera is then resected on those
+     * points. Not the last frame's adjustment (a warm start): early in the
+     * window, with little parallax, it can sit in the mirrored relief and a
+     * warm start keeps it there (the paper's sideways scene: 0.39 rad off at
+     * frame 59, residuals 1.6 sigmas; warm only from adjustments whose depths
+     * were known to init_rel_sigma, one forward trial in 10 still ended 17.7
+     * mm off with a position NEES of 4643). The two-view solve has its own
+     * RANSAC and relief check each frame; from it, 5-7 systems. */
+    sfm_startba_sol_t *in = &S->mv_init;
+    const int ref = tv->ref;
+    int act[SFM_MAX_FEATURES];
+    for (int i = 0; i < np; i++) {
+        act[i] = tv->inlier[i] && tv->lambda[i] > 0.0;
+        in->y0[i][0] = tv->y0[i][0]; in->y0[i][1] = tv->y0[i][1]; in->lam[i] = tv->lambda[i];
+    }
+    if (!act[ref]) return;
+    memcpy(in->T[0], tv->T, sizeof in->T[0]);
+    memcpy(in->Om[0], tv->Omega, sizeof in->Om[0]);
+    for (int v = 0; v < nv; v++) {
+        const double u = (double)(S->mv_view_frame[v] - a0) / (double)(frame - a0);
+        for (int q = 0; q < 3; q++) { in->T[v + 1][q] = u * tv->T[q]; in->Om[v + 1][q] = u * tv->Omega[q]; }
+    }
+    sfm_tv_params_t tp;
+    sfm_twoview_default_params(&tp);
+    tp.lambda_prior = tv->lambda_prior_used;
+    tp.lambda_prior_rel = tv->lambda_prior_rel_used;
+    sfm_startba_t *b = &S->mv;
+    if (sfm_startba_solve(b, S->pairs, np, act, ref, S->mv_views, nv, in, &tp, e->p.init_window_systems) != SFM_OK)
+        return;
+    /* a solution that does not explain the window is not used. One that
+     * has not converged within the bound still is (it is nearer the
+     * window's optimum than the two-view solution it started from: on the
+     * paper's forward scene, falling back to the two-view solution took the
+     * position NEES from 8.5 to 249), but no start is taken on it before
+     * the window is over (ekf_start_step) */
+    if (!(b->rms_sigma < 2.0)) return;
+    for (int i = 0; i < np; i++)
+        if (act[i] && !(b->s.lam[i] > 0.0)) act[i] = 0;
+    double C0[36], L0[36];
+    if (!sfm_startba_cam_cov(b, 0, C0)) return;
+    memcpy(L0, C0, sizeof L0);
+    if (sfm_chol(L0, 6, 6) != SFM_OK) return;   /* the regressions below need it */
+    /* into the two-view solution's place */
+    memcpy(tv->T, b->s.T[0], sizeof tv->T);
+    memcpy(tv->Omega, b->s.Om[0], sizeof tv->Omega);
+    memcpy(tv->Sinv, C0, sizeof tv->Sinv);
+    tv->n_inliers = 0;
+    for (int i = 0; i < np; i++) {
+        tv->inlier[i] = act[i];
+        if (!act[i]) continue;
+        tv->n_inliers++;
+        tv->y0[i][0] = b->s.y0[i][0]; tv->y0[i][1] = b->s.y0[i][1]; tv->lambda[i] = b->s.lam[i];
+        sfm_startba_regression(b, 0, i, tv->B[i]);
+    }
+    tv->lambda_rel_sigma_q75 = b->lambda_rel_sigma_q75;
+    if (prev_view >= 0) {
+        memcpy(tv->Tp, b->s.T[prev_view + 1], sizeof tv->Tp);
+        memcpy(tv->Omegap, b->s.Om[prev_view + 1], sizeof tv->Omegap);
+        sfm_startba_cam_cov(b, prev_view + 1, tv->Cp_prev);
+        tv->has_prev = 1;
+    }
+    S->mv_active = 1;
 }
 
 static double tri_area(const double a[2], const double b[2], const double c[2])
@@ -291,6 +408,7 @@ static int start_twoview(sfm_ekf_t *e, int np)
         if (tv->inlier[i] && (i == tv->ref || tv->lambda[i] > 0.0)) cand[nc++] = i;
     int no = order_features(e, cand, nc, tv->ref, order);
     if (no < e->p.min_init_features) return 0;
+    if (S->mv_active && !S->mv.cov_ready) sfm_startba_cov_prepare(&S->mv);
     double V[3] = { 0, 0, 0 }, w[3] = { 0, 0, 0 }, pV[3], pw[3];
     for (int i = 0; i < 3; i++) {
         /* two poses given the same structure: their difference's variance is
@@ -312,7 +430,7 @@ static int start_twoview(sfm_ekf_t *e, int np)
     double y0v[SFM_MAX_FRAME_MEAS], lamv[SFM_MAX_FRAME_MEAS];
     for (int t = 0; t < no; t++) {
         double C[9];
-        sfm_twoview_cov_pp(tv, order[t], order[t], C);
+        start_cov_pp(S, order[t], order[t], C);
         y0v[order[t]] = C[0];
         lamv[order[t]] = C[8];
     }
@@ -331,7 +449,7 @@ static int start_twoview(sfm_ekf_t *e, int np)
             const sfm_feature_t *fb = &e->f[b];
             int rb[3] = { fb->iy, fb->iy >= 0 ? fb->iy + 1 : -1, fb->il };
             double C[9];
-            sfm_twoview_cov_pp(tv, order[a], order[b], C);
+            start_cov_pp(S, order[a], order[b], C);
             for (int u = 0; u < 3; u++)
                 for (int v = 0; v < 3; v++) {
                     if (ra[u] < 0 || rb[v] < 0) continue;
@@ -592,6 +710,8 @@ void ekf_start_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
                 tp.lambda_prior_rel = tv->lambda_prior_rel_used;
                 solve_st = sfm_twoview_views(S->pairs, np, &tp, tv, S->views, build_views(e, np), &ev);
             }
+            S->mv_active = 0;
+            if (solve_st == SFM_OK && tv->ok) start_window(e, np, frame);
             S->evidence = ev;
             S->warm_valid = 0;
             if (solve_st == SFM_OK && tv->ok) {
@@ -622,8 +742,9 @@ void ekf_start_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
              * than none: the filter carries the depths' uncertainty (inverse
              * depth keeps it linear) and refines them */
             S->nonlinearity = fits ? start_nonlinearity(S, tv, np) : INFINITY;
+            const int settled = !S->mv_active || S->mv.converged;
             if (fits && ((tv->lambda_rel_sigma_q75 <= p->init_rel_sigma && ev > p->init_min_evidence &&
-                          S->nonlinearity <= p->init_linearity) || late) &&
+                          S->nonlinearity <= p->init_linearity && settled) || late) &&
                 start_twoview(e, np))
                 return;
         }

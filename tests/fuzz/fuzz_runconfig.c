@@ -67,7 +67,7 @@ static const struct {
     PI(estimate_focal) PI(subminimal) PI(transient_frames) PI(min_features) PI(min_init_features)
     PI(gate_max_misses) PI(sub_min_frames) PI(sub_max_frames) PI(max_features) PI(max_subfilters) PI(joseph)
     PI(fix_ref_directions) PI(sub_insert_now) PI(init_max_frames) PI(init_ransac_iters) PI(init_ba_iters)
-    PI(anchor_min_frames)
+    PI(init_window_systems) PI(anchor_min_frames)
 };
 #undef PD
 #undef PI

@@ -54,7 +54,9 @@ static const scene_t k_scenes[] = {
 };
 
 /* The start's hold (output_jump_tol): on the paper's sphere scenes, with
- * the start taken as soon as its depths are known (init_linearity off), a
+ * the start taken as soon as its depths are known (init_linearity off) from
+ * the two-view solution alone (init_window_systems 0: the window's bundle
+ * adjustment leaves no such step on these scenes), a
  * start is followed by updates that correct the pose by what its covariance
  * allows (0.047 rad in one frame on fixating); published, that is a step of
  * the output the motion does not explain. Held until the corrections are
@@ -72,10 +74,12 @@ static void test_start_hold(void)
             c.frames = 400;
             c.trials = 3;
             c.noise_px = 0.5;   /* the sphere, as sfm-sim and make eval run them */
-            /* the start as it was before its linearity test: its first
+            /* the start as it was before its linearity test and its window
+             * bundle adjustment (the two-view solution alone): its first
              * updates still corrected it by a jump's worth */
             c.params[0] = "init_linearity=1e9";
-            c.nparams = 1;
+            c.params[1] = "init_window_systems=0";
+            c.nparams = 2;
             if (!hold)
                 c.params[c.nparams++] = "output_jump_tol=0";
             sim_result_t r;

@@ -35,18 +35,20 @@ int main(void)
      * trials of the per-trial mean structure error (last 400 frames). */
     const sim_motion_t mo[3] = { SIM_FORWARD, SIM_SIDEWAYS, SIM_FIXATING };
     /* The paper's 1 mm, median over trials, on all three motions (issue 9):
-     * with the first-camera gauge and no direction frozen, forward 0.83 mm
-     * (1.09 mm before, deferred freeze), sideways 0.46, fixating 0.44. The
-     * bounds hold today's figures with margin; docs/RESULTS.md has more.
+     * with the first-camera gauge and the start's window bundle adjustment
+     * (startba.c), forward 0.79 mm, sideways 0.46, fixating 0.43 (0.83,
+     * 0.46, 0.44 from the two-view start alone). The bounds hold today's
+     * figures with margin; docs/RESULTS.md has more.
      * Position NEES (issue 11), the mean over frames and trials of e^T C^-1 e
      * with the covariance the filter sends: a trial's error is nearly
      * constant over its frames, so the 10 trials are about 10 draws of a
      * chi-square with 3 dof, and a consistent filter's mean lies in
-     * chi2(30) / 10 at 95 %, [1.68, 4.70]. Forward is outside it (11):
-     * reported, bounded against regression, not called consistent. */
+     * chi2(30) / 10 at 95 %, [1.68, 4.70]. All three are inside it: 4.2,
+     * 2.4, 2.8 (forward was 11.4 from the two-view start, which carried its
+     * relief error into the filter with a covariance that did not). */
     const double median_bound[3] = { 1.0, 1.0, 1.0 }, mean_bound[3] = { 1.5, 1.0, 1.0 };
-    const double worst_bound[3] = { 3.0, 1.5, 1.0 };
-    const double nees_lo[3] = { 0.0, 1.68, 1.68 }, nees_hi[3] = { 15.0, 4.70, 4.70 };
+    const double worst_bound[3] = { 2.0, 1.5, 1.0 };
+    const double nees_lo[3] = { 1.68, 1.68, 1.68 }, nees_hi[3] = { 4.70, 4.70, 4.70 };
     for (int i = 0; i < 3; i++) {
         sim_result_t r = run(mo[i], 800, 10, NULL);
         printf("test_sim: %s: structure error median trial %.3f mm, mean %.3f mm, worst trial %.3f mm, "
@@ -81,7 +83,7 @@ int main(void)
                r.structure_error_mm_worst_trial, r.nees_pos_mean);
         CHECK(r.structure_error_mm_median_trial < def_bound[i], "%s, deferred gauge: median %.3f mm >= %.1f mm",
               sim_motion_name(mo[i]), r.structure_error_mm_median_trial, def_bound[i]);
-        CHECK(r.nees_pos_mean < (i == 0 ? 15.0 : 6.0), "%s, deferred gauge: position NEES %.2f",
+        CHECK(r.nees_pos_mean < 6.0, "%s, deferred gauge: position NEES %.2f",
               sim_motion_name(mo[i]), r.nees_pos_mean);
     }
     /* A hovering camera starts rotation-only (too little parallax in the
