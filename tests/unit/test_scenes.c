@@ -46,9 +46,10 @@ static const scene_t k_scenes[] = {
     { "arc, 2 % outlier tracks", SIM_ARC, 300, 0.5, 0, 0, 0, 0, 0.02, 1, 3.0, 0.02 },
     { "arc, 1 px noise", SIM_ARC, 300, 1.0, 0, 0, 0, 0, 0, 1, 3.0, 0.02 },
     { "arc, tracks live 15-60 frames", SIM_ARC, 300, 0.5, 15, 60, 0, 0, 0, 0, 0, 0 },
-    /* full turns: 3.8 % and 0.30 % of the path, 0.022 and 0.021 rad today;
-     * the issue's 0.02 rad is not met (the start's own attitude error is
-     * 0.02-0.03 rad on these) */
+    /* full turns in the room (2 trials): final error 3.4 % and 0.82 % of
+     * the path, attitude 0.032 and 0.019 rad today; the issue's 0.02 rad is
+     * not met on yaw360 with translation (make eval's sphere-free seed:
+     * 0.013 rad) */
     { "yaw360 with translation", SIM_YAW360T, 600, 0.5, 0, 0, 0, 0, 0, 1, 8.0, 0.05 },
     { "orbit looking outward", SIM_ORBIT_OUT, 600, 0.5, 0, 0, 0, 0, 0, 1, 3.0, 0.05 },
 };
