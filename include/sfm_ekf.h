@@ -339,6 +339,14 @@ typedef struct {
      * (identity until the first reset): X_out = scale R_o X_filter + p_o. */
     double R_o[9], p_o[3], s_o;
     double last_Rwc[9], last_pwc[3]; /* last emitted pose (output frame) */
+    /* The scale each depth switch not carried by the covariance fixed (3.2:
+     * the stand-in's inverse depth becomes a constant at its estimate, and
+     * every displacement after it is in that estimate's scale): switch s
+     * with relative variance w_s = var(lambda) / lambda^2 at output position
+     * p_s adds w_s (p - p_s)(p - p_s)^T to the position covariance sent
+     * (sfm_ekf_pose_cov). Held as the moments sum w_s (dimensionless), sum
+     * w_s p_s (output units) and sum w_s p_s p_s^T (output units^2, 3x3). */
+    double lost_w, lost_p[3], lost_pp[9];
     double t_last;               /* timestamp of the last frame, s */
     double nis_hist[SFM_NIS_WINDOW];
     int nis_count;

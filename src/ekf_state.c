@@ -33,6 +33,9 @@ void ekf_clear_filter(sfm_ekf_t *e)
     e->settled = 0;
     e->st.initialized = 0;
     e->st.pose_valid = 0;
+    e->lost_w = 0.0;
+    memset(e->lost_p, 0, sizeof e->lost_p);
+    memset(e->lost_pp, 0, sizeof e->lost_pp);
 }
 
 /* ---- feature parametrization (2) ---------------------------------------- */
@@ -205,8 +208,22 @@ static void gauge_switch(sfm_ekf_t *e, int k, int best, unsigned roles)
     const sfm_feature_t *b = &e->f[best];
     double rel = (roles & SFM_ROLE_DEPTH) && b->il >= 0 && e->x[b->il] > 0.0
                  ? sqrt(fmax(PIX(e, b->il, b->il), 0.0)) / e->x[b->il] : INFINITY;
-    if (ndep == 1 && ndir == 3 && !(roles & SFM_ROLE_DIR) && rel <= e->p.init_rel_sigma)
+    if (ndep == 1 && ndir == 3 && !(roles & SFM_ROLE_DIR) && rel <= e->p.init_rel_sigma) {
         (void)ekf_gauge_change(e, feat, comp, m);
+        return;
+    }
+    /* not carried: the scale it fixes is off by the stand-in's relative
+     * error from here on, which the covariance sent must hold */
+    if ((roles & SFM_ROLE_DEPTH) && isfinite(rel) && e->st.initialized) {
+        double R[9], p[3];
+        sfm_ekf_pose(e, R, p);
+        const double w = rel * rel;
+        e->lost_w += w;
+        for (int i = 0; i < 3; i++) {
+            e->lost_p[i] += w * p[i];
+            for (int j = 0; j < 3; j++) e->lost_pp[i * 3 + j] += w * p[i] * p[j];
+        }
+    }
 }
 
 void sfm_ekf_remove_feature(sfm_ekf_t *e, int k)
@@ -400,4 +417,13 @@ void sfm_ekf_pose_cov(const sfm_ekf_t *e, double C[36])
                     s += M[i][a] * PIX(e, idx[a], idx[b]) * M[j][b];
             C[i * 6 + j] = s;
         }
+    /* the scale the depth switches fixed (sfm_ekf_t.lost_w): sum over
+     * switches of w_s (p - p_s)(p - p_s)^T */
+    if (e->lost_w > 0.0) {
+        double R[9], p[3];
+        sfm_ekf_pose(e, R, p);
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++)
+                C[i * 6 + j] += e->lost_w * p[i] * p[j] - p[i] * e->lost_p[j] - e->lost_p[i] * p[j] + e->lost_pp[i * 3 + j];
+    }
 }

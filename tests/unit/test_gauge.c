@@ -284,5 +284,61 @@ int main(void)
     CHECK(worst1 < 1e-5, "depth switch: %g", worst1);
     CHECK(worst_fixed < 1e-5, "switch: %g", worst_fixed);
     CHECK(worst_pose < 1e-6, "the output rotation's covariance moved with the gauge: %g", worst_pose);
+    /* A depth switch the covariance does not carry (the first camera's
+     * gauge): the stand-in's relative variance w is kept, and the position
+     * covariance sent grows by w (p - p_s)(p - p_s)^T as the camera moves
+     * away from where the switch happened (sfm_ekf_t.lost_w). */
+    {
+        double worst_lost = 0.0;
+        for (int t = 0; t < 10; t++) {
+            random_filter(&seed, 10);
+            int dref = -1;
+            for (int k = 0; k < E.nf; k++) if (E.f[k].roles & SFM_ROLE_DEPTH) dref = k;
+            CHECK(dref >= 0, "no depth reference");
+            /* every other feature visible, so the stand-in is the one with
+             * the lowest inverse-depth variance */
+            double wv[SFM_MAX_FEATURES];
+            uint32_t ids[SFM_MAX_FEATURES];
+            int n0 = E.nf;
+            for (int k = 0; k < n0; k++) {
+                E.f[k].meas = 0;
+                ids[k] = E.f[k].id;
+                wv[k] = E.f[k].il >= 0 ? E.P[(long)E.f[k].il * LD + E.f[k].il] / (E.x[E.f[k].il] * E.x[E.f[k].il]) : -1.0;
+            }
+            double Rs[9], ps[3];
+            sfm_ekf_pose(&E, Rs, ps);
+            CHECK(E.lost_w == 0.0, "lost scale before any switch");
+            sfm_ekf_remove_feature(&E, dref);
+            int nref = -1;
+            for (int k = 0; k < E.nf; k++) if (E.f[k].roles & SFM_ROLE_DEPTH) nref = k;
+            CHECK(nref >= 0, "no stand-in");
+            double w = -1.0;
+            for (int k = 0; k < n0; k++) if (ids[k] == E.f[nref].id) w = wv[k];
+            CHECK(w > 0.0 && fabs(E.lost_w - w) <= 1e-12 * w, "lost scale %.6e, stand-in's relative variance %.6e",
+                  E.lost_w, w);
+            /* move the camera, then compare the covariance with and without */
+            for (int i = 0; i < 3; i++) E.x[i] += 0.2 * srand1(&seed);
+            double C1[36], C0[36], R[9], pn[3];
+            sfm_ekf_pose_cov(&E, C1);
+            sfm_ekf_pose(&E, R, pn);
+            const double keep = E.lost_w;
+            E.lost_w = 0.0;
+            sfm_ekf_pose_cov(&E, C0);
+            E.lost_w = keep;
+            double d[3] = { pn[0] - ps[0], pn[1] - ps[1], pn[2] - ps[2] }, m = 0.0, err = 0.0;
+            for (int i = 0; i < 3; i++)
+                for (int j = 0; j < 3; j++) {
+                    double ex = w * d[i] * d[j];
+                    m = fmax(m, fabs(ex));
+                    err = fmax(err, fabs(C1[i * 6 + j] - C0[i * 6 + j] - ex));
+                }
+            for (int i = 3; i < 6; i++)
+                for (int j = 0; j < 6; j++) err = fmax(err, fabs(C1[i * 6 + j] - C0[i * 6 + j]) + fabs(C1[j * 6 + i] - C0[j * 6 + i]) * (j >= 3));
+            worst_lost = fmax(worst_lost, m > 0.0 ? err / m : err);
+        }
+        printf("test_gauge: a depth switch not carried: position covariance grows by w d d^T to %.1e (relative)\n",
+               worst_lost);
+        CHECK(worst_lost < 1e-9, "lost scale's covariance off by %.3e", worst_lost);
+    }
     return CHECK_DONE("test_gauge");
 }
