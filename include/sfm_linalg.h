@@ -37,5 +37,8 @@ sfm_status_t sfm_sym_eig(double *A, int n, int ld, double *w, double *V);
  * completed by a cross product, so U is orthogonal even when A is singular
  * (an essential matrix). */
 sfm_status_t sfm_svd3(const double A[9], double U[9], double s[3], double V[9]);
+/* Inverse of a 3x3 matrix by its adjugate; 0 (B untouched) when the
+ * determinant is zero or not finite. */
+int sfm_mat3_inv(const double A[9], double B[9]);
 
 #endif

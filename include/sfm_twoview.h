@@ -125,6 +125,14 @@ typedef struct {
 
 void sfm_twoview_default_params(sfm_tv_params_t *p);
 
+/* A point (y0, lambda) of the anchor in a camera (R = exp(Omega^), T):
+ * h = pi(R [y0; 1] + lambda T), and when Jp is not NULL its Jacobians in
+ * (T, Omega) (2 x 6; Omega additive, dX/dOmega = -(R y)^ J_l, Jl =
+ * sfm_so3_jl(Omega)) and in (y0, lambda) (2 x 3). 0 when the point is not
+ * in front of the camera. */
+int sfm_twoview_project(const double R[9], const double Jl[9], const double T[3], const double y0[2], double lam,
+                        double h[2], double Jp[12], double Ji[6]);
+
 /* Median parallax (rad) of the pairs after the best rotation-only fit;
  * R (world-free, anchor -> current) receives that rotation. O(n). */
 double sfm_twoview_parallax(const sfm_tv_pair_t *pr, int n, double R[9]);

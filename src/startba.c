@@ -16,48 +16,15 @@
 
 #define D SFM_STARTBA_DIM
 
+/* A symmetric 3x3 block's inverse, exactly symmetric (a covariance). */
 static int inv3(const double A[9], double B[9])
 {
-    double c0 = A[4] * A[8] - A[5] * A[7], c1 = A[5] * A[6] - A[3] * A[8], c2 = A[3] * A[7] - A[4] * A[6];
-    double det = A[0] * c0 + A[1] * c1 + A[2] * c2;
-    if (!(fabs(det) > 1e-300) || !isfinite(det)) return 0;
-    double id = 1.0 / det;
-    B[0] = c0 * id; B[1] = (A[2] * A[7] - A[1] * A[8]) * id; B[2] = (A[1] * A[5] - A[2] * A[4]) * id;
-    B[3] = c1 * id; B[4] = (A[0] * A[8] - A[2] * A[6]) * id; B[5] = (A[2] * A[3] - A[0] * A[5]) * id;
-    B[6] = c2 * id; B[7] = (A[1] * A[6] - A[0] * A[7]) * id; B[8] = (A[0] * A[4] - A[1] * A[3]) * id;
+    if (!sfm_mat3_inv(A, B)) return 0;
     for (int a = 0; a < 3; a++)
         for (int c = a + 1; c < 3; c++) B[a * 3 + c] = B[c * 3 + a] = 0.5 * (B[a * 3 + c] + B[c * 3 + a]);
     return 1;
 }
 
-/* Point (y0, lam) in a camera (R, T): h = pi(R [y0; 1] + lam T) with its
- * Jacobians in (T, Omega) (2 x 6; Omega additive in exponential
- * coordinates, dX/dOmega = -(R y)^ J_l) and in (y0, lam) (2 x 3). */
-static int proj(const double R[9], const double Jl[9], const double T[3], const double y0[2], double lam,
-                double h[2], double Jp[12], double Ji[6])
-{
-    double y[3] = { y0[0], y0[1], 1.0 }, Ry[3], X[3];
-    sfm_mat3_vec(R, y, Ry);
-    for (int k = 0; k < 3; k++) X[k] = Ry[k] + lam * T[k];
-    if (!(X[2] > 1e-9)) return 0;
-    double iz = 1.0 / X[2];
-    h[0] = X[0] * iz; h[1] = X[1] * iz;
-    if (!Jp) return 1;
-    double Dp[6] = { iz, 0.0, -X[0] * iz * iz, 0.0, iz, -X[1] * iz * iz };
-    double Hh[9], dO[9];
-    sfm_so3_hat(Ry, Hh);
-    sfm_mat3_mul(Hh, Jl, dO);
-    for (int r = 0; r < 2; r++) {
-        for (int c = 0; c < 3; c++) {
-            Jp[r * 6 + c] = Dp[r * 3 + c] * lam;
-            Jp[r * 6 + 3 + c] = -(Dp[r * 3] * dO[c] + Dp[r * 3 + 1] * dO[3 + c] + Dp[r * 3 + 2] * dO[6 + c]);
-        }
-        for (int c = 0; c < 2; c++)
-            Ji[r * 3 + c] = Dp[r * 3] * R[c] + Dp[r * 3 + 1] * R[3 + c] + Dp[r * 3 + 2] * R[6 + c];
-        Ji[r * 3 + 2] = Dp[r * 3] * T[0] + Dp[r * 3 + 1] * T[1] + Dp[r * 3 + 2] * T[2];
-    }
-    return 1;
-}
 
 /* Huber at 2 sigmas, as the two-view solve. */
 static double huber_w(double e) { return e <= 2.0 ? 1.0 : 2.0 / e; }
@@ -83,7 +50,7 @@ static double cost_of(const sfm_startba_t *b, const sfm_startba_sol_t *s, const 
         for (int i = 0; i < b->n; i++) {
             if (!b->obs[k][i]) continue;
             double h[2];
-            if (!proj(R, NULL, s->T[k], s->y0[i], s->lam[i], h, NULL, NULL)) return INFINITY;
+            if (!sfm_twoview_project(R, NULL, s->T[k], s->y0[i], s->lam[i], h, NULL, NULL)) return INFINITY;
             const double *z = meas(pr, views, k, i);
             double e2 = ((z[0] - h[0]) * (z[0] - h[0]) + (z[1] - h[1]) * (z[1] - h[1])) / pr[i].var;
             c += huber_rho(e2);
@@ -120,7 +87,7 @@ static int resect(const sfm_startba_t *b, sfm_startba_sol_t *s, int c, const sfm
         for (int i = 0; i < b->n; i++) {
             if (!b->obs[c][i]) continue;
             double h[2], Jp[12], Ji[6];
-            if (!proj(R, Jl, s->T[c], s->y0[i], s->lam[i], h, Jp, Ji)) return 0;
+            if (!sfm_twoview_project(R, Jl, s->T[c], s->y0[i], s->lam[i], h, Jp, Ji)) return 0;
             const double *z = meas(pr, views, c, i);
             double r[2] = { z[0] - h[0], z[1] - h[1] };
             double iv = 1.0 / pr[i].var, w = iv * huber_w(sqrt((r[0] * r[0] + r[1] * r[1]) * iv));
@@ -171,7 +138,7 @@ static int build(sfm_startba_t *b, const sfm_startba_sol_t *s, const sfm_tv_pair
         for (int i = 0; i < b->n; i++) {
             if (!b->obs[c][i]) continue;
             double h[2], Jp[12], Ji[6];
-            if (!proj(R, Jl, s->T[c], s->y0[i], s->lam[i], h, Jp, Ji)) return 0;
+            if (!sfm_twoview_project(R, Jl, s->T[c], s->y0[i], s->lam[i], h, Jp, Ji)) return 0;
             if (i == b->ref) Ji[2] = Ji[5] = 0.0;     /* the scale gauge */
             const double *z = meas(pr, views, c, i);
             double r[2] = { z[0] - h[0], z[1] - h[1] };

@@ -350,7 +350,6 @@ static double h_err(const double H[9], const double Hi[9], const sfm_tv_pair_t *
     return 0.5 * (e0 * e0 + e1 * e1 + f0 * f0 + f1 * f1);
 }
 
-static int inv3(const double A[9], double B[9]);
 
 /* Null vector of an m x 9 system (m = 8) by elimination with pivoting. */
 static int null9(double A[8][9], double h[9])
@@ -380,7 +379,7 @@ static int null9(double A[8][9], double h[9])
 static double msac_H(const double H[9], const sfm_tv_pair_t *pr, int n, double chi2)
 {
     double Hi[9];
-    if (!inv3(H, Hi)) return INFINITY;
+    if (!sfm_mat3_inv(H, Hi)) return INFINITY;
     double c = 0.0;
     for (int i = 0; i < n; i++) {
         double d = h_err(H, Hi, &pr[i]) / pr[i].var;
@@ -424,7 +423,7 @@ static int cand_homography(const sfm_tv_pair_t *pr, int n, const sfm_tv_params_t
     /* least-squares refit on the inliers (smallest eigenvector of A^T A) */
     for (int round = 0; round < 2; round++) {
         double Hi[9], M[81] = { 0 }, w[9], V[81];
-        if (!inv3(bH, Hi)) break;
+        if (!sfm_mat3_inv(bH, Hi)) break;
         int m = 0;
         for (int i = 0; i < n; i++) {
             if (!(h_err(bH, Hi, &pr[i]) / pr[i].var < p->gate_chi2)) continue;
@@ -480,7 +479,7 @@ static int cand_homography(const sfm_tv_pair_t *pr, int n, const sfm_tv_params_t
     /* rank by cheirality over the homography's inliers */
     int hin[NMAX], good[8];
     double Hi[9];
-    if (!inv3(bH, Hi)) return 0;
+    if (!sfm_mat3_inv(bH, Hi)) return 0;
     for (int i = 0; i < n; i++) hin[i] = h_err(bH, Hi, &pr[i]) / pr[i].var < p->gate_chi2;
     for (int i = 0; i < 8; i++) good[i] = cheirality(Rs[i], ts[i], pr, n, hin);
     int out = 0;
@@ -595,28 +594,15 @@ static int cand_essential(const sfm_tv_pair_t *pr, int n, const sfm_tv_params_t 
     return k;
 }
 
-static int inv3(const double A[9], double B[9])
-{
-    double c0 = A[4] * A[8] - A[5] * A[7], c1 = A[5] * A[6] - A[3] * A[8], c2 = A[3] * A[7] - A[4] * A[6];
-    double det = A[0] * c0 + A[1] * c1 + A[2] * c2;
-    if (!(fabs(det) > 1e-300) || !isfinite(det)) return 0;
-    double id = 1.0 / det;
-    B[0] = c0 * id; B[1] = (A[2] * A[7] - A[1] * A[8]) * id; B[2] = (A[1] * A[5] - A[2] * A[4]) * id;
-    B[3] = c1 * id; B[4] = (A[0] * A[8] - A[2] * A[6]) * id; B[5] = (A[2] * A[3] - A[0] * A[5]) * id;
-    B[6] = c2 * id; B[7] = (A[1] * A[6] - A[0] * A[7]) * id; B[8] = (A[0] * A[4] - A[1] * A[3]) * id;
-    return 1;
-}
 
 typedef sfm_tv_sol_t tv_sol_t;
 
-/* Projection of pair i in camera k: X = R [y0; 1] + lambda T, h = pi(X),
- * with the Jacobians of h in T, Omega (2x6) and in (y0, lambda) (2x3). */
-static int project_k(const tv_sol_t *s, int i, const double R[9], const double Jl[9], double h[2],
-                     double Jp[12], double Ji[6])
+int sfm_twoview_project(const double R[9], const double Jl[9], const double T[3], const double y0[2], double lam,
+                        double h[2], double Jp[12], double Ji[6])
 {
-    double y[3] = { s->y0[i][0], s->y0[i][1], 1.0 }, Ry[3], X[3];
+    double y[3] = { y0[0], y0[1], 1.0 }, Ry[3], X[3];
     sfm_mat3_vec(R, y, Ry);
-    for (int k = 0; k < 3; k++) X[k] = Ry[k] + s->lam[i] * s->T[k];
+    for (int k = 0; k < 3; k++) X[k] = Ry[k] + lam * T[k];
     if (!(X[2] > 1e-9)) return 0;
     double iz = 1.0 / X[2];
     h[0] = X[0] * iz; h[1] = X[1] * iz;
@@ -627,14 +613,21 @@ static int project_k(const tv_sol_t *s, int i, const double R[9], const double J
     sfm_mat3_mul(Hh, Jl, dO);      /* dX/dOmega = -(R y)^ J_l */
     for (int r = 0; r < 2; r++) {
         for (int c = 0; c < 3; c++) {
-            Jp[r * 6 + c] = D[r * 3 + c] * s->lam[i];
+            Jp[r * 6 + c] = D[r * 3 + c] * lam;
             Jp[r * 6 + 3 + c] = -(D[r * 3] * dO[c] + D[r * 3 + 1] * dO[3 + c] + D[r * 3 + 2] * dO[6 + c]);
         }
         for (int c = 0; c < 2; c++)
             Ji[r * 3 + c] = D[r * 3] * R[c] + D[r * 3 + 1] * R[3 + c] + D[r * 3 + 2] * R[6 + c];
-        Ji[r * 3 + 2] = D[r * 3] * s->T[0] + D[r * 3 + 1] * s->T[1] + D[r * 3 + 2] * s->T[2];
+        Ji[r * 3 + 2] = D[r * 3] * T[0] + D[r * 3 + 1] * T[1] + D[r * 3 + 2] * T[2];
     }
     return 1;
+}
+
+/* Projection of pair i in camera k (sfm_twoview_project with s's pose). */
+static int project_k(const tv_sol_t *s, int i, const double R[9], const double Jl[9], double h[2],
+                     double Jp[12], double Ji[6])
+{
+    return sfm_twoview_project(R, Jl, s->T, s->y0[i], s->lam[i], h, Jp, Ji);
 }
 
 /* Huber weight of a residual of e sigmas (threshold 2 sigmas). */
@@ -717,7 +710,7 @@ static int ba_system(const tv_sol_t *s, const sfm_tv_pair_t *pr, int n, const in
             gi[i][2] += (p->lambda_prior - s->lam[i]) / (sp * sp);
         }
         for (int a = 0; a < 3; a++) Hii[a * 4] *= 1.0 + mu;
-        if (!inv3(Hii, tv->Hinv[i])) return 0;
+        if (!sfm_mat3_inv(Hii, tv->Hinv[i])) return 0;
         for (int a = 0; a < 3; a++)
             for (int b = a + 1; b < 3; b++)
                 tv->Hinv[i][a * 3 + b] = tv->Hinv[i][b * 3 + a] = 0.5 * (tv->Hinv[i][a * 3 + b] + tv->Hinv[i][b * 3 + a]);
