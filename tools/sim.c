@@ -920,8 +920,8 @@ static int validate(const sim_config_t *c, sim_scene_t scene, int npts, char *er
 int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
 {
     memset(res, 0, sizeof *res);
-    double nees_sum = 0.0;
-    long nees_n = 0;
+    double nees_sum = 0.0, nees_rot_sum = 0.0;
+    long nees_n = 0, nees_rot_n = 0;
     const sim_scene_t scene = resolve_scene(c);
     const int sphere = scene == SIM_SCENE_SPHERE;
     const int npts = c->points > 0 ? c->points : sphere ? 40 : 3000;
@@ -1257,6 +1257,19 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                     nees_sum += nees_frame;
                     nees_n++;
                 }
+                double Cr[9], Lr[9], dRw[9], w[3], zr[3];
+                for (int a = 0; a < 3; a++)
+                    for (int b = 0; b < 3; b++) Cr[a * 3 + b] = C[(3 + a) * 6 + 3 + b];
+                memcpy(Lr, Cr, sizeof Lr);
+                sfm_mat3_mul_nt(Rwc, Rt_wc, dRw);     /* R_wc = exp(e^) R_true */
+                sfm_so3_log(dRw, w);
+                if (sfm_chol(Lr, 3, 3) == SFM_OK) {
+                    zr[0] = w[0] / Lr[0];
+                    zr[1] = (w[1] - Lr[3] * zr[0]) / Lr[4];
+                    zr[2] = (w[2] - Lr[6] * zr[0] - Lr[7] * zr[1]) / Lr[8];
+                    nees_rot_sum += zr[0] * zr[0] + zr[1] * zr[1] + zr[2] * zr[2];
+                    nees_rot_n++;
+                }
             }
             double frob = 0;
             for (int k = 0; k < 9; k++) { double d = dR[k] - (k % 4 == 0); frob += d * d; }
@@ -1382,6 +1395,7 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
     res->features_mean = feat_n ? feat_sum / (double)feat_n : 0;
     res->nees_pos_mean = nees_n ? nees_sum / (double)nees_n : NAN;
     res->nees_n = nees_n;
+    res->nees_rot_mean = nees_rot_n ? nees_rot_sum / (double)nees_rot_n : NAN;
     qsort(times, (size_t)ntimes, sizeof(double), cmp_double);
     res->ms_per_frame_median = ntimes ? times[ntimes / 2] : 0;
     rc = 0;

@@ -104,6 +104,10 @@ typedef struct {
      * over trials of e^T C^-1 e (3 dof: 3 when consistent), and how many */
     double nees_pos_mean;
     long nees_n;
+    /* the same for the attitude sent: e^T C^-1 e with e = log(R_wc R_true^T)
+     * (rad, output-frame axes) and C the rotation block of
+     * sfm_ekf_pose_cov; 3 for a consistent filter */
+    double nees_rot_mean;
     double jump_excess_max_m, jump_excess_max_rad;
     double features_mean;
     double ms_per_frame_median;

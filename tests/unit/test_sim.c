@@ -57,6 +57,10 @@ int main(void)
                r.translation_error_m, r.rotation_error_rad, r.resets, r.nees_pos_mean);
         CHECK(r.nees_pos_mean >= nees_lo[i] && r.nees_pos_mean <= nees_hi[i], "%s: position NEES %.2f outside [%.2f, %.2f]",
               sim_motion_name(mo[i]), r.nees_pos_mean, nees_lo[i], nees_hi[i]);
+        /* the attitude sent, the same band (3 dof): 4.2, 2.7, 3.0 today */
+        printf("test_sim: %s: attitude NEES %.2f\n", sim_motion_name(mo[i]), r.nees_rot_mean);
+        CHECK(r.nees_rot_mean >= nees_lo[i] && r.nees_rot_mean <= nees_hi[i], "%s: attitude NEES %.2f outside [%.2f, %.2f]",
+              sim_motion_name(mo[i]), r.nees_rot_mean, nees_lo[i], nees_hi[i]);
         CHECK(r.structure_error_mm_median_trial < median_bound[i], "%s: median structure error %.3f mm >= %.1f",
               sim_motion_name(mo[i]), r.structure_error_mm_median_trial, median_bound[i]);
         CHECK(r.structure_error_mm_mean < mean_bound[i], "%s: mean structure error %.3f mm >= %.1f",
