@@ -125,6 +125,25 @@ int main(void)
         CHECK(r.translation_error_m < 0.2 && r.nees_pos_mean < 200.0, "arc, seed 2: position error %.4f m, NEES %.1f",
               r.translation_error_m, r.nees_pos_mean);
     }
+    /* The scale each depth switch fixes, in the covariance sent
+     * (sfm_ekf_pose_cov, sfm_ekf_t.lost_w): the orbit looking outward
+     * switches its scale reference about 140 times in 600 frames; without
+     * that term its position NEES was 176 over these 3 trials, with it 26
+     * (still over-confident; the bound catches the term's loss) */
+    {
+        sim_config_t c;
+        sim_default_config(&c);
+        c.motion = SIM_ORBIT_OUT;
+        c.frames = 600;
+        c.trials = 3;
+        sim_result_t r;
+        char err[256];
+        CHECK(sim_run(&c, &r, err, sizeof err) == 0, "sim failed: %s", err);
+        printf("test_sim: orbit looking outward, 3 trials: position NEES %.1f, attitude NEES %.1f, switches %d\n",
+               r.nees_pos_mean, r.nees_rot_mean, r.switches);
+        CHECK(r.switches > 100, "orbit looking outward: %d switches, the scenario no longer tests them", r.switches);
+        CHECK(r.nees_pos_mean < 60.0, "orbit looking outward: position NEES %.1f", r.nees_pos_mean);
+    }
     /* Fig. 1 (d): 20 forced switches of the scale reference in 200 frames
      * after a 60-frame start; paper about 1 cm drift. */
     sim_result_t d = run(SIM_SIDEWAYS, 260, 10, "switch");
