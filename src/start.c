@@ -136,10 +136,11 @@ static void start_cov_pp(const sfm_ekf_start_t *S, int i, int j, double C[9])
 
 /* The window bundle adjustment (startba.c) of the two-view solution: the
  * anchor's inlier points and the poses of frame k, of frame k-1 (the
- * velocities) and of every keyframe, so the start holds all the window's
- * frames, not two. Its result replaces the two-view one in S->tv (pose of
- * k and its covariance, each point's regression on it, the previous
- * frame's pose) and S->mv_active says so. At most init_window_systems
+ * velocities) and of up to SFM_STARTBA_CAMS - 2 keyframes spread over the
+ * window, so the start holds the window's frames, not two. Its result
+ * replaces the two-view one in S->tv (pose of k and its covariance, each
+ * point's regression on it, the previous frame's pose) and S->mv_active
+ * says so; the points' covariance is S->mv's. At most init_window_systems
  * systems. */
 static void start_window(sfm_ekf_t *e, int np, int frame)
 {
@@ -148,12 +149,11 @@ static void start_window(sfm_ekf_t *e, int np, int frame)
     S->mv_active = 0;
     if (e->p.init_window_systems <= 0 || np > SFM_MAX_FEATURES || !tv->ok) return;
     const int a0 = S->anchor_frame;
-    /* the views: frame k-1 (unless it is the anchor), then the keyframes
-     * other than k-1 */
+    /* the views: frame k-1 (unless it is the anchor, whose pose is the
+     * world), then at most SFM_STARTBA_CAMS - 2 keyframes other than k-1,
+     * spread evenly over the window (the relief is in the spread) */
     int nv = 0, prev_view = -1;
     const int use_prev = S->prev_frame == frame - 1 && a0 != frame - 1;
-    /* the keyframes other than k-1, at most SFM_STARTBA_CAMS - 2 of them,
-     * spread evenly over the window (the relief is in the spread) */
     int kfl[SFM_START_KEYFRAMES], nk = 0, pick[SFM_START_KEYFRAMES], npick = 0;
     for (int q = 0; q < S->n_kf; q++)
         if (S->kf_frame[q] != frame - 1 && S->kf_frame[q] < frame) kfl[nk++] = q;
@@ -237,6 +237,10 @@ static void start_window(sfm_ekf_t *e, int np, int frame)
         memcpy(tv->Omegap, b->s.Om[prev_view + 1], sizeof tv->Omegap);
         sfm_startba_cam_cov(b, prev_view + 1, tv->Cp_prev);
         tv->has_prev = 1;
+    } else if (use_prev) {
+        /* k-1 had too few of these points to be a view: the two-view
+         * resection of it is on another structure, not this one's */
+        tv->has_prev = 0;
     }
     S->mv_active = 1;
 }

@@ -275,11 +275,12 @@ sfm_status_t sfm_startba_solve(sfm_startba_t *b, const sfm_tv_pair_t *pr, int n,
             memcpy(&b->s, &b->trial, sizeof b->s);
             cost = c;
             mu = mu > 1e-8 ? mu * 0.3 : mu;
-            /* Huber's reweighting makes the convergence linear (each gain
-             * ~0.2 of the last on the paper's scenes): after a gain under
-             * 0.05 squared sigmas the cost is within ~0.01 of its minimum,
-             * the solution within 0.1 of its own standard deviation of it
-             * along any direction */
+            /* The convergence is linear here (each gain ~0.2 of the last
+             * on the paper's scenes, ~0.45 on yaw360 with translation:
+             * Huber's reweighting, the curved relief valley): after a gain
+             * g under 0.05 squared sigmas what is left is about g r / (1 -
+             * r) <= 0.04, the solution within ~0.2 of its own standard
+             * deviation of the minimum along any direction */
             if (gain < 0.05) { b->converged = 1; break; }
         } else {
             mu *= 10.0;
