@@ -72,6 +72,33 @@ static double cost_of(const sfm_startba_t *b, const sfm_startba_sol_t *s, const 
     return c;
 }
 
+/* Camera c's measurement of point i at s: the residual r = z - h
+ * (normalized units), its Huber weight w (1 / variance times Huber's
+ * factor) and the Jacobians of h (sfm_twoview_project). 0 behind the
+ * camera. */
+static int observe(const sfm_startba_sol_t *s, int c, int i, const double R[9], const double Jl[9],
+                   const sfm_tv_pair_t *pr, const sfm_tv_view_t *views, double r[2], double *w, double Jp[12],
+                   double Ji[6])
+{
+    double h[2];
+    if (!sfm_twoview_project(R, Jl, s->T[c], s->y0[i], s->lam[i], h, Jp, Ji)) return 0;
+    const double *z = meas(pr, views, c, i);
+    r[0] = z[0] - h[0];
+    r[1] = z[1] - h[1];
+    const double iv = 1.0 / pr[i].var;
+    *w = iv * huber_w(sqrt((r[0] * r[0] + r[1] * r[1]) * iv));
+    return 1;
+}
+
+/* One measurement's share of a camera's 6 x 6 normal block and gradient. */
+static void accum_pose(double H[36], double g[6], double w, const double Jp[12], const double r[2])
+{
+    for (int a = 0; a < 6; a++) {
+        for (int d = 0; d < 6; d++) H[a * 6 + d] += w * (Jp[a] * Jp[d] + Jp[6 + a] * Jp[6 + d]);
+        g[a] += w * (Jp[a] * r[0] + Jp[6 + a] * r[1]);
+    }
+}
+
 /* Pose-only Gauss-Newton of camera c on the points of s (the initial
  * pose of a view). Returns the points used, 0 on failure. */
 static int resect(const sfm_startba_t *b, sfm_startba_sol_t *s, int c, const sfm_tv_pair_t *pr,
@@ -86,15 +113,9 @@ static int resect(const sfm_startba_t *b, sfm_startba_sol_t *s, int c, const sfm
         sfm_so3_jl(s->Om[c], Jl);
         for (int i = 0; i < b->n; i++) {
             if (!b->obs[c][i]) continue;
-            double h[2], Jp[12], Ji[6];
-            if (!sfm_twoview_project(R, Jl, s->T[c], s->y0[i], s->lam[i], h, Jp, Ji)) return 0;
-            const double *z = meas(pr, views, c, i);
-            double r[2] = { z[0] - h[0], z[1] - h[1] };
-            double iv = 1.0 / pr[i].var, w = iv * huber_w(sqrt((r[0] * r[0] + r[1] * r[1]) * iv));
-            for (int a = 0; a < 6; a++) {
-                for (int d = 0; d < 6; d++) H[a * 6 + d] += w * (Jp[a] * Jp[d] + Jp[6 + a] * Jp[6 + d]);
-                g[a] += w * (Jp[a] * r[0] + Jp[6 + a] * r[1]);
-            }
+            double r[2], w, Jp[12], Ji[6];
+            if (!observe(s, c, i, R, Jl, pr, views, r, &w, Jp, Ji)) return 0;
+            accum_pose(H, g, w, Jp, r);
         }
         if (sfm_chol(H, 6, 6) != SFM_OK) return 0;
         sfm_chol_solve(H, 6, 6, g);
@@ -137,18 +158,13 @@ static int build(sfm_startba_t *b, const sfm_startba_sol_t *s, const sfm_tv_pair
         sfm_so3_jl(s->Om[c], Jl);
         for (int i = 0; i < b->n; i++) {
             if (!b->obs[c][i]) continue;
-            double h[2], Jp[12], Ji[6];
-            if (!sfm_twoview_project(R, Jl, s->T[c], s->y0[i], s->lam[i], h, Jp, Ji)) return 0;
+            double r[2], w, Jp[12], Ji[6];
+            if (!observe(s, c, i, R, Jl, pr, views, r, &w, Jp, Ji)) return 0;
             if (i == b->ref) Ji[2] = Ji[5] = 0.0;     /* the scale gauge */
-            const double *z = meas(pr, views, c, i);
-            double r[2] = { z[0] - h[0], z[1] - h[1] };
-            double iv = 1.0 / pr[i].var, w = iv * huber_w(sqrt((r[0] * r[0] + r[1] * r[1]) * iv));
+            accum_pose(Hcc[c], &b->gc[6 * c], w, Jp, r);
             double *Hc = b->Hci[i][c];
-            for (int a = 0; a < 6; a++) {
-                for (int d = 0; d < 6; d++) Hcc[c][a * 6 + d] += w * (Jp[a] * Jp[d] + Jp[6 + a] * Jp[6 + d]);
-                b->gc[6 * c + a] += w * (Jp[a] * r[0] + Jp[6 + a] * r[1]);
+            for (int a = 0; a < 6; a++)
                 for (int d = 0; d < 3; d++) Hc[a * 3 + d] = w * (Jp[a] * Ji[d] + Jp[6 + a] * Ji[3 + d]);
-            }
             for (int a = 0; a < 3; a++) {
                 for (int d = 0; d < 3; d++) Hii[i][a * 3 + d] += w * (Ji[a] * Ji[d] + Ji[3 + a] * Ji[3 + d]);
                 b->gi[i][a] += w * (Ji[a] * r[0] + Ji[3 + a] * r[1]);

@@ -131,14 +131,7 @@ int main(void)
      * that term its position NEES was 176 over these 3 trials, with it 26
      * (still over-confident; the bound catches the term's loss) */
     {
-        sim_config_t c;
-        sim_default_config(&c);
-        c.motion = SIM_ORBIT_OUT;
-        c.frames = 600;
-        c.trials = 3;
-        sim_result_t r;
-        char err[256];
-        CHECK(sim_run(&c, &r, err, sizeof err) == 0, "sim failed: %s", err);
+        sim_result_t r = run(SIM_ORBIT_OUT, 600, 3, NULL);
         printf("test_sim: orbit looking outward, 3 trials: position NEES %.1f, attitude NEES %.1f, switches %d\n",
                r.nees_pos_mean, r.nees_rot_mean, r.switches);
         CHECK(r.switches > 100, "orbit looking outward: %d switches, the scenario no longer tests them", r.switches);
