@@ -91,12 +91,20 @@ static int observe(const sfm_startba_sol_t *s, int c, int i, const double R[9], 
 }
 
 /* One measurement's share of a camera's 6 x 6 normal block and gradient. */
-static void accum_pose(double H[36], double g[6], double w, const double Jp[12], const double r[2])
+static void accum_pose(double *restrict H, double *restrict g, double w, const double *restrict Jp, const double r[2])
 {
     for (int a = 0; a < 6; a++) {
-        for (int d = 0; d < 6; d++) H[a * 6 + d] += w * (Jp[a] * Jp[d] + Jp[6 + a] * Jp[6 + d]);
+        for (int d = a; d < 6; d++) H[a * 6 + d] += w * (Jp[a] * Jp[d] + Jp[6 + a] * Jp[6 + d]);
         g[a] += w * (Jp[a] * r[0] + Jp[6 + a] * r[1]);
     }
+}
+
+/* The lower triangle of a 6 x 6 normal block from its upper (accum_pose
+ * fills only the upper: the products are the same, so this is exact). */
+static void mirror6(double H[36])
+{
+    for (int a = 0; a < 6; a++)
+        for (int d = a + 1; d < 6; d++) H[d * 6 + a] = H[a * 6 + d];
 }
 
 /* Pose-only Gauss-Newton of camera c on the points of s (the initial
@@ -117,6 +125,7 @@ static int resect(const sfm_startba_t *b, sfm_startba_sol_t *s, int c, const sfm
             if (!observe(s, c, i, R, Jl, pr, views, r, &w, Jp, Ji)) return 0;
             accum_pose(H, g, w, Jp, r);
         }
+        mirror6(H);
         if (sfm_chol(H, 6, 6) != SFM_OK) return 0;
         sfm_chol_solve(H, 6, 6, g);
         for (int k = 0; k < 3; k++) { s->T[c][k] += g[k]; s->Om[c][k] += g[3 + k]; }
@@ -171,6 +180,7 @@ static int build(sfm_startba_t *b, const sfm_startba_sol_t *s, const sfm_tv_pair
             }
         }
     }
+    for (int c = 0; c < nc; c++) mirror6(Hcc[c]);
     /* reduced camera system S = Hcc - sum_i Hci Hii^-1 Hic, rhs likewise */
     memset(b->S, 0, sizeof(double) * (size_t)(nd * D));
     for (int c = 0; c < nc; c++) {
@@ -213,10 +223,15 @@ static int build(sfm_startba_t *b, const sfm_startba_sol_t *s, const sfm_tv_pair
                 rhs[6 * c + a] -= Hc[a * 3] * hg[0] + Hc[a * 3 + 1] * hg[1] + Hc[a * 3 + 2] * hg[2];
             for (int c2 = c; c2 < nc; c2++) {
                 if (!b->obs[c2][i]) continue;
-                for (int a = 0; a < 6; a++)
-                    for (int d = 0; d < 6; d++)
-                        b->S[(6 * c + a) * D + 6 * c2 + d] -= Hc[a * 3] * Bf[6 * c2 + d] + Hc[a * 3 + 1] * Bf[D + 6 * c2 + d] +
-                                                              Hc[a * 3 + 2] * Bf[2 * D + 6 * c2 + d];
+                /* the hot loop of a start frame: rows of S against three
+                 * rows of Bf, through restrict pointers so that it is
+                 * vectorized (b->S, Hci and Bf all live in *b) */
+                const double *restrict f0 = &Bf[6 * c2], *restrict f1 = &Bf[D + 6 * c2], *restrict f2 = &Bf[2 * D + 6 * c2];
+                for (int a = 0; a < 6; a++) {
+                    double *restrict srow = &b->S[(6 * c + a) * D + 6 * c2];
+                    const double h0 = Hc[a * 3], h1 = Hc[a * 3 + 1], h2 = Hc[a * 3 + 2];
+                    for (int d = 0; d < 6; d++) srow[d] -= h0 * f0[d] + h1 * f1[d] + h2 * f2[d];
+                }
             }
         }
     }

@@ -13,6 +13,17 @@
 
 #define NMAX SFM_MAX_FRAME_MEAS
 
+/* Where the iterative solves here stop: a Gauss-Newton or LM step that
+ * lowers the cost (squared sigmas, a chi-square) by less than this. The
+ * convergence is linear (Huber's reweighting; each gain 0.2-0.3 of the
+ * last on the paper's scenes), so what is left is about g r / (1 - r) <
+ * 5e-4 squared sigmas: the solution within ~0.03 of its own standard
+ * deviation of the minimum along any direction, invisible next to the
+ * noise. The tighter rule before (a relative gain of 1e-10, a step of
+ * 1e-12) ran every pass to its bound (13 resection passes where 5-6 reach
+ * this) and was half of a waiting start frame's instructions. */
+#define TV_GAIN_TOL 1e-3
+
 void sfm_twoview_default_params(sfm_tv_params_t *p)
 {
     p->ransac_iters = 64;
@@ -608,9 +619,14 @@ int sfm_twoview_project(const double R[9], const double Jl[9], const double T[3]
     h[0] = X[0] * iz; h[1] = X[1] * iz;
     if (!Jp) return 1;
     double D[6] = { iz, 0.0, -X[0] * iz * iz, 0.0, iz, -X[1] * iz * iz };
-    double Hh[9], dO[9];
-    sfm_so3_hat(Ry, Hh);
-    sfm_mat3_mul(Hh, Jl, dO);      /* dX/dOmega = -(R y)^ J_l */
+    /* dX/dOmega = -(R y)^ J_l; dO = (R y)^ J_l written out (the zeros of
+     * the hat matrix skipped: the same sums as sfm_mat3_mul's) */
+    double dO[9];
+    for (int c = 0; c < 3; c++) {
+        dO[c] = -Ry[2] * Jl[3 + c] + Ry[1] * Jl[6 + c];
+        dO[3 + c] = Ry[2] * Jl[c] - Ry[0] * Jl[6 + c];
+        dO[6 + c] = -Ry[1] * Jl[c] + Ry[0] * Jl[3 + c];
+    }
     for (int r = 0; r < 2; r++) {
         for (int c = 0; c < 3; c++) {
             Jp[r * 6 + c] = D[r * 3 + c] * lam;
@@ -690,7 +706,7 @@ static int ba_system(const tv_sol_t *s, const sfm_tv_pair_t *pr, int n, const in
             for (int r = 0; r < 2; r++) Ji[r * 3 + 2] = 0.0;
         double Hii[9] = { 0 };
         for (int a = 0; a < 6; a++) {
-            for (int b = 0; b < 6; b++)
+            for (int b = a; b < 6; b++)      /* the upper triangle; mirrored below */
                 Hpp[a * 6 + b] += wk * (Jp[a] * Jp[b] + Jp[6 + a] * Jp[6 + b]);
             gp[a] += wk * (Jp[a] * rk[0] + Jp[6 + a] * rk[1]);
             for (int b = 0; b < 3; b++)
@@ -723,6 +739,8 @@ static int ba_system(const tv_sol_t *s, const sfm_tv_pair_t *pr, int n, const in
                 tv->B[i][a * 6 + b] = v;
             }
     }
+    for (int a = 0; a < 6; a++)
+        for (int b = a + 1; b < 6; b++) Hpp[b * 6 + a] = Hpp[a * 6 + b];
     double S[36], rhs[6];
     for (int a = 0; a < 6; a++) {
         rhs[a] = gp[a];
@@ -756,15 +774,19 @@ static int ba_system(const tv_sol_t *s, const sfm_tv_pair_t *pr, int n, const in
     if (sfm_chol(C, 6, 6) != SFM_OK) return 0;
     memcpy(dpose, rhs, sizeof rhs);
     sfm_chol_solve(C, 6, 6, dpose);
-    for (int c = 0; c < 6; c++) {               /* S^-1, column by column */
-        double e[6] = { 0 };
-        e[c] = 1.0;
-        sfm_chol_solve(C, 6, 6, e);
-        for (int r = 0; r < 6; r++) tv->Sinv[r * 6 + c] = e[r];
+    /* S^-1, column by column: the covariance, wanted only at a solution
+     * (the undamped system finish asks for), not at every LM iterate */
+    if (mu == 0.0) {
+        for (int c = 0; c < 6; c++) {
+            double e[6] = { 0 };
+            e[c] = 1.0;
+            sfm_chol_solve(C, 6, 6, e);
+            for (int r = 0; r < 6; r++) tv->Sinv[r * 6 + c] = e[r];
+        }
+        for (int a = 0; a < 6; a++)             /* a covariance: exactly symmetric */
+            for (int b = a + 1; b < 6; b++)
+                tv->Sinv[a * 6 + b] = tv->Sinv[b * 6 + a] = 0.5 * (tv->Sinv[a * 6 + b] + tv->Sinv[b * 6 + a]);
     }
-    for (int a = 0; a < 6; a++)                 /* a covariance: exactly symmetric */
-        for (int b = a + 1; b < 6; b++)
-            tv->Sinv[a * 6 + b] = tv->Sinv[b * 6 + a] = 0.5 * (tv->Sinv[a * 6 + b] + tv->Sinv[b * 6 + a]);
     for (int i = 0; i < n; i++) {
         if (!act[i]) continue;
         double v[3];
@@ -805,11 +827,11 @@ static double ba_run(tv_sol_t *s, const sfm_tv_pair_t *pr, int n, const int *act
         ba_step(s, trial, act, n, dpose, dpt);
         double c = ba_cost(trial, pr, n, act, ref, p);
         if (c < cost) {
-            double rel = (cost - c) / cost;
+            const double gain = cost - c;
             memcpy(s, trial, sizeof *s);
             cost = c;
             mu = mu > 1e-8 ? mu * 0.3 : mu;
-            if (rel < 1e-10) break;
+            if (gain < TV_GAIN_TOL) break;
         } else {
             mu *= 10.0;
         }
@@ -913,6 +935,7 @@ static int resection(const sfm_tv_pair_t *pr, int n, const int *use, const doubl
     if (m < 6) return 0;
     memcpy(wp, s, sizeof *wp);
     tv_sol_t *w = wp;
+    double c_last = INFINITY;
     for (int it = 0; it <= p->ba_iters; it++) {
         memcpy(w->T, qT, sizeof qT);
         memcpy(w->Om, qOm, sizeof qOm);
@@ -928,10 +951,12 @@ static int resection(const sfm_tv_pair_t *pr, int n, const int *use, const doubl
             double wk = iv * huber_w(sqrt(e2));
             c += huber_rho(e2);
             for (int a = 0; a < 6; a++) {
-                for (int b = 0; b < 6; b++) H[a * 6 + b] += wk * (Jp[a] * Jp[b] + Jp[6 + a] * Jp[6 + b]);
+                for (int b = a; b < 6; b++) H[a * 6 + b] += wk * (Jp[a] * Jp[b] + Jp[6 + a] * Jp[6 + b]);
                 g[a] += wk * (Jp[a] * r[0] + Jp[6 + a] * r[1]);
             }
         }
+        for (int a = 0; a < 6; a++)
+            for (int b = a + 1; b < 6; b++) H[b * 6 + a] = H[a * 6 + b];
         if (cost) *cost = c;
         double L[36];
         memcpy(L, H, sizeof L);
@@ -943,12 +968,12 @@ static int resection(const sfm_tv_pair_t *pr, int n, const int *use, const doubl
                 sfm_chol_solve(L, 6, 6, e);
                 for (int r = 0; r < 6; r++) C[r * 6 + q] = e[r];
             }
-        if (it == p->ba_iters) break;           /* the last pass only evaluates */
+        /* the last pass only evaluates; a pass that gained under
+         * TV_GAIN_TOL is at the minimum for all that matters */
+        if (it == p->ba_iters || c_last - c < TV_GAIN_TOL) break;
+        c_last = c;
         sfm_chol_solve(L, 6, 6, g);
         for (int k = 0; k < 3; k++) { qT[k] += g[k]; qOm[k] += g[3 + k]; }
-        double st = 0.0;
-        for (int k = 0; k < 6; k++) st += g[k] * g[k];
-        if (st < 1e-24) it = p->ba_iters - 1;   /* converged: one evaluation pass */
     }
     memcpy(T, qT, sizeof qT);
     memcpy(Om, qOm, sizeof qOm);
