@@ -72,6 +72,7 @@ static unsigned char g_keep[SFM_MAIN_MAX_OBS];
 static double g_ms_max;
 static long g_ms_max_frame = -1;
 static float g_ms[SFM_MAIN_MAX_TIMED];
+static int g_ms_frame[SFM_MAIN_MAX_TIMED];
 
 /* ---- calibrate --------------------------------------------------------------
  * The solver is OpenCV's (C++, tools/calibrate.cpp): a separate program,
@@ -226,6 +227,7 @@ static void tracks_usage(FILE *out)
             "  --points OUT.csv        final points 'id,x,y,z' of the features in the filter\n"
             "  --summary-json S.json   summary: frames, features_final, resets, switches,\n"
             "                          inserted, quality_final, ms_per_frame_median\n"
+            "  --times-csv T.csv       the filter's time per frame, 'frame,ms'\n"
             "  --sigma-px SIGMA        measurement noise standard deviation, pixels\n"
             "                          (default 0.5)\n"
             "  --focal-var-px SIGMA    estimate the focal length too, with a prior standard\n"
@@ -251,7 +253,7 @@ static int tracks_usage_error(const char *fmt, const char *arg)
 static int cmd_tracks(int argc, char **argv)
 {
     const char *tracks_path = NULL, *cam_path = NULL, *traj_path = NULL;
-    const char *points_path = NULL, *summary_path = NULL;
+    const char *points_path = NULL, *summary_path = NULL, *times_path = NULL;
     double sigma_px = 0.5, focal_sigma_px = 0.0;
     int only_pos = 0;
     char err[ERR_LEN];
@@ -259,7 +261,7 @@ static int cmd_tracks(int argc, char **argv)
     sfm_ekf_params_t par;
     sfm_tracks_reader_t rd;
     sfm_status_t st;
-    FILE *traj, *points_f = NULL, *summary_f = NULL;
+    FILE *traj, *points_f = NULL, *summary_f = NULL, *times_f = NULL;
     unsigned long nframes = 0, n_obs_total = 0, n_dropped = 0, n_truncated = 0;
     size_t n_timed = 0;
     unsigned long frames_with_pose = 0;
@@ -309,7 +311,7 @@ static int cmd_tracks(int argc, char **argv)
         }
         if (strcmp(name, "--camera") != 0 && strcmp(name, "--trajectory") != 0 &&
             strcmp(name, "--points") != 0 && strcmp(name, "--summary-json") != 0 &&
-            strcmp(name, "--sigma-px") != 0 && strcmp(name, "--focal-var-px") != 0) {
+            strcmp(name, "--times-csv") != 0 && strcmp(name, "--sigma-px") != 0 && strcmp(name, "--focal-var-px") != 0) {
             return tracks_usage_error("unknown option '%s'", a);
         }
         if (val == NULL) {
@@ -329,6 +331,8 @@ static int cmd_tracks(int argc, char **argv)
             points_path = val;
         } else if (strcmp(name, "--summary-json") == 0) {
             summary_path = val;
+        } else if (strcmp(name, "--times-csv") == 0) {
+            times_path = val;
         } else if (strcmp(name, "--sigma-px") == 0) {
             if (!cli_parse_pos(val, &sigma_px)) {
                 return tracks_usage_error("--sigma-px: expected a positive number, got '%s'", val);
@@ -392,9 +396,18 @@ static int cmd_tracks(int argc, char **argv)
             rc = EXIT_OUTPUT;
         }
     }
+    if (rc == EXIT_OK && times_path != NULL) {
+        times_f = cli_open_out(times_path);
+        if (times_f == NULL) {
+            rc = EXIT_OUTPUT;
+        }
+    }
     if (rc != EXIT_OK) {
         if (points_f != NULL) {
             (void)cli_close_out(points_f, points_path);
+        }
+        if (summary_f != NULL) {
+            (void)cli_close_out(summary_f, summary_path);
         }
         (void)cli_close_out(traj, traj_path);
         sfm_tracks_close(&rd);
@@ -445,6 +458,7 @@ static int cmd_tracks(int argc, char **argv)
             break;
         }
         if (n_timed < SFM_MAIN_MAX_TIMED) {
+            g_ms_frame[n_timed] = frame;
             g_ms[n_timed++] = (float)(t1 - t0);
         }
         if (t1 - t0 > g_ms_max) { g_ms_max = t1 - t0; g_ms_max_frame = frame; }
@@ -495,10 +509,32 @@ static int cmd_tracks(int argc, char **argv)
         if (summary_f != NULL) {
             (void)cli_close_out(summary_f, summary_path);
         }
+        if (times_f != NULL) {
+            (void)cli_close_out(times_f, times_path);
+        }
         return rc;
     }
 
     /* -- final outputs -- */
+    if (times_f != NULL) {
+        /* the filter's time per frame (sfm_ekf_process alone), written after
+         * the run so that no file I/O falls inside a timed frame */
+        FILE *f = times_f;
+        int bad = fprintf(f, "frame,ms\n") < 0;
+        times_f = NULL;
+        for (size_t k = 0; k < n_timed && !bad; ++k) {
+            bad |= fprintf(f, "%d,%.6f\n", g_ms_frame[k], (double)g_ms[k]) < 0;
+        }
+        if (cli_close_out(f, times_path) != 0 || bad) {
+            if (points_f != NULL) {
+                (void)cli_close_out(points_f, points_path);
+            }
+            if (summary_f != NULL) {
+                (void)cli_close_out(summary_f, summary_path);
+            }
+            return EXIT_OUTPUT;
+        }
+    }
     if (points_f != NULL) {
         FILE *f = points_f;
         int bad = 0;

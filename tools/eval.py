@@ -20,7 +20,9 @@ mean distance of the final points to the true ones after the same alignment, % o
 depth (point scenes). Output jumps: frame-to-frame steps of the output that the true motion does
 not explain (by over 2 % of the mean depth or 0.02 rad) between two frames with a pose (a
 re-initialization leaves frames without one, which is its reset_counter step). Worst frame: the
-filter's per-frame time (`sfm tracks`) or the whole frame (`sfm replay`'s budget), max. The
+filter's per-frame time (`sfm tracks --times-csv`) or the whole frame (`sfm replay --log-csv`),
+each frame's least time over 3 runs of the same input (the work is bit-identical; other load on
+a shared machine only adds), max over the frames, with its frame; one run's raw max beside it. The
 whiteness of the filter's innovation (paper 3.4) on the image scenes: lag-1 autocorrelation and
 the cumulative periodogram's largest deviation from the diagonal against its 95 % band.
 Prints progress on stderr, writes the markdown table and the JSON rows."""
@@ -227,6 +229,39 @@ def track_error_lag1(tracks_csv, cam_yaml, gt, bp):
     return num / den if den > 0 else None
 
 
+# Runs of each timed command: a frame's own cost is the least of its times
+# over the runs (the work is the same, bit for bit; a shared machine's other
+# load only adds), and the worst frame is the largest of those. A frame that
+# is long in every run is long by its own work, the kind of frame a budget
+# is for; one run's raw max is printed beside it.
+TIMED_RUNS = 3
+
+
+def per_frame_ms(path, col):
+    """{frame: ms} from a CSV with columns 'frame' and col."""
+    lines = open(path).read().splitlines()
+    hdr = lines[0].split(",")
+    i_f, i_ms = hdr.index("frame"), hdr.index(col)
+    out = {}
+    for line in lines[1:]:
+        v = line.split(",")
+        if len(v) > max(i_f, i_ms) and v[i_ms] != "":
+            out[int(v[i_f])] = float(v[i_ms])
+    return out
+
+
+def worst_of_runs(runs):
+    """From per-frame times of repeated runs: (worst frame's least time, its frame,
+    exact p99 of the least times, its frame, the first run's raw max)."""
+    frames = sorted(set.intersection(*[set(r) for r in runs])) if runs else []
+    if not frames:
+        return None, None, None, None, None
+    least = [(min(r[f] for r in runs), f) for f in frames]
+    srt = sorted(least)
+    k = max(0, min(len(srt) - 1, int(math.ceil(0.99 * len(srt))) - 1))   # exact p99 (nearest rank)
+    return srt[-1][0], srt[-1][1], srt[k][0], srt[k][1], max(runs[0].values())
+
+
 def ba_run(B, tracks, cam, gt_tum, noise, outdir, py):
     out = os.path.join(outdir, "ba.tum")
     pts = os.path.join(outdir, "ba_points.csv")
@@ -246,17 +281,23 @@ def eval_sim(B, name, args, noise, work, py):
     sj = json.loads(run([f"{B}/sfm-sim", *args, "--trials", "1", "--noise-px", str(noise), "--write-tracks", tr,
                          "--write-camera", cam, "--write-truth", gt, "--write-points", pt, "--json"]))
     est_p = os.path.join(d, "est.tum")
-    run([f"{B}/sfm", "tracks", tr, "--camera", cam, "--trajectory", est_p, "--points", os.path.join(d, "est_points.csv"),
-         "--summary-json", os.path.join(d, "est.json"), "--sigma-px", str(noise)])
+    runs = []
+    for k in range(TIMED_RUNS):
+        tp = os.path.join(d, "times%d.csv" % k)
+        extra = ["--points", os.path.join(d, "est_points.csv"), "--summary-json", os.path.join(d, "est.json")] if k == 0 else []
+        run([f"{B}/sfm", "tracks", tr, "--camera", cam, "--trajectory", est_p if k == 0 else os.path.join(d, "rerun.tum"),
+             *extra, "--sigma-px", str(noise), "--times-csv", tp])
+        runs.append(per_frame_ms(tp, "ms"))
     summ = json.load(open(os.path.join(d, "est.json")))
+    w = worst_of_runs(runs)
     depth = sj.get("mean_depth_m")
     gtt = load_tum(gt)
     truth_pts = load_points(pt)
     row = {"scene": name, "kind": "point", "frames": sj.get("frames"), "depth_m": depth,
            "path_m": sj.get("path_length_m"), "resets": summ["resets"], "inserted": summ["inserted"],
            "switches": summ["switches"], "starts": summ.get("starts"), "reanchors": summ.get("reanchors"),
-           "start_frame": summ.get("start_frames"), "worst_ms": summ.get("ms_per_frame_max"),
-           "worst_frame": summ.get("ms_per_frame_max_frame")}
+           "start_frame": summ.get("start_frames"), "worst_ms": w[0], "worst_frame": w[1],
+           "p99_ms": w[2], "p99_frame": w[3], "worst_ms_raw": w[4]}
     row["ours"] = metrics(load_tum(est_p), gtt, depth, load_points(os.path.join(d, "est_points.csv")), truth_pts)
     try:
         bt, bp, info = ba_run(B, tr, cam, gt, noise, d, py)
@@ -278,6 +319,12 @@ def eval_render(B, name, args, work, py):
     tr = os.path.join(d, "tracks.csv")
     run([f"{B}/sfm", "replay", seq, "--trajectory", est_p, "--tracks", tr, "--summary-json",
          os.path.join(d, "est.json"), "--log-csv", os.path.join(d, "log.csv")])
+    runs = [per_frame_ms(os.path.join(d, "log.csv"), "frame_ms")]
+    for k in range(1, TIMED_RUNS):
+        lp = os.path.join(d, "log%d.csv" % k)
+        run([f"{B}/sfm", "replay", seq, "--trajectory", os.path.join(d, "rerun.tum"), "--log-csv", lp])
+        runs.append(per_frame_ms(lp, "frame_ms"))
+    w = worst_of_runs(runs)
     summ = json.load(open(os.path.join(d, "est.json")))
     gt_p = os.path.join(seq, "groundtruth_cam0.tum")
     gtt = load_tum(gt_p)
@@ -286,7 +333,7 @@ def eval_render(B, name, args, work, py):
            "resets": summ["resets"], "inserted": summ["inserted"], "switches": summ["switches"],
            "starts": summ.get("starts"), "reanchors": summ.get("reanchors"),
            "start_frame": summ.get("first_pose_frame"),
-           "worst_ms": summ.get("budget", {}).get("frame", {}).get("max_ms"), "worst_frame": None}
+           "worst_ms": w[0], "worst_frame": w[1], "p99_ms": w[2], "p99_frame": w[3], "worst_ms_raw": w[4]}
     lines = open(os.path.join(d, "log.csv")).read().splitlines()
     hdr = lines[0].split(",")
     iw = hdr.index("innov_white")
@@ -319,7 +366,7 @@ def fmt(v, f="%.2f"):
 def table(rows):
     out = ["| scene | frames | ATE % depth (ours) | ATE % depth (BA) | ratio | rotation max, rad (ours / BA) | "
            "points % (ours / BA) | resets | insertions | switches | re-anchors | first pose | jumps | "
-           "worst frame ms | whiteness lag-1, dev/band | tracker error lag-1 |",
+           "worst frame ms (frame) | whiteness lag-1, dev/band | tracker error lag-1 |",
            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         o, b = r.get("ours", {}), r.get("ba", {})
@@ -330,7 +377,7 @@ def table(rows):
             fmt(o.get("rot_max_rad"), "%.3f"), fmt(b.get("rot_max_rad"), "%.3f"),
             fmt(o.get("points_pct")), fmt(b.get("points_pct")), r.get("resets"), r.get("inserted"),
             r.get("switches"), r.get("reanchors"), r.get("start_frame"), o.get("jumps"),
-            fmt(r.get("worst_ms")), "—" if not wh else "%.2f, %.2f/%.2f" % (wh["lag1"], wh["cumper_dev"], wh["band"]),
+"—" if r.get("worst_ms") is None else "%.2f (%s)" % (r["worst_ms"], r.get("worst_frame")), "—" if not wh else "%.2f, %.2f/%.2f" % (wh["lag1"], wh["cumper_dev"], wh["band"]),
             fmt(r.get("track_err_lag1"))))
     return "\n".join(out)
 
@@ -390,9 +437,14 @@ def main():
             if not tk:
                 continue
             w = max(tk, key=lambda r: r["worst_ms"])
-            over = ["`%s` %.2f" % (r["scene"], r["worst_ms"]) for r in tk if r["worst_ms"] > budget]
-            f.write("\nWorst frame of this run, %s scenes, %s: %.2f ms on `%s` against a budget of %.1f ms; over "
-                    "budget: %s.\n" % (kind, what, w["worst_ms"], w["scene"], budget, ", ".join(over) or "none"))
+            over = ["`%s` %.2f (frame %s)" % (r["scene"], r["worst_ms"], r["worst_frame"]) for r in tk if r["worst_ms"] > budget]
+            p = max(tk, key=lambda r: r["p99_ms"] or 0.0)
+            raw = max(tk, key=lambda r: r["worst_ms_raw"] or 0.0)
+            f.write("\nWorst frame, %s scenes, %s (each frame's least time over %d runs): %.2f ms at frame %s of "
+                    "`%s` against a budget of %.1f ms; largest exact p99 %.2f ms (frame %s of `%s`); one run's raw "
+                    "max %.2f ms (`%s`). Over budget: %s.\n" % (
+                        kind, what, TIMED_RUNS, w["worst_ms"], w["worst_frame"], w["scene"], budget, p["p99_ms"],
+                        p["p99_frame"], p["scene"], raw["worst_ms_raw"], raw["scene"], ", ".join(over) or "none"))
         if timed:
             f.write("\nWall-clock on a shared machine; issue 10's instruction counts are the repeatable measure.\n")
         errs = [r for r in rows if "error" in r]

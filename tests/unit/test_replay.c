@@ -30,7 +30,7 @@ int main(int argc, char **argv)
     const char *tmp = g_dir;
 
     snprintf(cmd, sizeof cmd, "%s tracks " DATA "/tracks.csv --camera " DATA "/camera.yaml --trajectory %s/out.tum "
-             "--points %s/points.csv --summary-json %s/s.json", sfm, tmp, tmp, tmp);
+             "--points %s/points.csv --summary-json %s/s.json --times-csv %s/times.csv", sfm, tmp, tmp, tmp, tmp);
     int rc = test_run_cmd(cmd, out, sizeof out);
     CHECK(rc == 0, "sfm tracks failed (%d): %s", rc, out);
     char path[1200];
@@ -48,6 +48,25 @@ int main(int argc, char **argv)
                   !test_json_strict("{\"a\": 1,}") && !test_json_strict("{\"a\": 01}") &&
                   test_json_strict("{\"a\": [1.5e-3, null, true, \"x\\u00e9\"], \"b\": {}}"),
               "the strict JSON validator");
+    }
+    {
+        /* --times-csv: one row per frame, in order, the filter's time in ms */
+        snprintf(path, sizeof path, "%s/times.csv", tmp);
+        FILE *tf = fopen(path, "r");
+        char line[256];
+        int rows = 0, ordered = 1, sane = 1, last = -1;
+        int hdr = tf && fgets(line, sizeof line, tf) && strcmp(line, "frame,ms\n") == 0;
+        while (tf && fgets(line, sizeof line, tf)) {
+            int fr = -1;
+            double ms = -1.0;
+            if (sscanf(line, "%d,%lf", &fr, &ms) != 2 || !(ms >= 0.0 && ms < 1e4)) sane = 0;
+            if (fr != last + 1) ordered = 0;
+            last = fr;
+            rows++;
+        }
+        if (tf) fclose(tf);
+        CHECK(hdr && rows == 150 && ordered && sane, "--times-csv: header %d, %d rows (150 frames), ordered %d, "
+              "times in [0, 1e4) ms %d", hdr, rows, ordered, sane);
     }
     snprintf(path, sizeof path, "%s/out.tum", tmp);
     int n = test_load_tum(path, est, MAXF);
