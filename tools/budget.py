@@ -94,6 +94,16 @@ def main():
         print("budget: the counted replay failed (exit %d)" % r2.returncode)
         return 1
     d = json.load(open(js))
+    # the frames that wait for a start are not in this run (its starts take 2-3 frames): count
+    # them on the paper's sideways scene, which waits for the 60-frame window (reported, not
+    # asserted: they are over the filter's budget, docs/PERFORMANCE.md section 2)
+    r3 = subprocess.run([sys.executable, os.path.join(os.path.dirname(os.path.abspath(__file__)), "frame_insn.py"),
+                         "--build", a.build, "--motion", "sideways", "--frames", "80"], capture_output=True, text=True)
+    line = (r3.stdout.strip().splitlines() or ["(no output)"])[-1]
+    cfg = open(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "include", "sfm_config.h")).read()
+    m = re.search(r"#define SFM_BUDGET_INSN_FILTER\s+([0-9.eE+]+)", cfg)
+    print("budget: waiting start frames, not in the table (reported, not asserted; the filter's budget %s M): %s" % (
+        "%.0f" % (float(m.group(1)) / 1e6) if m else "?", line))
     print("budget: %d frames, %d clock readings, %d instructions counted in %.0f s under callgrind; "
           "%d stage(s) over budget" % (a.frames, readings, sum(totals[:readings]), t_cg, d["stages_over"]))
     return 0 if d["stages_over"] == 0 else 1
