@@ -177,6 +177,8 @@ int main(int argc, char **argv)
         jnum("features_mean", "%.3f", r.features_mean);
         jnum("nees_pos_mean", "%.6g", r.nees_pos_mean);
         jnum("nees_rot_mean", "%.6g", r.nees_rot_mean);
+        jnum("nees_first_pos_mean", "%.6g", r.nees_first_pos_mean);
+        jnum("nees_first_rot_mean", "%.6g", r.nees_first_rot_mean);
         printf("\"nees_n\": %ld, ", r.nees_n);
         printf("\"scene\": \"%s\", \"start_frame\": %d, \"tracks_total\": %d, \"outlier_tracks\": %d, ",
                sim_scene_name(r.scene), c.start_frame, r.tracks_total, r.outlier_tracks);

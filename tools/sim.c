@@ -920,8 +920,8 @@ static int validate(const sim_config_t *c, sim_scene_t scene, int npts, char *er
 int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
 {
     memset(res, 0, sizeof *res);
-    double nees_sum = 0.0, nees_rot_sum = 0.0;
-    long nees_n = 0, nees_rot_n = 0;
+    double nees_sum = 0.0, nees_rot_sum = 0.0, nees_first_sum = 0.0, nees_first_rot_sum = 0.0;
+    long nees_n = 0, nees_rot_n = 0, nees_first_n = 0, nees_first_rot_n = 0;
     const sim_scene_t scene = resolve_scene(c);
     const int sphere = scene == SIM_SCENE_SPHERE;
     const int npts = c->points > 0 ? c->points : sphere ? 40 : 3000;
@@ -960,6 +960,7 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
     if (sphere) for (int k = 0; k < 3; k++) res->scene_centre_w[k] = k == 2 ? 1.0 : 0.0;
 
     for (int trial = 0; trial < c->trials; trial++) {
+        int first_pose_seen = 0;   /* this trial's first published pose is counted apart */
         /* output continuity (issue 9): the last valid output and the truth then */
         int cont_have = 0;
         unsigned cont_resets = 0, cont_starts = 0;
@@ -1256,6 +1257,7 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                     sig_frame = sqrt(Cp[0] + Cp[4] + Cp[8]);
                     nees_sum += nees_frame;
                     nees_n++;
+                    if (!first_pose_seen) { nees_first_sum += nees_frame; nees_first_n++; }
                 }
                 double Cr[9], Lr[9], dRw[9], w[3], zr[3];
                 for (int a = 0; a < 3; a++)
@@ -1269,7 +1271,12 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                     zr[2] = (w[2] - Lr[6] * zr[0] - Lr[7] * zr[1]) / Lr[8];
                     nees_rot_sum += zr[0] * zr[0] + zr[1] * zr[1] + zr[2] * zr[2];
                     nees_rot_n++;
+                    if (!first_pose_seen) {
+                        nees_first_rot_sum += zr[0] * zr[0] + zr[1] * zr[1] + zr[2] * zr[2];
+                        nees_first_rot_n++;
+                    }
                 }
+                first_pose_seen = 1;
             }
             double frob = 0;
             for (int k = 0; k < 9; k++) { double d = dR[k] - (k % 4 == 0); frob += d * d; }
@@ -1395,6 +1402,8 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
     res->features_mean = feat_n ? feat_sum / (double)feat_n : 0;
     res->nees_pos_mean = nees_n ? nees_sum / (double)nees_n : NAN;
     res->nees_n = nees_n;
+    res->nees_first_pos_mean = nees_first_n ? nees_first_sum / (double)nees_first_n : NAN;
+    res->nees_first_rot_mean = nees_first_rot_n ? nees_first_rot_sum / (double)nees_first_rot_n : NAN;
     res->nees_rot_mean = nees_rot_n ? nees_rot_sum / (double)nees_rot_n : NAN;
     qsort(times, (size_t)ntimes, sizeof(double), cmp_double);
     res->ms_per_frame_median = ntimes ? times[ntimes / 2] : 0;

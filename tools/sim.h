@@ -108,6 +108,9 @@ typedef struct {
      * (rad, output-frame axes) and C the rotation block of
      * sfm_ekf_pose_cov; 3 for a consistent filter */
     double nees_rot_mean;
+    /* the same two at each trial's first published pose only, mean over
+     * the trials (the start's consistency, before the run dilutes it) */
+    double nees_first_pos_mean, nees_first_rot_mean;
     double jump_excess_max_m, jump_excess_max_rad;
     double features_mean;
     double ms_per_frame_median;

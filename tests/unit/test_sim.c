@@ -61,6 +61,19 @@ int main(void)
         printf("test_sim: %s: attitude NEES %.2f\n", sim_motion_name(mo[i]), r.nees_rot_mean);
         CHECK(r.nees_rot_mean >= nees_lo[i] && r.nees_rot_mean <= nees_hi[i], "%s: attitude NEES %.2f outside [%.2f, %.2f]",
               sim_motion_name(mo[i]), r.nees_rot_mean, nees_lo[i], nees_hi[i]);
+        /* The start's own consistency: the NEES of each trial's first
+         * published pose, one draw per trial, the same band. Sideways 3.29 /
+         * 4.43 (position / attitude), fixating 2.74 / 3.87. Not asserted on
+         * forward (3.58 / 4.81): there it depends on the seed (16.0 / 4.14 /
+         * 6.85 on seeds 2-4, and the run's position NEES 142 / 5.26 / 12.3,
+         * docs/EVAL.md), which this seed's band above does not show. */
+        printf("test_sim: %s: first published pose NEES %.2f position, %.2f attitude\n", sim_motion_name(mo[i]),
+               r.nees_first_pos_mean, r.nees_first_rot_mean);
+        if (mo[i] != SIM_FORWARD)
+            CHECK(r.nees_first_pos_mean >= nees_lo[i] && r.nees_first_pos_mean <= nees_hi[i] &&
+                      r.nees_first_rot_mean >= nees_lo[i] && r.nees_first_rot_mean <= nees_hi[i],
+                  "%s: first pose NEES %.2f / %.2f outside [%.2f, %.2f]", sim_motion_name(mo[i]), r.nees_first_pos_mean,
+                  r.nees_first_rot_mean, nees_lo[i], nees_hi[i]);
         CHECK(r.structure_error_mm_median_trial < median_bound[i], "%s: median structure error %.3f mm >= %.1f",
               sim_motion_name(mo[i]), r.structure_error_mm_median_trial, median_bound[i]);
         CHECK(r.structure_error_mm_mean < mean_bound[i], "%s: mean structure error %.3f mm >= %.1f",
