@@ -319,6 +319,15 @@ typedef struct {
     int mv_view_frame[SFM_STARTBA_CAMS - 1];
     sfm_startba_sol_t mv_init;
     int mv_active;
+    /* A waiting frame does one of two bounded jobs (start.c): the
+     * two-view solve with its relief evidence, or the window adjustment
+     * of the previous frame's solution. ba_turn: the frame whose job is
+     * the adjustment (0: none), for the anchor ba_anchor, of the solution
+     * in tv on the pairs of ba_pair_meas (ba_np of them);
+     * ba_failed_anchor: 1 + an anchor whose adjustment gave no start once
+     * its window was over (its next solve is then a start as it is) */
+    int ba_turn, ba_anchor, ba_np, ba_failed_anchor;
+    int ba_pair_meas[SFM_MAX_FRAME_MEAS];
 } sfm_ekf_start_t;
 
 typedef struct {

@@ -142,7 +142,7 @@ static void start_cov_pp(const sfm_ekf_start_t *S, int i, int j, double C[9])
  * point's regression on it, the previous frame's pose) and S->mv_active
  * says so; the points' covariance is S->mv's. At most init_window_systems
  * systems. */
-static void start_window(sfm_ekf_t *e, int np, int frame)
+static void start_window(sfm_ekf_t *e, int np, int frame, int tv_frame)
 {
     sfm_ekf_start_t *S = &e->start;
     sfm_twoview_t *tv = &S->tv;
@@ -193,10 +193,11 @@ static void start_window(sfm_ekf_t *e, int np, int frame)
         in->y0[i][0] = tv->y0[i][0]; in->y0[i][1] = tv->y0[i][1]; in->lam[i] = tv->lambda[i];
     }
     if (!act[ref]) return;
-    memcpy(in->T[0], tv->T, sizeof in->T[0]);
-    memcpy(in->Om[0], tv->Omega, sizeof in->Om[0]);
-    for (int v = 0; v < nv; v++) {
-        const double u = (double)(S->mv_view_frame[v] - a0) / (double)(frame - a0);
+    /* tv is the solution of frame tv_frame (this one or the last): every
+     * camera's starting pose on the anchor-to-tv_frame motion, scaled by
+     * its time (each is resected next) */
+    for (int v = -1; v < nv; v++) {
+        const double u = (double)((v < 0 ? frame : S->mv_view_frame[v]) - a0) / (double)(tv_frame - a0);
         for (int q = 0; q < 3; q++) { in->T[v + 1][q] = u * tv->T[q]; in->Om[v + 1][q] = u * tv->Omega[q]; }
     }
     sfm_tv_params_t tp;
@@ -243,6 +244,60 @@ static void start_window(sfm_ekf_t *e, int np, int frame)
         tv->has_prev = 0;
     }
     S->mv_active = 1;
+}
+
+/* The last frame's solution (S->tv, on the pairs of S->ba_pair_meas)
+ * onto this frame's pairs: a track lost since is dropped, one not in that
+ * solve is not an inlier. Pairs are in anchor order in both, so one merge.
+ * 0 when the solution's scale reference was lost. */
+static int remap_solution(sfm_ekf_start_t *S, int np)
+{
+    sfm_twoview_t *tv = &S->tv;
+    if (tv->ref < 0 || tv->ref >= S->ba_np) return 0;
+    const int ref_a = S->ba_pair_meas[tv->ref];
+    double y0[SFM_MAX_FRAME_MEAS][2], lam[SFM_MAX_FRAME_MEAS];
+    int inl[SFM_MAX_FRAME_MEAS], ref = -1, j = 0;
+    for (int i = 0; i < np; i++) {
+        const int a = S->pair_meas[i];
+        while (j < S->ba_np && S->ba_pair_meas[j] < a) j++;
+        const int hit = j < S->ba_np && S->ba_pair_meas[j] == a;
+        inl[i] = hit && tv->inlier[j];
+        lam[i] = hit ? tv->lambda[j] : 0.0;
+        y0[i][0] = hit ? tv->y0[j][0] : 0.0;
+        y0[i][1] = hit ? tv->y0[j][1] : 0.0;
+        if (a == ref_a) ref = i;
+    }
+    if (ref < 0 || !inl[ref]) return 0;
+    tv->n = np;
+    tv->ref = ref;
+    tv->n_inliers = 0;
+    for (int i = 0; i < np; i++) {
+        tv->inlier[i] = inl[i];
+        tv->lambda[i] = lam[i];
+        tv->y0[i][0] = y0[i][0];
+        tv->y0[i][1] = y0[i][1];
+        tv->n_inliers += inl[i] != 0;
+    }
+    return 1;
+}
+
+/* This solve's solution, by anchor measurement: the next solve's warm
+ * start (sfm_tv_params_t.warm). */
+static void save_warm(sfm_ekf_start_t *S, int np)
+{
+    const sfm_twoview_t *tv = &S->tv;
+    for (int a = 0; a < S->n_anchor; a++) S->warm_have[a] = 0;
+    for (int i = 0; i < np; i++) {
+        const int a = S->pair_meas[i];
+        S->warm_have[a] = (unsigned char)(tv->inlier[i] != 0);
+        S->warm_y0[a][0] = tv->y0[i][0];
+        S->warm_y0[a][1] = tv->y0[i][1];
+        S->warm_lam[a] = tv->lambda[i];
+    }
+    memcpy(S->warm_T, tv->T, sizeof S->warm_T);
+    memcpy(S->warm_Om, tv->Omega, sizeof S->warm_Om);
+    S->warm_valid = 1;
+    S->warm_anchor_frame = S->anchor_frame;
 }
 
 static double tri_area(const double a[2], const double b[2], const double c[2])
@@ -677,7 +732,51 @@ void ekf_start_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
          * taken is decided by the solution's own covariance below. */
         double par_min = 0.25 * sqrt(2.0 * vs[np / 2]) / p->init_rel_sigma;
 
-        if (par >= par_min) {
+        /* Each waiting frame does one bounded job: the two-view solve with
+         * its relief evidence (sfm_twoview_solve, sfm_twoview_views), or,
+         * on the frame after a solve whose relief the data settled, the
+         * window adjustment of that solution (start_window), which decides
+         * the start. Both in one frame was a filter frame of 25-31 M
+         * instructions (the 2 % outlier arc, frames 8-10) against the
+         * stage's 16 M budget; one job a frame is at most ~10 M. The start
+         * comes at most a frame later. */
+        int hold = 0;   /* an adjustment is due next frame: no fallback now */
+        const int n0 = S->n_anchor < p->max_features ? S->n_anchor : p->max_features;
+        /* Waiting for linearity pays while the anchor keeps its tracks;
+         * once half of them are gone, the geometry is lost faster than
+         * parallax is gained (the 320x240 wide-lens render: 53 pairs at
+         * frame 4, 24 at frame 20, the nonlinearity rising from 0.5 to
+         * 1.8 as they went): the window is over then too. */
+        const int late = frame - S->anchor_frame >= p->init_max_frames || 2 * np < n0;
+        const int window = p->init_window_systems > 0;
+        if (window && S->ba_turn == frame && frame > 0 && S->ba_anchor == S->anchor_frame) {
+            S->ba_turn = 0;
+            sfm_twoview_t *tv = &S->tv;
+            S->mv_active = 0;
+            if (remap_solution(S, np)) start_window(e, np, frame, frame - 1);
+            if (S->mv_active) {
+                save_warm(S, np);
+                /* when the window is over, a solution that fits is a better
+                 * start than none: the filter carries the depths'
+                 * uncertainty (inverse depth keeps it linear) and refines
+                 * them. An adjustment that has not converged within its
+                 * bound is not a start before that (it still is nearer the
+                 * window's optimum than the two-view solution: on the
+                 * paper's forward scene, starting from the two-view solution
+                 * instead took the position NEES from 8.5 to 249) */
+                S->nonlinearity = start_nonlinearity(S, tv, np);
+                if (((tv->lambda_rel_sigma_q75 <= p->init_rel_sigma && S->nonlinearity <= p->init_linearity &&
+                      S->mv.converged) || late) &&
+                    start_twoview(e, np))
+                    return;
+            }
+            if (late) {
+                /* no start from the adjustment: the next solve is a start
+                 * as it is (or, if it fits none, the fallback below) */
+                S->ba_failed_anchor = S->anchor_frame + 1;
+                hold = 1;
+            }
+        } else if (par >= par_min) {
             int ref = 0;
             for (int i = 0; i < np; i++) if (S->pair_meas[i] == 0) { ref = i; break; }
             sfm_tv_params_t tp;
@@ -715,47 +814,31 @@ void ekf_start_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
                 solve_st = sfm_twoview_views(S->pairs, np, &tp, tv, S->views, build_views(e, np), &ev);
             }
             S->mv_active = 0;
-            if (solve_st == SFM_OK && tv->ok) start_window(e, np, frame);
             S->evidence = ev;
             S->warm_valid = 0;
-            if (solve_st == SFM_OK && tv->ok) {
-                for (int a = 0; a < S->n_anchor; a++) S->warm_have[a] = 0;
-                for (int i = 0; i < np; i++) {
-                    const int a = S->pair_meas[i];
-                    S->warm_have[a] = (unsigned char)(tv->inlier[i] != 0);
-                    S->warm_y0[a][0] = tv->y0[i][0];
-                    S->warm_y0[a][1] = tv->y0[i][1];
-                    S->warm_lam[a] = tv->lambda[i];
-                }
-                memcpy(S->warm_T, tv->T, sizeof S->warm_T);
-                memcpy(S->warm_Om, tv->Omega, sizeof S->warm_Om);
-                S->warm_valid = 1;
-                S->warm_anchor_frame = S->anchor_frame;
-            }
+            if (solve_st == SFM_OK && tv->ok) save_warm(S, np);
             /* and it must explain the tracks: a solution that calls a fifth
              * of them outliers has found a wrong motion, not bad tracks */
             int fits = solve_st == SFM_OK && tv->n_inliers >= need && 5 * tv->n_inliers >= 4 * np && tv->rms_sigma < 2.0;
-            /* Waiting for linearity pays while the anchor keeps its tracks;
-             * once half of them are gone, the geometry is lost faster than
-             * parallax is gained (the 320x240 wide-lens render: 53 pairs at
-             * frame 4, 24 at frame 20, the nonlinearity rising from 0.5 to
-             * 1.8 as they went): the window is over then too. */
-            const int n0 = S->n_anchor < p->max_features ? S->n_anchor : p->max_features;
-            int late = frame - S->anchor_frame >= p->init_max_frames || 2 * np < n0;
-            /* when the window is over, a solution that fits is a better start
-             * than none: the filter carries the depths' uncertainty (inverse
-             * depth keeps it linear) and refines them */
-            S->nonlinearity = fits ? start_nonlinearity(S, tv, np) : INFINITY;
-            const int settled = !S->mv_active || S->mv.converged;
-            if (fits && ((tv->lambda_rel_sigma_q75 <= p->init_rel_sigma && ev > p->init_min_evidence &&
-                          S->nonlinearity <= p->init_linearity && settled) || late) &&
-                start_twoview(e, np))
-                return;
+            if (fits && window && (ev > p->init_min_evidence || late) && S->ba_failed_anchor != S->anchor_frame + 1) {
+                /* the adjustment, next frame, decides */
+                S->ba_turn = frame + 1;
+                S->ba_anchor = S->anchor_frame;
+                S->ba_np = np;
+                memcpy(S->ba_pair_meas, S->pair_meas, (size_t)np * sizeof S->pair_meas[0]);
+                hold = 1;
+            } else {
+                S->nonlinearity = fits ? start_nonlinearity(S, tv, np) : INFINITY;
+                if (fits && ((tv->lambda_rel_sigma_q75 <= p->init_rel_sigma && ev > p->init_min_evidence &&
+                              S->nonlinearity <= p->init_linearity) || late) &&
+                    start_twoview(e, np))
+                    return;
+            }
         }
         /* the window is over and no two-view solution fits: a camera that has
          * not translated (rotation-only start); one that has, but whose tracks
          * give no consistent motion, starts over from here */
-        if (frame - S->anchor_frame >= p->init_max_frames) {
+        if (!hold && frame - S->anchor_frame >= p->init_max_frames) {
             if (par < par_min && start_rotation(e, np, Rk))
                 return;
             double R[9], pp[3];
