@@ -36,7 +36,7 @@ int main(void)
     const sim_motion_t mo[3] = { SIM_FORWARD, SIM_SIDEWAYS, SIM_FIXATING };
     /* The paper's 1 mm, median over trials, on all three motions (issue 9):
      * with the first-camera gauge and the start's window bundle adjustment
-     * (startba.c), forward 0.79 mm, sideways 0.46, fixating 0.43 (0.83,
+     * (startba.c), forward 0.77 mm, sideways 0.47, fixating 0.42 (0.83,
      * 0.46, 0.44 from the two-view start alone). The bounds hold today's
      * figures with margin; docs/RESULTS.md has more.
      * Position NEES (issue 11), the mean over frames and trials of e^T C^-1 e
