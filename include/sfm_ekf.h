@@ -238,6 +238,9 @@ typedef struct {
     uint32_t gated;         /* feature measurements rejected by the gate */
     uint32_t starts;        /* filter starts (the first one and every re-initialization) */
     uint32_t reanchors;     /* world frame moved to a recent camera (anchor.c) */
+    /* the start's work while it waits (start.c): two-view solves and window
+     * adjustments, at most one of the two a frame */
+    uint32_t start_solves, start_adjustments;
     int start_frames;       /* frames the last start waited for parallax */
     int start_kind;         /* 0 none, 1 two-view, 2 rotation-only */
     double start_scale;     /* output units per filter unit carried into the last start */

@@ -753,6 +753,7 @@ void ekf_start_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
             S->ba_turn = 0;
             sfm_twoview_t *tv = &S->tv;
             S->mv_active = 0;
+            e->st.start_adjustments++;
             if (remap_solution(S, np)) start_window(e, np, frame, frame - 1);
             if (S->mv_active) {
                 save_warm(S, np);
@@ -803,6 +804,7 @@ void ekf_start_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
                 tp.family = frame % 3;   /* one RANSAC family a frame (bounded cost) */
             }
             sfm_twoview_t *tv = &S->tv;
+            e->st.start_solves++;
             sfm_status_t solve_st = sfm_twoview_solve(S->pairs, np, ref, &tp, tv);
             /* the relief must be settled by the data: weighed over the
              * keyframes, the mirrored alternative 1000 times less likely
