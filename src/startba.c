@@ -227,6 +227,16 @@ static int build(sfm_startba_t *b, const sfm_startba_sol_t *s, const sfm_tv_pair
                  * rows of Bf, through restrict pointers so that it is
                  * vectorized (b->S, Hci and Bf all live in *b) */
                 const double *restrict f0 = &Bf[6 * c2], *restrict f1 = &Bf[D + 6 * c2], *restrict f2 = &Bf[2 * D + 6 * c2];
+                if (c2 == c) {
+                    /* a diagonal block: its upper triangle (the lower is
+                     * mirrored below) */
+                    for (int a = 0; a < 6; a++) {
+                        double *restrict srow = &b->S[(6 * c + a) * D + 6 * c2];
+                        const double h0 = Hc[a * 3], h1 = Hc[a * 3 + 1], h2 = Hc[a * 3 + 2];
+                        for (int d = a; d < 6; d++) srow[d] -= h0 * f0[d] + h1 * f1[d] + h2 * f2[d];
+                    }
+                    continue;
+                }
                 for (int a = 0; a < 6; a++) {
                     double *restrict srow = &b->S[(6 * c + a) * D + 6 * c2];
                     const double h0 = Hc[a * 3], h1 = Hc[a * 3 + 1], h2 = Hc[a * 3 + 2];
