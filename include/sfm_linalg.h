@@ -16,6 +16,10 @@ void sfm_trsv_lower(const double *C, int n, int ld, double *b);
  * contiguous rows: use it with U = C^T so that C^T x = b walks memory
  * forward instead of down columns. */
 void sfm_trsv_upper(const double *U, int n, int ld, double *b);
+/* The strictly lower triangle of a symmetric n x n matrix (row stride ld)
+ * copied from its upper one: normal matrices accumulated on the upper
+ * triangle only (each product is the same either way, so this is exact). */
+void sfm_sym_from_upper(double *A, int n, int ld);
 /* Symmetric positive-definiteness test on a copy held in work (n*n). */
 int sfm_is_spd(const double *A, int n, int ld, double *work);
 /* Dot product of two contiguous vectors, four accumulators (fixed order, so

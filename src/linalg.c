@@ -56,6 +56,12 @@ void sfm_chol_solve(const double *C, int n, int ld, double *b)
     }
 }
 
+void sfm_sym_from_upper(double *A, int n, int ld)
+{
+    for (int r = 0; r < n; r++)
+        for (int c = r + 1; c < n; c++) A[(long)c * ld + r] = A[(long)r * ld + c];
+}
+
 int sfm_is_spd(const double *A, int n, int ld, double *work)
 {
     for (int i = 0; i < n; i++)

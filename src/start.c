@@ -736,10 +736,10 @@ void ekf_start_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
          * its relief evidence (sfm_twoview_solve, sfm_twoview_views), or,
          * on the frame after a solve whose relief the data settled, the
          * window adjustment of that solution (start_window), which decides
-         * the start. Both in one frame was a filter frame of 25-31 M
-         * instructions (the 2 % outlier arc, frames 8-10) against the
-         * stage's 16 M budget; one job a frame is at most ~10 M. The start
-         * comes at most a frame later. */
+         * the start. Both in one frame were 17-34 M instructions on make
+         * eval's point scenes against the stage's 16 M budget; one job a
+         * frame is 10.6-16.1 M (tools/frame_insn.py, docs/PERFORMANCE.md).
+         * The start comes at most a frame later. */
         int hold = 0;   /* an adjustment is due next frame: no fallback now */
         const int n0 = S->n_anchor < p->max_features ? S->n_anchor : p->max_features;
         /* Waiting for linearity pays while the anchor keeps its tracks;

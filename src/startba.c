@@ -99,12 +99,18 @@ static void accum_pose(double *restrict H, double *restrict g, double w, const d
     }
 }
 
-/* The lower triangle of a 6 x 6 normal block from its upper (accum_pose
- * fills only the upper: the products are the same, so this is exact). */
-static void mirror6(double H[36])
+/* The hot loop of a start frame: one point's share of a 6 x 6 block of the
+ * reduced camera system, S_blk -= Hc Bf_blk (Hc 6 x 3, Bf_blk three rows of
+ * stride D), upper triangle only when upper. Through restrict pointers:
+ * S, Hci and Bf all live in the same sfm_startba_t, and without them every
+ * store reloads. */
+static inline void schur_block(double *restrict S, const double *restrict Hc, const double *restrict F, int upper)
 {
-    for (int a = 0; a < 6; a++)
-        for (int d = a + 1; d < 6; d++) H[d * 6 + a] = H[a * 6 + d];
+    for (int a = 0; a < 6; a++) {
+        double *restrict srow = &S[a * D];
+        const double h0 = Hc[a * 3], h1 = Hc[a * 3 + 1], h2 = Hc[a * 3 + 2];
+        for (int d = upper ? a : 0; d < 6; d++) srow[d] -= h0 * F[d] + h1 * F[D + d] + h2 * F[2 * D + d];
+    }
 }
 
 /* Pose-only Gauss-Newton of camera c on the points of s (the initial
@@ -125,7 +131,7 @@ static int resect(const sfm_startba_t *b, sfm_startba_sol_t *s, int c, const sfm
             if (!observe(s, c, i, R, Jl, pr, views, r, &w, Jp, Ji)) return 0;
             accum_pose(H, g, w, Jp, r);
         }
-        mirror6(H);
+        sfm_sym_from_upper(H, 6, 6);
         if (sfm_chol(H, 6, 6) != SFM_OK) return 0;
         sfm_chol_solve(H, 6, 6, g);
         for (int k = 0; k < 3; k++) { s->T[c][k] += g[k]; s->Om[c][k] += g[3 + k]; }
@@ -180,7 +186,7 @@ static int build(sfm_startba_t *b, const sfm_startba_sol_t *s, const sfm_tv_pair
             }
         }
     }
-    for (int c = 0; c < nc; c++) mirror6(Hcc[c]);
+    for (int c = 0; c < nc; c++) sfm_sym_from_upper(Hcc[c], 6, 6);   /* accum_pose fills the upper triangle */
     /* reduced camera system S = Hcc - sum_i Hci Hii^-1 Hic, rhs likewise */
     memset(b->S, 0, sizeof(double) * (size_t)(nd * D));
     for (int c = 0; c < nc; c++) {
@@ -223,30 +229,18 @@ static int build(sfm_startba_t *b, const sfm_startba_sol_t *s, const sfm_tv_pair
                 rhs[6 * c + a] -= Hc[a * 3] * hg[0] + Hc[a * 3 + 1] * hg[1] + Hc[a * 3 + 2] * hg[2];
             for (int c2 = c; c2 < nc; c2++) {
                 if (!b->obs[c2][i]) continue;
-                /* the hot loop of a start frame: rows of S against three
-                 * rows of Bf, through restrict pointers so that it is
-                 * vectorized (b->S, Hci and Bf all live in *b) */
-                const double *restrict f0 = &Bf[6 * c2], *restrict f1 = &Bf[D + 6 * c2], *restrict f2 = &Bf[2 * D + 6 * c2];
-                if (c2 == c) {
-                    /* a diagonal block: its upper triangle (the lower is
-                     * mirrored below) */
-                    for (int a = 0; a < 6; a++) {
-                        double *restrict srow = &b->S[(6 * c + a) * D + 6 * c2];
-                        const double h0 = Hc[a * 3], h1 = Hc[a * 3 + 1], h2 = Hc[a * 3 + 2];
-                        for (int d = a; d < 6; d++) srow[d] -= h0 * f0[d] + h1 * f1[d] + h2 * f2[d];
-                    }
-                    continue;
-                }
-                for (int a = 0; a < 6; a++) {
-                    double *restrict srow = &b->S[(6 * c + a) * D + 6 * c2];
-                    const double h0 = Hc[a * 3], h1 = Hc[a * 3 + 1], h2 = Hc[a * 3 + 2];
-                    for (int d = 0; d < 6; d++) srow[d] -= h0 * f0[d] + h1 * f1[d] + h2 * f2[d];
-                }
+                /* a diagonal block only on its upper triangle (the lower
+                 * is mirrored below); the constant argument lets each call
+                 * compile to its own loop (one with a variable start was
+                 * 4 % dearer a start frame) */
+                if (c2 == c)
+                    schur_block(&b->S[6 * c * D + 6 * c2], Hc, &Bf[6 * c2], 1);
+                else
+                    schur_block(&b->S[6 * c * D + 6 * c2], Hc, &Bf[6 * c2], 0);
             }
         }
     }
-    for (int r = 0; r < nd; r++)               /* the lower triangle from the upper */
-        for (int c = r + 1; c < nd; c++) b->S[c * D + r] = b->S[r * D + c];
+    sfm_sym_from_upper(b->S, nd, D);
     memcpy(b->L, b->S, sizeof(double) * (size_t)(nd * D));
     if (sfm_chol(b->L, nd, D) != SFM_OK) return 0;
     memcpy(b->dc, rhs, sizeof(double) * (size_t)nd);

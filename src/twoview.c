@@ -739,8 +739,7 @@ static int ba_system(const tv_sol_t *s, const sfm_tv_pair_t *pr, int n, const in
                 tv->B[i][a * 6 + b] = v;
             }
     }
-    for (int a = 0; a < 6; a++)
-        for (int b = a + 1; b < 6; b++) Hpp[b * 6 + a] = Hpp[a * 6 + b];
+    sfm_sym_from_upper(Hpp, 6, 6);
     double S[36], rhs[6];
     for (int a = 0; a < 6; a++) {
         rhs[a] = gp[a];
@@ -955,8 +954,7 @@ static int resection(const sfm_tv_pair_t *pr, int n, const int *use, const doubl
                 g[a] += wk * (Jp[a] * r[0] + Jp[6 + a] * r[1]);
             }
         }
-        for (int a = 0; a < 6; a++)
-            for (int b = a + 1; b < 6; b++) H[b * 6 + a] = H[a * 6 + b];
+        sfm_sym_from_upper(H, 6, 6);
         if (cost) *cost = c;
         double L[36];
         memcpy(L, H, sizeof L);
