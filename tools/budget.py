@@ -100,10 +100,9 @@ def main():
     r3 = subprocess.run([sys.executable, os.path.join(os.path.dirname(os.path.abspath(__file__)), "frame_insn.py"),
                          "--build", a.build, "--motion", "sideways", "--frames", "80"], capture_output=True, text=True)
     line = (r3.stdout.strip().splitlines() or ["(no output)"])[-1]
-    cfg = open(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "include", "sfm_config.h")).read()
-    m = re.search(r"#define SFM_BUDGET_INSN_FILTER\s+([0-9.eE+]+)", cfg)
+    fb = d.get("stages", {}).get("filter", {}).get("budget")
     print("budget: waiting start frames, not in the table (reported, not asserted; the filter's budget %s M): %s" % (
-        "%.0f" % (float(m.group(1)) / 1e6) if m else "?", line))
+        "%.0f" % (fb / 1e6) if fb else "?", line))
     print("budget: %d frames, %d clock readings, %d instructions counted in %.0f s under callgrind; "
           "%d stage(s) over budget" % (a.frames, readings, sum(totals[:readings]), t_cg, d["stages_over"]))
     return 0 if d["stages_over"] == 0 else 1

@@ -1269,12 +1269,10 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                     zr[0] = w[0] / Lr[0];
                     zr[1] = (w[1] - Lr[3] * zr[0]) / Lr[4];
                     zr[2] = (w[2] - Lr[6] * zr[0] - Lr[7] * zr[1]) / Lr[8];
-                    nees_rot_sum += zr[0] * zr[0] + zr[1] * zr[1] + zr[2] * zr[2];
+                    const double nees_rot_frame = zr[0] * zr[0] + zr[1] * zr[1] + zr[2] * zr[2];
+                    nees_rot_sum += nees_rot_frame;
                     nees_rot_n++;
-                    if (!first_pose_seen) {
-                        nees_first_rot_sum += zr[0] * zr[0] + zr[1] * zr[1] + zr[2] * zr[2];
-                        nees_first_rot_n++;
-                    }
+                    if (!first_pose_seen) { nees_first_rot_sum += nees_rot_frame; nees_first_rot_n++; }
                 }
                 first_pose_seen = 1;
             }
