@@ -27,6 +27,12 @@
 #define SFM_STATE_MAX (SFM_MOTION_DIM + SFM_FOCAL_DIM + SFM_CLONE_DIM + 3 * SFM_MAX_FEATURES)
 /* Largest measurement vector: two normalized coordinates per feature. */
 #define SFM_MEAS_MAX (2 * SFM_MAX_FEATURES)
+/* A ray this far off the optical axis (degrees) or farther is measured as a
+ * unit bearing in its tangent plane (sfm_meas_t.wide), not in normalized
+ * coordinates: those grow as tan theta (5.7 at 80 degrees, none at 90), and
+ * so do their noise and the curvature of the projection the filter
+ * linearizes. Below it the normalized plane is kept, bit for bit as before. */
+#define SFM_WIDE_RAY_DEG 80.0
 /* Measurements one frame may carry (tracked plus new candidates). */
 #define SFM_MAX_FRAME_MEAS (SFM_MAX_FEATURES + SFM_MAX_SUBFILTERS + 64)
 /* Bounded store of last estimates of lost features (section 3.1). Oldest

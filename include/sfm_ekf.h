@@ -64,11 +64,20 @@
 #include "sfm_startba.h"
 #include "sfm_twoview.h"
 
-/* One measured feature in one frame. */
+/* One measured feature in one frame. A ray more than SFM_WIDE_RAY_DEG off
+ * the optical axis (a fisheye's rim, up to and beyond 90 degrees, where the
+ * normalized plane x = X/Z cannot hold it or holds it badly) comes as a unit
+ * bearing instead (wide = 1): the filter measures it in the tangent plane
+ * of that bearing (the gnomonic projection centred on it, measured value 0),
+ * whose coordinates are angles at the tangent point, so var is then in
+ * rad^2. Both forms use the nominal focal's frame (y scaled by fy / fx, as
+ * the normalized coordinates are). */
 typedef struct {
     uint32_t id;   /* stable track id */
-    double x, y;   /* normalized image coordinates (undistorted), nominal focal */
-    double var;    /* isotropic measurement variance, normalized units^2; <= 0: default */
+    double x, y;   /* normalized image coordinates (undistorted), nominal focal; 0 when wide */
+    double var;    /* isotropic measurement variance, normalized units^2 (rad^2 when wide); <= 0: default */
+    double b[3];   /* wide only: unit bearing of the ray, camera frame (z along the axis, may be <= 0) */
+    int wide;      /* 1: the ray is b (x, y unused) */
 } sfm_meas_t;
 
 typedef struct {
@@ -168,6 +177,10 @@ typedef struct {
      * current pose (subfilter.c, sub_insert_now); 0: through the camera at
      * its first sighting, uncorrelated, as the paper's (4). */
     int sub_insert_now;
+    /* 1: rays SFM_WIDE_RAY_DEG or more off the axis (sfm_meas_t.wide) are
+     * measured in their tangent plane (subfilters, then the filter); 0:
+     * dropped, as a feature leaving the image (for comparison) */
+    int wide_rays;
     /* Re-anchoring (anchor.c): when a feature's ray or the camera's optical
      * axis is more than anchor_max_angle (rad) off the anchor's axis, or the
      * camera centre more than anchor_max_dist median scene depths from the
@@ -209,7 +222,10 @@ typedef struct {
     int frames;           /* frames since it started */
     int updates;          /* updates since it started */
     int meas;             /* this frame's measurement index, -1 if unseen */
-    double s[3];          /* y_tau (x, y) normalized in camera tau, lambda_tau inverse depth in camera tau */
+    double s[3];          /* y_tau (x, y) normalized in camera tau (in the frame Q_tau of camera tau when
+                           * wide_tau), lambda_tau inverse depth along that frame's z axis */
+    double Q_tau[9];      /* wide_tau: the rotation camera tau -> its first bearing's tangent frame */
+    int wide_tau;         /* the first sighting was a wide ray (sfm_meas_t.wide) */
     double P[9];          /* covariance of s */
     double R_tau[9];      /* world->camera rotation at tau */
     double T_tau[3];      /* world->camera translation at tau, ref units */
@@ -234,6 +250,12 @@ typedef struct {
     uint32_t switches;      /* reference switches (3.2) */
     uint32_t switch_backs;  /* former reference seen again */
     uint32_t inserted;      /* features inserted from subfilters */
+    uint32_t wide_rays;     /* this frame's measurements given as wide rays (sfm_meas_t.wide) and used */
+    uint32_t wide_updates;  /* updates of the main filter with a wide ray, all frames */
+    uint32_t wide_updates_beyond_90; /* of those, rays more than 90 degrees off the axis */
+    uint32_t feature_updates;        /* updates of the main filter with any ray, all frames */
+    double feature_nis_sum;          /* their normalized innovations squared (2 dof each), summed */
+    double wide_nis_sum;             /* the same over the wide rays' updates */
     uint32_t removed;       /* features removed (lost, gated, behind camera) */
     uint32_t gated;         /* feature measurements rejected by the gate */
     uint32_t starts;        /* filter starts (the first one and every re-initialization) */
@@ -381,6 +403,8 @@ typedef struct {
      * 2m..3m-1 Q = G - Lambda K (Joseph) */
     double W[SFM_STATE_MAX * SFM_STATE_MAX];
     int meas_used[SFM_MAX_FRAME_MEAS];
+    /* this frame's measurements without the wide rays (the start's) */
+    sfm_meas_t narrow[SFM_MAX_FRAME_MEAS];
     int dirs_fixed;              /* deferred gauge: directions frozen */
     int settled;                 /* the pose has settled since the last start (output_jump_tol) */
     int last_anchor_frame;       /* frame of the last start or re-anchoring */
@@ -423,6 +447,10 @@ void sfm_ekf_motion_f(const double xm[12], double xm_next[12], double Fm[144]);
 /* Measurement of feature k at the current state, and the nonzero Jacobian
  * entries: cols[10], vals[2][10]; returns the count (<= 10). */
 int sfm_ekf_measure(const sfm_ekf_t *e, int k, double h[2], int cols[10], double vals[2][10]);
+/* The same in the tangent frame Q of a wide ray (sfm_tangent_frame; NULL:
+ * the normalized plane, sfm_ekf_measure): h = kappa pi(Q X), measured value
+ * (0, 0). Returns -1 when the point is behind that frame's plane. */
+int sfm_ekf_measure_frame(const sfm_ekf_t *e, int k, const double *Q, double h[2], int cols[10], double vals[2][10]);
 /* Direction and inverse depth of feature k in the world (anchor) frame. */
 void sfm_ekf_feature_y0lambda(const sfm_ekf_t *e, int k, double y0[2], double *lambda);
 /* Remove feature k (3.1): its states and rows/columns of P go away, its last

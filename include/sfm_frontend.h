@@ -89,6 +89,15 @@ sfm_status_t sfm_frontend_init(sfm_frontend_t *f, const sfm_frontend_params_t *p
  * are x = (undistorted X/Z), the filter's nominal focal being cam.fx. */
 sfm_status_t sfm_frontend_process(sfm_frontend_t *f, const sfm_image_t *img, sfm_meas_t *out, int max_out,
                                   int *n_out);
+/* Pixel (u, v) as the filter's measurement m (its id and var untouched):
+ * normalized coordinates (x, y * ry), or, for a ray SFM_WIDE_RAY_DEG or more
+ * off the axis (a fisheye's rim, also beyond 90 degrees), the unit bearing of
+ * (b_x, b_y * ry, b_z) with m->wide = 1; ry = fy / fx when nominal (the
+ * front end's nominal focal), else 1. J (optional) gets d(u, v)/d(the measurement's
+ * two coordinates): through the lens Jacobian, or, for a wide ray, by central
+ * differences along its tangent frame (sfm_tangent_frame). Returns 0 when
+ * the lens maps no ray to the pixel (beyond a fold, outside omni's domain). */
+int sfm_frontend_pixel_meas(const sfm_camera_t *cam, double u, double v, int nominal, sfm_meas_t *m, double J[4]);
 /* Pixel position of track id in the current frame; 0 if not tracked. */
 int sfm_frontend_track_pixel(const sfm_frontend_t *f, uint32_t id, float *u, float *v);
 

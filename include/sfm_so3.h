@@ -31,5 +31,11 @@ void sfm_mat3_tvec(const double A[9], const double x[3], double y[3]);     /* y 
 void sfm_vec3_cross(const double a[3], const double b[3], double c[3]);
 double sfm_vec3_dot(const double a[3], const double b[3]);
 double sfm_vec3_norm(const double a[3]);
+/* The tangent frame of a unit bearing b: Q's rows e1, e2, b, right-handed
+ * (e1 x e2 = b), e1 the unit part of the world axis least aligned with b
+ * orthogonal to it (a fixed rule: the same b gives the same Q). A point X
+ * seen along b projects to pi(Q X) = (e1.X, e2.X) / (b.X) ~ (0, 0), angles
+ * at the tangent point: the measurement frame of a wide ray (sfm_meas_t). */
+void sfm_tangent_frame(const double b[3], double Q[9]);
 
 #endif

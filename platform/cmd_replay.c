@@ -384,10 +384,16 @@ int sfm_cmd_replay(int argc, char **argv)
                     st->starts, st->reanchors);
             sfm_pipeline_json_num(f, "tracked_features_mean", g_pl.feat_sum / done, "%.3f");
             fprintf(f, ", \"tracks_full_length\": %d, \"resets\": %u, \"switches\": %u, \"inserted\": %u, "
-                       "\"repeated_frames\": %llu",
-                    full, st->resets, st->switches, st->inserted, (unsigned long long)g_pl.repeated);
+                       "\"wide_updates\": %u, \"wide_updates_beyond_90\": %u, \"repeated_frames\": %llu",
+                    full, st->resets, st->switches, st->inserted, st->wide_updates, st->wide_updates_beyond_90,
+                    (unsigned long long)g_pl.repeated);
             sfm_pipeline_json_num(f, "reprojection_rms_px", g_pl.rep_n ? sqrt(g_pl.rep_sq / (double)g_pl.rep_n) : NAN,
                                   "%.4f");
+            /* per-feature normalized innovation squared (2 dof: 2 when the noise model holds) */
+            sfm_pipeline_json_num(f, "feature_nis_mean",
+                                  st->feature_updates ? st->feature_nis_sum / st->feature_updates : NAN, "%.3f");
+            sfm_pipeline_json_num(f, "wide_nis_mean", st->wide_updates ? st->wide_nis_sum / st->wide_updates : NAN,
+                                  "%.3f");
             sfm_pipeline_json_num(f, "ms_per_frame_median", med.exact ? med.ms : med.approx_ms, "%.4f");
             fprintf(f, ", \"patch_aligned\": %u, \"patch_dropped_dissimilar\": %u, \"patch_dropped_unsettled\": %u, "
                        "\"patch_dropped_diverged\": %u, \"patch_dropped_far\": %u",

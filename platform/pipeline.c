@@ -352,13 +352,28 @@ sfm_status_t sfm_pipeline_step(sfm_pipeline_t *p, const sfm_image_t *img, double
         int mi = e->f[k].meas;
         if (mi < 0 || mi >= nm) continue;
         double h[2];
-        if (sfm_ekf_measure(e, k, h, NULL, NULL) < 0) continue;
+        const sfm_meas_t *mm = &p->meas[mi];
         /* in pixels through the lens (normalized units times fx are not
          * pixels off a wide lens's axis); y carries fy / fx (to_meas) */
         const double ry = p->cam.fx / p->cam.fy;
         double uh, vh, um, vm;
-        sfm_camera_project(&p->cam, h[0], h[1] * ry, &uh, &vh);
-        sfm_camera_project(&p->cam, p->meas[mi].x, p->meas[mi].y * ry, &um, &vm);
+        if (mm->wide) {
+            /* a wide ray: the predicted ray out of its tangent frame,
+             * both through the lens's bearing projection */
+            double Q[9], tq[3], bp[3], bm[3] = { mm->b[0], mm->b[1] * ry, mm->b[2] };
+            sfm_tangent_frame(mm->b, Q);
+            if (sfm_ekf_measure_frame(e, k, Q, h, NULL, NULL) < 0) continue;
+            tq[0] = h[0]; tq[1] = h[1]; tq[2] = 1.0;
+            sfm_mat3_tvec(Q, tq, bp);
+            bp[1] *= ry;
+            if (sfm_camera_project_bearing(&p->cam, bp, &uh, &vh) != SFM_OK ||
+                sfm_camera_project_bearing(&p->cam, bm, &um, &vm) != SFM_OK)
+                continue;
+        } else {
+            if (sfm_ekf_measure(e, k, h, NULL, NULL) < 0) continue;
+            sfm_camera_project(&p->cam, h[0], h[1] * ry, &uh, &vh);
+            sfm_camera_project(&p->cam, mm->x, mm->y * ry, &um, &vm);
+        }
         double dx = uh - um, dy = vh - vm;
         p->rep_sq += dx * dx + dy * dy;
         p->rep_n++;

@@ -24,6 +24,7 @@
 #include "sfm_camera_yaml.h"
 #include "sfm_config.h"
 #include "sfm_ekf.h"
+#include "sfm_frontend.h"
 #include "sfm_status.h"
 #include "sfm_tracks_csv.h"
 #include "sfm_pipeline.h"
@@ -431,15 +432,13 @@ static int cmd_tracks(int argc, char **argv)
         }
         n_obs_total += (unsigned long)n;
         for (int i = 0; i < n; ++i) {
-            double x, y;
-            if (sfm_camera_undistort(&cam, g_obs[i].u, g_obs[i].v, &x, &y) != SFM_OK ||
-                !isfinite(x) || !isfinite(y)) {
+            /* normalized coordinates, or a wide ray's bearing (a fisheye's
+             * rim, sfm_meas_t.wide); the focal is the calibration's fx */
+            if (!sfm_frontend_pixel_meas(&cam, g_obs[i].u, g_obs[i].v, 0, &g_meas[nm], NULL)) {
                 n_dropped++;
                 continue;
             }
             g_meas[nm].id = g_obs[i].id;
-            g_meas[nm].x = x;
-            g_meas[nm].y = y;
             g_meas[nm].var = par.meas_var;
             nm++;
         }
@@ -565,6 +564,7 @@ static int cmd_tracks(int argc, char **argv)
                       "  \"resets\": %lu,\n"
                       "  \"switches\": %lu,\n"
                       "  \"inserted\": %lu,\n"
+                      "  \"wide_updates\": %lu,\n"
                       "  \"starts\": %lu,\n"
                       "  \"reanchors\": %lu,\n"
                       "  \"start_frames\": %d,\n"
@@ -574,7 +574,8 @@ static int cmd_tracks(int argc, char **argv)
                       "  \"first_pose_frame\": %d,\n"
                       "  \"ms_per_frame_max_frame\": %ld",
                       nframes, s->n_features, (unsigned long)s->resets, (unsigned long)s->switches,
-                      (unsigned long)s->inserted, (unsigned long)s->starts, (unsigned long)s->reanchors,
+                      (unsigned long)s->inserted, (unsigned long)s->wide_updates, (unsigned long)s->starts,
+                      (unsigned long)s->reanchors,
                       s->start_frames, s->quality, frames_with_pose ? "true" : "false", frames_with_pose,
                       first_pose_frame, g_ms_max_frame) < 0;
         sfm_pipeline_json_num(f, "ms_per_frame_median", n_timed ? cli_median_ms(g_ms, n_timed) : NAN, "%.6f");

@@ -82,6 +82,7 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
     p->sub_max_frames = 120;
     p->sub_linearity = 0.3;
     p->sub_insert_now = 1;
+    p->wide_rays = 1;
     /* 60 deg: beyond it a ray's y0 (tan of its angle) grows fast and the
      * chart's Jacobians with it; the camera's own axis at 60 deg means half
      * its view is there already */
@@ -123,7 +124,7 @@ static const ekf_param_def_t k_params[] = {
     PI(min_features, 3, SFM_MAX_FEATURES), PI(min_init_features, 3, SFM_MAX_FEATURES),
     PI(gate_max_misses, 1, 1000), PI(sub_min_frames, 1, 10000), PI(sub_max_frames, 2, 100000),
     PI(max_features, 3, SFM_MAX_FEATURES), PI(max_subfilters, 0, SFM_MAX_SUBFILTERS), PI(joseph, 0, 1),
-    PI(fix_ref_directions, 0, 2), PI(sub_insert_now, 0, 1), PI(init_max_frames, 1, SFM_INIT_FRAMES - 1),
+    PI(fix_ref_directions, 0, 2), PI(sub_insert_now, 0, 1), PI(wide_rays, 0, 1), PI(init_max_frames, 1, SFM_INIT_FRAMES - 1),
     PI(init_ransac_iters, 1, 100000), PI(init_ba_iters, 1, 1000),
     PI(init_window_systems, 0, 1000), PI(anchor_min_frames, 1, 100000),
 };
@@ -314,8 +315,11 @@ void sfm_ekf_predict(sfm_ekf_t *e)
 
 /* (2) with rho = 1 / lambda: h = kappa pi(X), X = exp(Omega^) [y0; 1] + lambda T
  * (the camera-frame point scaled by lambda > 0, which pi ignores), and the
- * analytic linearization (11). */
-int sfm_ekf_measure(const sfm_ekf_t *e, int k, double h[2], int cols[10], double vals[2][10])
+ * analytic linearization (11). With Q (a wide ray's tangent frame,
+ * sfm_tangent_frame), h = kappa pi(Q X): the same point in the frame whose z
+ * axis is the measured bearing, so every Jacobian below is the normalized
+ * one with dpi/dX replaced by dpi/dX' Q. */
+int sfm_ekf_measure_frame(const sfm_ekf_t *e, int k, const double *Q, double h[2], int cols[10], double vals[2][10])
 {
     const sfm_feature_t *f = &e->f[k];
     double y0[2], lam;
@@ -325,18 +329,33 @@ int sfm_ekf_measure(const sfm_ekf_t *e, int k, double h[2], int cols[10], double
     sfm_mat3_vec(R, Y, RY);
     for (int i = 0; i < 3; i++)
         X[i] = RY[i] + lam * e->x[i];
-    /* pi is undefined behind the camera (Definition 4 requires depth > 0) */
-    if (!(X[2] > 1e-6) || !isfinite(X[0]) || !isfinite(X[1]))
+    double Xq[3];
+    const double *Xm = X;
+    if (Q) {
+        sfm_mat3_vec(Q, X, Xq);
+        Xm = Xq;
+    }
+    /* pi is undefined behind the camera (Definition 4 requires depth > 0);
+     * in a tangent frame, behind the tangent plane (over 90 degrees from
+     * the measured ray: not the point that was measured) */
+    if (!(Xm[2] > 1e-6) || !isfinite(Xm[0]) || !isfinite(Xm[1]))
         return -1;
     double kap = e->i_kappa >= 0 ? e->x[e->i_kappa] : 1.0;
-    double iz = 1.0 / X[2];
-    double pi0 = X[0] * iz, pi1 = X[1] * iz;
+    double iz = 1.0 / Xm[2];
+    double pi0 = Xm[0] * iz, pi1 = Xm[1] * iz;
     h[0] = kap * pi0;
     h[1] = kap * pi1;
     if (!cols)
         return 0;
-    /* D = kappa dpi/dX */
+    /* D = kappa dpi/dX (dpi/dX' Q in a tangent frame) */
     double D[6] = { kap * iz, 0.0, -kap * iz * pi0, 0.0, kap * iz, -kap * iz * pi1 };
+    if (Q) {
+        double Dq[6];
+        for (int r = 0; r < 2; r++)
+            for (int c = 0; c < 3; c++)
+                Dq[r * 3 + c] = D[r * 3] * Q[c] + D[r * 3 + 1] * Q[3 + c] + D[r * 3 + 2] * Q[6 + c];
+        memcpy(D, Dq, sizeof D);
+    }
     double Hh[9], Jl[9], dXdO[9];
     sfm_so3_hat(RY, Hh);
     sfm_so3_jl(e->x + 3, Jl);
@@ -381,6 +400,25 @@ int sfm_ekf_measure(const sfm_ekf_t *e, int k, double h[2], int cols[10], double
         nz++;
     }
     return nz;
+}
+
+int sfm_ekf_measure(const sfm_ekf_t *e, int k, double h[2], int cols[10], double vals[2][10])
+{
+    return sfm_ekf_measure_frame(e, k, NULL, h, cols, vals);
+}
+
+/* A measurement's tangent frame (wide rays) or NULL, and the measured value
+ * in that frame ((0, 0) at the tangent point) or the normalized one. */
+static const double *meas_frame(const sfm_meas_t *m, double Q[9], double z[2])
+{
+    if (!m->wide) {
+        z[0] = m->x;
+        z[1] = m->y;
+        return NULL;
+    }
+    sfm_tangent_frame(m->b, Q);
+    z[0] = z[1] = 0.0;
+    return Q;
 }
 
 /* y += a x over n contiguous doubles */
@@ -456,15 +494,16 @@ sfm_status_t sfm_ekf_update(sfm_ekf_t *e, const sfm_meas_t *m_in)
         sfm_feature_t *f = &e->f[k];
         if (f->meas < 0)
             continue;
-        double h[2];
-        int nz = sfm_ekf_measure(e, k, h, e->hcol[na], &e->hval[2 * na]);
+        double h[2], Qm[9], z[2];
+        const sfm_meas_t *mm = &m_in[f->meas];
+        const double *Q = meas_frame(mm, Qm, z);
+        int nz = sfm_ekf_measure_frame(e, k, Q, h, e->hcol[na], &e->hval[2 * na]);
         if (nz < 0) {
             f->meas = -2;                   /* behind the camera: drop it */
             continue;
         }
         e->hnz[na] = nz;
-        const sfm_meas_t *mm = &m_in[f->meas];
-        double r0 = mm->x - h[0], r1 = mm->y - h[1];
+        double r0 = z[0] - h[0], r1 = z[1] - h[1];
         double rv = meas_var(e, mm);
         /* Innovation gate on the feature's own 2x2 innovation covariance. */
         const int *c = e->hcol[na];
@@ -495,6 +534,11 @@ sfm_status_t sfm_ekf_update(sfm_ekf_t *e, const sfm_meas_t *m_in)
             continue;
         }
         f->misses = 0;
+        e->st.wide_updates += mm->wide != 0;
+        e->st.wide_updates_beyond_90 += mm->wide && mm->b[2] < 0.0;
+        e->st.feature_updates++;
+        e->st.feature_nis_sum += d2;
+        if (mm->wide) e->st.wide_nis_sum += d2;
         e->r[2 * na] = r0;
         e->r[2 * na + 1] = r1;
         acc[na++] = k;
@@ -743,9 +787,11 @@ static void update_residual(sfm_ekf_t *e, const sfm_meas_t *m)
     int n = 0;
     for (int k = 0; k < e->nf; k++) {
         int mi = e->f[k].meas;
-        double h[2];
-        if (mi < 0 || sfm_ekf_measure(e, k, h, NULL, NULL) < 0) continue;
-        double dx = h[0] - m[mi].x, dy = h[1] - m[mi].y;
+        double h[2], Qm[9], z[2];
+        if (mi < 0) continue;
+        const double *Q = meas_frame(&m[mi], Qm, z);
+        if (sfm_ekf_measure_frame(e, k, Q, h, NULL, NULL) < 0) continue;
+        double dx = h[0] - z[0], dy = h[1] - z[1];
         sq += (dx * dx + dy * dy) / meas_var(e, &m[mi]);
         n += 2;
     }
@@ -810,21 +856,49 @@ static void settle_check(sfm_ekf_t *e, const double pred[2])
 }
 
 /* One frame of the filter, after the input has been validated. */
-static void ekf_frame(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
+static void ekf_frame(sfm_ekf_t *e, const sfm_meas_t *m_all, int nm_all)
 {
+    /* Wide rays (sfm_meas_t.wide) enter the filter through the subfilters:
+     * the start's two-view geometry works in normalized coordinates, so it
+     * gets those in front of the camera as normalized points, x = b_x / b_z,
+     * with the noise those coordinates have there (the radial scale
+     * 1 / cos^2 of the angle, squared: negligible weight near 90 degrees),
+     * and not the others. With the focal length in the state (2.2) a
+     * bearing has no meaning without it, and they are not used at all. */
+    const sfm_meas_t *m = m_all, *m_start = m_all;
+    int nm = nm_all, nm_start = nm_all, nw = 0;
+    for (int i = 0; i < nm_all; i++) nw += m_all[i].wide != 0;
+    if (nw > 0) {
+        nm_start = 0;
+        for (int i = 0; i < nm_all; i++) {
+            const sfm_meas_t *mi = &m_all[i];
+            if (!mi->wide) { e->narrow[nm_start++] = *mi; continue; }
+            const double bz = mi->b[2];
+            if (!(bz > 1e-2)) continue;   /* 89.4 degrees and beyond */
+            sfm_meas_t *q = &e->narrow[nm_start++];
+            *q = *mi;
+            q->wide = 0;
+            q->x = mi->b[0] / bz;
+            q->y = mi->b[1] / bz;
+            q->var = (mi->var > 0.0 ? mi->var : e->p.meas_var) / (bz * bz * bz * bz);
+        }
+        m_start = e->narrow;
+        if (e->i_kappa >= 0 || e->p.estimate_focal || !e->p.wide_rays) { m = m_start; nm = nm_start; }
+    }
+    e->st.wide_rays = (uint32_t)(m == m_all ? nw : 0);
     e->st.frames++;
     for (int i = 0; i < nm; i++)
         e->meas_used[i] = 0;
 
     if (!e->st.initialized) {
-        ekf_start_step(e, m, nm);                          /* start.c */
+        ekf_start_step(e, m_start, nm_start);              /* start.c */
         e->st.n_measured = e->nf;
         e->st.nis = 0.0;
         e->st.innov_white = 0.0;
         e->st.rep_rms_sigma = 0.0;
         if (e->st.initialized) {
             sfm_ekf_pose(e, e->last_Rwc, e->last_pwc);
-            ekf_start_note_frame(e, m, nm, e->last_Rwc, e->last_pwc);
+            ekf_start_note_frame(e, m_start, nm_start, e->last_Rwc, e->last_pwc);
         }
         frame_stats(e);
         return;
@@ -903,10 +977,10 @@ static void ekf_frame(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
         ekf_reset(e);
         e->st.reset_reason = diverged;
         ekf_start_after_reset(e);                           /* start.c */
-        ekf_start_step(e, m, nm);
+        ekf_start_step(e, m_start, nm_start);
         if (e->st.initialized) {
             sfm_ekf_pose(e, e->last_Rwc, e->last_pwc);
-            ekf_start_note_frame(e, m, nm, e->last_Rwc, e->last_pwc);
+            ekf_start_note_frame(e, m_start, nm_start, e->last_Rwc, e->last_pwc);
         }
     } else {
         /* Deferred gauge: the transient over, freeze three directions. */
@@ -915,7 +989,7 @@ static void ekf_frame(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
         if (e->dirs_fixed || e->p.fix_ref_directions != SFM_GAUGE_DEFERRED)
             (void)ekf_anchor_maybe(e);                      /* anchor.c */
         sfm_ekf_pose(e, e->last_Rwc, e->last_pwc);
-        ekf_start_note_frame(e, m, nm, e->last_Rwc, e->last_pwc);
+        ekf_start_note_frame(e, m_start, nm_start, e->last_Rwc, e->last_pwc);
     }
     frame_stats(e);
 }
@@ -981,9 +1055,13 @@ sfm_status_t sfm_ekf_process(sfm_ekf_t *e, double t_s, const sfm_meas_t *m, int 
         return SFM_E_ARG;
     if (!(t_s > e->t_last))
         return SFM_E_TIME;
-    for (int i = 0; i < nm; i++)
+    for (int i = 0; i < nm; i++) {
         if (!isfinite(m[i].x) || !isfinite(m[i].y) || !isfinite(m[i].var))
             return SFM_E_ARG;
+        /* a wide ray is a unit bearing (the tangent frame assumes it) */
+        if (m[i].wide && !(fabs(sfm_vec3_norm(m[i].b) - 1.0) < 1e-6))
+            return SFM_E_ARG;
+    }
     e->t_last = t_s;
     double t_filter = ekf_now(e);
     ekf_frame(e, m, nm);

@@ -37,7 +37,7 @@ void ekf_release_reference(sfm_ekf_t *e, int j, unsigned roles);
  * the world camera. Exposed for tests/unit/test_jacobians.c. */
 int ekf_sub_world(const sfm_ekf_t *e, const sfm_subfilter_t *s, double y0[2], double *lam, double C[9]);
 int ekf_sub_world_now(const sfm_ekf_t *e, const sfm_subfilter_t *s, double y0[2], double *lam, double Cc[9],
-                      double Bx[3][6]);
+                      double Bx[3][6], double Qn[9], int *wide);
 void ekf_subfilters_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm, int allow_new);
 
 #endif

@@ -4,6 +4,8 @@
 #include <math.h>
 #include <string.h>
 
+#include "sfm_so3.h"
+
 void sfm_frontend_default_params(sfm_frontend_params_t *p)
 {
     memset(p, 0, sizeof *p);
@@ -98,14 +100,63 @@ static int slot_take(sfm_frontend_t *f, const sfm_image_t *img, double u, double
  * wide lens's edge, where the lens compresses the rays (a fisheye's
  * normalized coordinates grow as tan theta), is trusted as little as it
  * deserves. */
+int sfm_frontend_pixel_meas(const sfm_camera_t *cam, double u, double v, int nominal, sfm_meas_t *m, double J[4])
+{
+    const double ry = nominal ? cam->fy / cam->fx : 1.0;
+    const double cw = cos(SFM_WIDE_RAY_DEG * 3.14159265358979323846 / 180.0);
+    double x, y, b[3];
+    if (sfm_camera_undistort(cam, u, v, &x, &y) == SFM_OK && isfinite(x) && isfinite(y) &&
+        cw * cw * (x * x + y * y + 1.0) < 1.0) {   /* cos(angle) = 1 / |(x, y, 1)| > cos(wide) */
+        m->x = x;
+        m->y = nominal ? y * cam->fy / cam->fx : y;
+        m->wide = 0;
+        m->b[0] = m->b[1] = m->b[2] = 0.0;
+        if (J) {
+            double uu, vv;
+            sfm_camera_project_jacobian(cam, x, y, &uu, &vv, J);
+            if (nominal) {   /* d(u, v) / d(x, y') with y' = y fy / fx */
+                const double r = cam->fx / cam->fy;
+                J[1] *= r;
+                J[3] *= r;
+            }
+        }
+        return 1;
+    }
+    if (sfm_camera_unproject_bearing(cam, u, v, b) != SFM_OK || !(b[2] < cw))
+        return 0;
+    b[1] *= ry;
+    const double n = sfm_vec3_norm(b);
+    for (int i = 0; i < 3; i++) m->b[i] = b[i] / n;
+    m->x = m->y = 0.0;
+    m->wide = 1;
+    if (J) {
+        /* d(u, v)/d(t1, t2) at the tangent point, t the tangent-plane
+         * coordinates of the ray m->b + t1 e1 + t2 e2 */
+        double Q[9];
+        sfm_tangent_frame(m->b, Q);
+        const double hs = 1e-6;
+        for (int c = 0; c < 2; c++) {
+            double pu[2], pv[2];
+            for (int sgn = 0; sgn < 2; sgn++) {
+                const double t = sgn ? -hs : hs;
+                double r[3];
+                for (int i = 0; i < 3; i++) r[i] = m->b[i] + t * Q[c * 3 + i];
+                r[1] /= ry;
+                if (sfm_camera_project_bearing(cam, r, &pu[sgn], &pv[sgn]) != SFM_OK) return 0;
+            }
+            J[c] = (pu[0] - pu[1]) / (2.0 * hs);
+            J[2 + c] = (pv[0] - pv[1]) / (2.0 * hs);
+        }
+    }
+    return 1;
+}
+
 static int to_meas(const sfm_frontend_t *f, uint32_t id, double u, double v, const double cov[3], sfm_meas_t *m)
 {
-    double x, y;
-    if (sfm_camera_undistort(&f->cam, u, v, &x, &y) != SFM_OK)
+    double J[4];
+    if (!sfm_frontend_pixel_meas(&f->cam, u, v, 1, m, cov ? J : NULL))
         return 0;
     m->id = id;
-    m->x = x;
-    m->y = y * f->cam.fy / f->cam.fx;
     double var_px = cov ? 0.5 * (cov[0] + cov[2]) : 0.0;
     double floor_px = f->p.min_sigma_px * f->p.min_sigma_px;
     if (!(var_px > floor_px))
@@ -114,11 +165,8 @@ static int to_meas(const sfm_frontend_t *f, uint32_t id, double u, double v, con
         m->var = 0.0;
         return 1;
     }
-    double uu, vv, J[4];
-    sfm_camera_project_jacobian(&f->cam, x, y, &uu, &vv, J);
-    /* d(u, v) / d(x, y') with y' = y fy / fx */
-    const double r = f->cam.fx / f->cam.fy;
-    const double a = J[0], b = J[1] * r, c = J[2], d = J[3] * r, det = a * d - b * c;
+    /* J = d(u, v) / d(x, y') with y' = y fy / fx (or the tangent angles) */
+    const double a = J[0], b = J[1], c = J[2], d = J[3], det = a * d - b * c;
     if (!(fabs(det) > 0.0) || !isfinite(det))
         return 0;
     /* J^-1 J^-T = adj adj^T / det^2, adj = [d -b; -c a] */

@@ -193,3 +193,23 @@ double sfm_so3_orth_error(const double R[9], double *det)
                R[2] * (R[3] * R[7] - R[4] * R[6]);
     return e;
 }
+
+void sfm_tangent_frame(const double b[3], double Q[9])
+{
+    /* the axis least aligned with b keeps e1 well away from degenerate */
+    const double ax = fabs(b[0]), ay = fabs(b[1]), az = fabs(b[2]);
+    double a[3] = { 0.0, 0.0, 0.0 };
+    if (ax <= ay && ax <= az) a[0] = 1.0;
+    else if (ay <= az) a[1] = 1.0;
+    else a[2] = 1.0;
+    const double d = sfm_vec3_dot(a, b);
+    double e1[3] = { a[0] - d * b[0], a[1] - d * b[1], a[2] - d * b[2] }, e2[3];
+    const double n = sfm_vec3_norm(e1);
+    for (int i = 0; i < 3; i++) e1[i] /= n;
+    sfm_vec3_cross(b, e1, e2);
+    for (int i = 0; i < 3; i++) {
+        Q[i] = e1[i];
+        Q[3 + i] = e2[i];
+        Q[6 + i] = b[i];
+    }
+}

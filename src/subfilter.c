@@ -9,7 +9,15 @@
  * at its first sighting tau is X_tau = [y_tau; 1] / lambda_tau (inverse depth,
  * 1 / reference units). In inverse depth the subfilter needs no triangulation
  * to start (3.1 suggests one): it starts from the paper's prior on the depth
- * (12), and a point without parallax keeps a wide but finite state. */
+ * (12), and a point without parallax keeps a wide but finite state.
+ *
+ * A wide ray (sfm_meas_t.wide, a fisheye's rim) has no normalized point: its
+ * subfilter holds y_tau in the tangent frame Q_tau of its first bearing
+ * (X_tau = Q_tau^T [y_tau; 1] / lambda_tau, y_tau = 0 at the start), each
+ * wide measurement is taken in its own bearing's tangent frame, and the
+ * insertion goes through the current camera's tangent frame of the point
+ * when the point is SFM_WIDE_RAY_DEG or more off the axis. Below that every
+ * formula is the normalized one, bit for bit. */
 #include <math.h>
 #include <string.h>
 
@@ -31,7 +39,13 @@ static double kappa_of(const sfm_ekf_t *e)
 static void sub_point(const sfm_ekf_t *e, const sfm_subfilter_t *s, const double st[3], double Xt[3],
                       double u[3])
 {
-    double d[3] = { st[0] - st[2] * s->T_tau[0], st[1] - st[2] * s->T_tau[1], 1.0 - st[2] * s->T_tau[2] };
+    double Y[3] = { st[0], st[1], 1.0 };
+    if (s->wide_tau) {
+        double Yq[3];
+        sfm_mat3_tvec(s->Q_tau, Y, Yq);
+        memcpy(Y, Yq, sizeof Y);
+    }
+    double d[3] = { Y[0] - st[2] * s->T_tau[0], Y[1] - st[2] * s->T_tau[1], Y[2] - st[2] * s->T_tau[2] };
     double R[9];
     sfm_mat3_tvec(s->R_tau, d, u);
     sfm_so3_exp(e->x + 3, R);
@@ -40,16 +54,22 @@ static void sub_point(const sfm_ekf_t *e, const sfm_subfilter_t *s, const double
 }
 
 /* dX_t/ds of sub_point (independent of s itself): with M = R(t) R_tau^T,
- * dX/dy = M[:, 0:2], dX/dlambda = T(t) - M T_tau; R = R(t) for the caller. */
+ * dX/dy = M[:, 0:2] (M Q_tau^T[:, 0:2] for a wide first sighting),
+ * dX/dlambda = T(t) - M T_tau; R = R(t) for the caller. */
 static void sub_dX(const sfm_ekf_t *e, const sfm_subfilter_t *s, double R[9], double dX[3][3])
 {
-    double M[9], MT[3];
+    double M[9], MT[3], MQ[9];
     sfm_so3_exp(e->x + 3, R);
     sfm_mat3_mul_nt(R, s->R_tau, M);
     sfm_mat3_vec(M, s->T_tau, MT);
+    const double *My = M;
+    if (s->wide_tau) {
+        sfm_mat3_mul_nt(M, s->Q_tau, MQ);
+        My = MQ;
+    }
     for (int i = 0; i < 3; i++) {
-        dX[i][0] = M[i * 3];
-        dX[i][1] = M[i * 3 + 1];
+        dX[i][0] = My[i * 3];
+        dX[i][1] = My[i * 3 + 1];
         dX[i][2] = e->x[i] - MT[i];
     }
 }
@@ -62,9 +82,11 @@ static void sub_start(sfm_ekf_t *e, sfm_subfilter_t *s, const sfm_meas_t *mm, do
     s->id = mm->id;
     s->state = 2;
     s->meas = -1;
-    s->s[0] = mm->x / kap;
-    s->s[1] = mm->y / kap;
+    s->s[0] = mm->wide ? 0.0 : mm->x / kap;
+    s->s[1] = mm->wide ? 0.0 : mm->y / kap;
     s->s[2] = lam0;
+    s->wide_tau = mm->wide != 0;
+    if (s->wide_tau) sfm_tangent_frame(mm->b, s->Q_tau);
     double rv = mm->var > 0.0 ? mm->var : e->p.meas_var;
     s->P[0] = s->P[4] = e->p.subminimal ? 0.0 : rv / (kap * kap);
     s->P[8] = e->p.p0_rho * lam0 * lam0;
@@ -87,11 +109,27 @@ static int sub_update(sfm_ekf_t *e, sfm_subfilter_t *s, const sfm_meas_t *mm, do
     s->P[8] += e->p.q_rho * s->s[2] * s->s[2];
     double Xt[3], u[3];
     sub_point(e, s, s->s, Xt, u);
-    if (!(Xt[2] > 1e-6))
+    /* a wide measurement: h = pi(Q X) in its bearing's tangent frame, dpi/dX Q */
+    double Qm[9], Xq[3], z[2] = { mm->x, mm->y };
+    const double *Xm = Xt;
+    if (mm->wide) {
+        sfm_tangent_frame(mm->b, Qm);
+        sfm_mat3_vec(Qm, Xt, Xq);
+        Xm = Xq;
+        z[0] = z[1] = 0.0;
+    }
+    if (!(Xm[2] > 1e-6))
         return 0;
-    double kap = kappa_of(e), iz = 1.0 / Xt[2];
-    double h[2] = { kap * Xt[0] * iz, kap * Xt[1] * iz };
-    double D[6] = { kap * iz, 0, -kap * iz * Xt[0] * iz, 0, kap * iz, -kap * iz * Xt[1] * iz };
+    double kap = kappa_of(e), iz = 1.0 / Xm[2];
+    double h[2] = { kap * Xm[0] * iz, kap * Xm[1] * iz };
+    double D[6] = { kap * iz, 0, -kap * iz * Xm[0] * iz, 0, kap * iz, -kap * iz * Xm[1] * iz };
+    if (mm->wide) {
+        double Dq[6];
+        for (int r = 0; r < 2; r++)
+            for (int c = 0; c < 3; c++)
+                Dq[r * 3 + c] = D[r * 3] * Qm[c] + D[r * 3 + 1] * Qm[3 + c] + D[r * 3 + 2] * Qm[6 + c];
+        memcpy(D, Dq, sizeof D);
+    }
     double R[9], dX[3][3];
     sub_dX(e, s, R, dX);
     double H[2][3];
@@ -129,7 +167,7 @@ static int sub_update(sfm_ekf_t *e, sfm_subfilter_t *s, const sfm_meas_t *mm, do
     if (!(det > 0.0))
         return 0;
     double Si[4] = { S[3] / det, -S[1] / det, -S[2] / det, S[0] / det };
-    double rr[2] = { mm->x - h[0], mm->y - h[1] };
+    double rr[2] = { z[0] - h[0], z[1] - h[1] };
     double d2 = rr[0] * (Si[0] * rr[0] + Si[1] * rr[1]) + rr[1] * (Si[2] * rr[0] + Si[3] * rr[1]);
     if (e->p.gate_chi2 > 0.0 && !(d2 <= e->p.gate_chi2))
         return 0;
@@ -181,11 +219,18 @@ static int sub_update(sfm_ekf_t *e, sfm_subfilter_t *s, const sfm_meas_t *mm, do
  * u = R^T ([y; 1] - lambda_c T), and B = d(y0, lambda)/d[y (2), lambda_c,
  * T (3), Omega (3)]. Returns 0 when the point is not in front of the world
  * (anchor) camera. */
-static int world_of(const double R[9], const double T[3], const double Om[3], const double yl[3], double y0[2],
-                    double *lam, double B[3][9])
+static int world_of(const double R[9], const double T[3], const double Om[3], const double yl[3], const double *Qc,
+                    double y0[2], double *lam, double B[3][9])
 {
     const double l = yl[2];
-    double v[3] = { yl[0] - l * T[0], yl[1] - l * T[1], 1.0 - l * T[2] }, u[3];
+    /* the camera-frame ray [y; 1] (Qc^T [y; 1] when yl is in a tangent frame Qc) */
+    double Y[3] = { yl[0], yl[1], 1.0 };
+    if (Qc) {
+        double Yq[3];
+        sfm_mat3_tvec(Qc, Y, Yq);
+        memcpy(Y, Yq, sizeof Y);
+    }
+    double v[3] = { Y[0] - l * T[0], Y[1] - l * T[1], Y[2] - l * T[2] }, u[3];
     sfm_mat3_tvec(R, v, u);
     if (!(u[2] > 1e-6))
         return 0;
@@ -200,8 +245,13 @@ static int world_of(const double R[9], const double T[3], const double Om[3], co
     sfm_mat3_mul(vh, Jl, A);
     sfm_mat3_mul_tn(R, A, RtA);
     for (int i = 0; i < 3; i++) {
-        J[i][0] = R[0 * 3 + i];
-        J[i][1] = R[1 * 3 + i];
+        if (Qc) {
+            J[i][0] = R[i] * Qc[0] + R[3 + i] * Qc[1] + R[6 + i] * Qc[2];
+            J[i][1] = R[i] * Qc[3] + R[3 + i] * Qc[4] + R[6 + i] * Qc[5];
+        } else {
+            J[i][0] = R[0 * 3 + i];
+            J[i][1] = R[1 * 3 + i];
+        }
         J[i][2] = -(R[0 * 3 + i] * T[0] + R[1 * 3 + i] * T[1] + R[2 * 3 + i] * T[2]);
         for (int j = 0; j < 3; j++) {
             J[i][3 + j] = -l * R[j * 3 + i];
@@ -242,7 +292,7 @@ int ekf_sub_world(const sfm_ekf_t *e, const sfm_subfilter_t *s, double y0[2], do
     (void)e;
     double Om[3], B[3][9], Cs[9][9];
     sfm_so3_log(s->R_tau, Om);
-    if (!world_of(s->R_tau, s->T_tau, Om, s->s, y0, lam, B))
+    if (!world_of(s->R_tau, s->T_tau, Om, s->s, s->wide_tau ? s->Q_tau : NULL, y0, lam, B))
         return 0;
     memset(Cs, 0, sizeof Cs);
     for (int a = 0; a < 3; a++)
@@ -265,20 +315,40 @@ int ekf_sub_world(const sfm_ekf_t *e, const sfm_subfilter_t *s, double y0[2], do
  * (what the next measurement's linearity depends on: a pose error moves
  * the point with the camera) and Bx = d(y0, lambda)/d(T, Omega) gives the
  * exact linear augmentation of the state, cross-covariance Bx P[0:6, :],
- * instead of a block uncorrelated with the pose that it came from. */
+ * instead of a block uncorrelated with the pose that it came from.
+ * A point SFM_WIDE_RAY_DEG or more off the current camera's axis is taken in
+ * the tangent frame of its predicted ray (*wide = 1, that frame in Qn, when
+ * the caller asks), (y_t, lambda_t) then being that frame's. */
 int ekf_sub_world_now(const sfm_ekf_t *e, const sfm_subfilter_t *s, double y0[2], double *lam, double Cc[9],
-                      double Bx[3][6])
+                      double Bx[3][6], double Qn_out[9], int *wide_out)
 {
     double Xt[3], u[3];
     sub_point(e, s, s->s, Xt, u);
+    const double nX = sfm_vec3_norm(Xt);
+    const int wide = Xt[2] < nX * cos(SFM_WIDE_RAY_DEG * 3.14159265358979323846 / 180.0);
+    double Qn[9], Xw[3];
+    if (wide) {
+        const double bt[3] = { Xt[0] / nX, Xt[1] / nX, Xt[2] / nX };
+        sfm_tangent_frame(bt, Qn);
+        sfm_mat3_vec(Qn, Xt, Xw);
+        memcpy(Xt, Xw, sizeof Xt);
+    }
+    if (wide_out) *wide_out = wide;
+    if (Qn_out && wide) memcpy(Qn_out, Qn, sizeof Qn);
     if (!(Xt[2] > 1e-6))
         return 0;
     const double izt = 1.0 / Xt[2];
     double yl[3] = { Xt[0] * izt, Xt[1] * izt, s->s[2] * izt };
     /* d(y_t, lambda_t)/ds: dX_t/ds (sub_dX), then the projection and
-     * lambda_t = lambda_tau / Z_t */
+     * lambda_t = lambda_tau / Z_t (in the tangent frame: dX'/ds = Qn dX/ds) */
     double R[9], dX[3][3], G[3][3];
     sub_dX(e, s, R, dX);
+    if (wide) {
+        double dq[3][3];
+        for (int i = 0; i < 3; i++)
+            for (int c = 0; c < 3; c++) dq[i][c] = Qn[i * 3] * dX[0][c] + Qn[i * 3 + 1] * dX[1][c] + Qn[i * 3 + 2] * dX[2][c];
+        memcpy(dX, dq, sizeof dX);
+    }
     for (int c = 0; c < 3; c++) {
         G[0][c] = izt * dX[0][c] - Xt[0] * izt * izt * dX[2][c];
         G[1][c] = izt * dX[1][c] - Xt[1] * izt * izt * dX[2][c];
@@ -293,7 +363,7 @@ int ekf_sub_world_now(const sfm_ekf_t *e, const sfm_subfilter_t *s, double y0[2]
             Ct[i * 3 + j] = acc;
         }
     double B[3][9], Cs[9][9];
-    if (!world_of(R, e->x, e->x + 3, yl, y0, lam, B))
+    if (!world_of(R, e->x, e->x + 3, yl, wide ? Qn : NULL, y0, lam, B))
         return 0;
     memset(Cs, 0, sizeof Cs);
     for (int a = 0; a < 3; a++)
@@ -307,11 +377,16 @@ int ekf_sub_world_now(const sfm_ekf_t *e, const sfm_subfilter_t *s, double y0[2]
 
 /* The main filter's measurement of a point (y0, lambda) at the current
  * camera, h = kappa pi(R [y0; 1] + lambda T). */
-static int main_h(const sfm_ekf_t *e, const double R[9], const double x[3], double h[2])
+static int main_h(const sfm_ekf_t *e, const double R[9], const double x[3], const double *Q, double h[2])
 {
     double Y[3] = { x[0], x[1], 1.0 }, X[3];
     sfm_mat3_vec(R, Y, X);
     for (int i = 0; i < 3; i++) X[i] += x[2] * e->x[i];
+    if (Q) {   /* in the tangent frame it will be measured in */
+        double Xq[3];
+        sfm_mat3_vec(Q, X, Xq);
+        memcpy(X, Xq, sizeof X);
+    }
     if (!(X[2] > 1e-6)) return 0;
     double kap = kappa_of(e);
     h[0] = kap * X[0] / X[2];
@@ -323,18 +398,19 @@ static int main_h(const sfm_ekf_t *e, const double R[9], const double x[3], doub
  * principal axes of C at +-2 sigma, (h(x + d) + h(x - d) - 2 h(x)) / 2,
  * in measurement standard deviations. The linearization (11) is the
  * filter's one approximation; below 1 its error is below the noise. */
-static double nonlinearity(const sfm_ekf_t *e, const double y0[2], double lam, const double C[9], double rv)
+static double nonlinearity(const sfm_ekf_t *e, const double y0[2], double lam, const double C[9], double rv,
+                           const double *Q)
 {
     double A[9], w[3], V[9], R[9], x0[3] = { y0[0], y0[1], lam }, h0[2];
     memcpy(A, C, sizeof A);
     if (sfm_sym_eig(A, 3, 3, w, V) != SFM_OK) return INFINITY;
     sfm_so3_exp(e->x + 3, R);
-    if (!main_h(e, R, x0, h0)) return INFINITY;
+    if (!main_h(e, R, x0, Q, h0)) return INFINITY;
     double worst = 0.0;
     for (int j = 0; j < 3; j++) {
         double sd = w[j] > 0.0 ? 2.0 * sqrt(w[j]) : 0.0, xp[3], xm[3], hp[2], hm[2];
         for (int i = 0; i < 3; i++) { xp[i] = x0[i] + sd * V[i * 3 + j]; xm[i] = x0[i] - sd * V[i * 3 + j]; }
-        if (!main_h(e, R, xp, hp) || !main_h(e, R, xm, hm)) return INFINITY;
+        if (!main_h(e, R, xp, Q, hp) || !main_h(e, R, xm, Q, hm)) return INFINITY;
         double d0 = 0.5 * (hp[0] + hm[0]) - h0[0], d1 = 0.5 * (hp[1] + hm[1]) - h0[1];
         double d = sqrt((d0 * d0 + d1 * d1) / rv);
         if (d > worst) worst = d;
@@ -464,12 +540,15 @@ void ekf_subfilters_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm, int allow_ne
         if (s->updates >= e->p.sub_min_frames && e->nf < e->p.max_features) {
             double y0[2], lam, C[9], Bx[3][6];
             if (e->p.sub_insert_now && !e->p.subminimal) {
-                if (ekf_sub_world_now(e, s, y0, &lam, C, Bx) && nonlinearity(e, y0, lam, C, rv) <= e->p.sub_linearity) {
+                double Qn[9];
+                int wide = 0;
+                if (ekf_sub_world_now(e, s, y0, &lam, C, Bx, Qn, &wide) &&
+                    nonlinearity(e, y0, lam, C, rv, wide ? Qn : NULL) <= e->p.sub_linearity) {
                     sub_insert_now(e, s, y0, lam, C, Bx);
                     s->state = 0;
                     continue;
                 }
-            } else if (ekf_sub_world(e, s, y0, &lam, C) && nonlinearity(e, y0, lam, C, rv) <= e->p.sub_linearity) {
+            } else if (!mm->wide && ekf_sub_world(e, s, y0, &lam, C) && nonlinearity(e, y0, lam, C, rv, NULL) <= e->p.sub_linearity) {
                 sub_insert(e, s, y0, lam, C);
                 s->state = 0;
                 continue;

@@ -1,9 +1,11 @@
 #!/usr/bin/env python3
 """test_lenses.py - the equidistant (fisheye) and unified (Kalibr omni) lenses through the whole
 path (issue 13): sfm-render renders a figure eight through a 140 degree and a 200 degree diagonal
-equidistant lens (the latter's corners beyond 90 degrees off the axis: rendered through the
-lens's unit bearings, sfm_camera_unproject_bearing, and tracked by the front end, but they have
-no normalized point, so the filter never measures them) and an omni lens with xi 0.9, writes its camera.yaml
+equidistant lens (the latter's corners up to 143 degrees off the axis: rendered through the
+lens's unit bearings, tracked by the front end and measured by the filter as wide rays in
+their tangent planes, sfm_meas_t.wide; the test asserts that rays beyond 90 degrees were
+measured, and compares with the same run without them, estimator.wide_rays: 0) and an omni lens
+with xi 0.9, writes its camera.yaml
 (distortion_model: equidistant; omni as a Kalibr camchain, which ROS camera_info cannot hold),
 and sfm replay must
 track it: a pose on at least 90 % of the frames, no reset, ATE under 0.5 % of the scene depth,
@@ -53,6 +55,27 @@ def main():
             check(s.get("ate_pct_depth") is not None and s["ate_pct_depth"] < 0.5, f"{name}: ATE under 0.5 %")
             check(s.get("reprojection_rms_px") is not None and s["reprojection_rms_px"] < 1.0,
                   f"{name}: reprojection under 1 px")
+            if name == "equidistant 200 deg":
+                # rays beyond 90 degrees are measured (the lens reaches 143 at the corners), and
+                # the same run without wide rays tracks fewer features with no better error
+                print(f"test_lenses: {name}: {s.get('wide_updates')} updates with wide rays (over "
+                      f"80 degrees), {s.get('wide_updates_beyond_90')} beyond 90 degrees")
+                check((s.get("wide_updates_beyond_90") or 0) > 20, f"{name}: rays beyond 90 degrees measured")
+                nw = os.path.join(d, "nowide.yaml")
+                with open(nw, "w") as f:
+                    f.write("estimator:\n  wide_rays: 0\n")
+                sj0 = os.path.join(d, "s0.json")
+                r0 = subprocess.run([os.path.join(B, "sfm"), "replay", seq, "--config", nw, "--trajectory",
+                                     os.path.join(d, "t0.tum"), "--summary-json", sj0], capture_output=True, text=True)
+                s0 = load_json(sj0) if r0.returncode == 0 else {}
+                print(f"test_lenses: {name} without wide rays: ATE {s0.get('ate_rmse_m')} m (with them "
+                      f"{s.get('ate_rmse_m')} m), {s0.get('tracked_features_mean')} features (with them "
+                      f"{s.get('tracked_features_mean')}), wide updates {s0.get('wide_updates')}")
+                check(r0.returncode == 0 and s0.get("wide_updates") == 0, f"{name}: wide_rays 0 drops them")
+                check(s.get("tracked_features_mean", 0) > s0.get("tracked_features_mean", 1e9),
+                      f"{name}: more features measured with the wide rays")
+                check(s.get("ate_rmse_m") is not None and s0.get("ate_rmse_m") is not None and
+                      s["ate_rmse_m"] < 1.25 * s0["ate_rmse_m"], f"{name}: the wide rays do not cost accuracy")
         # the same images read through a pinhole without distortion: the model matters
         seq = os.path.join(d, "equidistant_140_deg")
         wrong = os.path.join(d, "pinhole.yaml")

@@ -40,7 +40,7 @@ int main(int argc, char **argv)
         sfm_ekf_init(&E, &p);
         std::vector<sfm_meas_t> m(static_cast<size_t>(N));
         for (int i = 0; i < N; i++) {
-            m[static_cast<size_t>(i)] = sfm_meas_t{ static_cast<uint32_t>(i), 0.4 * U(rng), 0.3 * U(rng), 0.0 };
+            m[static_cast<size_t>(i)] = sfm_meas_t{ static_cast<uint32_t>(i), 0.4 * U(rng), 0.3 * U(rng), 0.0, { 0.0, 0.0, 0.0 }, 0 };
         }
         sfm_ekf_process(&E, 0.0, m.data(), N);
         sfm_ekf_process(&E, 1.0 / 30.0, m.data(), N);
@@ -123,7 +123,7 @@ int main(int argc, char **argv)
             double c = 0.25 * (1.0 - std::cos(2.0 * M_PI * t / 200.0));
             std::vector<sfm_meas_t> mm;
             for (size_t i = 0; i < X.size(); i++)
-                mm.push_back(sfm_meas_t{ static_cast<uint32_t>(i), (X[i][0] - c) / X[i][2] + nz(g), X[i][1] / X[i][2] + nz(g), 0.0 });
+                mm.push_back(sfm_meas_t{ static_cast<uint32_t>(i), (X[i][0] - c) / X[i][2] + nz(g), X[i][1] / X[i][2] + nz(g), 0.0, { 0.0, 0.0, 0.0 }, 0 });
             auto t0 = std::chrono::steady_clock::now();
             sfm_ekf_process(&E, t / 30.0, mm.data(), static_cast<int>(mm.size()));
             auto t1 = std::chrono::steady_clock::now();

@@ -75,6 +75,7 @@ static void test_zero_gain(void)
     sfm_ekf_init(&E, &p);
     make_scene(30);
     sfm_meas_t m[64];
+    memset(m, 0, sizeof m);
     int nm = project(0, NULL, 30, m, 0.0);
     sfm_ekf_process(&E, 0.0, m, nm);
     /* past the start and the transient (the deferred gauge frozen) */
@@ -119,6 +120,7 @@ static void test_switch_and_spd(void)
     int alive[64];
     for (int i = 0; i < 40; i++) alive[i] = 1;
     sfm_meas_t m[64];
+    memset(m, 0, sizeof m);
     int spd_ok = 1, sym_ok = 1, finite_ok = 1;
     uint32_t ref0 = 0;
     /* the events run on the filter's clock: frames since its start */
@@ -177,6 +179,7 @@ static void test_bad_input(void)
     sfm_ekf_init(&E, &p);
     make_scene(20);
     sfm_meas_t m[64];
+    memset(m, 0, sizeof m);
     int nm = project(0, NULL, 20, m, 0.0);
     CHECK(sfm_ekf_process(&E, 1.0, m, nm) == SFM_OK, "first frame");
     CHECK(sfm_ekf_process(&E, 1.0, m, nm) == SFM_E_TIME, "repeated timestamp accepted");
@@ -186,6 +189,15 @@ static void test_bad_input(void)
     CHECK(sfm_ekf_process(&E, NAN, m, nm) == SFM_E_ARG, "NaN time accepted");
     CHECK(sfm_ekf_process(&E, 3.0, m, -1) == SFM_E_ARG, "negative count accepted");
     CHECK(sfm_ekf_process(&E, 3.0, m, SFM_MAX_FRAME_MEAS + 1) == SFM_E_ARG, "too many measurements accepted");
+    /* a wide ray must be a unit bearing (sfm_meas_t.wide) */
+    m[3].x = 0.0;
+    m[3].wide = 1;
+    m[3].b[0] = 0.0; m[3].b[1] = 0.0; m[3].b[2] = 0.5;
+    CHECK(sfm_ekf_process(&E, 4.0, m, nm) == SFM_E_ARG, "a wide ray that is not a unit vector accepted");
+    m[3].b[2] = NAN;
+    CHECK(sfm_ekf_process(&E, 4.0, m, nm) == SFM_E_ARG, "a NaN bearing accepted");
+    m[3].b[0] = 0.6; m[3].b[1] = 0.0; m[3].b[2] = -0.8;   /* 127 degrees off the axis */
+    CHECK(sfm_ekf_process(&E, 4.0, m, nm) == SFM_OK, "a unit bearing beyond 90 degrees refused");
 }
 
 static void test_divergence(void)
@@ -195,6 +207,7 @@ static void test_divergence(void)
     sfm_ekf_init(&E, &p);
     make_scene(30);
     sfm_meas_t m[64];
+    memset(m, 0, sizeof m);
     int nan_seen = 0, corrupted = 0;
     for (int t = 0; t < 300; t++) {
         int nm = project(t, NULL, 30, m, 1e-3);
@@ -248,6 +261,7 @@ static void test_start_window(void)
         int alive[64];
         for (int i = 0; i < 40; i++) alive[i] = 1;
         sfm_meas_t m[64];
+        memset(m, 0, sizeof m);
         for (int t = 0; t < 90 && start[run] < 0; t++) {
             if (run == 1 && t == 30)
                 for (int i = 15; i < 40; i++) alive[i] = 0;

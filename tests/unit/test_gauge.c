@@ -122,6 +122,7 @@ static void random_filter(unsigned *seed, int nfeat)
     p.init_max_frames = 1;
     sfm_ekf_init(&E, &p);
     sfm_meas_t m[16];
+    memset(m, 0, sizeof m);
     for (int i = 0; i < nfeat; i++) {
         m[i].id = (uint32_t)i; m[i].x = 0.4 * srand1(seed); m[i].y = 0.4 * srand1(seed); m[i].var = 0;
     }

@@ -57,6 +57,7 @@ static void healthy(int frames)
     lcg = 7;
     make_scene();
     sfm_meas_t m[NPTS];
+    memset(m, 0, sizeof m);
     for (int t = 0; t < frames; t++) {
         int nm = project(t, NPTS, m, SIGMA);
         CHECK(sfm_ekf_process(&E, t / 30.0, m, nm) == SFM_OK, "process frame %d", t);
@@ -129,6 +130,7 @@ static void test_few_features(void)
 {
     healthy(200);
     sfm_meas_t m[NPTS];
+    memset(m, 0, sizeof m);
     int bad = 0, seen = 0;
     for (int t = 200; t < 230; t++) {
         /* the features the filter holds, the first min_features of them */
@@ -149,6 +151,7 @@ static void test_noisy(void)
     healthy(200);
     int q_before = E.st.quality;
     sfm_meas_t m[NPTS];
+    memset(m, 0, sizeof m);
     int late_bad = 0, late = 0;
     for (int t = 200; t < 300; t++) {
         int nm = project(t, NPTS, m, 3.0 * SIGMA);
