@@ -18,6 +18,8 @@ typedef struct {
     double z[2];     /* measurement at this step, normalized coordinates */
     double R[4];     /* 2x2 measurement covariance, row-major */
     int y0_img;      /* fixed y0 is an image point z0: y0 = z0 / kappa (with estimate_focal) */
+    int wide;        /* a wide ray: measured as kappa pi(Qt X) in the tangent frame Qt, z = (0, 0) */
+    double Qt[9];    /* that frame, row-major (rows e1, e2, bearing) */
 } sfm_oracle_feat_t;
 
 /* One step: prediction (8) then Joseph update (9) with gain (10), linearization (11).

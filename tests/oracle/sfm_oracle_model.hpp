@@ -98,7 +98,8 @@ template <class S> VecX<S> f(const VecX<S> &x) {
 // Stacked measurements h: for each feature the world point Y = [y0; 1] / lambda
 // (model (2) with rho = 1 / lambda, written out as the point itself, not as the
 // C code's scaled form R [y0; 1] + lambda T), X = exp(hat Omega) Y + T,
-// h_i = kappa [X1/X3; X2/X3]. Fixed y0 / lambda enter as constants.
+// h_i = kappa [X1/X3; X2/X3]; for a wide ray the same of Qt X, Qt the measured
+// bearing's tangent frame (an input). Fixed y0 / lambda enter as constants.
 template <class S> VecX<S> h(const VecX<S> &x, int estimate_focal, int nf, const sfm_oracle_feat_t *ft) {
     VecX<S> y(2 * nf);
     const Vec3<S> T = x.template segment<3>(0), Om = x.template segment<3>(3);
@@ -111,7 +112,13 @@ template <class S> VecX<S> h(const VecX<S> &x, int estimate_focal, int nf, const
         const S y2 = ft[i].iy >= 0 ? x(ft[i].iy + 1) : S(ft[i].y0[1]) * scale;
         const S lam = ft[i].il >= 0 ? x(ft[i].il) : S(ft[i].lambda);
         const Vec3<S> Y(y1 / lam, y2 / lam, S(1.0) / lam);
-        const Vec3<S> X = R * Y + T;
+        Vec3<S> X = R * Y + T;
+        if (ft[i].wide) {   // the point in the measured bearing's tangent frame
+            Mat3<S> Qt;
+            for (int r = 0; r < 3; ++r)
+                for (int c = 0; c < 3; ++c) Qt(r, c) = S(ft[i].Qt[r * 3 + c]);
+            X = Qt * X;
+        }
         y(2 * i) = kappa * S(X(0) / X(2));
         y(2 * i + 1) = kappa * S(X(1) / X(2));
     }

@@ -1,6 +1,8 @@
 // test_oracle.cpp - the C filter's structured predict (8) + Joseph update (9)
 // against the dense Eigen/AutoDiff oracle on random states and measurements:
-// agreement to 1e-9 relative is required.
+// agreement to 1e-9 relative is required. Without the focal state, a third of
+// the features (and every one more than 60 degrees off the axis) come as wide
+// rays (sfm_meas_t.wide), measured in their bearing's tangent frame.
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -9,6 +11,7 @@
 
 extern "C" {
 #include "sfm_ekf.h"
+#include "sfm_so3.h"
 }
 #include "sfm_oracle.h"
 
@@ -21,6 +24,7 @@ int main()
     std::mt19937_64 rng(7);
     std::uniform_real_distribution<double> U(-1.0, 1.0);
     double worst_x = 0.0, worst_P = 0.0;
+    int n_wide = 0, n_beyond = 0;
     for (int trial = 0; trial < 60; trial++) {
         sfm_ekf_params_t p;
         sfm_ekf_default_params(&p);
@@ -54,6 +58,9 @@ int main()
             if (E.f[k].il >= 0) E.x[E.f[k].il] = 1.0 + 0.3 * U(rng);
         }
         if (E.i_kappa >= 0) E.x[E.i_kappa] = 1.0 + 0.1 * U(rng);
+        // turned far: points up to and beyond 90 degrees off the axis (wide rays)
+        if (trial % 6 == 5)
+            for (int i = 0; i < 3; i++) E.x[3 + i] = 1.6 * U(rng);
         // random SPD covariance P = A A^T / n + diag
         std::vector<double> A(static_cast<size_t>(n * n));
         for (auto &a : A) a = 0.05 * U(rng);
@@ -77,17 +84,40 @@ int main()
         int nmeas = 0;
         for (int k = 0; k < E.nf; k++) {
             double h[2];
-            if (sfm_ekf_measure(&E, k, h, nullptr, nullptr) < 0) { E.f[k].meas = -1; continue; }
             sfm_meas_t &mm = m[static_cast<size_t>(k)];
+            // the predicted camera-frame ray
+            double y0[2], lam, R[9], Y[3], X[3];
+            sfm_ekf_feature_y0lambda(&E, k, y0, &lam);
+            Y[0] = y0[0]; Y[1] = y0[1]; Y[2] = 1.0;
+            sfm_so3_exp(E.x + 3, R);
+            sfm_mat3_vec(R, Y, X);
+            for (int i = 0; i < 3; i++) X[i] += lam * E.x[i];
+            const double nX = sfm_vec3_norm(X);
+            mm.wide = !p.estimate_focal && (k % 3 == 0 || X[2] < 0.5 * nX);
+            double Qt[9];
+            if (mm.wide) {
+                for (int i = 0; i < 3; i++) mm.b[i] = X[i] / nX + 3e-3 * U(rng);
+                const double nb = sfm_vec3_norm(mm.b);
+                for (int i = 0; i < 3; i++) mm.b[i] /= nb;
+                sfm_tangent_frame(mm.b, Qt);
+                if (sfm_ekf_measure_frame(&E, k, Qt, h, nullptr, nullptr) < 0) { E.f[k].meas = -1; continue; }
+                mm.x = mm.y = 0.0;
+                n_wide++;
+                n_beyond += X[2] < 0.0;
+            } else {
+                if (sfm_ekf_measure(&E, k, h, nullptr, nullptr) < 0) { E.f[k].meas = -1; continue; }
+                mm.x = h[0] + 3e-3 * U(rng);
+                mm.y = h[1] + 3e-3 * U(rng);
+            }
             mm.id = E.f[k].id;
-            mm.x = h[0] + 3e-3 * U(rng);
-            mm.y = h[1] + 3e-3 * U(rng);
             E.f[k].meas = k;
             sfm_oracle_feat_t &o = of[static_cast<size_t>(nmeas++)];
             o.iy = E.f[k].iy; o.il = E.f[k].il;
             o.y0[0] = E.f[k].y0[0]; o.y0[1] = E.f[k].y0[1]; o.lambda = E.f[k].lambda;
             o.y0_img = E.f[k].y0_img;
             o.z[0] = mm.x; o.z[1] = mm.y;
+            o.wide = mm.wide;
+            if (mm.wide) std::memcpy(o.Qt, Qt, sizeof Qt);
             double v = mm.var > 0.0 ? mm.var : p.meas_var;
             o.R[0] = v; o.R[1] = 0.0; o.R[2] = 0.0; o.R[3] = v;
         }
@@ -110,7 +140,9 @@ int main()
         CHECK(ex < 1e-9, "state differs from oracle: %.3g relative (trial %d, n=%d)", ex, trial, n);
         CHECK(eP < 1e-9, "covariance differs from oracle: %.3g relative (trial %d, n=%d)", eP, trial, n);
     }
-    std::printf("test_oracle: worst relative difference state %.3g, covariance %.3g\n", worst_x, worst_P);
+    std::printf("test_oracle: worst relative difference state %.3g, covariance %.3g; %d wide rays (%d beyond 90 "
+                "degrees)\n", worst_x, worst_P, n_wide, n_beyond);
+    CHECK(n_wide > 200 && n_beyond > 5, "too few wide rays (%d, %d beyond 90 degrees)", n_wide, n_beyond);
     std::printf("test_oracle: %d passed, %d failed\n", pass_n, fail_n);
     return fail_n != 0;
 }
