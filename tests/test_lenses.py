@@ -43,8 +43,9 @@ def main():
             check(("distortion_model: equidistant" in cam) if "equi" in name else ("camera_model: omni" in cam),
                   f"{name}: camera.yaml names the lens")
             sj = os.path.join(d, "s.json")
+            trk = os.path.join(d, "tracks.csv")
             r = subprocess.run([os.path.join(B, "sfm"), "replay", seq, "--trajectory", os.path.join(d, "t.tum"),
-                                "--summary-json", sj], capture_output=True, text=True)
+                                "--summary-json", sj, "--tracks", trk], capture_output=True, text=True)
             check(r.returncode == 0, f"{name}: replay exit {r.returncode}: {r.stderr[-300:]}")
             s = load_json(sj) if r.returncode == 0 else {}
             res[name] = s
@@ -72,6 +73,16 @@ def main():
                       f"{s.get('ate_rmse_m')} m), {s0.get('tracked_features_mean')} features (with them "
                       f"{s.get('tracked_features_mean')}), wide updates {s0.get('wide_updates')}")
                 check(r0.returncode == 0 and s0.get("wide_updates") == 0, f"{name}: wide_rays 0 drops them")
+                # the pixel tracks of the same run through `sfm tracks`: the same wide rays there
+                stj = os.path.join(d, "st.json")
+                rt = subprocess.run([os.path.join(B, "sfm"), "tracks", trk, "--camera", os.path.join(seq, "camera.yaml"),
+                                     "--trajectory", os.path.join(d, "tt.tum"), "--summary-json", stj],
+                                    capture_output=True, text=True)
+                st = load_json(stj) if rt.returncode == 0 else {}
+                print(f"test_lenses: {name} through sfm tracks: {st.get('wide_updates')} wide updates, resets "
+                      f"{st.get('resets')}, {st.get('frames_with_pose')} frames with a pose")
+                check(rt.returncode == 0 and (st.get("wide_updates") or 0) > 100 and st.get("resets") == 0,
+                      f"{name}: sfm tracks measures the wide rays of pixel tracks")
                 check(s.get("tracked_features_mean", 0) > s0.get("tracked_features_mean", 1e9),
                       f"{name}: more features measured with the wide rays")
                 check(s.get("ate_rmse_m") is not None and s0.get("ate_rmse_m") is not None and
