@@ -149,7 +149,7 @@ int main(int argc, char **argv)
     if (csv) {
         c.csv = fopen(csv, "w");
         if (!c.csv) { fprintf(stderr, "sfm-sim: %s: %s\n", csv, strerror(errno)); return 1; }
-        fprintf(c.csv, "trial,frame,structure_error_mm,translation_error_m,rotation_error_rad,features,subfilters,resets,switches,nis,quality,nees_pos,sigma_pos_m\n");
+        fprintf(c.csv, "trial,frame,structure_error_mm,translation_error_m,rotation_error_rad,features,subfilters,resets,switches,nis,quality,nees_pos,sigma_pos_m,nees_rot,sigma_rot_rad,inserted\n");
     }
     sim_result_t r;
     char err[512] = "";

@@ -1240,7 +1240,7 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                 cont_starts = ekf.st.starts;
                 cont_have = 1;
             }
-            double nees_frame = NAN, sig_frame = NAN;
+            double nees_frame = NAN, sig_frame = NAN, nees_rot_csv = NAN, sig_rot_csv = NAN;
             if (ekf.st.pose_valid) {
                 double C[36], Cp[9];
                 sfm_ekf_pose_cov(&ekf, C);
@@ -1270,6 +1270,8 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                     zr[1] = (w[1] - Lr[3] * zr[0]) / Lr[4];
                     zr[2] = (w[2] - Lr[6] * zr[0] - Lr[7] * zr[1]) / Lr[8];
                     const double nees_rot_frame = zr[0] * zr[0] + zr[1] * zr[1] + zr[2] * zr[2];
+                    nees_rot_csv = nees_rot_frame;
+                    sig_rot_csv = sqrt(Cr[0] + Cr[4] + Cr[8]);
                     nees_rot_sum += nees_rot_frame;
                     nees_rot_n++;
                     if (!first_pose_seen) { nees_first_rot_sum += nees_rot_frame; nees_first_rot_n++; }
@@ -1315,9 +1317,9 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                     fe_sum += fabs(ekf.x[ekf.i_kappa] * f_nom - c->focal_px) / c->focal_px * 100.0;
             }
             if (c->csv)
-                fprintf(c->csv, "%d,%d,%.6f,%.6f,%.6f,%d,%d,%u,%u,%.4f,%d,%.4f,%.6f\n", trial, t, se_frame, te, re,
-                        ekf.nf, ekf.st.n_subfilters, ekf.st.resets, ekf.st.switches, ekf.st.nis,
-                        ekf.st.quality, nees_frame, sig_frame);
+                fprintf(c->csv, "%d,%d,%.6f,%.6f,%.6f,%d,%d,%u,%u,%.4f,%d,%.4f,%.6f,%.4f,%.6f,%u\n", trial, t, se_frame,
+                        te, re, ekf.nf, ekf.st.n_subfilters, ekf.st.resets, ekf.st.switches, ekf.st.nis,
+                        ekf.st.quality, nees_frame, sig_frame, nees_rot_csv, sig_rot_csv, ekf.st.inserted);
         }
         if (!c->no_filter) {
             if (n_trial_err < 1000) trial_err[n_trial_err++] = tw_n ? tw_sum / (double)tw_n : NAN;
