@@ -12,6 +12,7 @@
 #include "sfm_camera_yaml.h"
 #include "sfm_ekf.h"
 #include "sfm_frontend.h"
+#include "sfm_linalg.h"
 #include "sfm_loop.h"
 #include "sfm_mavlink.h"
 #include "sfm_transport.h"
@@ -420,7 +421,7 @@ int sfm_cmd_replay(int argc, char **argv)
             }
             int solved = n >= 3 && extent > 1e-3 && sfm_align_acc_solve(&acc, 1, &s, R, tr, &ate) == 0;
             if (n >= 3 && !(extent > 1e-3)) {
-                fprintf(f, ", \"ate_rmse_m\": null, \"gt_scale\": null, \"mean_depth_m\": null, "
+                fprintf(f, ", \"ate_rmse_m\": null, \"gt_scale\": null, \"median_depth_m\": null, "
                            "\"ate_pct_depth\": null, \"ate_note\": \"no translation in the ground truth: no "
                            "similarity to fit\"");
             } else if (solved && !(s > 0.0 && isfinite(s) && ate * ate < 0.5 * var_gt)) {
@@ -429,26 +430,31 @@ int sfm_cmd_replay(int argc, char **argv)
                  * trajectory to a ground truth that hardly moves): the scale
                  * is not determined, the error stays in metres */
                 sfm_pipeline_json_num(f, "ate_rmse_m", ate, "%.6f");
-                fprintf(f, ", \"gt_scale\": null, \"mean_depth_m\": null, \"ate_pct_depth\": null, "
+                fprintf(f, ", \"gt_scale\": null, \"median_depth_m\": null, \"ate_pct_depth\": null, "
                            "\"ate_note\": \"no similarity explains the ground truth's translation (it leaves "
                            "more than half its variance): scale undetermined\"");
             } else if (solved) {
-                /* mean scene depth: the filter's points seen from the first camera, in metres */
-                double dsum = 0.0;
+                /* scene depth: the median of the filter's points' depths in
+                 * its world camera, in metres. Not their mean: one point far
+                 * out along its ray (little parallax, a wide lens's rim)
+                 * took the mean of a 200-degree lens's orbit to 22.7 m
+                 * where the median is 1.7 m */
+                static double dep[SFM_MAX_FEATURES];
                 int dn = 0;
-                for (int k = 0; k < ekf->nf; k++) {
+                for (int k = 0; k < ekf->nf && dn < SFM_MAX_FEATURES; k++) {
                     double X[3];
                     sfm_ekf_point(ekf, k, X);
-                    if (X[2] > 0.0) { dsum += X[2] * s; dn++; }
+                    if (X[2] > 0.0) dep[dn++] = X[2] * s;
                 }
-                double depth = dn ? dsum / dn : NAN;
+                sfm_sort(dep, dn);
+                double depth = dn ? (dn % 2 ? dep[dn / 2] : 0.5 * (dep[dn / 2 - 1] + dep[dn / 2])) : NAN;
                 sfm_pipeline_json_num(f, "ate_rmse_m", ate, "%.6f");
                 sfm_pipeline_json_num(f, "gt_scale", s, "%.6f");
                 if (depth > 0 && isfinite(depth)) {
-                    sfm_pipeline_json_num(f, "mean_depth_m", depth, "%.4f");
+                    sfm_pipeline_json_num(f, "median_depth_m", depth, "%.4f");
                     sfm_pipeline_json_num(f, "ate_pct_depth", 100.0 * ate / depth, "%.4f");
                 } else {
-                    fprintf(f, ", \"mean_depth_m\": null, \"ate_pct_depth\": null, \"ate_note\": \"no points "
+                    fprintf(f, ", \"median_depth_m\": null, \"ate_pct_depth\": null, \"ate_note\": \"no points "
                                "in front of the camera at the end: no depth to scale the error by\"");
                 }
             }

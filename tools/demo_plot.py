@@ -34,9 +34,9 @@ print("demo: %d frames, the first pose at frame %d, %.1f features tracked on ave
       "%.2f px, %.2f ms per frame" % (summ["frames"], summ.get("first_pose_frame", 0), summ["tracked_features_mean"],
                                      summ["resets"], summ["reprojection_rms_px"], summ["ms_per_frame_median"]))
 print("demo: position error against ground truth after similarity alignment: RMSE %.1f mm (%.2f %% of the "
-      "mean scene depth %.2f m), max %.1f mm; scale %.3f m per filter unit"
+      "median scene depth %.2f m), max %.1f mm; scale %.3f m per filter unit"
       % (1000 * np.sqrt((err ** 2).mean()), summ.get("ate_pct_depth", float("nan")),
-         summ.get("mean_depth_m", float("nan")), 1000 * err.max(), s))
+         summ.get("median_depth_m", float("nan")), 1000 * err.max(), s))
 fig, ax = plt.subplots(1, 2, figsize=(11, 4.2))
 ax[0].plot(gt[:, 1], gt[:, 2], "k-", lw=2, label="ground truth")
 ax[0].plot(al[:, 0], al[:, 1], "r--", lw=1.5, label="sfm-ekf (similarity-aligned)")
