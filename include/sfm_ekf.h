@@ -397,7 +397,8 @@ typedef struct {
     /* Lambda of one block of the update (m x m, m = 2 SFM_EKF_BLOCK), then
      * its Cholesky factor in place */
     double Lam[2 * SFM_EKF_BLOCK * 2 * SFM_EKF_BLOCK];
-    double gain_max[SFM_STATE_MAX];           /* max |L| per state in the last update */
+    double gain_white_max[SFM_STATE_MAX];     /* max |C^-1 H P| per state in the last update (the
+                                               * whitened gain: zero exactly where the gain is) */
     /* scratch: the SPD test's copy of P; in the update, one block's rows of
      * n (stride SFM_STATE_MAX): 0..m-1 G = H P, m..2m-1 K = L^T (the gain),
      * 2m..3m-1 Q = G - Lambda K (Joseph) */

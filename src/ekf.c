@@ -428,7 +428,26 @@ static void axpy(double *restrict y, double a, const double *restrict x, int n)
         y[i] += a * x[i];
 }
 
-/* y += a x + b z: two updates in one pass over y (half the memory traffic) */
+/* Rows y_t (t < pn <= 4, stride LD from Yt) -= c_t x, c_t = cq[t * cs]: one
+ * pass over x for all of them; each entry is updated as axpy would do it. */
+static void sub_rows4(double *restrict Yt, int pn, const double *cq, int cs, const double *restrict x, int n)
+{
+    if (pn == 4) {
+        double *restrict y0 = Yt, *restrict y1 = Yt + LD, *restrict y2 = Yt + 2 * LD, *restrict y3 = Yt + 3 * LD;
+        const double a0 = -cq[0], a1 = -cq[cs], a2 = -cq[2 * cs], a3 = -cq[3 * cs];
+        for (int i = 0; i < n; i++) {
+            const double xi = x[i];
+            y0[i] += a0 * xi;
+            y1[i] += a1 * xi;
+            y2[i] += a2 * xi;
+            y3[i] += a3 * xi;
+        }
+        return;
+    }
+    for (int t = 0; t < pn; t++) axpy(Yt + (long)t * LD, -cq[t * cs], x, n);
+}
+
+/* y *= a over n contiguous doubles */
 static void scale(double *y, double a, int n)
 {
     for (int i = 0; i < n; i++)
@@ -546,7 +565,7 @@ sfm_status_t sfm_ekf_update(sfm_ekf_t *e, const sfm_meas_t *m_in)
     e->st.n_measured = na;
     e->st.nis = 0.0;
     e->st.innov_white = 0.0;
-    memset(e->gain_max, 0, (size_t)n * sizeof(double));
+    memset(e->gain_white_max, 0, (size_t)n * sizeof(double));
     if (na == 0)
         return SFM_OK;
     /* Sigma_n is block diagonal (paper 3.3: tracking errors independent per
@@ -622,29 +641,33 @@ sfm_status_t sfm_ekf_update(sfm_ekf_t *e, const sfm_meas_t *m_in)
             white_sum += w[p];
         }
         /* (10) L = P H^T Lambda^-1 = (C^-1 G)^T C^-1 = Y^T C^-1: Y = C^-1 G
-         * by forward substitution, rows in K's place */
+         * by forward substitution, rows in K's place. Four rows at a time:
+         * each earlier row is read once for all four (the substitution is
+         * bound by memory, not arithmetic: m^2 / 2 passes over rows of n),
+         * and every entry still subtracts q = 0 .. p-1 in order, so the
+         * result is the row-by-row one bit for bit. */
         double *Y = K;
-        for (int p = 0; p < m; p++) {
-            double *yp = Y + (long)p * LD;
-            memcpy(yp, G + (long)p * LD, (size_t)n * sizeof(double));
-            for (int q = 0; q < p; q++) axpy(yp, -C[p * m + q], Y + (long)q * LD, n);
-            scale(yp, 1.0 / C[p * m + p], n);
+        for (int p0 = 0; p0 < m; p0 += 4) {
+            const int pn = m - p0 < 4 ? m - p0 : 4;
+            for (int t = 0; t < pn; t++)
+                memcpy(Y + (long)(p0 + t) * LD, G + (long)(p0 + t) * LD, (size_t)n * sizeof(double));
+            for (int q = 0; q < p0; q++)
+                sub_rows4(Y + (long)p0 * LD, pn, C + (long)p0 * m + q, m, Y + (long)q * LD, n);
+            for (int t = 0; t < pn; t++) {
+                double *yp = Y + (long)(p0 + t) * LD;
+                for (int q = p0; q < p0 + t; q++) axpy(yp, -C[(p0 + t) * m + q], Y + (long)q * LD, n);
+                scale(yp, 1.0 / C[(p0 + t) * m + p0 + t], n);
+            }
         }
         /* (9) state update x += L r = Y^T (C^-1 r) */
         for (int p = 0; p < m; p++) axpy(e->x, w[p], Y + (long)p * LD, n);
-        /* the gain itself, L^T = C^-T Y (rows in Q's place), only for the
-         * largest gain per state */
-        for (int p = m - 1; p >= 0; p--) {
-            double *kp = Q + (long)p * LD;
-            memcpy(kp, Y + (long)p * LD, (size_t)n * sizeof(double));
-            for (int q = p + 1; q < m; q++) axpy(kp, -C[q * m + p], Q + (long)q * LD, n);
-            scale(kp, 1.0 / C[p * m + p], n);
-        }
-        for (int t = 0; t < nb; t++) {
-            const double *k0 = Q + (long)(2 * t) * LD, *k1 = k0 + LD;
+        /* the whitened gain |Y| = |C^-1 H P| per state, largest over the
+         * rows: zero exactly where L is (a reference's saturated states) */
+        for (int p = 0; p < m; p++) {
+            const double *yp = Y + (long)p * LD;
             for (int i = 0; i < n; i++) {
-                double gm = fabs(k0[i]) + fabs(k1[i]);
-                if (gm > e->gain_max[i]) e->gain_max[i] = gm;
+                const double gm = fabs(yp[i]);
+                if (gm > e->gain_white_max[i]) e->gain_white_max[i] = gm;
             }
         }
         /* (9) covariance: for the optimal gain the Joseph form
@@ -661,6 +684,13 @@ sfm_status_t sfm_ekf_update(sfm_ekf_t *e, const sfm_meas_t *m_in)
             pack4(Up, Y, n, m);
             downdate_upper(e->P, n, Up, Up, m);
         } else {
+            /* the gain itself, L^T = C^-T Y (rows in Q's place) */
+            for (int p = m - 1; p >= 0; p--) {
+                double *kp = Q + (long)p * LD;
+                memcpy(kp, Y + (long)p * LD, (size_t)n * sizeof(double));
+                for (int q = p + 1; q < m; q++) axpy(kp, -C[q * m + p], Q + (long)q * LD, n);
+                scale(kp, 1.0 / C[p * m + p], n);
+            }
             pack4(Up, Q, n, m);
             pack4(Vp, G, n, m);
             downdate_upper(e->P, n, Up, Vp, m);

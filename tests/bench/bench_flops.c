@@ -7,8 +7,8 @@
  * random SPD matrix (no structure to exploit), median of many runs. Two
  * rates: executed (the flops the blocked update performs, counted from its
  * loops: per block of m = 2B rows, the factored downdate n (n + 1) / 2 x m
- * multiply-adds plus the padding of its 4 x 4 diagonal tiles, the two
- * triangular solves m^2 n, the state and G), and effective (issue 10's
+ * multiply-adds plus the padding of its 4 x 4 diagonal tiles, the
+ * triangular solve m^2 n / 2, the state and G), and effective (issue 10's
  * floor, the Joseph update of the upper triangle, 2 n^2 multiply-adds per
  * measured feature, over the same time: what a sequential Joseph update
  * would have to execute to do the same job).
@@ -85,7 +85,7 @@ static double update_ms(int N, int reps, int *n_out)
     p.max_features = N;
     p.init_max_frames = 1;
     sfm_ekf_init(&E, &p);
-    for (int i = 0; i < N; i++) M[i] = (sfm_meas_t){ (uint32_t)i, 0.4 * unit(), 0.3 * unit(), 0.0 };
+    for (int i = 0; i < N; i++) M[i] = (sfm_meas_t){ (uint32_t)i, 0.4 * unit(), 0.3 * unit(), 0.0, { 0.0, 0.0, 0.0 }, 0 };
     sfm_ekf_process(&E, 0.0, M, N);
     sfm_ekf_process(&E, 1.0 / 30.0, M, N);
     const int n = E.n;
@@ -100,7 +100,7 @@ static double update_ms(int N, int reps, int *n_out)
     for (int k = 0; k < E.nf; k++) {
         double h[2];
         sfm_ekf_measure(&E, k, h, NULL, NULL);
-        M[k] = (sfm_meas_t){ E.f[k].id, h[0] + 1e-3 * unit(), h[1] + 1e-3 * unit(), 0.0 };
+        M[k] = (sfm_meas_t){ E.f[k].id, h[0] + 1e-3 * unit(), h[1] + 1e-3 * unit(), 0.0, { 0.0, 0.0, 0.0 }, 0 };
     }
     memcpy(&E0, &E, sizeof E);
     double t[401];
@@ -130,7 +130,7 @@ int main(void)
             int m = 2 * (N - f0 < SFM_EKF_BLOCK ? N - f0 : SFM_EKF_BLOCK), t = (n + 3) / 4;
             double tiles = (double)t * (t + 1) / 2.0;                 /* 4 x 4 tiles on and above the diagonal */
             exec_flops += 2.0 * (tiles * 16.0 * m                      /* downdate P -= Y^T Y */
-                                 + (double)m * m * n                   /* Y = C^-1 G, L^T = C^-T Y */
+                                 + 0.5 * (double)m * m * n             /* Y = C^-1 G (the gain itself is not formed) */
                                  + 10.0 * m * n + 2.0 * m * n);        /* G = H P (10 nonzeros a row), x */
         }
         double rate = exec_flops / (ms * 1e6), eff = floor_flops / (ms * 1e6);

@@ -95,10 +95,10 @@ static void test_zero_gain(void)
         nm = project(t, NULL, 30, m, 1e-3);
         sfm_ekf_process(&E, t / 30.0, m, nm);
         int n = E.n;
-        int zero = E.gain_max[iy] == 0.0 && E.gain_max[iy + 1] == 0.0 && E.gain_max[ir] == 0.0;
-        CHECK(E.gain_max[ir - 1 > 12 ? 13 : 0] >= 0.0, "gain diagnostics");
+        int zero = E.gain_white_max[iy] == 0.0 && E.gain_white_max[iy + 1] == 0.0 && E.gain_white_max[ir] == 0.0;
+        CHECK(E.gain_white_max[ir - 1 > 12 ? 13 : 0] >= 0.0, "gain diagnostics");
         int others = 0;
-        for (int c = 0; c < n; c++) others += E.gain_max[c] > 0.0;
+        for (int c = 0; c < n; c++) others += E.gain_white_max[c] > 0.0;
         CHECK(others > n / 2, "gain diagnostics not filled (%d of %d states)", others, n);
         CHECK(zero, "gain of reference states is not exactly zero at frame %d", t);
         int rowzero = 1;
