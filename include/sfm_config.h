@@ -63,6 +63,10 @@
 #ifndef SFM_EKF_BLOCK
 #define SFM_EKF_BLOCK 16
 #endif
+/* Columns per chunk of the update's forward substitution Y = C^-1 G: the
+ * block's 2 SFM_EKF_BLOCK rows of a chunk (32 x 64 doubles, 16 KB) stay in
+ * a 32 KB first-level data cache while every row is solved. */
+#define SFM_EKF_CHUNK 64
 /* Frames of innovation statistics kept for divergence detection. */
 #define SFM_NIS_WINDOW 30
 

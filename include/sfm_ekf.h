@@ -190,6 +190,7 @@ typedef struct {
     int max_features;      /* <= SFM_MAX_FEATURES */
     int max_subfilters;    /* <= SFM_MAX_SUBFILTERS */
     int joseph;            /* 1: Joseph form (9); 0: P - B B^T (same in exact arithmetic) */
+    int simd;              /* 1: the covariance downdate in AVX2 where the CPU has it (bit-identical); 0: scalar */
 } sfm_ekf_params_t;
 
 /* Gauge choices (sfm_ekf_params_t.fix_ref_directions). */

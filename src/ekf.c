@@ -92,6 +92,7 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
     p->max_features = SFM_MAX_FEATURES;
     p->max_subfilters = SFM_MAX_SUBFILTERS;
     p->joseph = 1;
+    p->simd = 1;
 }
 
 /* The documented range of every parameter (inclusive; variances in the
@@ -123,7 +124,7 @@ static const ekf_param_def_t k_params[] = {
     PI(estimate_focal, 0, 1), PI(subminimal, 0, 1), PI(transient_frames, 0, 10000),
     PI(min_features, 3, SFM_MAX_FEATURES), PI(min_init_features, 3, SFM_MAX_FEATURES),
     PI(gate_max_misses, 1, 1000), PI(sub_min_frames, 1, 10000), PI(sub_max_frames, 2, 100000),
-    PI(max_features, 3, SFM_MAX_FEATURES), PI(max_subfilters, 0, SFM_MAX_SUBFILTERS), PI(joseph, 0, 1),
+    PI(max_features, 3, SFM_MAX_FEATURES), PI(max_subfilters, 0, SFM_MAX_SUBFILTERS), PI(joseph, 0, 1), PI(simd, 0, 1),
     PI(fix_ref_directions, 0, 2), PI(sub_insert_now, 0, 1), PI(wide_rays, 0, 1), PI(init_max_frames, 1, SFM_INIT_FRAMES - 1),
     PI(init_ransac_iters, 1, 100000), PI(init_ba_iters, 1, 1000),
     PI(init_window_systems, 0, 1000), PI(anchor_min_frames, 1, 100000),
@@ -476,7 +477,8 @@ static void pack4(double *restrict dst, const double *restrict src, int n, int k
  * triangle is not read until it is mirrored); entries beyond n are computed
  * on the zero padding and not written. Every entry sums r = 0 .. k-1 in
  * order, so the result does not depend on the tiling. */
-static void downdate_upper(double *restrict P, int n, const double *restrict Up, const double *restrict Vp, int k)
+static void downdate_upper_scalar(double *restrict P, int n, const double *restrict Up, const double *restrict Vp,
+                                  int k)
 {
     for (int i0 = 0; i0 < n; i0 += 4) {
         const double *u = Up + (long)(i0 / 4) * k * 4;
@@ -494,6 +496,61 @@ static void downdate_upper(double *restrict P, int n, const double *restrict Up,
                     P[(long)(i0 + x) * LD + j0 + y] -= a[x][y];
         }
     }
+}
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#define SFM_EKF_AVX2 1
+/* The same tiles on x86-64 CPUs with AVX2: each tile row a 4-wide vector,
+ * the same multiplications and additions in the same order (no fused
+ * multiply-add: -ffp-contract=off), so the result is the scalar one bit
+ * for bit (tests/data's expected trajectories, test_oracle); the baseline
+ * x86-64 build's SSE2 does two of them at a time. bench_flops128: 4.2-4.5
+ * -> 3.0-3.3 ms at N = 128 (docs/PERFORMANCE.md). Chosen at run time, so
+ * the instruction counts of make budget depend on the CPU. */
+typedef double v4d_t __attribute__((vector_size(32)));
+__attribute__((target("avx2"))) static void downdate_upper_avx2(double *restrict P, int n, const double *restrict Up,
+                                                                const double *restrict Vp, int k)
+{
+    for (int i0 = 0; i0 < n; i0 += 4) {
+        const double *u = Up + (long)(i0 / 4) * k * 4;
+        const int hi = n - i0 < 4 ? n - i0 : 4;
+        for (int j0 = i0; j0 < n; j0 += 4) {
+            const double *v = Vp + (long)(j0 / 4) * k * 4;
+            v4d_t c0 = { 0.0, 0.0, 0.0, 0.0 }, c1 = c0, c2 = c0, c3 = c0;
+            for (int r = 0; r < k; r++) {
+                v4d_t vr;
+                memcpy(&vr, v + r * 4, sizeof vr);
+                c0 += u[r * 4] * vr;
+                c1 += u[r * 4 + 1] * vr;
+                c2 += u[r * 4 + 2] * vr;
+                c3 += u[r * 4 + 3] * vr;
+            }
+            /* the accumulators stay in registers: read by element, never
+             * by address */
+            const int wj = n - j0 < 4 ? n - j0 : 4;
+            double *p0 = P + (long)i0 * LD + j0;
+            for (int y = 0; y < wj; y++) {
+                p0[y] -= c0[y];
+                if (hi > 1) p0[LD + y] -= c1[y];
+                if (hi > 2) p0[2 * LD + y] -= c2[y];
+                if (hi > 3) p0[3 * LD + y] -= c3[y];
+            }
+        }
+    }
+}
+#endif
+
+static void downdate_upper(double *restrict P, int n, const double *restrict Up, const double *restrict Vp, int k,
+                           int simd)
+{
+#ifdef SFM_EKF_AVX2
+    if (simd && __builtin_cpu_supports("avx2")) {
+        downdate_upper_avx2(P, n, Up, Vp, k);
+        return;
+    }
+#endif
+    (void)simd;
+    downdate_upper_scalar(P, n, Up, Vp, k);
 }
 
 static double meas_var(const sfm_ekf_t *e, const sfm_meas_t *m)
@@ -641,33 +698,39 @@ sfm_status_t sfm_ekf_update(sfm_ekf_t *e, const sfm_meas_t *m_in)
             white_sum += w[p];
         }
         /* (10) L = P H^T Lambda^-1 = (C^-1 G)^T C^-1 = Y^T C^-1: Y = C^-1 G
-         * by forward substitution, rows in K's place. Four rows at a time:
-         * each earlier row is read once for all four (the substitution is
-         * bound by memory, not arithmetic: m^2 / 2 passes over rows of n),
-         * and every entry still subtracts q = 0 .. p-1 in order, so the
-         * result is the row-by-row one bit for bit. */
+         * by forward substitution, rows in K's place. The substitution is
+         * bound by memory, not arithmetic (m^2 / 2 passes over rows of n),
+         * so it runs over column chunks of SFM_EKF_CHUNK, whose m rows stay
+         * in the first-level cache through the whole substitution, four rows
+         * at a time (each earlier row read once for all four). Every entry
+         * still subtracts q = 0 .. p-1 in order and is then scaled: the
+         * row-by-row result bit for bit. */
         double *Y = K;
-        for (int p0 = 0; p0 < m; p0 += 4) {
-            const int pn = m - p0 < 4 ? m - p0 : 4;
-            for (int t = 0; t < pn; t++)
-                memcpy(Y + (long)(p0 + t) * LD, G + (long)(p0 + t) * LD, (size_t)n * sizeof(double));
-            for (int q = 0; q < p0; q++)
-                sub_rows4(Y + (long)p0 * LD, pn, C + (long)p0 * m + q, m, Y + (long)q * LD, n);
-            for (int t = 0; t < pn; t++) {
-                double *yp = Y + (long)(p0 + t) * LD;
-                for (int q = p0; q < p0 + t; q++) axpy(yp, -C[(p0 + t) * m + q], Y + (long)q * LD, n);
-                scale(yp, 1.0 / C[(p0 + t) * m + p0 + t], n);
+        for (int j0 = 0; j0 < n; j0 += SFM_EKF_CHUNK) {
+            const int wj = n - j0 < SFM_EKF_CHUNK ? n - j0 : SFM_EKF_CHUNK;
+            for (int p0 = 0; p0 < m; p0 += 4) {
+                const int pn = m - p0 < 4 ? m - p0 : 4;
+                for (int t = 0; t < pn; t++)
+                    memcpy(Y + (long)(p0 + t) * LD + j0, G + (long)(p0 + t) * LD + j0, (size_t)wj * sizeof(double));
+                for (int q = 0; q < p0; q++)
+                    sub_rows4(Y + (long)p0 * LD + j0, pn, C + (long)p0 * m + q, m, Y + (long)q * LD + j0, wj);
+                for (int t = 0; t < pn; t++) {
+                    double *yp = Y + (long)(p0 + t) * LD + j0;
+                    for (int q = p0; q < p0 + t; q++) axpy(yp, -C[(p0 + t) * m + q], Y + (long)q * LD + j0, wj);
+                    scale(yp, 1.0 / C[(p0 + t) * m + p0 + t], wj);
+                }
             }
-        }
-        /* (9) state update x += L r = Y^T (C^-1 r) */
-        for (int p = 0; p < m; p++) axpy(e->x, w[p], Y + (long)p * LD, n);
-        /* the whitened gain |Y| = |C^-1 H P| per state, largest over the
-         * rows: zero exactly where L is (a reference's saturated states) */
-        for (int p = 0; p < m; p++) {
-            const double *yp = Y + (long)p * LD;
-            for (int i = 0; i < n; i++) {
-                const double gm = fabs(yp[i]);
-                if (gm > e->gain_white_max[i]) e->gain_white_max[i] = gm;
+            /* while the chunk is in cache: (9) the state update x += L r =
+             * Y^T (C^-1 r) (each entry sums p = 0 .. m-1 in order), and the
+             * whitened gain |Y| = |C^-1 H P| per state, largest over the
+             * rows: zero exactly where L is (a reference's saturated states) */
+            for (int p = 0; p < m; p++) {
+                const double *yp = Y + (long)p * LD + j0;
+                axpy(e->x + j0, w[p], yp, wj);
+                for (int i = 0; i < wj; i++) {
+                    const double gm = fabs(yp[i]);
+                    if (gm > e->gain_white_max[j0 + i]) e->gain_white_max[j0 + i] = gm;
+                }
             }
         }
         /* (9) covariance: for the optimal gain the Joseph form
@@ -682,7 +745,7 @@ sfm_status_t sfm_ekf_update(sfm_ekf_t *e, const sfm_meas_t *m_in)
         double *Up = e->W + 3L * m * LD, *Vp = Up + (long)m * (n + 3);
         if (e->p.joseph) {
             pack4(Up, Y, n, m);
-            downdate_upper(e->P, n, Up, Up, m);
+            downdate_upper(e->P, n, Up, Up, m, e->p.simd);
         } else {
             /* the gain itself, L^T = C^-T Y (rows in Q's place) */
             for (int p = m - 1; p >= 0; p--) {
@@ -693,7 +756,7 @@ sfm_status_t sfm_ekf_update(sfm_ekf_t *e, const sfm_meas_t *m_in)
             }
             pack4(Up, Q, n, m);
             pack4(Vp, G, n, m);
-            downdate_upper(e->P, n, Up, Vp, m);
+            downdate_upper(e->P, n, Up, Vp, m, e->p.simd);
         }
     }
     e->st.nis = nis_sum / (2.0 * na);

@@ -141,7 +141,8 @@ int main(void)
                N, n, ms, exec_flops * 1e-6, rate, 100.0 * rate / peak, floor_flops * 1e-6, eff, 100.0 * eff / peak,
                n, n, shape);
         if (N == 128)
-            printf("bench_flops: target N = 128, executed rate >= 50 %% of the single-core dgemm rate: %s\n",
+            printf("bench_flops: target N = 128, >= 50 %% of the single-core dgemm rate: effective (the Joseph "
+                   "floor's work over the time) %s, executed %s\n", eff >= 0.5 * peak ? "met" : "NOT met",
                    rate >= 0.5 * peak ? "met" : "NOT met");
     }
     return 0;

@@ -233,15 +233,20 @@ static void test_determinism(void)
     sim_default_config(&c);
     c.motion = SIM_GENERAL; c.frames = 300; c.trials = 1; c.insert_rate = 10;
     char err[256];
-    static char buf1[1 << 20], buf2[1 << 20];
-    for (int r = 0; r < 2; r++) {
-        FILE *f = fmemopen(r ? buf2 : buf1, sizeof buf1, "w");
+    static char buf1[1 << 20], buf2[1 << 20], buf3[1 << 20];
+    for (int r = 0; r < 3; r++) {
+        FILE *f = fmemopen(r == 0 ? buf1 : r == 1 ? buf2 : buf3, sizeof buf1, "w");
         c.csv = f;
+        /* the third run with the scalar covariance downdate (simd 0): the
+         * AVX2 one, where the CPU has it, must give the same bits */
+        c.nparams = 0;
+        if (r == 2) c.params[c.nparams++] = "simd=0";
         sim_result_t res;
         CHECK(sim_run(&c, &res, err, sizeof err) == 0, "sim failed: %s", err);
         fclose(f);
     }
     CHECK(strlen(buf1) > 1000 && strcmp(buf1, buf2) == 0, "two runs of the same input differ");
+    CHECK(strcmp(buf1, buf3) == 0, "the scalar and the SIMD covariance downdate differ");
 }
 
 /* The start's window ends early when half of the anchor's tracks are gone
