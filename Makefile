@@ -176,8 +176,8 @@ bench: deps all $(BUILD)/bench_frontend $(BUILD)/bench_flops $(BUILD)/bench_flop
 	$(BUILD)/bench_flops
 	$(BUILD)/bench_flops128
 	$(BUILD)/bench_frontend
-	@echo "bench: the per-frame path, 10 000 frames of a 640x480 orbit (0.5 m/s, 26 deg/s, features turning over), 64 features, the lens covered 6 frames in 2000, MAVLink to 127.0.0.1:"
-	$(BUILD)/bench_frames $(BUILD)/orbit420 --frames 10000 --blackout 2000:6 --mavlink udp:127.0.0.1:14599 --json $(BUILD)/bench_frames.json
+	@echo "bench: the per-frame path, 10 000 frames of a 640x480 orbit (0.5 m/s, 26 deg/s, features turning over), 64 features, the lens covered 6 frames in 2000, MAVLink to 127.0.0.1; 3 runs, each frame's least time:"
+	$(BUILD)/bench_frames $(BUILD)/orbit420 --frames 10000 --blackout 2000:6 --mavlink udp:127.0.0.1:14599 --runs 3 --json $(BUILD)/bench_frames.json
 	sh tools/jitter.sh $(BUILD) $(BUILD)/bench_seq
 	sh tools/jitter.sh $(BUILD) $(BUILD)/orbit420
 

@@ -4,7 +4,7 @@
  * instruction budgets (make budget, tests/test_budget.py).
  *
  *   bench_frames SEQ --frames N [--features F] [--noise SD] [--seed S]
- *                [--blackout P:L] [--mavlink SPEC] [--json OUT] [--insn-dump | --insn-counts FILE]
+ *                [--blackout P:L] [--mavlink SPEC] [--runs R] [--json OUT] [--insn-dump | --insn-counts FILE]
  *
  * SEQ is a noise-free sequence rendered by sfm-render over whole periods of
  * its trajectory (orbit-in: 14 s = 420 frames at 30 fps), so frame i of the
@@ -16,6 +16,12 @@
  * noise): the lens covered for L frames every P, so every track is lost,
  * the filter resets and starts again, and the restart's frames are in the
  * figures too.
+ *
+ * --runs R (time mode) runs the same N frames R times, each from a fresh
+ * pipeline: the work is bit-identical, so each frame's least time over the
+ * runs is its own cost without what other load on a shared machine added
+ * to one run; the worst of those, its frame and the exact p99 are printed
+ * beside one run's raw max (tools/eval.py measures its worst frames so).
  *
  * Clocks: by default the monotonic clock (ms). --insn-dump (run under
  * valgrind --tool=callgrind --instr-atstart=no --combine-dumps=yes): every
@@ -167,11 +173,24 @@ static int insn_report(FILE *o, FILE *js, const sfm_timing_t *t, double slack)
     return over;
 }
 
+static double mono_ms(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec * 1e3 + (double)t.tv_nsec * 1e-6;
+}
+
+static int cmp_double(const void *a, const void *b)
+{
+    const double x = *(const double *)a, y = *(const double *)b;
+    return x < y ? -1 : x > y;
+}
+
 static int usage(const char *msg)
 {
     fprintf(stderr, "bench_frames: %s\n"
             "usage: bench_frames SEQ --frames N [--features F] [--noise SD] [--seed S] [--blackout P:L]\n"
-            "                    [--mavlink SPEC]\n"
+            "                    [--mavlink SPEC] [--runs R]\n"
             "                    [--json OUT] [--insn-dump | --insn-counts FILE]\n", msg);
     return 2;
 }
@@ -179,7 +198,7 @@ static int usage(const char *msg)
 int main(int argc, char **argv)
 {
     const char *seq_path = NULL, *json_path = NULL, *counts_path = NULL, *mav = NULL;
-    long frames = 0, feat = 64, bo_p = 0, bo_l = 0;
+    long frames = 0, feat = 64, bo_p = 0, bo_l = 0, runs = 1;
     double sd = 1.0;
     unsigned long long seed = 1;
     for (int i = 1; i < argc; i++) {
@@ -195,13 +214,15 @@ int main(int argc, char **argv)
             i++;
         }
         else if (!strcmp(a, "--mavlink") && v) { mav = v; i++; }
+        else if (!strcmp(a, "--runs") && v) { runs = strtol(v, NULL, 10); i++; }
         else if (!strcmp(a, "--insn-counts") && v) { counts_path = v; g_mode = 2; i++; }
         else if (!strcmp(a, "--insn-dump")) g_mode = 1;
         else if (a[0] == '-') return usage("unknown option or missing value");
         else seq_path = a;
     }
-    if (!seq_path || frames < 1 || feat < 8 || feat > SFM_MAX_TRACKS || !(sd >= 0.0))
-        return usage("need SEQ, --frames >= 1, --features 8..track limit, --noise >= 0");
+    if (!seq_path || frames < 1 || feat < 8 || feat > SFM_MAX_TRACKS || !(sd >= 0.0) || runs < 1 || runs > 10 ||
+        (runs > 1 && g_mode != 0))
+        return usage("need SEQ, --frames >= 1, --features 8..track limit, --noise >= 0, --runs 1..10 (time only)");
     if (g_mode == 2 && load_counts(counts_path) != 0)
         return 1;
 
@@ -249,26 +270,39 @@ int main(int argc, char **argv)
         if (sfm_transport_open(&g_tx, mav, err, sizeof err) != 0) { fprintf(stderr, "bench_frames: %s\n", err); return 1; }
         out.tx = &g_tx;
     }
-    if (sfm_pipeline_init(&g_pl, &conf, &cam, &out, 1, clock_fn, err, sizeof err) != SFM_OK) {
-        fprintf(stderr, "bench_frames: %s\n", err);
-        return 1;
-    }
     noise_table(sd, seed);
     uint8_t *frame = malloc((size_t)w * (size_t)h);
     uint8_t *grey = malloc((size_t)w * (size_t)h);
-    if (!frame || !grey) return 1;
+    double *least = runs > 1 ? malloc((size_t)frames * sizeof(double)) : NULL;
+    if (!frame || !grey || (runs > 1 && !least)) return 1;
     memset(grey, 128, (size_t)w * (size_t)h);
-    if (g_mode == 1) CALLGRIND_START_INSTRUMENTATION;
     int fails = 0;
-    for (long i = 0; i < frames; i++) {
-        const uint8_t *src = all + (size_t)(i % count) * (size_t)w * (size_t)h;
-        if (bo_p > 0 && i % bo_p >= bo_p - bo_l) src = grey;
-        if (sd > 0.0) add_noise(src, frame, (size_t)w * (size_t)h, seed, (uint64_t)i);
-        sfm_image_t img = { w, h, w, sd > 0.0 ? frame : src };
-        if (sfm_pipeline_step(&g_pl, &img, (double)i * dt, NAN) != SFM_OK) fails++;
-        sfm_pipeline_tick(&g_pl, (double)i * dt);
+    double raw_max = 0.0;
+    long raw_max_frame = 0;
+    for (long run = 0; run < runs; run++) {
+        if (run > 0) sfm_pipeline_close(&g_pl);
+        if (sfm_pipeline_init(&g_pl, &conf, &cam, &out, 1, clock_fn, err, sizeof err) != SFM_OK) {
+            fprintf(stderr, "bench_frames: %s\n", err);
+            return 1;
+        }
+        if (g_mode == 1) CALLGRIND_START_INSTRUMENTATION;
+        fails = 0;
+        for (long i = 0; i < frames; i++) {
+            const uint8_t *src = all + (size_t)(i % count) * (size_t)w * (size_t)h;
+            if (bo_p > 0 && i % bo_p >= bo_p - bo_l) src = grey;
+            if (sd > 0.0) add_noise(src, frame, (size_t)w * (size_t)h, seed, (uint64_t)i);
+            sfm_image_t img = { w, h, w, sd > 0.0 ? frame : src };
+            const double ts = runs > 1 ? mono_ms() : 0.0;
+            if (sfm_pipeline_step(&g_pl, &img, (double)i * dt, NAN) != SFM_OK) fails++;
+            if (runs > 1) {
+                const double ms = mono_ms() - ts;
+                if (run == 0 && ms > raw_max) { raw_max = ms; raw_max_frame = i; }
+                least[i] = run == 0 || ms < least[i] ? ms : least[i];
+            }
+            sfm_pipeline_tick(&g_pl, (double)i * dt);
+        }
+        if (g_mode == 1) CALLGRIND_STOP_INSTRUMENTATION;
     }
-    if (g_mode == 1) CALLGRIND_STOP_INSTRUMENTATION;
     sfm_pipeline_close(&g_pl);
     const sfm_ekf_stats_t *st = sfm_ekf_stats(&g_pl.ekf);
     printf("bench_frames: %ld frames of %s (%d distinct, %dx%d), %ld features, noise %.2f, blackout %ld:%ld: "
@@ -292,6 +326,23 @@ int main(int argc, char **argv)
                "SFM_BUDGET_MS_FRAME %.1f ms: %s\n", hf->max_ms, hf->max_frame, p99.ms, p99.frame,
                p99.exact ? "exact" : "from the bins, whole run", SFM_BUDGET_MS_FRAME,
                hf->max_ms <= SFM_BUDGET_MS_FRAME ? "met" : "NOT met");
+        if (runs > 1) {
+            /* each frame's least time over the runs (the step, sfm_pipeline_step's wall time) */
+            long wf = 0;
+            for (long i = 1; i < frames; i++) if (least[i] > least[wf]) wf = i;
+            double *srt = malloc((size_t)frames * sizeof(double));
+            if (!srt) return 1;
+            memcpy(srt, least, (size_t)frames * sizeof(double));
+            qsort(srt, (size_t)frames, sizeof(double), cmp_double);
+            const long k99 = (long)ceil(0.99 * (double)frames) - 1;   /* nearest rank */
+            long pf = 0;
+            for (long i = 0; i < frames; i++) if (least[i] == srt[k99]) { pf = i; break; }
+            printf("bench_frames: each frame's least time over %ld runs: median %.3f ms, p99 %.3f ms at frame %ld "
+                   "(exact), worst %.3f ms at frame %ld, against SFM_BUDGET_MS_FRAME %.1f ms: %s; one run's raw max "
+                   "%.3f ms at frame %ld\n", runs, srt[frames / 2], srt[k99], pf, least[wf], wf, SFM_BUDGET_MS_FRAME,
+                   least[wf] <= SFM_BUDGET_MS_FRAME ? "met" : "NOT met", raw_max, raw_max_frame);
+            free(srt);
+        }
     }
     FILE *js = NULL;
     if (json_path) {
@@ -306,6 +357,7 @@ int main(int argc, char **argv)
     if (js) { fprintf(js, ", \"stages_over\": %d}\n", over); fclose(js); }
     free(frame);
     free(grey);
+    free(least);
     free(all);
     free(g_counts);
     return over ? 3 : 0;
