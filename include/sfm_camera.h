@@ -7,8 +7,9 @@
  * filter's measurements. They hold rays less than 90 degrees off the axis
  * only; an equidistant lens's pixels beyond (a field of view over 180
  * degrees) have no normalized point and sfm_camera_undistort refuses them
- * (SFM_E_NUMERIC): the front end drops such a feature, as one leaving the
- * image.
+ * (SFM_E_NUMERIC). Such rays, and every ray SFM_WIDE_RAY_DEG or more off the
+ * axis, reach the filter as unit bearings (sfm_camera_unproject_bearing,
+ * sfm_frontend_pixel_meas, sfm_meas_t.wide), measured in their tangent plane.
  */
 #ifndef SFM_CAMERA_H
 #define SFM_CAMERA_H
@@ -72,9 +73,9 @@ sfm_status_t sfm_camera_undistort(const sfm_camera_t *c, double u, double v, dou
  * map (behind a pinhole, beyond an equidistant fold, outside omni's
  * domain), SFM_E_ARG for NULL or fx, fy <= 0. For rays within 90 degrees
  * they agree with sfm_camera_project / sfm_camera_undistort (test_camera).
- * The filter itself works in normalized coordinates (the paper's model (2)
- * holds each feature as its first normalized projection): features beyond
- * 90 degrees are dropped there; the renderer images them. */
+ * The filter measures rays SFM_WIDE_RAY_DEG or more off the axis as these
+ * bearings, in their tangent plane (sfm_meas_t.wide); the renderer images
+ * them. */
 sfm_status_t sfm_camera_project_bearing(const sfm_camera_t *c, const double b[3], double *u, double *v);
 sfm_status_t sfm_camera_unproject_bearing(const sfm_camera_t *c, double u, double v, double b[3]);
 /* What sfm_camera_check found (the ranges are SFM_RANGE_* in sfm_config.h). */
