@@ -153,15 +153,48 @@ static void test_H(unsigned *seed)
 }
 
 /* The world point of a subfilter state st seen from the camera at tau:
- * X_w = R_tau^T ([y; 1] / lambda - T_tau), the definition the entry's
- * Jacobians must agree with. */
+ * X_w = R_tau^T ([y; 1] / lambda - T_tau) ([y; 1] -> Q_tau^T [y; 1] for a
+ * wide first sighting), the definition the entry's Jacobians must agree
+ * with. */
 static void world_direct(const sfm_subfilter_t *s, const double st[3], double out[3])
 {
-    double v[3] = { st[0] / st[2] - s->T_tau[0], st[1] / st[2] - s->T_tau[1], 1.0 / st[2] - s->T_tau[2] }, X[3];
+    double Y[3] = { st[0], st[1], 1.0 }, Yq[3];
+    if (s->wide_tau) {
+        sfm_mat3_tvec(s->Q_tau, Y, Yq);
+        memcpy(Y, Yq, sizeof Y);
+    }
+    double v[3] = { Y[0] / st[2] - s->T_tau[0], Y[1] / st[2] - s->T_tau[1], Y[2] / st[2] - s->T_tau[2] }, X[3];
     sfm_mat3_tvec(s->R_tau, v, X);
     out[0] = X[0] / X[2];
     out[1] = X[1] / X[2];
     out[2] = 1.0 / X[2];
+}
+
+/* A random SPD covariance for the subfilter's state and a diagonal one for
+ * the pose at tau. */
+static void random_sub_cov(unsigned *seed, sfm_subfilter_t *s)
+{
+    double A[9];
+    for (int i = 0; i < 9; i++) A[i] = 0.01 * srand1(seed);
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) {
+            double acc = (i == j) * 1e-5;
+            for (int k = 0; k < 3; k++) acc += A[i * 3 + k] * A[j * 3 + k];
+            s->P[i * 3 + j] = acc;
+        }
+    for (int i = 0; i < 6; i++) s->Pm_tau[i * 7] = 1e-4 * (1.0 + urand(seed));
+}
+
+/* d(world point)/d(subfilter state) at fixed poses, by central differences */
+static void state_jacobian(const sfm_subfilter_t *s, double h, double J[3][3])
+{
+    for (int c = 0; c < 3; c++) {
+        double sp[3] = { s->s[0], s->s[1], s->s[2] }, sm[3] = { s->s[0], s->s[1], s->s[2] }, fp[3], fm[3];
+        sp[c] += h; sm[c] -= h;
+        world_direct(s, sp, fp);
+        world_direct(s, sm, fm);
+        for (int i = 0; i < 3; i++) J[i][c] = (fp[i] - fm[i]) / (2.0 * h);
+    }
 }
 
 /* The same point from the current camera (R, T) = (exp(Om), T), holding the
@@ -174,6 +207,25 @@ static void world_from_now(const double T[3], const double Om[3], const double X
     out[0] = X[0] / X[2];
     out[1] = X[1] / X[2];
     out[2] = 1.0 / X[2];
+}
+
+/* Bx = d(world point)/d(pose) with the point held in the current camera
+ * (Xt), against central differences: the largest relative error */
+static double bx_error(const double x[6], const double Xt[3], const double Bx[3][6], double h)
+{
+    double e = 0.0;
+    for (int c = 0; c < 6; c++) {
+        double xp[6], xm[6], fp[3], fm[3];
+        for (int i = 0; i < 6; i++) xp[i] = xm[i] = x[i];
+        xp[c] += h; xm[c] -= h;
+        world_from_now(xp, xp + 3, Xt, fp);
+        world_from_now(xm, xm + 3, Xt, fm);
+        for (int i = 0; i < 3; i++) {
+            double fd = (fp[i] - fm[i]) / (2.0 * h);
+            e = fmax(e, fabs(fd - Bx[i][c]) / (1.0 + fabs(fd)));
+        }
+    }
+    return e;
 }
 
 static void test_entry(unsigned *seed)
@@ -193,16 +245,7 @@ static void test_entry(unsigned *seed)
         s.s[0] = 0.3 * srand1(seed);
         s.s[1] = 0.3 * srand1(seed);
         s.s[2] = 0.4 + 0.6 * urand(seed);
-        /* a random SPD P for the subfilter and the pose at tau */
-        double A[9];
-        for (int i = 0; i < 9; i++) A[i] = 0.01 * srand1(seed);
-        for (int i = 0; i < 3; i++)
-            for (int j = 0; j < 3; j++) {
-                double acc = (i == j) * 1e-5;
-                for (int k = 0; k < 3; k++) acc += A[i * 3 + k] * A[j * 3 + k];
-                s.P[i * 3 + j] = acc;
-            }
-        for (int i = 0; i < 6; i++) s.Pm_tau[i * 7] = 1e-4 * (1.0 + urand(seed));
+        random_sub_cov(seed, &s);
         double y0[2], lam, Cc[9], Bx[3][6], y0b[2], lamb, C0[9], ref[3];
         int ok = ekf_sub_world_now(&E, &s, y0, &lam, Cc, Bx, NULL, NULL);
         int ok0 = ekf_sub_world(&E, &s, y0b, &lamb, C0);
@@ -227,27 +270,11 @@ static void test_entry(unsigned *seed)
         }
         /* Bx: the point held in the current camera, the pose moved */
         const double h = 1e-6;
-        for (int c = 0; c < 6; c++) {
-            double xp[6], xm[6], fp[3], fm[3];
-            for (int i = 0; i < 6; i++) xp[i] = xm[i] = E.x[i];
-            xp[c] += h; xm[c] -= h;
-            world_from_now(xp, xp + 3, Xt, fp);
-            world_from_now(xm, xm + 3, Xt, fm);
-            for (int i = 0; i < 3; i++) {
-                double fd = (fp[i] - fm[i]) / (2.0 * h);
-                eBx = fmax(eBx, fabs(fd - Bx[i][c]) / (1.0 + fabs(fd)));
-            }
-        }
+        eBx = fmax(eBx, bx_error(E.x, Xt, Bx, h));
         /* Cc = J P J^T with J = d(point)/d(subfilter state) at fixed poses;
          * C0 adds the pose at tau: + J_tau Pm_tau J_tau^T */
         double J[3][3], Jt[3][6];
-        for (int c = 0; c < 3; c++) {
-            double sp[3] = { s.s[0], s.s[1], s.s[2] }, sm[3] = { s.s[0], s.s[1], s.s[2] }, fp[3], fm[3];
-            sp[c] += h; sm[c] -= h;
-            world_direct(&s, sp, fp);
-            world_direct(&s, sm, fm);
-            for (int i = 0; i < 3; i++) J[i][c] = (fp[i] - fm[i]) / (2.0 * h);
-        }
+        state_jacobian(&s, h, J);
         for (int c = 0; c < 6; c++) {
             sfm_subfilter_t sp = s, sm = s;
             double fp[3], fm[3];
@@ -381,18 +408,6 @@ static void test_H_wide(unsigned *seed)
     CHECK(maxe < 1e-6, "tangent-frame H differs from finite differences by %g", maxe);
 }
 
-/* A wide subfilter's back-projection: X_tau = Q_tau^T [y; 1] / lambda. */
-static void world_direct_q(const sfm_subfilter_t *s, const double st[3], double out[3])
-{
-    double Y[3] = { st[0], st[1], 1.0 }, Yq[3];
-    sfm_mat3_tvec(s->Q_tau, Y, Yq);
-    double v[3] = { Yq[0] / st[2] - s->T_tau[0], Yq[1] / st[2] - s->T_tau[1], Yq[2] / st[2] - s->T_tau[2] }, X[3];
-    sfm_mat3_tvec(s->R_tau, v, X);
-    out[0] = X[0] / X[2];
-    out[1] = X[1] / X[2];
-    out[2] = 1.0 / X[2];
-}
-
 /* The entry of a subfilter whose first sighting was a wide ray, through a
  * current camera that sees the point SFM_WIDE_RAY_DEG or more off its axis
  * (the tangent-frame path of ekf_sub_world_now): the mean against the
@@ -422,17 +437,9 @@ static void test_entry_wide(unsigned *seed)
         s.s[0] = 0.05 * srand1(seed);
         s.s[1] = 0.05 * srand1(seed);
         s.s[2] = 0.4 + 0.6 * urand(seed);
-        double A[9];
-        for (int i = 0; i < 9; i++) A[i] = 0.01 * srand1(seed);
-        for (int i = 0; i < 3; i++)
-            for (int j = 0; j < 3; j++) {
-                double acc = (i == j) * 1e-5;
-                for (int k = 0; k < 3; k++) acc += A[i * 3 + k] * A[j * 3 + k];
-                s.P[i * 3 + j] = acc;
-            }
-        for (int i = 0; i < 6; i++) s.Pm_tau[i * 7] = 1e-4 * (1.0 + urand(seed));
+        random_sub_cov(seed, &s);
         double ref[3];
-        world_direct_q(&s, s.s, ref);
+        world_direct(&s, s.s, ref);
         if (!(ref[2] > 0.05) || !(ref[2] < 20.0)) continue;   /* in front of the world camera */
         /* the current camera: turned so that the point is 80-150 degrees off its axis */
         for (int i = 0; i < 3; i++) E.x[i] = 0.2 * srand1(seed);
@@ -453,25 +460,9 @@ static void test_entry_wide(unsigned *seed)
         double got[3] = { y0[0], y0[1], lam };
         for (int i = 0; i < 3; i++) emean = fmax(emean, fabs(got[i] - ref[i]) / (1.0 + fabs(ref[i])));
         const double h = 1e-6;
-        for (int c = 0; c < 6; c++) {
-            double xp[6], xm[6], fp[3], fm[3];
-            for (int i = 0; i < 6; i++) xp[i] = xm[i] = E.x[i];
-            xp[c] += h; xm[c] -= h;
-            world_from_now(xp, xp + 3, Xt, fp);
-            world_from_now(xm, xm + 3, Xt, fm);
-            for (int i = 0; i < 3; i++) {
-                double fd = (fp[i] - fm[i]) / (2.0 * h);
-                eBx = fmax(eBx, fabs(fd - Bx[i][c]) / (1.0 + fabs(fd)));
-            }
-        }
+        eBx = fmax(eBx, bx_error(E.x, Xt, Bx, h));
         double J[3][3];
-        for (int c = 0; c < 3; c++) {
-            double sp[3] = { s.s[0], s.s[1], s.s[2] }, sm[3] = { s.s[0], s.s[1], s.s[2] }, fp[3], fm[3];
-            sp[c] += h; sm[c] -= h;
-            world_direct_q(&s, sp, fp);
-            world_direct_q(&s, sm, fm);
-            for (int i = 0; i < 3; i++) J[i][c] = (fp[i] - fm[i]) / (2.0 * h);
-        }
+        state_jacobian(&s, h, J);
         for (int i = 0; i < 3; i++)
             for (int j = 0; j < 3; j++) {
                 double acc = 0.0;
