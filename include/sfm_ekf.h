@@ -455,6 +455,9 @@ int sfm_ekf_measure(const sfm_ekf_t *e, int k, double h[2], int cols[10], double
 int sfm_ekf_measure_frame(const sfm_ekf_t *e, int k, const double *Q, double h[2], int cols[10], double vals[2][10]);
 /* Direction and inverse depth of feature k in the world (anchor) frame. */
 void sfm_ekf_feature_y0lambda(const sfm_ekf_t *e, int k, double y0[2], double *lambda);
+/* Feature k in the current camera, scaled by its inverse depth:
+ * X = exp(Omega^) [y0; 1] + lambda T (the ray the filter predicts, pi(X)). */
+void sfm_ekf_feature_camera(const sfm_ekf_t *e, int k, double X[3]);
 /* Remove feature k (3.1): its states and rows/columns of P go away, its last
  * estimate goes to the store, a lost reference is switched (3.2). */
 void sfm_ekf_remove_feature(sfm_ekf_t *e, int k);

@@ -51,6 +51,16 @@ void sfm_ekf_feature_y0lambda(const sfm_ekf_t *e, int k, double y0[2], double *l
     *lambda = f->il >= 0 ? e->x[f->il] : f->lambda;
 }
 
+void sfm_ekf_feature_camera(const sfm_ekf_t *e, int k, double X[3])
+{
+    double y0[2], lam, R[9];
+    sfm_ekf_feature_y0lambda(e, k, y0, &lam);
+    const double Y[3] = { y0[0], y0[1], 1.0 };
+    sfm_so3_exp(e->x + 3, R);
+    sfm_mat3_vec(R, Y, X);
+    for (int i = 0; i < 3; i++) X[i] += lam * e->x[i];
+}
+
 
 /* Median depth of the main filter's features in the current camera (points
  * at or beyond infinity left out); rho_init when there are none. */

@@ -86,12 +86,8 @@ int main()
             double h[2];
             sfm_meas_t &mm = m[static_cast<size_t>(k)];
             // the predicted camera-frame ray
-            double y0[2], lam, R[9], Y[3], X[3];
-            sfm_ekf_feature_y0lambda(&E, k, y0, &lam);
-            Y[0] = y0[0]; Y[1] = y0[1]; Y[2] = 1.0;
-            sfm_so3_exp(E.x + 3, R);
-            sfm_mat3_vec(R, Y, X);
-            for (int i = 0; i < 3; i++) X[i] += lam * E.x[i];
+            double X[3];
+            sfm_ekf_feature_camera(&E, k, X);
             const double nX = sfm_vec3_norm(X);
             mm.wide = !p.estimate_focal && (k % 3 == 0 || X[2] < 0.5 * nX);
             double Qt[9];

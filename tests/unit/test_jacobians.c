@@ -359,12 +359,8 @@ static void test_H_wide(unsigned *seed)
         for (int i = 0; i < E.nf; i++)
             if (E.f[i].il >= 0) E.x[E.f[i].il] = 1.0 + 0.3 * srand1(seed);
         for (int k = 0; k < E.nf; k++) {
-            double y0[2], lam, R[9], X[3], Y[3];
-            sfm_ekf_feature_y0lambda(&E, k, y0, &lam);
-            Y[0] = y0[0]; Y[1] = y0[1]; Y[2] = 1.0;
-            sfm_so3_exp(E.x + 3, R);
-            sfm_mat3_vec(R, Y, X);
-            for (int i = 0; i < 3; i++) X[i] += lam * E.x[i];
+            double X[3];
+            sfm_ekf_feature_camera(&E, k, X);
             double nX = sfm_vec3_norm(X), b[3], Q[9];
             if (X[2] < -0.866 * nX) continue;   /* beyond 150 degrees */
             n_beyond += X[2] < 0.0;
