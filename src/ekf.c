@@ -423,7 +423,7 @@ static const double *meas_frame(const sfm_meas_t *m, double Q[9], double z[2])
 }
 
 /* y += a x over n contiguous doubles */
-static void axpy(double *restrict y, double a, const double *restrict x, int n)
+static inline __attribute__((always_inline)) void axpy(double *restrict y, double a, const double *restrict x, int n)
 {
     for (int i = 0; i < n; i++)
         y[i] += a * x[i];
@@ -431,7 +431,8 @@ static void axpy(double *restrict y, double a, const double *restrict x, int n)
 
 /* Rows y_t (t < pn <= 4, stride LD from Yt) -= c_t x, c_t = cq[t * cs]: one
  * pass over x for all of them; each entry is updated as axpy would do it. */
-static void sub_rows4(double *restrict Yt, int pn, const double *cq, int cs, const double *restrict x, int n)
+static inline __attribute__((always_inline)) void sub_rows4(double *restrict Yt, int pn, const double *cq, int cs,
+                                                            const double *restrict x, int n)
 {
     if (pn == 4) {
         double *restrict y0 = Yt, *restrict y1 = Yt + LD, *restrict y2 = Yt + 2 * LD, *restrict y3 = Yt + 3 * LD;
@@ -449,7 +450,7 @@ static void sub_rows4(double *restrict Yt, int pn, const double *cq, int cs, con
 }
 
 /* y *= a over n contiguous doubles */
-static void scale(double *y, double a, int n)
+static inline __attribute__((always_inline)) void scale(double *y, double a, int n)
 {
     for (int i = 0; i < n; i++)
         y[i] *= a;
@@ -553,6 +554,120 @@ static void downdate_upper(double *restrict P, int n, const double *restrict Up,
     downdate_upper_scalar(P, n, Up, Vp, k);
 }
 
+/* G = H P for the block's features b0 .. b0 + nb - 1 (two rows each, stride
+ * LD), from P's upper triangle: row j < c of column c is P[j][c], the rest
+ * of the row P[c][j .. n) */
+static inline __attribute__((always_inline)) void hp_rows_impl(const sfm_ekf_t *e, int n, int b0, int nb, double *G)
+{
+    for (int t = 0; t < nb; t++) {
+        const int a = b0 + t, nz = e->hnz[a];
+        const int *c = e->hcol[a];
+        const double *h0 = e->hval[2 * a], *h1 = e->hval[2 * a + 1];
+        double *g0 = G + (long)(2 * t) * LD, *g1 = g0 + LD;
+        memset(g0, 0, (size_t)n * sizeof(double));
+        memset(g1, 0, (size_t)n * sizeof(double));
+        for (int z = 0; z < nz; z++) {
+            const int cz = c[z];
+            const double *Pc = &PIX(e, cz, 0);
+            for (int j = 0; j < cz; j++) {
+                double v = PIX(e, j, cz);
+                g0[j] += h0[z] * v;
+                g1[j] += h1[z] * v;
+            }
+            axpy(g0 + cz, h0[z], Pc + cz, n - cz);
+            axpy(g1 + cz, h1[z], Pc + cz, n - cz);
+        }
+    }
+}
+
+static void hp_rows_scalar(const sfm_ekf_t *e, int n, int b0, int nb, double *G)
+{
+    hp_rows_impl(e, n, b0, nb, G);
+}
+
+#ifdef SFM_EKF_AVX2
+__attribute__((target("avx2"))) static void hp_rows_avx2(const sfm_ekf_t *e, int n, int b0, int nb, double *G)
+{
+    hp_rows_impl(e, n, b0, nb, G);
+}
+#endif
+
+static void hp_rows(const sfm_ekf_t *e, int n, int b0, int nb, double *G)
+{
+#ifdef SFM_EKF_AVX2
+    if (e->p.simd && __builtin_cpu_supports("avx2")) {
+        hp_rows_avx2(e, n, b0, nb, G);
+        return;
+    }
+#endif
+    hp_rows_scalar(e, n, b0, nb, G);
+}
+
+/* (10) Y = C^-1 G by forward substitution (the block's m rows of n, stride
+ * LD), then (9) x += Y^T w and the whitened gain |Y| per state. The
+ * substitution is bound by memory, not arithmetic (m^2 / 2 passes over rows
+ * of n), so it runs over column chunks of SFM_EKF_CHUNK, whose m rows stay in
+ * the first-level cache through the whole substitution, four rows at a time
+ * (each earlier row read once for all four). Every entry still subtracts
+ * q = 0 .. p-1 in order and is then scaled, and x's entries sum p = 0 .. m-1
+ * in order: the row-by-row result bit for bit. */
+static inline __attribute__((always_inline)) void substitute_impl(sfm_ekf_t *e, int n, int m, const double *C,
+                                                                   const double *G, double *Y, const double *w)
+{
+    for (int j0 = 0; j0 < n; j0 += SFM_EKF_CHUNK) {
+        const int wj = n - j0 < SFM_EKF_CHUNK ? n - j0 : SFM_EKF_CHUNK;
+        for (int p0 = 0; p0 < m; p0 += 4) {
+            const int pn = m - p0 < 4 ? m - p0 : 4;
+            for (int t = 0; t < pn; t++)
+                memcpy(Y + (long)(p0 + t) * LD + j0, G + (long)(p0 + t) * LD + j0, (size_t)wj * sizeof(double));
+            for (int q = 0; q < p0; q++)
+                sub_rows4(Y + (long)p0 * LD + j0, pn, C + (long)p0 * m + q, m, Y + (long)q * LD + j0, wj);
+            for (int t = 0; t < pn; t++) {
+                double *yp = Y + (long)(p0 + t) * LD + j0;
+                for (int q = p0; q < p0 + t; q++) axpy(yp, -C[(p0 + t) * m + q], Y + (long)q * LD + j0, wj);
+                scale(yp, 1.0 / C[(p0 + t) * m + p0 + t], wj);
+            }
+        }
+        /* while the chunk is in cache: the state update and the whitened
+         * gain (zero exactly where L is: a reference's saturated states) */
+        for (int p = 0; p < m; p++) {
+            const double *yp = Y + (long)p * LD + j0;
+            axpy(e->x + j0, w[p], yp, wj);
+            for (int i = 0; i < wj; i++) {
+                const double gm = fabs(yp[i]);
+                if (gm > e->gain_white_max[j0 + i]) e->gain_white_max[j0 + i] = gm;
+            }
+        }
+    }
+}
+
+static void substitute_scalar(sfm_ekf_t *e, int n, int m, const double *C, const double *G, double *Y,
+                              const double *w)
+{
+    substitute_impl(e, n, m, C, G, Y, w);
+}
+
+#ifdef SFM_EKF_AVX2
+/* The same code compiled for AVX2 (elementwise products and sums, no fused
+ * multiply-add: the same bits) */
+__attribute__((target("avx2"))) static void substitute_avx2(sfm_ekf_t *e, int n, int m, const double *C,
+                                                            const double *G, double *Y, const double *w)
+{
+    substitute_impl(e, n, m, C, G, Y, w);
+}
+#endif
+
+static void substitute(sfm_ekf_t *e, int n, int m, const double *C, const double *G, double *Y, const double *w)
+{
+#ifdef SFM_EKF_AVX2
+    if (e->p.simd && __builtin_cpu_supports("avx2")) {
+        substitute_avx2(e, n, m, C, G, Y, w);
+        return;
+    }
+#endif
+    substitute_scalar(e, n, m, C, G, Y, w);
+}
+
 static double meas_var(const sfm_ekf_t *e, const sfm_meas_t *m)
 {
     return m->var > 0.0 ? m->var : e->p.meas_var;
@@ -642,25 +757,7 @@ sfm_status_t sfm_ekf_update(sfm_ekf_t *e, const sfm_meas_t *m_in)
         double *Lam = e->Lam, r[2 * SFM_EKF_BLOCK];
         /* G = H P from the upper triangle (the only one kept current between
          * blocks; mirrored at the end) */
-        for (int t = 0; t < nb; t++) {
-            const int a = b0 + t, nz = e->hnz[a];
-            const int *c = e->hcol[a];
-            const double *h0 = e->hval[2 * a], *h1 = e->hval[2 * a + 1];
-            double *g0 = G + (long)(2 * t) * LD, *g1 = g0 + LD;
-            memset(g0, 0, (size_t)n * sizeof(double));
-            memset(g1, 0, (size_t)n * sizeof(double));
-            for (int z = 0; z < nz; z++) {
-                const int cz = c[z];
-                const double *Pc = &PIX(e, cz, 0);
-                for (int j = 0; j < cz; j++) {
-                    double v = PIX(e, j, cz);
-                    g0[j] += h0[z] * v;
-                    g1[j] += h1[z] * v;
-                }
-                axpy(g0 + cz, h0[z], Pc + cz, n - cz);
-                axpy(g1 + cz, h1[z], Pc + cz, n - cz);
-            }
-        }
+        hp_rows(e, n, b0, nb, G);
         /* (10) Lambda = H P H^T + Sigma_n (m x m, from G: Lambda_pq = H_p G_q^T) */
         for (int p = 0; p < m; p++) {
             const int a = b0 + p / 2, nz = e->hnz[a];
@@ -698,41 +795,10 @@ sfm_status_t sfm_ekf_update(sfm_ekf_t *e, const sfm_meas_t *m_in)
             white_sum += w[p];
         }
         /* (10) L = P H^T Lambda^-1 = (C^-1 G)^T C^-1 = Y^T C^-1: Y = C^-1 G
-         * by forward substitution, rows in K's place. The substitution is
-         * bound by memory, not arithmetic (m^2 / 2 passes over rows of n),
-         * so it runs over column chunks of SFM_EKF_CHUNK, whose m rows stay
-         * in the first-level cache through the whole substitution, four rows
-         * at a time (each earlier row read once for all four). Every entry
-         * still subtracts q = 0 .. p-1 in order and is then scaled: the
-         * row-by-row result bit for bit. */
+         * by forward substitution, rows in K's place, and (9) the state
+         * update x += L r = Y^T (C^-1 r) (substitute) */
         double *Y = K;
-        for (int j0 = 0; j0 < n; j0 += SFM_EKF_CHUNK) {
-            const int wj = n - j0 < SFM_EKF_CHUNK ? n - j0 : SFM_EKF_CHUNK;
-            for (int p0 = 0; p0 < m; p0 += 4) {
-                const int pn = m - p0 < 4 ? m - p0 : 4;
-                for (int t = 0; t < pn; t++)
-                    memcpy(Y + (long)(p0 + t) * LD + j0, G + (long)(p0 + t) * LD + j0, (size_t)wj * sizeof(double));
-                for (int q = 0; q < p0; q++)
-                    sub_rows4(Y + (long)p0 * LD + j0, pn, C + (long)p0 * m + q, m, Y + (long)q * LD + j0, wj);
-                for (int t = 0; t < pn; t++) {
-                    double *yp = Y + (long)(p0 + t) * LD + j0;
-                    for (int q = p0; q < p0 + t; q++) axpy(yp, -C[(p0 + t) * m + q], Y + (long)q * LD + j0, wj);
-                    scale(yp, 1.0 / C[(p0 + t) * m + p0 + t], wj);
-                }
-            }
-            /* while the chunk is in cache: (9) the state update x += L r =
-             * Y^T (C^-1 r) (each entry sums p = 0 .. m-1 in order), and the
-             * whitened gain |Y| = |C^-1 H P| per state, largest over the
-             * rows: zero exactly where L is (a reference's saturated states) */
-            for (int p = 0; p < m; p++) {
-                const double *yp = Y + (long)p * LD + j0;
-                axpy(e->x + j0, w[p], yp, wj);
-                for (int i = 0; i < wj; i++) {
-                    const double gm = fabs(yp[i]);
-                    if (gm > e->gain_white_max[j0 + i]) e->gain_white_max[j0 + i] = gm;
-                }
-            }
-        }
+        substitute(e, n, m, C, G, Y, w);
         /* (9) covariance: for the optimal gain the Joseph form
          * Gamma P Gamma^T + L Sigma_n L^T, Gamma = I - L H, equals
          * P - G^T Lambda^-1 G = P - Y^T Y. Taken in this factored form it
