@@ -251,7 +251,6 @@ typedef struct {
     uint32_t switches;      /* reference switches (3.2) */
     uint32_t switch_backs;  /* former reference seen again */
     uint32_t inserted;      /* features inserted from subfilters */
-    uint32_t wide_rays;     /* this frame's measurements given as wide rays (sfm_meas_t.wide) and used */
     uint32_t wide_updates;  /* updates of the main filter with a wide ray, all frames */
     uint32_t wide_updates_beyond_90; /* of those, rays more than 90 degrees off the axis */
     uint32_t feature_updates;        /* updates of the main filter with any ray, all frames */
@@ -401,8 +400,8 @@ typedef struct {
     double gain_white_max[SFM_STATE_MAX];     /* max |C^-1 H P| per state in the last update (the
                                                * whitened gain: zero exactly where the gain is) */
     /* scratch: the SPD test's copy of P; in the update, one block's rows of
-     * n (stride SFM_STATE_MAX): 0..m-1 G = H P, m..2m-1 K = L^T (the gain),
-     * 2m..3m-1 Q = G - Lambda K (Joseph) */
+     * n (stride SFM_STATE_MAX): 0..m-1 G = H P, m..2m-1 Y = C^-1 G, 2m..3m-1
+     * the gain L^T (the plain form only), then the packed downdate operands */
     double W[SFM_STATE_MAX * SFM_STATE_MAX];
     int meas_used[SFM_MAX_FRAME_MEAS];
     /* this frame's measurements without the wide rays (the start's) */

@@ -37,5 +37,11 @@ double sfm_vec3_norm(const double a[3]);
  * seen along b projects to pi(Q X) = (e1.X, e2.X) / (b.X) ~ (0, 0), angles
  * at the tangent point: the measurement frame of a wide ray (sfm_meas_t). */
 void sfm_tangent_frame(const double b[3], double Q[9]);
+/* C = A Q for a 2x3 A (row-major): dpi/dX' Q, the projection's Jacobian
+ * carried out of a tangent frame Q back to the camera's coordinates. */
+void sfm_mat23_mul3(const double A[6], const double Q[9], double C[6]);
+/* The camera-frame ray of (y, 1) given in tangent frame Q (Q^T [y; 1]), or
+ * [y; 1] itself when Q is NULL. */
+void sfm_tangent_ray(const double *Q, const double y[2], double Y[3]);
 
 #endif

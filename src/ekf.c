@@ -352,9 +352,7 @@ int sfm_ekf_measure_frame(const sfm_ekf_t *e, int k, const double *Q, double h[2
     double D[6] = { kap * iz, 0.0, -kap * iz * pi0, 0.0, kap * iz, -kap * iz * pi1 };
     if (Q) {
         double Dq[6];
-        for (int r = 0; r < 2; r++)
-            for (int c = 0; c < 3; c++)
-                Dq[r * 3 + c] = D[r * 3] * Q[c] + D[r * 3 + 1] * Q[3 + c] + D[r * 3 + 2] * Q[6 + c];
+        sfm_mat23_mul3(D, Q, Dq);
         memcpy(D, Dq, sizeof D);
     }
     double Hh[9], Jl[9], dXdO[9];
@@ -505,9 +503,9 @@ static void downdate_upper_scalar(double *restrict P, int n, const double *restr
  * the same multiplications and additions in the same order (no fused
  * multiply-add: -ffp-contract=off), so the result is the scalar one bit
  * for bit (tests/data's expected trajectories, test_oracle); the baseline
- * x86-64 build's SSE2 does two of them at a time. bench_flops128: 4.2-4.5
- * -> 3.0-3.3 ms at N = 128 (docs/PERFORMANCE.md). Chosen at run time, so
- * the instruction counts of make budget depend on the CPU. */
+ * x86-64 build's SSE2 does two of them at a time (the update's times:
+ * docs/PERFORMANCE.md section 3). Chosen at run time, so the instruction
+ * counts of make budget depend on the CPU. */
 typedef double v4d_t __attribute__((vector_size(32)));
 __attribute__((target("avx2"))) static void downdate_upper_avx2(double *restrict P, int n, const double *restrict Up,
                                                                 const double *restrict Vp, int k)
@@ -541,11 +539,19 @@ __attribute__((target("avx2"))) static void downdate_upper_avx2(double *restrict
 }
 #endif
 
+#ifdef SFM_EKF_AVX2
+/* The AVX2 versions are taken when the parameters allow it and the CPU has it */
+static int use_avx2(int simd)
+{
+    return simd && __builtin_cpu_supports("avx2");
+}
+#endif
+
 static void downdate_upper(double *restrict P, int n, const double *restrict Up, const double *restrict Vp, int k,
                            int simd)
 {
 #ifdef SFM_EKF_AVX2
-    if (simd && __builtin_cpu_supports("avx2")) {
+    if (use_avx2(simd)) {
         downdate_upper_avx2(P, n, Up, Vp, k);
         return;
     }
@@ -595,7 +601,7 @@ __attribute__((target("avx2"))) static void hp_rows_avx2(const sfm_ekf_t *e, int
 static void hp_rows(const sfm_ekf_t *e, int n, int b0, int nb, double *G)
 {
 #ifdef SFM_EKF_AVX2
-    if (e->p.simd && __builtin_cpu_supports("avx2")) {
+    if (use_avx2(e->p.simd)) {
         hp_rows_avx2(e, n, b0, nb, G);
         return;
     }
@@ -660,7 +666,7 @@ __attribute__((target("avx2"))) static void substitute_avx2(sfm_ekf_t *e, int n,
 static void substitute(sfm_ekf_t *e, int n, int m, const double *C, const double *G, double *Y, const double *w)
 {
 #ifdef SFM_EKF_AVX2
-    if (e->p.simd && __builtin_cpu_supports("avx2")) {
+    if (use_avx2(e->p.simd)) {
         substitute_avx2(e, n, m, C, G, Y, w);
         return;
     }
@@ -1044,7 +1050,6 @@ static void ekf_frame(sfm_ekf_t *e, const sfm_meas_t *m_all, int nm_all)
         m_start = e->narrow;
         if (e->i_kappa >= 0 || e->p.estimate_focal || !e->p.wide_rays) { m = m_start; nm = nm_start; }
     }
-    e->st.wide_rays = (uint32_t)(m == m_all ? nw : 0);
     e->st.frames++;
     for (int i = 0; i < nm; i++)
         e->meas_used[i] = 0;

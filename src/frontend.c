@@ -91,15 +91,6 @@ static int slot_take(sfm_frontend_t *f, const sfm_image_t *img, double u, double
     return -1;
 }
 
-/* Pixel to the filter's measurement: undistorted normalized coordinates
- * scaled to the nominal focal fx (the filter has one focal; fy/fx is
- * folded into y), and the tracker's pixel covariance as an isotropic
- * variance in those units: a pixel variance s^2 maps through the inverse
- * lens Jacobian to s^2 J^-1 J^-T, whose larger eigenvalue is taken so that
- * no direction is over-trusted. Without distortion that is s^2 / fx^2; a
- * wide lens's edge, where the lens compresses the rays (a fisheye's
- * normalized coordinates grow as tan theta), is trusted as little as it
- * deserves. */
 int sfm_frontend_pixel_meas(const sfm_camera_t *cam, double u, double v, int nominal, sfm_meas_t *m, double J[4])
 {
     const double ry = nominal ? cam->fy / cam->fx : 1.0;
@@ -151,6 +142,16 @@ int sfm_frontend_pixel_meas(const sfm_camera_t *cam, double u, double v, int nom
     return 1;
 }
 
+/* Pixel to the filter's measurement: undistorted normalized coordinates (or
+ * a wide ray's bearing, sfm_frontend_pixel_meas) scaled to the nominal focal
+ * fx (the filter has one focal; fy/fx is folded into y), and the tracker's
+ * pixel covariance as an isotropic variance in those units: a pixel
+ * variance s^2 maps through the inverse
+ * lens Jacobian to s^2 J^-1 J^-T, whose larger eigenvalue is taken so that
+ * no direction is over-trusted. Without distortion that is s^2 / fx^2; a
+ * wide lens's edge, where the lens compresses the rays (a fisheye's
+ * normalized coordinates grow as tan theta), is trusted as little as it
+ * deserves. */
 static int to_meas(const sfm_frontend_t *f, uint32_t id, double u, double v, const double cov[3], sfm_meas_t *m)
 {
     double J[4];

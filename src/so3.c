@@ -2,6 +2,7 @@
 #include "sfm_so3.h"
 
 #include <math.h>
+#include <string.h>
 #include <stddef.h>
 
 /* Below this angle the closed forms lose digits to cancellation (1 - cos t
@@ -212,4 +213,19 @@ void sfm_tangent_frame(const double b[3], double Q[9])
         Q[3 + i] = e2[i];
         Q[6 + i] = b[i];
     }
+}
+
+void sfm_mat23_mul3(const double A[6], const double Q[9], double C[6])
+{
+    for (int r = 0; r < 2; r++)
+        for (int c = 0; c < 3; c++) C[r * 3 + c] = A[r * 3] * Q[c] + A[r * 3 + 1] * Q[3 + c] + A[r * 3 + 2] * Q[6 + c];
+}
+
+void sfm_tangent_ray(const double *Q, const double y[2], double Y[3])
+{
+    const double t[3] = { y[0], y[1], 1.0 };
+    if (Q)
+        sfm_mat3_tvec(Q, t, Y);
+    else
+        memcpy(Y, t, sizeof t);
 }

@@ -39,12 +39,8 @@ static double kappa_of(const sfm_ekf_t *e)
 static void sub_point(const sfm_ekf_t *e, const sfm_subfilter_t *s, const double st[3], double Xt[3],
                       double u[3])
 {
-    double Y[3] = { st[0], st[1], 1.0 };
-    if (s->wide_tau) {
-        double Yq[3];
-        sfm_mat3_tvec(s->Q_tau, Y, Yq);
-        memcpy(Y, Yq, sizeof Y);
-    }
+    double Y[3];
+    sfm_tangent_ray(s->wide_tau ? s->Q_tau : NULL, st, Y);
     double d[3] = { Y[0] - st[2] * s->T_tau[0], Y[1] - st[2] * s->T_tau[1], Y[2] - st[2] * s->T_tau[2] };
     double R[9];
     sfm_mat3_tvec(s->R_tau, d, u);
@@ -125,9 +121,7 @@ static int sub_update(sfm_ekf_t *e, sfm_subfilter_t *s, const sfm_meas_t *mm, do
     double D[6] = { kap * iz, 0, -kap * iz * Xm[0] * iz, 0, kap * iz, -kap * iz * Xm[1] * iz };
     if (mm->wide) {
         double Dq[6];
-        for (int r = 0; r < 2; r++)
-            for (int c = 0; c < 3; c++)
-                Dq[r * 3 + c] = D[r * 3] * Qm[c] + D[r * 3 + 1] * Qm[3 + c] + D[r * 3 + 2] * Qm[6 + c];
+        sfm_mat23_mul3(D, Qm, Dq);
         memcpy(D, Dq, sizeof D);
     }
     double R[9], dX[3][3];
@@ -224,12 +218,8 @@ static int world_of(const double R[9], const double T[3], const double Om[3], co
 {
     const double l = yl[2];
     /* the camera-frame ray [y; 1] (Qc^T [y; 1] when yl is in a tangent frame Qc) */
-    double Y[3] = { yl[0], yl[1], 1.0 };
-    if (Qc) {
-        double Yq[3];
-        sfm_mat3_tvec(Qc, Y, Yq);
-        memcpy(Y, Yq, sizeof Y);
-    }
+    double Y[3];
+    sfm_tangent_ray(Qc, yl, Y);
     double v[3] = { Y[0] - l * T[0], Y[1] - l * T[1], Y[2] - l * T[2] }, u[3];
     sfm_mat3_tvec(R, v, u);
     if (!(u[2] > 1e-6))
