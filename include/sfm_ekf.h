@@ -409,6 +409,20 @@ typedef struct {
     int dirs_fixed;              /* deferred gauge: directions frozen */
     int settled;                 /* the pose has settled since the last start (output_jump_tol) */
     int last_anchor_frame;       /* frame of the last start or re-anchoring */
+    /* The last re-anchoring's map G: X' = anchor_R X + anchor_T (world
+     * before -> world after, ref units), for a caller that holds a truth in
+     * the filter's world (tools/sim.c). */
+    double anchor_R[9], anchor_T[3];
+    /* Diagnostic, never set in production: when sub_truth_valid, the
+     * subfilters take [T (ref units); Omega (rad)] of the current camera in
+     * the filter's world from sub_truth instead of the estimate (model (3)
+     * with the main filter's motion known exactly), and the insertion maps
+     * their point through the estimate as always. sfm-sim
+     * --subfilter-truth sets it, to measure what the subfilters' use of
+     * the estimated motion costs the covariance (README, "Position
+     * covariance"). */
+    double sub_truth[6];
+    int sub_truth_valid;
     int few_frames;              /* consecutive frames with fewer than min_features measured */
     sfm_ekf_start_t start;
 } sfm_ekf_t;

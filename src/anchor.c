@@ -190,6 +190,8 @@ void ekf_reanchor(sfm_ekf_t *e)
             st->X[2] = 1.0 / st->lambda;
         }
     }
+    memcpy(e->anchor_R, Ra, sizeof Ra);
+    memcpy(e->anchor_T, Ta, sizeof Ta);
     e->st.reanchors++;
     e->last_anchor_frame = (int)e->st.frames;
 }

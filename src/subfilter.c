@@ -28,6 +28,13 @@
 #define LD SFM_STATE_MAX
 #define PIX(e, i, j) ((e)->P[(long)(i) * LD + (j)])
 
+/* The current camera's [T; Omega] the subfilters condition on: the
+ * estimate, or the diagnostic truth (sfm_ekf_t.sub_truth). */
+static const double *sub_pose(const sfm_ekf_t *e)
+{
+    return e->sub_truth_valid ? e->sub_truth : e->x;
+}
+
 static double kappa_of(const sfm_ekf_t *e)
 {
     return e->i_kappa >= 0 ? e->x[e->i_kappa] : 1.0;
@@ -44,9 +51,9 @@ static void sub_point(const sfm_ekf_t *e, const sfm_subfilter_t *s, const double
     double d[3] = { Y[0] - st[2] * s->T_tau[0], Y[1] - st[2] * s->T_tau[1], Y[2] - st[2] * s->T_tau[2] };
     double R[9];
     sfm_mat3_tvec(s->R_tau, d, u);
-    sfm_so3_exp(e->x + 3, R);
+    sfm_so3_exp(sub_pose(e) + 3, R);
     sfm_mat3_vec(R, u, Xt);
-    for (int i = 0; i < 3; i++) Xt[i] += st[2] * e->x[i];
+    for (int i = 0; i < 3; i++) Xt[i] += st[2] * sub_pose(e)[i];
 }
 
 /* dX_t/ds of sub_point (independent of s itself): with M = R(t) R_tau^T,
@@ -55,7 +62,7 @@ static void sub_point(const sfm_ekf_t *e, const sfm_subfilter_t *s, const double
 static void sub_dX(const sfm_ekf_t *e, const sfm_subfilter_t *s, double R[9], double dX[3][3])
 {
     double M[9], MT[3], MQ[9];
-    sfm_so3_exp(e->x + 3, R);
+    sfm_so3_exp(sub_pose(e) + 3, R);
     sfm_mat3_mul_nt(R, s->R_tau, M);
     sfm_mat3_vec(M, s->T_tau, MT);
     const double *My = M;
@@ -66,7 +73,7 @@ static void sub_dX(const sfm_ekf_t *e, const sfm_subfilter_t *s, double R[9], do
     for (int i = 0; i < 3; i++) {
         dX[i][0] = My[i * 3];
         dX[i][1] = My[i * 3 + 1];
-        dX[i][2] = e->x[i] - MT[i];
+        dX[i][2] = sub_pose(e)[i] - MT[i];
     }
 }
 
@@ -88,9 +95,9 @@ static void sub_start(sfm_ekf_t *e, sfm_subfilter_t *s, const sfm_meas_t *mm, do
     s->P[8] = e->p.p0_rho * lam0 * lam0;
     s->kappa_tau = kap;
     double R[9];
-    sfm_so3_exp(e->x + 3, R);
+    sfm_so3_exp(sub_pose(e) + 3, R);
     memcpy(s->R_tau, R, sizeof R);
-    memcpy(s->T_tau, e->x, 3 * sizeof(double));
+    memcpy(s->T_tau, sub_pose(e), 3 * sizeof(double));
     for (int i = 0; i < 6; i++)
         for (int j = 0; j < 6; j++)
             s->Pm_tau[i * 6 + j] = PIX(e, i, j);
@@ -151,7 +158,7 @@ static int sub_update(sfm_ekf_t *e, sfm_subfilter_t *s, const sfm_meas_t *mm, do
             double v = 0.0;
             for (int a = 0; a < 6; a++)
                 for (int b = 0; b < 6; b++)
-                    v += Jm[r][a] * PIX(e, a, b) * Jm[q][b];
+                    v += e->sub_truth_valid ? 0.0 : Jm[r][a] * PIX(e, a, b) * Jm[q][b];
             for (int a = 0; a < 3; a++)
                 for (int b = 0; b < 3; b++)
                     v += H[r][a] * s->P[a * 3 + b] * H[q][b];
@@ -353,6 +360,7 @@ int ekf_sub_world_now(const sfm_ekf_t *e, const sfm_subfilter_t *s, double y0[2]
             Ct[i * 3 + j] = acc;
         }
     double B[3][9], Cs[9][9];
+    sfm_so3_exp(e->x + 3, R);   /* the point enters through the estimate */
     if (!world_of(R, e->x, e->x + 3, yl, wide ? Qn : NULL, y0, lam, B))
         return 0;
     memset(Cs, 0, sizeof Cs);

@@ -1003,6 +1003,8 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
             }
         }
         double s_m = 1.0;   /* camera scenes: metres per reference unit, set at frame 0 */
+        /* the filter's world against the anchor camera (--subfilter-truth) */
+        double st_Rc[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 }, st_Tc[3] = { 0, 0, 0 };
         int killed_ref = -1;
         if (trial == 0 && c->tracks_path) {
             tracks = fopen(c->tracks_path, "w");
@@ -1154,6 +1156,22 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                 fprintf(truth, "%.6f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", t / 30.0, pwc[0], pwc[1], pwc[2], q[0], q[1], q[2], q[3]);
             }
             if (c->no_filter) continue;
+            /* --subfilter-truth: the true camera in the filter's world, the
+             * anchor camera in filter units moved by every re-anchoring since
+             * (X_f = Rc X_a / s_m + Tc), until a restart changes the world */
+            ekf.sub_truth_valid = 0;
+            if (c->subfilter_truth && !sphere && anc_set && ekf.st.starts == 1) {
+                double Rrel[9], Trel[3], Rf[9], RfTc[3];
+                sfm_mat3_mul_nt(R, anc_R, Rrel);
+                sfm_mat3_vec(Rrel, anc_T, Trel);
+                for (int k = 0; k < 3; k++) Trel[k] = T[k] - Trel[k];
+                sfm_mat3_mul_nt(Rrel, st_Rc, Rf);
+                sfm_mat3_vec(Rf, st_Tc, RfTc);
+                for (int k = 0; k < 3; k++) ekf.sub_truth[k] = Trel[k] / s_m - RfTc[k];
+                sfm_so3_log(Rf, ekf.sub_truth + 3);
+                ekf.sub_truth_valid = 1;
+            }
+            unsigned ra_before = ekf.st.reanchors;
             double t0 = now_ms();
             sfm_status_t st = sfm_ekf_process(&ekf, t / 30.0, meas, nm);
             times[ntimes++] = now_ms() - t0;
@@ -1162,6 +1180,13 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                 goto done;
             }
             if (c->filter_observer) c->filter_observer(c->filter_observer_ctx, trial, t, &ekf);
+            if (ekf.st.reanchors != ra_before) {   /* X' = R_a X + T_a on the chart */
+                double Rn[9], Tn[3];
+                sfm_mat3_mul(ekf.anchor_R, st_Rc, Rn);
+                sfm_mat3_vec(ekf.anchor_R, st_Tc, Tn);
+                for (int k = 0; k < 3; k++) st_Tc[k] = Tn[k] + ekf.anchor_T[k];
+                memcpy(st_Rc, Rn, sizeof Rn);
+            }
             memcpy(ring_R[t % SIM_POSE_RING], R, sizeof R);
             memcpy(ring_T[t % SIM_POSE_RING], T, sizeof T);
             if (!sphere && !anc_set && ekf.st.starts > 0) {
