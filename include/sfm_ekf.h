@@ -181,6 +181,13 @@ typedef struct {
      * measured in their tangent plane (subfilters, then the filter); 0:
      * dropped, as a feature leaving the image (for comparison) */
     int wide_rays;
+    /* 1: under the first camera's gauge, a stand-in for a lost depth
+     * reference takes the role without a freeze (ekf_state.c,
+     * ekf_depth_free): its depth stays a state and the scale's uncertainty
+     * against the start's reference stays in P. 0 (default): frozen at its
+     * estimate (3.2), its relative variance sent in the output's covariance
+     * (lost_w). README "Position covariance" has why 0 stays the default. */
+    int depth_free;
     /* Re-anchoring (anchor.c): when a feature's ray or the camera's optical
      * axis is more than anchor_max_angle (rad) off the anchor's axis, or the
      * camera centre more than anchor_max_dist median scene depths from the
@@ -241,6 +248,7 @@ typedef struct {
     double X[3];          /* last estimate, world frame, ref units (when lambda > 0) */
     double y0[2], lambda;
     double lambda_var;    /* variance of lambda when lost (0 when it was fixed) */
+    double y0_var[3];     /* variance of y0 when lost (xx, xy, yy; 0 when it was fixed) */
     int gated;            /* removed by the innovation gate, not by occlusion */
     int frame;            /* frame it was lost */
 } sfm_stored_t;

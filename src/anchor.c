@@ -183,7 +183,23 @@ void ekf_reanchor(sfm_ekf_t *e)
         if (!st->valid) continue;
         double Bp[9];
         if (!map_point(Ra, Ta, st->y0, &st->lambda, Bp)) { st->valid = 0; continue; }
-        st->lambda_var *= Bp[8] * Bp[8];
+        if (st->y0_var[0] > 0.0) {
+            /* its (y0, lambda) covariance, block-diagonal as stored, mapped */
+            const double Cs[9] = { st->y0_var[0], st->y0_var[1], 0.0, st->y0_var[1], st->y0_var[2], 0.0,
+                                   0.0, 0.0, st->lambda_var };
+            double Cm[9];
+            for (int a = 0; a < 3; a++)
+                for (int b = 0; b < 3; b++) {
+                    double v = 0.0;
+                    for (int c = 0; c < 3; c++)
+                        for (int d = 0; d < 3; d++) v += Bp[a * 3 + c] * Cs[c * 3 + d] * Bp[b * 3 + d];
+                    Cm[a * 3 + b] = v;
+                }
+            st->y0_var[0] = Cm[0]; st->y0_var[1] = 0.5 * (Cm[1] + Cm[3]); st->y0_var[2] = Cm[4];
+            st->lambda_var = Cm[8];
+        } else {
+            st->lambda_var *= Bp[8] * Bp[8];
+        }
         if (st->lambda > 0.0) {
             st->X[0] = st->y0[0] / st->lambda;
             st->X[1] = st->y0[1] / st->lambda;

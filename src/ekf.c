@@ -83,6 +83,7 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
     p->sub_linearity = 0.3;
     p->sub_insert_now = 1;
     p->wide_rays = 1;
+    p->depth_free = 0;
     /* 60 deg: beyond it a ray's y0 (tan of its angle) grows fast and the
      * chart's Jacobians with it; the camera's own axis at 60 deg means half
      * its view is there already */
@@ -125,7 +126,7 @@ static const ekf_param_def_t k_params[] = {
     PI(min_features, 3, SFM_MAX_FEATURES), PI(min_init_features, 3, SFM_MAX_FEATURES),
     PI(gate_max_misses, 1, 1000), PI(sub_min_frames, 1, 10000), PI(sub_max_frames, 2, 100000),
     PI(max_features, 3, SFM_MAX_FEATURES), PI(max_subfilters, 0, SFM_MAX_SUBFILTERS), PI(joseph, 0, 1), PI(simd, 0, 1),
-    PI(fix_ref_directions, 0, 2), PI(sub_insert_now, 0, 1), PI(wide_rays, 0, 1), PI(init_max_frames, 1, SFM_INIT_FRAMES - 1),
+    PI(fix_ref_directions, 0, 2), PI(sub_insert_now, 0, 1), PI(wide_rays, 0, 1), PI(depth_free, 0, 1), PI(init_max_frames, 1, SFM_INIT_FRAMES - 1),
     PI(init_ransac_iters, 1, 100000), PI(init_ba_iters, 1, 1000),
     PI(init_window_systems, 0, 1000), PI(anchor_min_frames, 1, 100000),
 };

@@ -29,6 +29,7 @@ void ekf_reanchor(sfm_ekf_t *e);
 /* Give roles back from stand-in j: its frozen states are released with the
  * variances they had when frozen (correlations are lost: conservative). */
 void ekf_release_reference(sfm_ekf_t *e, int j, unsigned roles);
+int ekf_depth_free(const sfm_ekf_t *e);
 /* Run, start and insert subfilters for this frame (after the main update). */
 /* A subfilter's world point (y0, lambda) for insertion (subfilter.c):
  * through the camera at tau with covariance C (the paper's (4)), or through

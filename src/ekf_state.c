@@ -91,21 +91,37 @@ static void zero_state_cov(sfm_ekf_t *e, int i)
     e->q[i] = 0.0;
 }
 
+/* depth_free: under the first camera's gauge the scale can stay the start
+ * reference's depth, fixed once at the start as the first camera's pose is
+ * (3.3's zero P0), so that a stand-in for a lost depth reference takes the
+ * role without a freeze. Freezing asserts its depth exactly known where only
+ * its estimate is: on the arc at 0.02 px (every error in the linear range,
+ * re-anchoring off) the position NEES goes from 3 to 10 as the switches
+ * come, and 3.5 with depth_free. At 0.5 px the free scale drifts instead
+ * (README "Position covariance"), so the freeze stays the default. */
+int ekf_depth_free(const sfm_ekf_t *e)
+{
+    return e->p.depth_free && e->p.fix_ref_directions == SFM_GAUGE_FIRST_CAMERA && e->st.initialized;
+}
+
 void sfm_ekf_make_reference(sfm_ekf_t *e, int j, unsigned roles)
 {
     sfm_feature_t *f = &e->f[j];
+    int froze = 0;
     if ((roles & SFM_ROLE_DIR) && f->iy >= 0) {
         f->frozen_var[0] = PIX(e, f->iy, f->iy);
         f->frozen_var[1] = PIX(e, f->iy + 1, f->iy + 1);
         zero_state_cov(e, f->iy);
         zero_state_cov(e, f->iy + 1);
+        froze = 1;
     }
-    if ((roles & SFM_ROLE_DEPTH) && f->il >= 0) {
+    if ((roles & SFM_ROLE_DEPTH) && f->il >= 0 && !ekf_depth_free(e)) {
         f->frozen_var[2] = PIX(e, f->il, f->il);
         zero_state_cov(e, f->il);
+        froze = 1;
     }
     f->roles |= roles;
-    f->frozen = 1;
+    f->frozen |= froze;
 }
 
 /* A former reference is back: the stand-in gets its states released with the
@@ -198,7 +214,9 @@ void ekf_drop_states(sfm_ekf_t *e, const int *drop, int nd)
  * - any switch under the first camera's gauge, whose rotation and
  *   translation are fixed by the prior alone: the scale's uncertainty,
  *   carried into that unobservable gauge switch after switch, made a
- *   60 000-frame orbit (tests/soak) diverge to 800 km;
+ *   60 000-frame orbit (tests/soak) diverge to 800 km. With depth_free the
+ *   stand-in's depth is not frozen either (ekf_depth_free): the scale stays
+ *   the start reference's, its uncertainty in P;
  * - a stand-in whose depth is not known to init_rel_sigma (the start's test
  *   of a depth good enough to fix the scale): the first-order change of a
  *   unit known to 50 % does not hold. */
@@ -223,8 +241,9 @@ static void gauge_switch(sfm_ekf_t *e, int k, int best, unsigned roles)
         return;
     }
     /* not carried: the scale it fixes is off by the stand-in's relative
-     * error from here on, which the covariance sent must hold */
-    if ((roles & SFM_ROLE_DEPTH) && isfinite(rel) && e->st.initialized) {
+     * error from here on, which the covariance sent must hold (a frozen
+     * stand-in only; a free one keeps that error in P) */
+    if ((roles & SFM_ROLE_DEPTH) && isfinite(rel) && e->st.initialized && !ekf_depth_free(e)) {
         double R[9], p[3];
         sfm_ekf_pose(e, R, p);
         const double w = rel * rel;
@@ -248,6 +267,10 @@ void sfm_ekf_remove_feature(sfm_ekf_t *e, int k)
     feature_world(e, k, s->X);
     sfm_ekf_feature_y0lambda(e, k, s->y0, &s->lambda);
     s->lambda_var = f->il >= 0 ? (e->q[f->il] > 0.0 ? PIX(e, f->il, f->il) : f->frozen_var[2]) : 0.0;
+    const int y_free = f->iy >= 0 && e->q[f->iy] > 0.0;
+    s->y0_var[0] = y_free ? PIX(e, f->iy, f->iy) : 0.0;
+    s->y0_var[1] = y_free ? PIX(e, f->iy, f->iy + 1) : 0.0;
+    s->y0_var[2] = y_free ? PIX(e, f->iy + 1, f->iy + 1) : 0.0;
     s->gated = f->meas == -2;
     unsigned roles = f->roles;
     /* (3.2) pick the stand-in before the states go: the visible feature

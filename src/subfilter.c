@@ -504,11 +504,22 @@ static int try_switch_back(sfm_ekf_t *e, const sfm_meas_t *mm)
         if (e->f[j].roles & roles)
             ekf_release_reference(e, j, e->f[j].roles & roles);
     /* It comes back holding its old roles: its direction fixed, and its depth
-     * fixed only if it held the scale. */
+     * fixed only if it held the scale. Under the first camera's gauge
+     * (ekf_depth_free) only what was fixed when it was lost is fixed again:
+     * the start's reference depth (lambda_var 0); a stand-in comes back with
+     * the variances it had (their correlations lost: the entry's estimate
+     * is older than the state's). */
     double yv[3] = { 0, 0, 0 };
-    int fix_lam = (roles & SFM_ROLE_DEPTH) != 0;
+    int fix_y = 1, fix_lam = (roles & SFM_ROLE_DEPTH) != 0;
+    if (ekf_depth_free(e)) {
+        fix_lam = fix_lam && st->lambda_var == 0.0;
+        if (!(roles & SFM_ROLE_DIR) && st->y0_var[0] > 0.0 && st->y0_var[2] > 0.0) {
+            fix_y = 0;
+            memcpy(yv, st->y0_var, sizeof yv);
+        }
+    }
     double lv = st->lambda_var > 0.0 ? st->lambda_var : e->p.p0_rho * st->lambda * st->lambda;
-    int k = ekf_add_feature(e, st->id, st->y0, yv, st->lambda, lv, 1, fix_lam, roles);
+    int k = ekf_add_feature(e, st->id, st->y0, yv, st->lambda, lv, fix_y, fix_lam, roles);
     if (k < 0)
         return 0;
     e->f[k].meas = -1;

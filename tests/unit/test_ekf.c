@@ -110,11 +110,16 @@ static void test_zero_gain(void)
     CHECK(E.x[iy] == y0 && E.x[iy + 1] == y1 && E.x[ir] == r, "reference states moved: eq. (5) violated");
 }
 
-static void test_switch_and_spd(void)
+/* depth_free 0: the stand-in's depth is frozen (row and column of P zero,
+ * its relative variance kept for the output in lost_w); 1: it stays a state
+ * with its variance, nothing in lost_w. Either way the start's own reference
+ * comes back with its depth fixed. */
+static void test_switch_and_spd(int depth_free)
 {
     sfm_ekf_params_t p;
     sfm_ekf_default_params(&p);
     p.meas_var = 1e-6;
+    p.depth_free = depth_free;
     sfm_ekf_init(&E, &p);
     make_scene(40);
     int alive[64];
@@ -147,11 +152,25 @@ static void test_switch_and_spd(void)
             int holder = -1;
             for (int k = 0; k < E.nf; k++) if (E.f[k].roles & SFM_ROLE_DEPTH) holder = k;
             CHECK(holder >= 0 && E.f[holder].id != ref0, "no stand-in holds the scale");
+            if (holder >= 0) {
+                const int il = E.f[holder].il;
+                CHECK(il >= 0, "the stand-in's depth is not a state");
+                if (il >= 0 && depth_free)
+                    CHECK(E.P[(long)il * LDP + il] > 0.0 && E.q[il] > 0.0 && E.lost_w == 0.0,
+                          "depth_free: the stand-in's depth was frozen (var %g, q %g, lost_w %g)",
+                          E.P[(long)il * LDP + il], E.q[il], E.lost_w);
+                if (il >= 0 && !depth_free)
+                    CHECK(E.P[(long)il * LDP + il] == 0.0 && E.q[il] == 0.0 && E.lost_w > 0.0,
+                          "default: the stand-in's depth not frozen (var %g, q %g, lost_w %g)",
+                          E.P[(long)il * LDP + il], E.q[il], E.lost_w);
+            }
         }
         if (a == 122) {
             CHECK(E.st.switch_backs >= 1, "no switch-back when the former reference returned");
             int k0 = sfm_ekf_find(&E, ref0);
             CHECK(k0 >= 0 && (E.f[k0].roles & SFM_ROLE_DEPTH), "former reference does not hold the scale again");
+            CHECK(k0 >= 0 && E.f[k0].il < 0, "the start's reference came back with its depth free (depth_free %d)",
+                  depth_free);
             int holders = 0;
             for (int k = 0; k < E.nf; k++) holders += (E.f[k].roles & SFM_ROLE_DEPTH) != 0;
             CHECK(holders == 1, "%d features hold the scale", holders);
@@ -284,7 +303,8 @@ static void test_start_window(void)
 int main(void)
 {
     test_zero_gain();
-    test_switch_and_spd();
+    test_switch_and_spd(0);
+    test_switch_and_spd(1);
     test_bad_input();
     test_divergence();
     test_determinism();
