@@ -24,7 +24,12 @@
 /* Largest state: motion, focal, and 3 states per feature (y0 x,y and rho).
  * The minimal realization uses 3N+5 of them (features 1-3 have no y0 state,
  * feature 1 no rho); the spare rows keep the layout simple after switches. */
-#define SFM_STATE_MAX (SFM_MOTION_DIM + SFM_FOCAL_DIM + SFM_CLONE_DIM + 3 * SFM_MAX_FEATURES)
+/* Poses of subfilters' first frames held in the state (estimator.sub_clone,
+ * off by default): at most this many frames at once, 6 states each. */
+#ifndef SFM_SUB_CLONES
+#define SFM_SUB_CLONES 8
+#endif
+#define SFM_STATE_MAX (SFM_MOTION_DIM + SFM_FOCAL_DIM + SFM_CLONE_DIM + 3 * SFM_MAX_FEATURES + 6 * SFM_SUB_CLONES)
 /* Largest measurement vector: two normalized coordinates per feature. */
 #define SFM_MEAS_MAX (2 * SFM_MAX_FEATURES)
 /* A ray this far off the optical axis (degrees) or farther is measured as a

@@ -188,6 +188,15 @@ typedef struct {
      * estimate (3.2), its relative variance sent in the output's covariance
      * (lost_w). README "Position covariance" has why 0 stays the default. */
     int depth_free;
+    /* 1: the pose of a subfilter's first camera tau is a state (a copy of
+     * the camera's [T; Omega] at tau, shared by the subfilters started on
+     * that frame, at most SFM_SUB_CLONES frames at once, first camera's
+     * gauge only): the subfilter reads camera tau from it, so the main
+     * filter's later corrections of that pose reach it, and the insertion
+     * is (4) at camera tau with the covariance through the copy, exact to
+     * first order. 0 (default): camera tau as estimated then, the insertion
+     * through the current camera (sub_insert_now). */
+    int sub_clone;
     /* Re-anchoring (anchor.c): when a feature's ray or the camera's optical
      * axis is more than anchor_max_angle (rad) off the anchor's axis, or the
      * camera centre more than anchor_max_dist median scene depths from the
@@ -239,6 +248,7 @@ typedef struct {
     double T_tau[3];      /* world->camera translation at tau, ref units */
     double Pm_tau[36];    /* covariance of [T; Omega] at tau */
     double kappa_tau;
+    int clone;            /* sub_clone: slot of camera tau's pose in the state (sfm_ekf_t.clone_ix), -1: none */
 } sfm_subfilter_t;
 
 typedef struct {
@@ -431,6 +441,9 @@ typedef struct {
      * covariance"). */
     double sub_truth[6];
     int sub_truth_valid;
+    /* sub_clone: state index of each slot's [T; Omega] (-1: free), the frame
+     * it was taken at (st.frames), and how many subfilters use it */
+    int clone_ix[SFM_SUB_CLONES], clone_frame[SFM_SUB_CLONES], clone_refs[SFM_SUB_CLONES];
     int few_frames;              /* consecutive frames with fewer than min_features measured */
     sfm_ekf_start_t start;
 } sfm_ekf_t;

@@ -142,11 +142,13 @@ void ekf_reanchor(sfm_ekf_t *e)
         if (f->il >= 0) e->x[f->il] = lam;
         else f->lambda = lam;
     }
-    /* the camera and the output frame's copy */
+    /* the camera, the output frame's copy and the subfilters' cameras tau
+     * held in the state (sub_clone) */
     int idx[6];
     double B[36];
-    for (int c = 0; c < 2; c++) {
-        int base = c == 0 ? 0 : e->i_clone;
+    for (int c = 0; c < 2 + SFM_SUB_CLONES; c++) {
+        if (c >= 2 && e->clone_ix[c - 2] < 0) continue;
+        int base = c == 0 ? 0 : c == 1 ? e->i_clone : e->clone_ix[c - 2];
         for (int i = 0; i < 6; i++) idx[i] = base + i;
         map_pose(Ra, Ta, e->x + base, e->x + base + 3, B);
         apply_block(e, idx, 6, B);

@@ -84,6 +84,7 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
     p->sub_insert_now = 1;
     p->wide_rays = 1;
     p->depth_free = 0;
+    p->sub_clone = 0;
     /* 60 deg: beyond it a ray's y0 (tan of its angle) grows fast and the
      * chart's Jacobians with it; the camera's own axis at 60 deg means half
      * its view is there already */
@@ -126,7 +127,7 @@ static const ekf_param_def_t k_params[] = {
     PI(min_features, 3, SFM_MAX_FEATURES), PI(min_init_features, 3, SFM_MAX_FEATURES),
     PI(gate_max_misses, 1, 1000), PI(sub_min_frames, 1, 10000), PI(sub_max_frames, 2, 100000),
     PI(max_features, 3, SFM_MAX_FEATURES), PI(max_subfilters, 0, SFM_MAX_SUBFILTERS), PI(joseph, 0, 1), PI(simd, 0, 1),
-    PI(fix_ref_directions, 0, 2), PI(sub_insert_now, 0, 1), PI(wide_rays, 0, 1), PI(depth_free, 0, 1), PI(init_max_frames, 1, SFM_INIT_FRAMES - 1),
+    PI(fix_ref_directions, 0, 2), PI(sub_insert_now, 0, 1), PI(wide_rays, 0, 1), PI(depth_free, 0, 1), PI(sub_clone, 0, 1), PI(init_max_frames, 1, SFM_INIT_FRAMES - 1),
     PI(init_ransac_iters, 1, 100000), PI(init_ba_iters, 1, 1000),
     PI(init_window_systems, 0, 1000), PI(anchor_min_frames, 1, 100000),
 };
@@ -869,11 +870,18 @@ static int state_healthy(sfm_ekf_t *e)
      * frozen (reference) rows are exactly zero by design and skipped, and
      * so is the first camera's copy: it is never measured, and its
      * covariance is the gauge's share (gauge.c), of rank as low as one (a
-     * scale switch moves T0 along T0 alone), which is not a failure. */
+     * scale switch moves T0 along T0 alone), which is not a failure; and so
+     * are the subfilters' cameras tau (sub_clone): each starts as an exact
+     * copy of the camera, so the joint is singular by construction until
+     * the motion's noise separates them. */
     if (e->st.frames % 30 == 0) {
         int idx[SFM_STATE_MAX], k = 0;
-        for (int i = 0; i < e->n; i++)
-            if (PIX(e, i, i) > 0.0 && (e->i_clone < 0 || i < e->i_clone || i >= e->i_clone + 6)) idx[k++] = i;
+        for (int i = 0; i < e->n; i++) {
+            int cloned = 0;
+            for (int c = 0; c < SFM_SUB_CLONES; c++)
+                cloned |= e->clone_ix[c] >= 0 && i >= e->clone_ix[c] && i < e->clone_ix[c] + 6;
+            if (PIX(e, i, i) > 0.0 && (e->i_clone < 0 || i < e->i_clone || i >= e->i_clone + 6) && !cloned) idx[k++] = i;
+        }
         for (int a = 0; a < k; a++)
             for (int b = 0; b < k; b++)
                 e->W[(long)a * k + b] = PIX(e, idx[a], idx[b]);

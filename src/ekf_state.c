@@ -27,6 +27,7 @@ void ekf_clear_filter(sfm_ekf_t *e)
     memset(e->P, 0, sizeof e->P);
     memset(e->q, 0, sizeof e->q);
     memset(e->sub, 0, sizeof e->sub);
+    for (int c = 0; c < SFM_SUB_CLONES; c++) { e->clone_ix[c] = -1; e->clone_frame[c] = -1; e->clone_refs[c] = 0; }
     e->nis_count = 0;
     e->few_frames = 0;
     e->dirs_fixed = 0;
@@ -201,6 +202,8 @@ void ekf_drop_states(sfm_ekf_t *e, const int *drop, int nd)
     }
     if (e->i_kappa >= 0) e->i_kappa = map[e->i_kappa];
     if (e->i_clone >= 0) e->i_clone = map[e->i_clone];
+    for (int c = 0; c < SFM_SUB_CLONES; c++)
+        if (e->clone_ix[c] >= 0) e->clone_ix[c] = map[e->clone_ix[c]];
     e->n = nn;
 }
 

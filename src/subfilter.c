@@ -77,11 +77,70 @@ static void sub_dX(const sfm_ekf_t *e, const sfm_subfilter_t *s, double R[9], do
     }
 }
 
-/* (12): y_tau = the measurement, lambda_tau from the paper's prior M. */
-static void sub_start(sfm_ekf_t *e, sfm_subfilter_t *s, const sfm_meas_t *mm, double lam0)
+/* sub_clone: this frame's slot, taken on first use by the exact
+ * augmentation [x; x_c] with x_c = [T; Omega] (P_cc = P_pp, P_c. = P_p.,
+ * no process noise: camera tau does not move); -1 when no slot is free or
+ * the state is full (the track then waits for a later frame). */
+static int clone_get(sfm_ekf_t *e)
+{
+    const int fr = (int)e->st.frames;
+    int freec = -1;
+    for (int c = 0; c < SFM_SUB_CLONES; c++) {
+        if (e->clone_ix[c] >= 0 && e->clone_frame[c] == fr) return c;
+        if (e->clone_ix[c] < 0 && freec < 0) freec = c;
+    }
+    const int n = e->n;
+    if (freec < 0 || n + 6 > SFM_STATE_MAX) return -1;
+    for (int a = 0; a < 6; a++) {
+        e->x[n + a] = e->x[a];
+        e->q[n + a] = 0.0;
+        for (int j = 0; j < n; j++) PIX(e, n + a, j) = PIX(e, j, n + a) = PIX(e, a, j);
+    }
+    for (int a = 0; a < 6; a++)
+        for (int b = 0; b < 6; b++) PIX(e, n + a, n + b) = PIX(e, a, b);
+    e->n = n + 6;
+    e->clone_ix[freec] = n;
+    e->clone_frame[freec] = fr;
+    e->clone_refs[freec] = 0;
+    return freec;
+}
+
+/* A subfilter ends: its slot's last user takes the copy out of the state
+ * (its marginal is what remains: rows and columns dropped). */
+static void sub_end(sfm_ekf_t *e, sfm_subfilter_t *s)
+{
+    s->state = 0;
+    const int c = s->clone;
+    s->clone = -1;
+    if (c < 0 || --e->clone_refs[c] > 0) return;
+    int drop[6];
+    for (int a = 0; a < 6; a++) drop[a] = e->clone_ix[c] + a;
+    e->clone_ix[c] = -1;
+    e->clone_frame[c] = -1;
+    ekf_drop_states(e, drop, 6);
+}
+
+/* Camera tau from its copy in the state, as now estimated. */
+static void clone_tau(const sfm_ekf_t *e, sfm_subfilter_t *s)
+{
+    const int ix = e->clone_ix[s->clone];
+    memcpy(s->T_tau, e->x + ix, sizeof s->T_tau);
+    sfm_so3_exp(e->x + ix + 3, s->R_tau);
+}
+
+/* (12): y_tau = the measurement, lambda_tau from the paper's prior M.
+ * 0 when sub_clone has no slot for this frame. */
+static int sub_start(sfm_ekf_t *e, sfm_subfilter_t *s, const sfm_meas_t *mm, double lam0)
 {
     double kap = kappa_of(e);
+    int clone = -1;
+    if (e->p.sub_clone && !e->p.subminimal && e->p.fix_ref_directions == SFM_GAUGE_FIRST_CAMERA) {
+        clone = clone_get(e);
+        if (clone < 0) return 0;
+        e->clone_refs[clone]++;
+    }
     memset(s, 0, sizeof *s);
+    s->clone = clone;
     s->id = mm->id;
     s->state = 2;
     s->meas = -1;
@@ -101,6 +160,7 @@ static void sub_start(sfm_ekf_t *e, sfm_subfilter_t *s, const sfm_meas_t *mm, do
     for (int i = 0; i < 6; i++)
         for (int j = 0; j < 6; j++)
             s->Pm_tau[i * 6 + j] = PIX(e, i, j);
+    return 1;
 }
 
 /* (13) prediction and the Riccati update of model (3) for one subfilter. */
@@ -373,6 +433,56 @@ int ekf_sub_world_now(const sfm_ekf_t *e, const sfm_subfilter_t *s, double y0[2]
     return 1;
 }
 
+/* sub_clone: (4) at camera tau, whose pose is the state copy at ix: the
+ * world point g_tau^-1(X_tau(s)) with Cc = B_s P_s B_s^T (the subfilter's
+ * own error, given camera tau) and Bx = d(y0, lambda)/d(T_tau, Omega_tau),
+ * so the augmentation through the copy is exact to first order. Clin adds
+ * camera tau's uncertainty given the current camera, Bx P_c|t Bx^T: the
+ * point's spread as the next measurement sees it (for the insertion rule). */
+static int sub_world_clone(const sfm_ekf_t *e, const sfm_subfilter_t *s, double y0[2], double *lam, double Cc[9],
+                           double Bx[3][6], double Clin[9])
+{
+    const int ix = e->clone_ix[s->clone];
+    double R[9], B[3][9], Cs[9][9];
+    sfm_so3_exp(e->x + ix + 3, R);
+    if (!world_of(R, e->x + ix, e->x + ix + 3, s->s, s->wide_tau ? s->Q_tau : NULL, y0, lam, B))
+        return 0;
+    memset(Cs, 0, sizeof Cs);
+    for (int a = 0; a < 3; a++)
+        for (int b = 0; b < 3; b++) Cs[a][b] = s->P[a * 3 + b];
+    gauss3(B, Cs, Cc);
+    for (int i = 0; i < 3; i++)
+        for (int c = 0; c < 6; c++) Bx[i][c] = B[i][3 + c];
+    /* P_c|t = P_cc - P_ct P_tt^-1 P_tc */
+    double L[36], X[36], Pct[36];
+    for (int a = 0; a < 6; a++)
+        for (int b = 0; b < 6; b++) { L[a * 6 + b] = PIX(e, a, b); Pct[a * 6 + b] = PIX(e, ix + a, b); }
+    if (sfm_chol(L, 6, 6) != SFM_OK) return 0;
+    for (int a = 0; a < 6; a++) {       /* X[:, a] = P_tt^-1 P_tc[:, a], P_tc = P_ct^T */
+        double r[6];
+        for (int b = 0; b < 6; b++) r[b] = Pct[a * 6 + b];
+        sfm_chol_solve(L, 6, 6, r);
+        for (int b = 0; b < 6; b++) X[b * 6 + a] = r[b];
+    }
+    double Pcg[36];
+    for (int a = 0; a < 6; a++)
+        for (int b = 0; b < 6; b++) {
+            double v = PIX(e, ix + a, ix + b);
+            for (int k = 0; k < 6; k++) v -= Pct[a * 6 + k] * X[k * 6 + b];
+            Pcg[a * 6 + b] = v;
+        }
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) {
+            double v = Cc[i * 3 + j];
+            for (int a = 0; a < 6; a++)
+                for (int b = 0; b < 6; b++) v += Bx[i][a] * 0.5 * (Pcg[a * 6 + b] + Pcg[b * 6 + a]) * Bx[j][b];
+            Clin[i * 3 + j] = v;
+        }
+    for (int i = 0; i < 3; i++)
+        for (int j = i + 1; j < 3; j++) Clin[i * 3 + j] = Clin[j * 3 + i] = 0.5 * (Clin[i * 3 + j] + Clin[j * 3 + i]);
+    return 1;
+}
+
 /* The main filter's measurement of a point (y0, lambda) at the current
  * camera, h = kappa pi(R [y0; 1] + lambda T). */
 static int main_h(const sfm_ekf_t *e, const double R[9], const double x[3], const double *Q, double h[2])
@@ -444,23 +554,24 @@ static int sub_insert(sfm_ekf_t *e, const sfm_subfilter_t *s, const double y0[2]
 /* Insertion through the current camera (ekf_sub_world_now): the exact linear
  * augmentation [x; f] = [x; g(T, Omega, y_t, lambda_t)] with (y_t, lambda_t)
  * independent of x, so P stays positive semi-definite by construction:
- * P_ff = Cc + Bx P_mm Bx^T, P_fx = Bx P_m. (the pose rows). */
+ * P_ff = Cc + Bx P_mm Bx^T, P_fx = Bx P_m. (the pose rows, from state
+ * index base: 0 for the current camera, a clone's for camera tau). */
 static int sub_insert_now(sfm_ekf_t *e, const sfm_subfilter_t *s, const double y0[2], double lam, const double Cc[9],
-                          const double Bx[3][6])
+                          const double Bx[3][6], int base)
 {
     const int n0 = e->n;
     double Pfx[3][SFM_STATE_MAX];
     for (int a = 0; a < 3; a++)
         for (int j = 0; j < n0; j++) {
             double acc = 0.0;
-            for (int b = 0; b < 6; b++) acc += Bx[a][b] * PIX(e, b, j);
+            for (int b = 0; b < 6; b++) acc += Bx[a][b] * PIX(e, base + b, j);
             Pfx[a][j] = acc;
         }
     double Pff[9];
     for (int a = 0; a < 3; a++)
         for (int c = 0; c < 3; c++) {
             double acc = Cc[a * 3 + c];
-            for (int b = 0; b < 6; b++) acc += Pfx[a][b] * Bx[c][b];
+            for (int b = 0; b < 6; b++) acc += Pfx[a][base + b] * Bx[c][b];
             Pff[a * 3 + c] = acc;
         }
     for (int a = 0; a < 3; a++)
@@ -540,31 +651,41 @@ void ekf_subfilters_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm, int allow_ne
         s->meas = -1;
         for (int j = 0; j < nm; j++)
             if (!e->meas_used[j] && m[j].id == s->id) { s->meas = j; break; }
-        if (s->meas < 0) { s->state = 0; continue; }     /* lost in probation */
+        if (s->meas < 0) { sub_end(e, s); continue; }     /* lost in probation */
         e->meas_used[s->meas] = 1;
         s->frames++;
         const sfm_meas_t *mm = &m[s->meas];
         double rv = mm->var > 0.0 ? mm->var : e->p.meas_var;
-        if (!sub_update(e, s, mm, rv)) { s->state = 0; continue; }
+        if (s->clone >= 0) clone_tau(e, s);
+        if (!sub_update(e, s, mm, rv)) { sub_end(e, s); continue; }
         if (s->updates >= e->p.sub_min_frames && e->nf < e->p.max_features) {
             double y0[2], lam, C[9], Bx[3][6];
-            if (e->p.sub_insert_now && !e->p.subminimal) {
+            if (s->clone >= 0) {
+                double Qn[9], yn[2], ln, Cn[9], Bn[3][6], Clin[9];
+                int wide = 0;
+                if (ekf_sub_world_now(e, s, yn, &ln, Cn, Bn, Qn, &wide) && sub_world_clone(e, s, y0, &lam, C, Bx, Clin) &&
+                    nonlinearity(e, y0, lam, Clin, rv, wide ? Qn : NULL) <= e->p.sub_linearity) {
+                    sub_insert_now(e, s, y0, lam, C, Bx, e->clone_ix[s->clone]);
+                    sub_end(e, s);
+                    continue;
+                }
+            } else if (e->p.sub_insert_now && !e->p.subminimal) {
                 double Qn[9];
                 int wide = 0;
                 if (ekf_sub_world_now(e, s, y0, &lam, C, Bx, Qn, &wide) &&
                     nonlinearity(e, y0, lam, C, rv, wide ? Qn : NULL) <= e->p.sub_linearity) {
-                    sub_insert_now(e, s, y0, lam, C, Bx);
-                    s->state = 0;
+                    sub_insert_now(e, s, y0, lam, C, Bx, 0);
+                    sub_end(e, s);
                     continue;
                 }
             } else if (!mm->wide && ekf_sub_world(e, s, y0, &lam, C) && nonlinearity(e, y0, lam, C, rv, NULL) <= e->p.sub_linearity) {
                 sub_insert(e, s, y0, lam, C);
-                s->state = 0;
+                sub_end(e, s);
                 continue;
             }
         }
         if (s->frames > e->p.sub_max_frames)
-            s->state = 0;
+            sub_end(e, s);
     }
     /* New ids: a former reference is switched back, others get a subfilter. */
     double lam0 = 0.0;
@@ -576,8 +697,7 @@ void ekf_subfilters_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm, int allow_ne
         if (lam0 == 0.0) lam0 = 1.0 / ekf_median_depth(e);
         for (int i = 0; i < e->p.max_subfilters; i++)
             if (!e->sub[i].state) {
-                sub_start(e, &e->sub[i], &m[j], lam0);
-                e->meas_used[j] = 1;
+                if (sub_start(e, &e->sub[i], &m[j], lam0)) e->meas_used[j] = 1;
                 break;
             }
     }

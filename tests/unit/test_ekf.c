@@ -67,6 +67,46 @@ static int p_spd(const sfm_ekf_t *e)
     return sfm_chol(W, k, k) == SFM_OK;
 }
 
+/* With the subfilters' cameras tau (exact copies when taken, so P is only
+ * semi-definite): the rest of P positive definite, and the copies'
+ * covariance given the rest, P_cc - P_cr P_rr^-1 P_rc, positive
+ * semi-definite to rounding (1e-9 of its largest diagonal entry). */
+static int p_psd_clones(const sfm_ekf_t *e)
+{
+    int rest[SFM_STATE_MAX], cl[6 * SFM_SUB_CLONES], k = 0, m = 0;
+    for (int i = 0; i < e->n; i++) {
+        int c_in = 0;
+        for (int c = 0; c < SFM_SUB_CLONES; c++)
+            c_in |= e->clone_ix[c] >= 0 && i >= e->clone_ix[c] && i < e->clone_ix[c] + 6;
+        if (c_in) cl[m++] = i;
+        else if (e->P[(long)i * LDP + i] != 0.0) rest[k++] = i;
+    }
+    for (int a = 0; a < k; a++)
+        for (int b = 0; b < k; b++) W[(long)a * k + b] = e->P[(long)rest[a] * LDP + rest[b]];
+    if (sfm_chol(W, k, k) != SFM_OK) return 0;
+    static double X[6 * SFM_SUB_CLONES][SFM_STATE_MAX], S[36 * SFM_SUB_CLONES * SFM_SUB_CLONES], wv[6 * SFM_SUB_CLONES],
+        Vv[36 * SFM_SUB_CLONES * SFM_SUB_CLONES];
+    for (int c = 0; c < m; c++) {
+        for (int a = 0; a < k; a++) X[c][a] = e->P[(long)rest[a] * LDP + cl[c]];
+        sfm_trsv_lower(W, k, k, X[c]);
+    }
+    double dmax = 0.0;
+    for (int a = 0; a < m; a++)
+        for (int b = 0; b < m; b++) {
+            double v = e->P[(long)cl[a] * LDP + cl[b]];
+            for (int r = 0; r < k; r++) v -= X[a][r] * X[b][r];
+            S[a * m + b] = v;
+            if (a == b && e->P[(long)cl[a] * LDP + cl[a]] > dmax) dmax = e->P[(long)cl[a] * LDP + cl[a]];
+        }
+    if (m == 0) return 1;
+    for (int a = 0; a < m; a++)
+        for (int b = a + 1; b < m; b++) S[a * m + b] = S[b * m + a] = 0.5 * (S[a * m + b] + S[b * m + a]);
+    if (sfm_sym_eig(S, m, m, wv, Vv) != SFM_OK) return 0;
+    for (int a = 0; a < m; a++)
+        if (wv[a] < -1e-9 * dmax) return 0;
+    return 1;
+}
+
 static void test_zero_gain(void)
 {
     sfm_ekf_params_t p;
@@ -182,6 +222,55 @@ static void test_switch_and_spd(int depth_free)
     CHECK(E.st.inserted > 0, "no feature was inserted from a subfilter");
     CHECK(E.st.removed > 0, "no feature was removed");
     CHECK(E.st.resets == 0, "unexpected reset");
+}
+
+/* sub_clone: the subfilters' cameras tau as state copies. Through the
+ * same scene: P stays symmetric and positive definite, features enter, no
+ * reset, and the book-keeping holds every frame: each slot in use is six
+ * states referenced by exactly its subfilters, and the state size is the
+ * features' states plus six per slot. */
+static void test_sub_clone(void)
+{
+    sfm_ekf_params_t p;
+    sfm_ekf_default_params(&p);
+    p.meas_var = 1e-6;
+    p.sub_clone = 1;
+    sfm_ekf_init(&E, &p);
+    make_scene(40);
+    int alive[64];
+    for (int i = 0; i < 40; i++) alive[i] = 1;
+    sfm_meas_t m[64];
+    memset(m, 0, sizeof m);
+    int spd_ok = 1, sym_ok = 1, book_ok = 1, max_slots = 0;
+    for (int t = 0; t < 300; t++) {
+        if (t > 90 && t % 7 == 0) alive[(t / 7) % 39 + 1] = 0;   /* lifetimes */
+        if (t > 90 && t % 7 == 3) alive[((t - 3) / 7) % 39 + 1] = 1;
+        int nm = project(t, alive, 40, m, 1e-3);
+        CHECK(sfm_ekf_process(&E, t / 30.0, m, nm) == SFM_OK, "process failed at %d", t);
+        if (!p_psd_clones(&E)) spd_ok = 0;
+        for (int i = 0; i < E.n; i++)
+            for (int k = 0; k < E.n; k++)
+                if (E.P[(long)i * LDP + k] != E.P[(long)k * LDP + i]) sym_ok = 0;
+        if (!E.st.initialized) continue;
+        int slots = 0, nstate = SFM_MOTION_DIM + SFM_CLONE_DIM + (E.i_kappa >= 0);
+        for (int k = 0; k < E.nf; k++) nstate += (E.f[k].iy >= 0 ? 2 : 0) + (E.f[k].il >= 0);
+        for (int c = 0; c < SFM_SUB_CLONES; c++) {
+            int users = 0;
+            for (int i = 0; i < SFM_MAX_SUBFILTERS; i++) users += E.sub[i].state && E.sub[i].clone == c;
+            if (E.clone_ix[c] >= 0) { slots++; nstate += 6; book_ok &= users == E.clone_refs[c] && users > 0; }
+            else book_ok &= users == 0;
+        }
+        book_ok &= nstate == E.n;
+        if (slots > max_slots) max_slots = slots;
+    }
+    printf("  sub_clone: %u inserted, at most %d cameras tau held at once, n %d at the end\n",
+           (unsigned)E.st.inserted, max_slots, E.n);
+    CHECK(spd_ok, "sub_clone: P not positive semi-definite (the rest definite, the copies given the rest semi-definite)");
+    CHECK(sym_ok, "sub_clone: P not exactly symmetric");
+    CHECK(book_ok, "sub_clone: slot book-keeping broken (refs, users or state size)");
+    CHECK(max_slots > 0, "sub_clone: no camera tau was ever held");
+    CHECK(E.st.inserted > 0, "sub_clone: no feature was inserted");
+    CHECK(E.st.resets == 0, "sub_clone: unexpected reset");
 }
 
 static void test_bad_input(void)
@@ -305,6 +394,7 @@ int main(void)
     test_zero_gain();
     test_switch_and_spd(0);
     test_switch_and_spd(1);
+    test_sub_clone();
     test_bad_input();
     test_divergence();
     test_determinism();
