@@ -212,13 +212,40 @@ static int sub_update(sfm_ekf_t *e, sfm_subfilter_t *s, const sfm_meas_t *mm, do
             Jm[r][c] = s->s[2] * D[r * 3 + c];
             Jm[r][3 + c] = -(D[r * 3] * A[c] + D[r * 3 + 1] * A[3 + c] + D[r * 3 + 2] * A[6 + c]);
         }
+    /* With camera tau in the state (sub_clone) what the measurement depends
+     * on is the motion between the two cameras: [J_t J_c] P_[t,c] [J_t J_c]^T,
+     * with dX/dT_c = -lambda M and dX/dOmega_c = M v^ J_l(Omega_c),
+     * v = [y; 1] - lambda T_c (M = R(t) R_tau^T) */
+    double J12[2][12];
+    int nj = 6, ix[12];
+    for (int a = 0; a < 6; a++) ix[a] = a;
+    for (int r = 0; r < 2; r++)
+        for (int a = 0; a < 6; a++) J12[r][a] = Jm[r][a];
+    if (s->clone >= 0) {
+        const int ic = e->clone_ix[s->clone];
+        double Y[3], v[3], vh[9], Jlc[9], M[9], Mv[9], MvJ[9];
+        sfm_tangent_ray(s->wide_tau ? s->Q_tau : NULL, s->s, Y);
+        for (int i = 0; i < 3; i++) v[i] = Y[i] - s->s[2] * s->T_tau[i];
+        sfm_so3_hat(v, vh);
+        sfm_so3_jl(e->x + ic + 3, Jlc);
+        sfm_mat3_mul_nt(R, s->R_tau, M);
+        sfm_mat3_mul(M, vh, Mv);
+        sfm_mat3_mul(Mv, Jlc, MvJ);
+        for (int r = 0; r < 2; r++)
+            for (int c = 0; c < 3; c++) {
+                J12[r][6 + c] = -s->s[2] * (D[r * 3] * M[c] + D[r * 3 + 1] * M[3 + c] + D[r * 3 + 2] * M[6 + c]);
+                J12[r][9 + c] = D[r * 3] * MvJ[c] + D[r * 3 + 1] * MvJ[3 + c] + D[r * 3 + 2] * MvJ[6 + c];
+            }
+        for (int a = 0; a < 6; a++) ix[6 + a] = ic + a;
+        nj = 12;
+    }
     double S[4] = { rv, 0, 0, rv };
     for (int r = 0; r < 2; r++)
         for (int q = 0; q < 2; q++) {
             double v = 0.0;
-            for (int a = 0; a < 6; a++)
-                for (int b = 0; b < 6; b++)
-                    v += e->sub_truth_valid ? 0.0 : Jm[r][a] * PIX(e, a, b) * Jm[q][b];
+            for (int a = 0; a < nj; a++)
+                for (int b = 0; b < nj; b++)
+                    v += e->sub_truth_valid ? 0.0 : J12[r][a] * PIX(e, ix[a], ix[b]) * J12[q][b];
             for (int a = 0; a < 3; a++)
                 for (int b = 0; b < 3; b++)
                     v += H[r][a] * s->P[a * 3 + b] * H[q][b];
