@@ -147,7 +147,7 @@ void ekf_reanchor(sfm_ekf_t *e)
     int idx[6];
     double B[36];
     for (int c = 0; c < 2 + SFM_SUB_CLONES; c++) {
-        if (c >= 2 && e->clone_ix[c - 2] < 0) continue;
+        if (c >= 2 && (e->clone_ix[c - 2] < 0 || e->clone_refs[c - 2] == 0)) continue;   /* dormant: constant */
         int base = c == 0 ? 0 : c == 1 ? e->i_clone : e->clone_ix[c - 2];
         for (int i = 0; i < 6; i++) idx[i] = base + i;
         map_pose(Ra, Ta, e->x + base, e->x + base + 3, B);

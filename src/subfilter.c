@@ -84,40 +84,49 @@ static void sub_dX(const sfm_ekf_t *e, const sfm_subfilter_t *s, double R[9], do
 static int clone_get(sfm_ekf_t *e)
 {
     const int fr = (int)e->st.frames;
-    int freec = -1;
+    int dormant = -1, freec = -1;
     for (int c = 0; c < SFM_SUB_CLONES; c++) {
         if (e->clone_ix[c] >= 0 && e->clone_frame[c] == fr) return c;
+        if (e->clone_ix[c] >= 0 && e->clone_refs[c] == 0 && dormant < 0) dormant = c;
         if (e->clone_ix[c] < 0 && freec < 0) freec = c;
     }
-    const int n = e->n;
-    if (freec < 0 || n + 6 > SFM_STATE_MAX) return -1;
+    int c = dormant, n = e->n, ix;
+    if (c >= 0) {
+        ix = e->clone_ix[c];             /* reused in place: no compaction */
+    } else {
+        if (freec < 0 || n + 6 > SFM_STATE_MAX) return -1;
+        c = freec;
+        ix = n;
+        e->n = n + 6;
+        e->clone_ix[c] = ix;
+    }
+    n = e->n;
     for (int a = 0; a < 6; a++) {
-        e->x[n + a] = e->x[a];
-        e->q[n + a] = 0.0;
-        for (int j = 0; j < n; j++) PIX(e, n + a, j) = PIX(e, j, n + a) = PIX(e, a, j);
+        e->x[ix + a] = e->x[a];
+        e->q[ix + a] = 0.0;
+        for (int j = 0; j < n; j++) PIX(e, ix + a, j) = PIX(e, j, ix + a) = PIX(e, a, j);
     }
     for (int a = 0; a < 6; a++)
-        for (int b = 0; b < 6; b++) PIX(e, n + a, n + b) = PIX(e, a, b);
-    e->n = n + 6;
-    e->clone_ix[freec] = n;
-    e->clone_frame[freec] = fr;
-    e->clone_refs[freec] = 0;
-    return freec;
+        for (int b = 0; b < 6; b++) PIX(e, ix + a, ix + b) = PIX(e, a, b);
+    e->clone_frame[c] = fr;
+    e->clone_refs[c] = 0;
+    return c;
 }
 
-/* A subfilter ends: its slot's last user takes the copy out of the state
- * (its marginal is what remains: rows and columns dropped). */
+/* A subfilter ends. Its slot's last user leaves the copy dormant: its rows
+ * and columns of P zero (a constant, which no update moves and no map
+ * needs), its six states kept for the next frame that takes a slot, since
+ * taking them out would compact P, O(n^2), in the subfilter stage. */
 static void sub_end(sfm_ekf_t *e, sfm_subfilter_t *s)
 {
     s->state = 0;
     const int c = s->clone;
     s->clone = -1;
     if (c < 0 || --e->clone_refs[c] > 0) return;
-    int drop[6];
-    for (int a = 0; a < 6; a++) drop[a] = e->clone_ix[c] + a;
-    e->clone_ix[c] = -1;
+    const int ix = e->clone_ix[c];
+    for (int a = 0; a < 6; a++)
+        for (int j = 0; j < e->n; j++) PIX(e, ix + a, j) = PIX(e, j, ix + a) = 0.0;
     e->clone_frame[c] = -1;
-    ekf_drop_states(e, drop, 6);
 }
 
 /* Camera tau from its copy in the state, as now estimated. */

@@ -227,8 +227,9 @@ static void test_switch_and_spd(int depth_free)
 /* sub_clone: the subfilters' cameras tau as state copies. Through the
  * same scene: P stays symmetric and positive definite, features enter, no
  * reset, and the book-keeping holds every frame: each slot in use is six
- * states referenced by exactly its subfilters, and the state size is the
- * features' states plus six per slot. */
+ * states referenced by exactly its subfilters, a dormant one six zero rows
+ * of P referenced by none, and the state size is the features' states plus
+ * six per slot. */
 static void test_sub_clone(void)
 {
     sfm_ekf_params_t p;
@@ -257,8 +258,14 @@ static void test_sub_clone(void)
         for (int c = 0; c < SFM_SUB_CLONES; c++) {
             int users = 0;
             for (int i = 0; i < SFM_MAX_SUBFILTERS; i++) users += E.sub[i].state && E.sub[i].clone == c;
-            if (E.clone_ix[c] >= 0) { slots++; nstate += 6; book_ok &= users == E.clone_refs[c] && users > 0; }
-            else book_ok &= users == 0;
+            if (E.clone_ix[c] >= 0 && E.clone_refs[c] > 0) { slots++; nstate += 6; book_ok &= users == E.clone_refs[c]; }
+            else if (E.clone_ix[c] >= 0) {                 /* dormant: zero rows, nobody's */
+                nstate += 6;
+                book_ok &= users == 0;
+                for (int a = 0; a < 6; a++)
+                    for (int j = 0; j < E.n; j++) book_ok &= E.P[(long)(E.clone_ix[c] + a) * LDP + j] == 0.0;
+            } else
+                book_ok &= users == 0;
         }
         book_ok &= nstate == E.n;
         if (slots > max_slots) max_slots = slots;
