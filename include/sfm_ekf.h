@@ -194,8 +194,12 @@ typedef struct {
      * gauge only): the subfilter reads camera tau from it, so the main
      * filter's later corrections of that pose reach it, and the insertion
      * is (4) at camera tau with the covariance through the copy, exact to
-     * first order. 0 (default): camera tau as estimated then, the insertion
-     * through the current camera (sub_insert_now). */
+     * first order, and the subfilter's measurement noise holds the motion
+     * between camera tau and now as P has it. 1 is the default: `make eval`
+     * ATE yaw360 with translation 0.69 -> 0.60 %, orbit looking outward
+     * 0.30 -> 0.21 %, the orbit-inward render 0.83 -> 0.73 % (README
+     * "Position covariance"). 0: camera tau as estimated then, the
+     * insertion through the current camera (sub_insert_now). */
     int sub_clone;
     /* Re-anchoring (anchor.c): when a feature's ray or the camera's optical
      * axis is more than anchor_max_angle (rad) off the anchor's axis, or the

@@ -84,7 +84,7 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
     p->sub_insert_now = 1;
     p->wide_rays = 1;
     p->depth_free = 0;
-    p->sub_clone = 0;
+    p->sub_clone = 1;
     /* 60 deg: beyond it a ray's y0 (tan of its angle) grows fast and the
      * chart's Jacobians with it; the camera's own axis at 60 deg means half
      * its view is there already */

@@ -1,9 +1,15 @@
 /* subfilter.c - new features (paper 3.1 and 3.3): one three-state filter per
  * feature on model (3), run with (13) and a Riccati update like (9), and
  * inserted into the main filter through (4) once the main filter's
- * measurement is linear over the new state's uncertainty. By default (4) is
- * applied at the current camera with the state augmented exactly
- * (sub_insert_now), not at the camera of the first sighting.
+ * measurement is linear over the new state's uncertainty. By default
+ * (sub_clone) the pose of camera tau, the first sighting's, is a state: a
+ * copy taken when the subfilter starts, shared by the subfilters of that
+ * frame, which the main filter keeps correcting; the subfilter reads camera
+ * tau from it, counts the motion between tau and now as P has it in its
+ * measurement noise, and (4) is applied at camera tau with the state
+ * augmented exactly through the copy. Without it (sub_clone 0) camera tau is
+ * the estimate of its frame and (4) is applied at the current camera
+ * (sub_insert_now).
  *
  * Subfilter state s = [y_tau (2), lambda_tau]: the point in the camera frame
  * at its first sighting tau is X_tau = [y_tau; 1] / lambda_tau (inverse depth,

@@ -53,20 +53,6 @@ static int project(int t, const int *alive, int n, sfm_meas_t *m, double noise)
 }
 
 /* P restricted to its free (non-zero-diagonal) states is symmetric PD. */
-static int p_spd(const sfm_ekf_t *e)
-{
-    int idx[SFM_STATE_MAX], k = 0;
-    for (int i = 0; i < e->n; i++)
-        if (e->P[(long)i * LDP + i] != 0.0) idx[k++] = i;
-    for (int a = 0; a < k; a++)
-        for (int b = 0; b < k; b++) {
-            double v = e->P[(long)idx[a] * LDP + idx[b]];
-            if (v != e->P[(long)idx[b] * LDP + idx[a]] || !isfinite(v)) return 0;
-            W[(long)a * k + b] = v;
-        }
-    return sfm_chol(W, k, k) == SFM_OK;
-}
-
 /* With the subfilters' cameras tau (exact copies when taken, so P is only
  * semi-definite): the rest of P positive definite, and the copies'
  * covariance given the rest, P_cc - P_cr P_rr^-1 P_rc, positive
@@ -180,7 +166,7 @@ static void test_switch_and_spd(int depth_free)
         int nm = project(t, alive, 40, m, 1e-3);
         CHECK(sfm_ekf_process(&E, t / 30.0, m, nm) == SFM_OK, "process failed at %d", t);
         if (E.st.initialized && ts < 0) ref0 = E.f[0].id;
-        if (!p_spd(&E)) spd_ok = 0;
+        if (!p_psd_clones(&E)) spd_ok = 0;   /* the cameras tau held (sub_clone) are copies */
         for (int i = 0; i < E.n; i++)
             for (int k = 0; k < E.n; k++)
                 if (E.P[(long)i * LDP + k] != E.P[(long)k * LDP + i]) sym_ok = 0;
@@ -216,7 +202,7 @@ static void test_switch_and_spd(int depth_free)
             CHECK(holders == 1, "%d features hold the scale", holders);
         }
     }
-    CHECK(spd_ok, "P lost positive definiteness through removal/insertion");
+    CHECK(spd_ok, "P lost positive (semi-)definiteness through removal/insertion");
     CHECK(sym_ok, "P not exactly symmetric");
     CHECK(finite_ok, "non-finite pose");
     CHECK(E.st.inserted > 0, "no feature was inserted from a subfilter");
