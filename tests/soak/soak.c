@@ -63,6 +63,13 @@ static int free_block_pd(const sfm_ekf_t *e, int with_clone)
     for (int i = 0; i < 6 && e->i_clone >= 0; i++) cmax = fmax(cmax, e->P[(long)(e->i_clone + i) * LDP + e->i_clone + i]);
     for (int i = 0; i < e->n; i++) {
         int clone = e->i_clone >= 0 && i >= e->i_clone && i < e->i_clone + 6;
+        /* the subfilters' cameras tau (sub_clone) start as exact copies of
+         * the camera: their joint with it is singular by construction
+         * (test_ekf checks it semi-definite), so they are left out here */
+        int tau = 0;
+        for (int c = 0; c < SFM_SUB_CLONES; c++)
+            tau |= e->clone_ix[c] >= 0 && i >= e->clone_ix[c] && i < e->clone_ix[c] + 6;
+        if (tau) continue;
         if (clone ? (with_clone && cmax > 0.0) : e->P[(long)i * LDP + i] > 0.0) idx[k++] = i;
     }
     for (int a = 0; a < k; a++)
