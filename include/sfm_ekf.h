@@ -439,7 +439,8 @@ typedef struct {
      * subfilters take [T (ref units); Omega (rad)] of the current camera in
      * the filter's world from sub_truth instead of the estimate (model (3)
      * with the main filter's motion known exactly), and the insertion maps
-     * their point through the estimate as always. sfm-sim
+     * their point through the estimate as always (and sub_clone takes no
+     * copy of camera tau for the subfilters started under it). sfm-sim
      * --subfilter-truth sets it, to measure what the subfilters' use of
      * the estimated motion costs the covariance (README, "Position
      * covariance"). */

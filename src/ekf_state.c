@@ -98,7 +98,7 @@ static void zero_state_cov(sfm_ekf_t *e, int i)
  * role without a freeze. Freezing asserts its depth exactly known where only
  * its estimate is: on the arc at 0.02 px (every error in the linear range,
  * re-anchoring off) the position NEES goes from 3 to 10 as the switches
- * come, and 3.5 with depth_free. At 0.5 px the free scale drifts instead
+ * come, and 4.2 with depth_free. At 0.5 px the free scale drifts instead
  * (README "Position covariance"), so the freeze stays the default. */
 int ekf_depth_free(const sfm_ekf_t *e)
 {

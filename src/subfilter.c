@@ -149,7 +149,8 @@ static int sub_start(sfm_ekf_t *e, sfm_subfilter_t *s, const sfm_meas_t *mm, dou
 {
     double kap = kappa_of(e);
     int clone = -1;
-    if (e->p.sub_clone && !e->p.subminimal && e->p.fix_ref_directions == SFM_GAUGE_FIRST_CAMERA) {
+    /* (the diagnostic truth, sfm_ekf_t.sub_truth, is the whole motion: no copy then) */
+    if (e->p.sub_clone && !e->p.subminimal && !e->sub_truth_valid && e->p.fix_ref_directions == SFM_GAUGE_FIRST_CAMERA) {
         clone = clone_get(e);
         if (clone < 0) return 0;
         e->clone_refs[clone]++;
