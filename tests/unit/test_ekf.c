@@ -136,6 +136,15 @@ static void test_zero_gain(void)
     CHECK(E.x[iy] == y0 && E.x[iy + 1] == y1 && E.x[ir] == r, "reference states moved: eq. (5) violated");
 }
 
+/* The turnover scenes' start: the filter, 40 points, all of them alive. */
+static void scene_setup(const sfm_ekf_params_t *p, int alive[64], sfm_meas_t m[64])
+{
+    sfm_ekf_init(&E, p);
+    make_scene(40);
+    for (int i = 0; i < 64; i++) alive[i] = i < 40;
+    memset(m, 0, 64 * sizeof *m);
+}
+
 /* depth_free 0: the stand-in's depth is frozen (row and column of P zero,
  * its relative variance kept for the output in lost_w); 1: it stays a state
  * with its variance, nothing in lost_w. Either way the start's own reference
@@ -146,12 +155,9 @@ static void test_switch_and_spd(int depth_free)
     sfm_ekf_default_params(&p);
     p.meas_var = 1e-6;
     p.depth_free = depth_free;
-    sfm_ekf_init(&E, &p);
-    make_scene(40);
     int alive[64];
-    for (int i = 0; i < 40; i++) alive[i] = 1;
     sfm_meas_t m[64];
-    memset(m, 0, sizeof m);
+    scene_setup(&p, alive, m);
     int spd_ok = 1, sym_ok = 1, finite_ok = 1;
     uint32_t ref0 = 0;
     /* the events run on the filter's clock: frames since its start */
@@ -222,12 +228,9 @@ static void test_sub_clone(void)
     sfm_ekf_default_params(&p);
     p.meas_var = 1e-6;
     p.sub_clone = 1;
-    sfm_ekf_init(&E, &p);
-    make_scene(40);
     int alive[64];
-    for (int i = 0; i < 40; i++) alive[i] = 1;
     sfm_meas_t m[64];
-    memset(m, 0, sizeof m);
+    scene_setup(&p, alive, m);
     int spd_ok = 1, sym_ok = 1, book_ok = 1, max_slots = 0;
     for (int t = 0; t < 300; t++) {
         if (t > 90 && t % 7 == 0) alive[(t / 7) % 39 + 1] = 0;   /* lifetimes */
