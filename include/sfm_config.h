@@ -138,7 +138,7 @@
 /* subfilters: 2.6e5 until 2026-12-24; the subfilters' cameras tau in the
  * state (estimator.sub_clone) added the motion's covariance to every
  * subfilter update (a 12 x 12 form) and the insertion's conditional: worst
- * frame 425 905, rounded up */
+ * frame 425 905 (378 029 since), rounded up */
 #define SFM_BUDGET_INSN_SUBFILTERS 4.7e5
 #define SFM_BUDGET_INSN_FILTER 1.6e7
 #define SFM_BUDGET_INSN_FRAME 5.0e7

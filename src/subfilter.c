@@ -419,23 +419,35 @@ int ekf_sub_world(const sfm_ekf_t *e, const sfm_subfilter_t *s, double y0[2], do
  * A point SFM_WIDE_RAY_DEG or more off the current camera's axis is taken in
  * the tangent frame of its predicted ray (*wide = 1, that frame in Qn, when
  * the caller asks), (y_t, lambda_t) then being that frame's. */
+/* The subfilter's point at the current camera, X_t (scaled by lambda_tau),
+ * in the frame the main filter will measure it in: the tangent frame Qn of
+ * its predicted ray when that is SFM_WIDE_RAY_DEG or more off the axis
+ * (*wide = 1). 0 when it is not in front of that frame. */
+static int sub_now_frame(const sfm_ekf_t *e, const sfm_subfilter_t *s, double Xt[3], double Qn[9], int *wide)
+{
+    double u[3];
+    sub_point(e, s, s->s, Xt, u);
+    const double nX = sfm_vec3_norm(Xt);
+    *wide = Xt[2] < nX * cos(SFM_WIDE_RAY_DEG * 3.14159265358979323846 / 180.0);
+    if (*wide) {
+        const double bt[3] = { Xt[0] / nX, Xt[1] / nX, Xt[2] / nX };
+        double Xw[3];
+        sfm_tangent_frame(bt, Qn);
+        sfm_mat3_vec(Qn, Xt, Xw);
+        memcpy(Xt, Xw, sizeof Xw);
+    }
+    return Xt[2] > 1e-6;
+}
+
 int ekf_sub_world_now(const sfm_ekf_t *e, const sfm_subfilter_t *s, double y0[2], double *lam, double Cc[9],
                       double Bx[3][6], double Qn_out[9], int *wide_out)
 {
-    double Xt[3], u[3];
-    sub_point(e, s, s->s, Xt, u);
-    const double nX = sfm_vec3_norm(Xt);
-    const int wide = Xt[2] < nX * cos(SFM_WIDE_RAY_DEG * 3.14159265358979323846 / 180.0);
-    double Qn[9], Xw[3];
-    if (wide) {
-        const double bt[3] = { Xt[0] / nX, Xt[1] / nX, Xt[2] / nX };
-        sfm_tangent_frame(bt, Qn);
-        sfm_mat3_vec(Qn, Xt, Xw);
-        memcpy(Xt, Xw, sizeof Xt);
-    }
+    double Xt[3], Qn[9];
+    int wide;
+    const int front = sub_now_frame(e, s, Xt, Qn, &wide);
     if (wide_out) *wide_out = wide;
     if (Qn_out && wide) memcpy(Qn_out, Qn, sizeof Qn);
-    if (!(Xt[2] > 1e-6))
+    if (!front)
         return 0;
     const double izt = 1.0 / Xt[2];
     double yl[3] = { Xt[0] * izt, Xt[1] * izt, s->s[2] * izt };
@@ -704,9 +716,9 @@ void ekf_subfilters_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm, int allow_ne
         if (s->updates >= e->p.sub_min_frames && e->nf < e->p.max_features) {
             double y0[2], lam, C[9], Bx[3][6];
             if (s->clone >= 0) {
-                double Qn[9], yn[2], ln, Cn[9], Bn[3][6], Clin[9];
+                double Qn[9], Xn[3], Clin[9];
                 int wide = 0;
-                if (ekf_sub_world_now(e, s, yn, &ln, Cn, Bn, Qn, &wide) && sub_world_clone(e, s, y0, &lam, C, Bx, Clin) &&
+                if (sub_now_frame(e, s, Xn, Qn, &wide) && sub_world_clone(e, s, y0, &lam, C, Bx, Clin) &&
                     nonlinearity(e, y0, lam, Clin, rv, wide ? Qn : NULL) <= e->p.sub_linearity) {
                     sub_insert_now(e, s, y0, lam, C, Bx, e->clone_ix[s->clone]);
                     sub_end(e, s);
