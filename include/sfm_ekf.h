@@ -288,6 +288,15 @@ typedef struct {
     int start_frames;       /* frames the last start waited for parallax */
     int start_kind;         /* 0 none, 1 two-view, 2 rotation-only */
     double start_scale;     /* output units per filter unit carried into the last start */
+    /* The unit of every position the filter gives: the depth of the first
+     * start's scale reference in its anchor camera (the gauge; a later start
+     * carries the unit, start_scale). A consistency test that knows the
+     * scene scales by that feature's true depth, not by a fit of the
+     * trajectory to the truth. scale_ref_frame: the anchor frame, st.frames
+     * numbering (1 = the first frame processed); 0 before the first start. */
+    int scale_ref_frame;
+    uint32_t scale_ref_id;
+    double scale_ref_x, scale_ref_y;   /* its measurement there, normalized, nominal focal (sfm_meas_t) */
     double nis;             /* last frame's NIS per degree of freedom */
     double nis_mean;        /* mean over SFM_NIS_WINDOW frames */
     /* last update's residual y - h(x(t|t)) of the features it measured, RMS

@@ -71,6 +71,12 @@ typedef struct {
     /* running figures of the whole run */
     uint32_t frames_with_pose;
     int first_pose_frame;     /* -1: none yet */
+    /* the feature whose depth is the unit of the filter's positions
+     * (sfm_ekf_stats_t.scale_ref_*): the frame of its first start's anchor
+     * (-1: no start yet), its track id and its pixel there */
+    int scale_ref_frame;
+    uint32_t scale_ref_id;
+    double scale_ref_u, scale_ref_v;   /* px */
     double feat_sum;          /* sum over frames of the features measured */
     double rep_sq;            /* sum of squared reprojection residuals after the update, px^2 */
     uint64_t rep_n;

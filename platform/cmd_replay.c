@@ -383,6 +383,13 @@ int sfm_cmd_replay(int argc, char **argv)
                        "\"filter_started\": %s, \"starts\": %u, \"reanchors\": %u",
                     done, g_pl.frames_with_pose, g_pl.first_pose_frame, g_pl.frames_with_pose ? "true" : "false",
                     st->starts, st->reanchors);
+            if (g_pl.scale_ref_frame >= 0)
+                fprintf(f, ", \"scale_reference\": {\"frame\": %d, \"id\": %u, \"u\": %.4f, \"v\": %.4f, "
+                           "\"depth_units\": %.6g}",
+                        g_pl.scale_ref_frame, g_pl.scale_ref_id, g_pl.scale_ref_u, g_pl.scale_ref_v,
+                        g_pl.conf.ekf.ref_depth);
+            else
+                fprintf(f, ", \"scale_reference\": null");
             sfm_pipeline_json_num(f, "tracked_features_mean", g_pl.feat_sum / done, "%.3f");
             fprintf(f, ", \"tracks_full_length\": %d, \"resets\": %u, \"switches\": %u, \"inserted\": %u, "
                        "\"wide_updates\": %u, \"wide_updates_beyond_90\": %u, \"repeated_frames\": %llu",

@@ -218,6 +218,7 @@ sfm_status_t sfm_pipeline_init(sfm_pipeline_t *p, const sfm_runconfig_t *conf, c
     p->cam = *cam;
     if (out) p->out = *out;
     p->first_pose_frame = -1;
+    p->scale_ref_frame = -1;
     p->scale_source = sfm_pipeline_scale_source(p->conf.scale_source);
     if (p->scale_source < 0) {
         snprintf(err, errlen, "unknown scale source '%s'", p->conf.scale_source);
@@ -341,6 +342,13 @@ sfm_status_t sfm_pipeline_step(sfm_pipeline_t *p, const sfm_image_t *img, double
         sfm_timing_add(&p->timing, SFM_STAGE_SEND, te - ts);
         /* from the frame in hand (the kernel's timestamp live) to the last byte written */
         sfm_timing_add(&p->timing, SFM_STAGE_LATENCY, te - (isnan(stamp_ms) ? t0 : stamp_ms));
+    }
+    if (p->scale_ref_frame < 0 && e->st.scale_ref_frame > 0) {
+        /* the filter counts the frames it processed, one a step */
+        p->scale_ref_frame = (int)p->frame - ((int)e->st.frames - e->st.scale_ref_frame);
+        p->scale_ref_id = e->st.scale_ref_id;
+        sfm_camera_project(&p->cam, e->st.scale_ref_x, e->st.scale_ref_y * p->cam.fx / p->cam.fy, &p->scale_ref_u,
+                           &p->scale_ref_v);
     }
     if (e->st.pose_valid) {
         if (p->first_pose_frame < 0) p->first_pose_frame = (int)p->frame;

@@ -449,6 +449,19 @@ static void finish_start(sfm_ekf_t *e, int kind, double s_o)
     e->s_o = s_o;
     e->st.initialized = 1;
     e->st.last_reset_frame = (int)e->st.frames;
+    if (e->st.starts == 0)
+        for (int k = 0; k < e->nf; k++) {
+            if (!(e->f[k].roles & SFM_ROLE_DEPTH)) continue;
+            for (int j = 0; j < S->n_anchor; j++)
+                if (S->anchor[j].id == e->f[k].id && !S->anchor[j].wide) {
+                    e->st.scale_ref_frame = S->anchor_frame;
+                    e->st.scale_ref_id = e->f[k].id;
+                    e->st.scale_ref_x = S->anchor[j].x;
+                    e->st.scale_ref_y = S->anchor[j].y;
+                    break;
+                }
+            break;
+        }
     e->st.starts++;
     e->st.start_kind = kind;
     e->st.start_frames = (int)e->st.frames - S->anchor_frame;

@@ -9,7 +9,8 @@ camera looking forward and 20 deg down), a figure eight and a hover whose
 lens is covered for 6 frames in the middle (a filter reset), the camera 10
 deg down for these two (the renders' start attitudes: the body starts level). The metric scale is the reference depth, given (the test is
 of the frames, timing and covariance, not of the scale): the replay is run
-once unscaled, the ground-truth similarity's scale becomes
+once unscaled, the true depth of the filter's scale reference (the summary's
+scale_reference, ray-cast in the scene by `sfm-render --depth-at`) becomes
 scale.reference_depth, and the second replay's stream is the one EKF2 gets.
 
 Also the orbit with the camera 10 cm ahead of and 5 cm below the body origin

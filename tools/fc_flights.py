@@ -24,19 +24,42 @@ def run(cmd, **kw):
     return subprocess.run(cmd, capture_output=True, text=True, **kw)
 
 
+# sequence directory -> the sfm-render options of its scene (for --depth-at)
+SCENE_ARGS = {}
+
+
 def render(name, traj, frames):
     d = os.path.join(B, "fc", name)
+    args = ["--traj", traj, "--frames", str(frames), "--supersample", "1"]
+    SCENE_ARGS[d] = args
     if not os.path.exists(os.path.join(d, "times.txt")):
-        r = run([os.path.join(B, "sfm-render"), "--out", d, "--traj", traj, "--frames", str(frames),
-                 "--supersample", "1", "--quiet"])
+        r = run([os.path.join(B, "sfm-render"), "--out", d] + args + ["--quiet"])
         if r.returncode != 0:
             raise SystemExit("fc_flights: sfm-render failed: " + r.stderr[-500:])
     return d
 
 
+def reference_depth(seq, summary):
+    """The metres of the filter's unit: the true depth of the feature whose depth is that unit
+    (the summary's scale_reference: the first start's scale reference, its pixel in its anchor
+    frame), ray-cast in the render's scene. This is the gauge the covariance we send is in. A
+    similarity fitted to the truth (the summary's gt_scale) takes out the filter's own scale error
+    instead, which the covariance does hold: on the orbit it was 1.4 % off this depth, and the
+    NEES of the position 1190 against 261 with this one."""
+    ref = summary.get("scale_reference")
+    if not ref or seq not in SCENE_ARGS:
+        raise SystemExit("fc_flights: %s: no scale reference (%s)" % (seq, "no start" if not ref else "not rendered here"))
+    r = run([os.path.join(B, "sfm-render")] + SCENE_ARGS[seq] +
+            ["--depth-at", "%d,%.4f,%.4f" % (ref["frame"], ref["u"], ref["v"])])
+    if r.returncode != 0:
+        raise SystemExit("fc_flights: sfm-render --depth-at failed: " + r.stderr[-500:])
+    return json.loads(r.stdout)["depth_m"] / ref["depth_units"]
+
+
 def blackout(src, name, first, n):
     """A copy of a sequence (links) whose frames first..first+n-1 are flat grey."""
     d = os.path.join(B, "fc", name)
+    SCENE_ARGS[d] = SCENE_ARGS[src]
     if os.path.exists(os.path.join(d, "times.txt")):
         return d
     os.makedirs(d, exist_ok=True)
@@ -71,7 +94,7 @@ def stream(seq, R_bc, tag, p_bc=(0.0, 0.0, 0.0)):
         raise SystemExit("fc_flights: sfm replay failed: " + r.stderr[-500:])
     s = json.load(open(sj))
     with open(conf, "w") as f:
-        f.write(ext + "scale:\n  source: reference_depth\n  reference_depth: %.6f\n" % s["gt_scale"])
+        f.write(ext + "scale:\n  source: reference_depth\n  reference_depth: %.6f\n" % reference_depth(seq, s))
     mav = os.path.join(work, "stream.mav")
     r = run([os.path.join(B, "sfm"), "replay", seq, "--config", conf, "--trajectory", os.path.join(work, "out.tum"),
              "--mavlink", "file:" + mav, "--summary-json", os.path.join(work, "scaled.json")])

@@ -1527,6 +1527,8 @@ static void usage(FILE *f)
             "(t tx ty tz qx qy qz qw, camera-to-world), groundtruth_cam0.tum (relative to the first camera),\n"
             "tag.txt, tag_poses.txt (camera-from-tag, libapriltag frame), scene.txt.\n"
             "Ground-truth image motion: sfm_render_flow() in tools/render.h (--flow writes no files).\n"
+            "--depth-at F,U,V (instead of --out): prints the scene's depth (camera z, m) under pixel (U, V) of\n"
+            "frame F as JSON, with the same scene and lens options as the render.\n"
             "Exit codes: 0 ok, 2 usage, 4 output.\n");
 }
 
@@ -1555,7 +1557,8 @@ int main(int argc, char **argv)
     render_config_t c;
     sfm_render_default_config(&c);
     const char *out = NULL;
-    int png = 0, flow = 0, have_cx = 0, have_cy = 0, views = 40;
+    int png = 0, flow = 0, have_cx = 0, have_cy = 0, views = 40, depth_frame = -1;
+    double depth_u = 0.0, depth_v = 0.0;
     const char *target = NULL;
     for (int i = 1; i < argc; i++) {
         const char *a = argv[i];
@@ -1572,6 +1575,11 @@ int main(int argc, char **argv)
         double d = 0;
         int n = 0, ok = 1;
         if (!strcmp(a, "--out")) out = v;
+        else if (!strcmp(a, "--depth-at")) {
+            char tail;
+            ok = sscanf(v, "%d,%lf,%lf%c", &depth_frame, &depth_u, &depth_v, &tail) == 3 && depth_frame >= 0 &&
+                 isfinite(depth_u) && isfinite(depth_v);
+        }
         else if (!strcmp(a, "--photo-dir")) c.photo_dir = v;
         else if (!strcmp(a, "--target")) target = v;
         else if (!strcmp(a, "--views")) { ok = parse_int(v, &n) && n >= 1 && n <= 10000; views = n; }
@@ -1627,6 +1635,35 @@ int main(int argc, char **argv)
     /* principal point: the image centre unless given */
     if (!have_cx) c.cam.cx = 0.5 * (c.cam.width - 1);
     if (!have_cy) c.cam.cy = 0.5 * (c.cam.height - 1);
+    if (depth_frame >= 0) {
+        /* the scene's depth under one pixel: what a consistency test needs to
+         * put the filter's positions in metres by the filter's own unit
+         * (sfm replay --summary-json's scale_reference), not by a fit */
+        if (depth_frame >= c.frames) {
+            fprintf(stderr, "sfm-render: --depth-at frame %d: the sequence has %d frames\n", depth_frame, c.frames);
+            return 2;
+        }
+        char derr[512] = "";
+        c.quiet = 1;
+        render_scene_t *ds = sfm_render_scene_create(&c, derr, sizeof derr);
+        if (ds == NULL) {
+            fprintf(stderr, "sfm-render: %s\n", derr);
+            return 2;
+        }
+        double X[3], R[9], pc[3];
+        int hit = sfm_render_raycast(ds, depth_frame, depth_u, depth_v, X);
+        sfm_render_pose(ds, depth_frame, R, pc);
+        sfm_render_scene_destroy(ds);
+        if (hit < 0) {
+            fprintf(stderr, "sfm-render: --depth-at: pixel (%g, %g) cannot be undistorted\n", depth_u, depth_v);
+            return 2;
+        }
+        double z = 0.0;   /* camera z of X: R_wc's third column . (X - p_wc) */
+        for (int k = 0; k < 3; k++) z += R[k * 3 + 2] * (X[k] - pc[k]);
+        printf("{\"frame\": %d, \"u\": %.4f, \"v\": %.4f, \"depth_m\": %.6f, \"X_world_m\": [%.6f, %.6f, %.6f]}\n",
+               depth_frame, depth_u, depth_v, z, X[0], X[1], X[2]);
+        return 0;
+    }
     if (out == NULL) {
         fprintf(stderr, "sfm-render: missing --out DIR\n");
         usage(stderr);

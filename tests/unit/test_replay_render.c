@@ -51,7 +51,54 @@ int main(int argc, char **argv)
         for (int k = 0; k < 8; k++) d = fmax(d, fabs(est[i][k] - ref[i][k]));
     printf("test_replay_render: max difference from tests/data/render_expected.tum %.3g\n", d);
     CHECK(d < 1e-6, "trajectory differs from the committed expected file by %.3g", d);
-    snprintf(cmd, sizeof cmd, "rm -rf %s/seq %s/t.tum %s/s.json", g_dir, g_dir, g_dir);
+    /* The filter's unit is the depth of its scale reference in the first
+     * start's anchor camera (the gauge): the summary names that feature and
+     * its pixel, a track's pixel in that frame; the scene's depth there
+     * (sfm-render --depth-at) puts the trajectory in metres, where its extent
+     * must be the truth's. A wrong feature or frame would be off by the
+     * ratio of two depths in the room, not the filter's 1 %. */
+    const char *sr = strstr(js, "\"scale_reference\": {");
+    CHECK(sr != NULL, "the summary has no scale_reference");
+    if (sr) {
+        int rf = (int)test_json_num(sr, "frame"), rid = (int)test_json_num(sr, "id");
+        double ru = test_json_num(sr, "u"), rv = test_json_num(sr, "v");
+        snprintf(cmd, sizeof cmd, "%s/sfm replay %s/seq --trajectory /dev/null --tracks %s/tr.csv > /dev/null", bin,
+                 g_dir, g_dir);
+        CHECK(system(cmd) == 0, "replay with --tracks failed");
+        snprintf(path, sizeof path, "%s/tr.csv", g_dir);
+        FILE *tf = fopen(path, "r");
+        int found = 0;
+        char line[256];
+        while (tf && fgets(line, sizeof line, tf)) {
+            int fr, id;
+            double tt, u, v;
+            if (sscanf(line, "%d,%lf,%d,%lf,%lf", &fr, &tt, &id, &u, &v) == 5 && fr == rf && id == rid)
+                found = fabs(u - ru) < 1e-3 && fabs(v - rv) < 1e-3 ? 1 : -1;
+        }
+        if (tf) fclose(tf);
+        CHECK(found == 1, "scale reference (frame %d, id %d, %.4f, %.4f): %s", rf, rid, ru, rv,
+              found ? "not the track's pixel" : "no such track");
+        snprintf(cmd, sizeof cmd, "%s/sfm-render " RENDER_ARGS " --depth-at %d,%.4f,%.4f > %s/d.json", bin, rf, ru, rv,
+                 g_dir);
+        CHECK(system(cmd) == 0, "sfm-render --depth-at failed: %s", cmd);
+        char dj[512] = "";
+        snprintf(path, sizeof path, "%s/d.json", g_dir);
+        FILE *df = fopen(path, "r");
+        if (df) { size_t k = fread(dj, 1, sizeof dj - 1, df); dj[k] = 0; fclose(df); }
+        double depth = test_json_num(dj, "depth_m") / test_json_num(sr, "depth_units");
+        snprintf(path, sizeof path, "%s/seq/groundtruth_cam0.tum", g_dir);
+        int ng = test_load_tum(path, ref, 200);
+        double ext_e = 0.0, ext_t = 0.0;
+        for (int i = 0; i < n; i++) ext_e = fmax(ext_e, sqrt(est[i][1] * est[i][1] + est[i][2] * est[i][2] + est[i][3] * est[i][3]));
+        for (int i = 0; i < ng; i++) ext_t = fmax(ext_t, sqrt(ref[i][1] * ref[i][1] + ref[i][2] * ref[i][2] + ref[i][3] * ref[i][3]));
+        printf("test_replay_render: scale reference id %d at frame %d, depth %.4f m: extent %.4f m against the "
+               "truth's %.4f m\n", rid, rf, depth, ext_e * depth, ext_t);
+        CHECK(depth > 0.2 && depth < 10.0 && fabs(ext_e * depth / ext_t - 1.0) < 0.03,
+              "the trajectory at the reference's depth (%.4f m) spans %.4f m, the truth %.4f m", depth, ext_e * depth,
+              ext_t);
+    }
+    snprintf(cmd, sizeof cmd, "rm -rf %s/seq %s/t.tum %s/s.json %s/tr.csv %s/d.json", g_dir, g_dir, g_dir, g_dir,
+             g_dir);
     CHECK(system(cmd) == 0 && testfs_close() == 0, "cleanup");
     return CHECK_DONE("test_replay_render");
 }
