@@ -201,6 +201,29 @@ typedef struct {
      * "Position covariance"). 0: camera tau as estimated then, the
      * insertion through the current camera (sub_insert_now). */
     int sub_clone;
+    /* Time-correlated tracking noise (the paper's tuning test, 3.4, done
+     * online). A tracker's error is not white: a rendered orbit's tracks,
+     * against their points triangulated with the true poses, have a lag-1
+     * autocorrelation of 0.84 and an RMS per track from 0.02 px to over
+     * 1 px, where the front end gives each a variance floored at
+     * 0.05 px. A filter that takes such errors as white with that variance
+     * counts each track's information many times over. With noise_adapt
+     * the update's variance of feature i is
+     *   var_i = var_fe_i * (1 + rho) / (1 - rho) * max(1, s_i),
+     * s_i = (noise_prior_frames + sum of its residuals' |r|^2 / (2 var_fe))
+     *     / (noise_prior_frames + their count),
+     * from the residuals after the update y - h(x(t|t)): s_i its own
+     * variance against the front end's (the front end's as a prior of
+     * noise_prior_frames frames; never below it), rho the lag-1
+     * correlation of consecutive residuals pooled over the features (a
+     * running estimate with a time constant of noise_rho_frames frames,
+     * kept across resets: it is the tracker's, at most noise_rho_max).
+     * (1 + rho) / (1 - rho) is the variance of a mean over many frames of
+     * an AR(1) error against a white one of the same variance: the
+     * information the filter may take from a track's frames. White noise
+     * gives rho ~ 0 and s ~ 1, the model unchanged. */
+    int noise_adapt;
+    double noise_prior_frames, noise_rho_frames, noise_rho_max;
     /* Re-anchoring (anchor.c): when a feature's ray or the camera's optical
      * axis is more than anchor_max_angle (rad) off the anchor's axis, or the
      * camera centre more than anchor_max_dist median scene depths from the
@@ -233,6 +256,13 @@ typedef struct {
     int frozen;           /* states kept but saturated (rows of P, Sigma_w zero) */
     double frozen_var[3]; /* variances it had when frozen (for switch-back) */
     int misses;           /* consecutive gated frames */
+    /* its residuals after the update (noise_adapt): sum of |r|^2 / (2 var)
+     * with the front end's var, their count, the last one whitened by the
+     * front end's sigma and the frame it is from */
+    double res_ratio_sum;
+    int res_n;
+    double res_prev[2];
+    uint64_t res_frame;
     int age;              /* frames in the main filter */
     int meas;             /* index into this frame's measurements, -1 if unseen */
 } sfm_feature_t;
@@ -288,6 +318,8 @@ typedef struct {
     int start_frames;       /* frames the last start waited for parallax */
     int start_kind;         /* 0 none, 1 two-view, 2 rotation-only */
     double start_scale;     /* output units per filter unit carried into the last start */
+    double noise_rho;       /* noise_adapt: the tracking error's lag-1 correlation in use */
+    double noise_gain;      /* (1 + noise_rho) / (1 - noise_rho): its variance factor (1: off) */
     /* The unit of every position the filter gives: the depth of the first
      * start's scale reference in its anchor camera (the gauge; a later start
      * carries the unit, start_scale). A consistency test that knows the
@@ -459,6 +491,10 @@ typedef struct {
      * it was taken at (st.frames), and how many subfilters use it */
     int clone_ix[SFM_SUB_CLONES], clone_frame[SFM_SUB_CLONES], clone_refs[SFM_SUB_CLONES];
     int few_frames;              /* consecutive frames with fewer than min_features measured */
+    /* noise_adapt: decayed sums over consecutive residual pairs of
+     * r_k . r_(k-1) and |r_k|^2 (whitened by the front end's sigma); their
+     * ratio is the tracker's lag-1 correlation. Not cleared by a reset. */
+    double noise_rho_num, noise_rho_den;
     sfm_ekf_start_t start;
 } sfm_ekf_t;
 

@@ -391,6 +391,8 @@ int sfm_cmd_replay(int argc, char **argv)
             else
                 fprintf(f, ", \"scale_reference\": null");
             sfm_pipeline_json_num(f, "tracked_features_mean", g_pl.feat_sum / done, "%.3f");
+            sfm_pipeline_json_num(f, "noise_rho", st->noise_rho, "%.4f");
+            sfm_pipeline_json_num(f, "noise_gain", st->noise_gain, "%.3f");
             fprintf(f, ", \"tracks_full_length\": %d, \"resets\": %u, \"switches\": %u, \"inserted\": %u, "
                        "\"wide_updates\": %u, \"wide_updates_beyond_90\": %u, \"repeated_frames\": %llu",
                     full, st->resets, st->switches, st->inserted, st->wide_updates, st->wide_updates_beyond_90,

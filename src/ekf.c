@@ -85,6 +85,10 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
     p->wide_rays = 1;
     p->depth_free = 0;
     p->sub_clone = 1;
+    p->noise_adapt = 1;
+    p->noise_prior_frames = 10.0;
+    p->noise_rho_frames = 100.0;
+    p->noise_rho_max = 0.95;
     /* 60 deg: beyond it a ray's y0 (tan of its angle) grows fast and the
      * chart's Jacobians with it; the camera's own axis at 60 deg means half
      * its view is there already */
@@ -120,6 +124,7 @@ static const ekf_param_def_t k_params[] = {
     PD(p0_T, 0.0, 100.0), PD(p0_Omega, 0.0, 10.0),
     PD(rho_init, 1e-3, 1e3), PD(ref_depth, 1e-6, 1e6), PD(kappa_init, 0.1, 10.0),
     PD(gate_chi2, 0.0, 1e4), PD(nis_diverge, 1.01, 1e6),
+    PD(noise_prior_frames, 0.1, 1e6), PD(noise_rho_frames, 1.0, 1e6), PD(noise_rho_max, 0.0, 0.99),
     PD(sub_linearity, 1e-3, 1e9), PD(init_rel_sigma, 1e-4, 10.0), PD(init_linearity, 1e-3, 1e9),
     PD(init_min_evidence, 0.0, 1e4), PD(anchor_max_angle, 1e-3, 3.14159),
     PD(anchor_max_dist, 1e-3, 1e3), PD(output_jump_tol, 0.0, 10.0),
@@ -127,7 +132,7 @@ static const ekf_param_def_t k_params[] = {
     PI(min_features, 3, SFM_MAX_FEATURES), PI(min_init_features, 3, SFM_MAX_FEATURES),
     PI(gate_max_misses, 1, 1000), PI(sub_min_frames, 1, 10000), PI(sub_max_frames, 2, 100000),
     PI(max_features, 3, SFM_MAX_FEATURES), PI(max_subfilters, 0, SFM_MAX_SUBFILTERS), PI(joseph, 0, 1), PI(simd, 0, 1),
-    PI(fix_ref_directions, 0, 2), PI(sub_insert_now, 0, 1), PI(wide_rays, 0, 1), PI(depth_free, 0, 1), PI(sub_clone, 0, 1), PI(init_max_frames, 1, SFM_INIT_FRAMES - 1),
+    PI(fix_ref_directions, 0, 2), PI(sub_insert_now, 0, 1), PI(wide_rays, 0, 1), PI(depth_free, 0, 1), PI(sub_clone, 0, 1), PI(noise_adapt, 0, 1), PI(init_max_frames, 1, SFM_INIT_FRAMES - 1),
     PI(init_ransac_iters, 1, 100000), PI(init_ba_iters, 1, 1000),
     PI(init_window_systems, 0, 1000), PI(anchor_min_frames, 1, 100000),
 };
@@ -204,6 +209,7 @@ sfm_status_t sfm_ekf_init(sfm_ekf_t *e, const sfm_ekf_params_t *p)
         return SFM_E_ARG;
     memset(e, 0, sizeof *e);
     e->p = *p;
+    e->st.noise_gain = 1.0;
     ekf_clear_filter(e);
     e->R_o[0] = e->R_o[4] = e->R_o[8] = 1.0;
     e->s_o = 1.0;
@@ -681,6 +687,27 @@ static double meas_var(const sfm_ekf_t *e, const sfm_meas_t *m)
     return m->var > 0.0 ? m->var : e->p.meas_var;
 }
 
+/* Feature f's measurement variance as noise_adapt has learned it: its
+ * error's variance in one frame (the front end's, or its residuals' when
+ * larger). A frame's statistics use it: the gate, the NIS, the residual. */
+static double feature_var_frame(const sfm_ekf_t *e, const sfm_feature_t *f, const sfm_meas_t *m)
+{
+    const double v = meas_var(e, m);
+    if (!e->p.noise_adapt)
+        return v;
+    const double n0 = e->p.noise_prior_frames;
+    const double s = (n0 + f->res_ratio_sum) / (n0 + (double)f->res_n);
+    return s > 1.0 ? v * s : v;
+}
+
+/* The variance the update's gain uses: the equivalent white variance of the
+ * time-correlated error over the frames the filter accumulates
+ * (sfm_ekf_params_t.noise_adapt), the frame's times (1 + rho) / (1 - rho). */
+static double feature_var(const sfm_ekf_t *e, const sfm_feature_t *f, const sfm_meas_t *m)
+{
+    return e->p.noise_adapt ? feature_var_frame(e, f, m) * e->st.noise_gain : meas_var(e, m);
+}
+
 /* (9)-(11): batch update with every feature whose .meas >= 0. Each
  * feature's two rows of H touch only its own states, T, Omega (and kappa),
  * so P H^T and H P H^T cost O(n m) and O(m^2) instead of O(n^2 m). */
@@ -689,6 +716,7 @@ sfm_status_t sfm_ekf_update(sfm_ekf_t *e, const sfm_meas_t *m_in)
     const int n = e->n;
     int acc[SFM_MAX_FEATURES];
     int na = 0;
+    double nis_frame_sum = 0.0;   /* the accepted features' d2 (noise_adapt's NIS) */
     for (int k = 0; k < e->nf; k++) {
         sfm_feature_t *f = &e->f[k];
         if (f->meas < 0)
@@ -703,7 +731,7 @@ sfm_status_t sfm_ekf_update(sfm_ekf_t *e, const sfm_meas_t *m_in)
         }
         e->hnz[na] = nz;
         double r0 = z[0] - h[0], r1 = z[1] - h[1];
-        double rv = meas_var(e, mm);
+        double rv = feature_var_frame(e, f, mm);
         /* Innovation gate on the feature's own 2x2 innovation covariance. */
         const int *c = e->hcol[na];
         const double *a0 = e->hval[2 * na], *a1 = e->hval[2 * na + 1];
@@ -737,6 +765,7 @@ sfm_status_t sfm_ekf_update(sfm_ekf_t *e, const sfm_meas_t *m_in)
         e->st.wide_updates_beyond_90 += mm->wide && mm->b[2] < 0.0;
         e->st.feature_updates++;
         e->st.feature_nis_sum += d2;
+        nis_frame_sum += d2;
         if (mm->wide) e->st.wide_nis_sum += d2;
         e->r[2 * na] = r0;
         e->r[2 * na + 1] = r1;
@@ -777,7 +806,7 @@ sfm_status_t sfm_ekf_update(sfm_ekf_t *e, const sfm_meas_t *m_in)
                 for (int z = 0; z < nz; z++) v += hp[z] * gq[c[z]];
                 Lam[p * m + q] = Lam[q * m + p] = v;
             }
-            Lam[p * m + p] += meas_var(e, &m_in[e->f[acc[a]].meas]);
+            Lam[p * m + p] += feature_var(e, &e->f[acc[a]], &m_in[e->f[acc[a]].meas]);
         }
         /* Lambda = C C^T in place (C lower); a pivot that is not positive
          * and finite means P is no longer positive definite: the caller resets */
@@ -833,7 +862,10 @@ sfm_status_t sfm_ekf_update(sfm_ekf_t *e, const sfm_meas_t *m_in)
             downdate_upper(e->P, n, Up, Vp, m, e->p.simd);
         }
     }
-    e->st.nis = nis_sum / (2.0 * na);
+    /* With noise_adapt the update's Lambda holds the inflated variance of an
+     * accumulation; a frame's NIS is against the frame's own noise (1 per
+     * degree of freedom when the model holds): the features' d2 */
+    e->st.nis = (e->p.noise_adapt ? nis_frame_sum : nis_sum) / (2.0 * na);
     e->st.innov_white = white_sum / sqrt(2.0 * na);
     for (int i = 0; i < n; i++)
         for (int j = i + 1; j < n; j++)
@@ -959,17 +991,80 @@ static void update_residual(sfm_ekf_t *e, const sfm_meas_t *m)
 {
     double sq = 0.0;
     int n = 0;
+    /* per measured feature (in the update's scratch, free now): its
+     * residual, its front end's variance and its rows of H for T, Omega */
+    double *rr = e->W, *vv = rr + 2 * SFM_MAX_FEATURES, *Jp = vv + SFM_MAX_FEATURES;
+    int kk[SFM_MAX_FEATURES], nk = 0;
+    double A[36] = { 0 }, bp[6] = { 0 };
     for (int k = 0; k < e->nf; k++) {
-        int mi = e->f[k].meas;
-        double h[2], Qm[9], z[2];
+        sfm_feature_t *f = &e->f[k];
+        int mi = f->meas;
+        double h[2], Qm[9], z[2], hv[2][10];
+        int hc[10];
         if (mi < 0) continue;
         const double *Q = meas_frame(&m[mi], Qm, z);
-        if (sfm_ekf_measure_frame(e, k, Q, h, NULL, NULL) < 0) continue;
+        const int nz = sfm_ekf_measure_frame(e, k, Q, h, e->p.noise_adapt ? hc : NULL, e->p.noise_adapt ? hv : NULL);
+        if (nz < 0) continue;
         double dx = h[0] - z[0], dy = h[1] - z[1];
-        sq += (dx * dx + dy * dy) / meas_var(e, &m[mi]);
+        const double v = meas_var(e, &m[mi]);
+        sq += (dx * dx + dy * dy) / (e->p.noise_adapt ? feature_var_frame(e, f, &m[mi]) : v);
         n += 2;
+        if (!e->p.noise_adapt) continue;
+        double *J = Jp + 12 * nk;
+        memset(J, 0, 12 * sizeof(double));
+        for (int c = 0; c < nz; c++)
+            if (hc[c] < 6) { J[hc[c]] = hv[0][c]; J[6 + hc[c]] = hv[1][c]; }
+        for (int a = 0; a < 6; a++) {
+            bp[a] += (J[a] * dx + J[6 + a] * dy) / v;
+            for (int b = 0; b < 6; b++) A[a * 6 + b] += (J[a] * J[b] + J[6 + a] * J[6 + b]) / v;
+        }
+        rr[2 * nk] = dx;
+        rr[2 * nk + 1] = dy;
+        vv[nk] = v;
+        kk[nk++] = k;
     }
     e->st.rep_rms_sigma = n ? sqrt(sq / n) : 0.0;
+    if (!e->p.noise_adapt)
+        return;
+    /* noise_adapt learns the tracker's error from these residuals, less the
+     * part a change of the camera pose explains (their least-squares fit on
+     * T, Omega): that part is common to the features (the filter's lag
+     * behind the motion), not the tracker's, and counted as noise it would
+     * feed itself: a larger variance, more lag, larger residuals */
+    if (nk >= 6 && sfm_chol(A, 6, 6) == SFM_OK) {
+        sfm_chol_solve(A, 6, 6, bp);
+        for (int i = 0; i < nk; i++) {
+            const double *J = Jp + 12 * i;
+            for (int a = 0; a < 6; a++) {
+                rr[2 * i] -= J[a] * bp[a];
+                rr[2 * i + 1] -= J[6 + a] * bp[a];
+            }
+        }
+    }
+    /* the running lag-1 correlation: the sums decay by one time constant's
+     * share a frame */
+    const double keep = 1.0 - 1.0 / e->p.noise_rho_frames;
+    e->noise_rho_num *= keep;
+    e->noise_rho_den *= keep;
+    for (int i = 0; i < nk; i++) {
+        sfm_feature_t *f = &e->f[kk[i]];
+        const double dx = rr[2 * i], dy = rr[2 * i + 1], v = vv[i];
+        f->res_ratio_sum += 0.5 * (dx * dx + dy * dy) / v;
+        f->res_n++;
+        const double sd = sqrt(v), ax = dx / sd, ay = dy / sd;
+        if (f->res_n > 1 && f->res_frame + 1 == e->st.frames) {   /* consecutive frames of one track */
+            e->noise_rho_num += ax * f->res_prev[0] + ay * f->res_prev[1];
+            e->noise_rho_den += ax * ax + ay * ay;
+        }
+        f->res_prev[0] = ax;
+        f->res_prev[1] = ay;
+        f->res_frame = e->st.frames;
+    }
+    /* the factor the next frame's update uses */
+    double rho = e->noise_rho_den > 0.0 ? e->noise_rho_num / e->noise_rho_den : 0.0;
+    rho = rho > 0.0 ? (rho < e->p.noise_rho_max ? rho : e->p.noise_rho_max) : 0.0;
+    e->st.noise_rho = e->p.noise_adapt ? rho : 0.0;
+    e->st.noise_gain = e->p.noise_adapt ? (1.0 + rho) / (1.0 - rho) : 1.0;
 }
 
 /* A divergence: the filter is emptied and start.c restarts it, anchored at

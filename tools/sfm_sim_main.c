@@ -12,7 +12,7 @@ static void usage(FILE *o)
 {
     fprintf(o,
         "usage: sfm-sim [--motion M] [--scene sphere|shell|room] [--frames 800] [--points N]\n"
-        "               [--trials 10] [--noise-px 0.5] [--focal-px 500] [--seed 1] [--start-frame 0]\n"
+        "               [--trials 10] [--noise-px 0.5] [--noise-rho 0] [--focal-px 500] [--seed 1] [--start-frame 0]\n"
         "               [--switch-every K] [--switch-start F] [--switch-back-at FRAME] [--insert-rate R]\n"
         "               [--subminimal] [--estimate-focal] [--focal-error 0.2]\n"
         "               [--amplitude-m 0.15] [--amplitude-rad 0.35] [--period P]\n"
@@ -31,7 +31,9 @@ static void usage(FILE *o)
         "  --scene shell|room  --points scene points (default 3000, max %d) around the camera path,\n"
         "     at --depth-min..--depth-max; a camera of --width x --height, a tracker of at most\n"
         "     --tracks live tracks (max %d) with lifetimes MIN:MAX frames (default unlimited),\n"
-        "     --outliers fraction of slipping / drifting tracks, radial distortion --k1 --k2\n"
+        "     --outliers fraction of slipping / drifting tracks, radial distortion --k1 --k2,\n"
+        "     --noise-rho R: each track's pixel noise an AR(1) process of lag-1 correlation R\n"
+        "     (a tracker's error), the same std --noise-px\n"
         "  --write-points    true point per track id (world = first camera, m), trial 0\n"
         "  --no-filter       generate the scene and the --write-* outputs only\n"
         "  --subfilter-truth diagnostic (room scenes): the subfilters condition on the true motion,\n"
@@ -92,6 +94,7 @@ int main(int argc, char **argv)
         else if (!strcmp(a, "--points")) { NEEDV(); if (!num(a, v, 8, SFM_SIM_MAX_POINTS, &d)) return 2; c.points = (int)d; }
         else if (!strcmp(a, "--trials")) { NEEDV(); if (!num(a, v, 1, 1000, &d)) return 2; c.trials = (int)d; }
         else if (!strcmp(a, "--noise-px")) { NEEDV(); if (!num(a, v, 0, 100, &d)) return 2; c.noise_px = d; }
+        else if (!strcmp(a, "--noise-rho")) { NEEDV(); if (!num(a, v, 0, 0.99, &d)) return 2; c.noise_rho = d; }
         else if (!strcmp(a, "--focal-px")) { NEEDV(); if (!num(a, v, 1, 1e5, &d)) return 2; c.focal_px = d; }
         else if (!strcmp(a, "--seed")) { NEEDV(); if (!num(a, v, 0, 1e15, &d)) return 2; c.seed = (uint64_t)d; }
         else if (!strcmp(a, "--start-frame")) { NEEDV(); if (!num(a, v, 0, 1e7, &d)) return 2; c.start_frame = (int)d; }
@@ -182,6 +185,7 @@ int main(int argc, char **argv)
         jnum("nees_rot_mean", "%.6g", r.nees_rot_mean);
         jnum("nees_first_pos_mean", "%.6g", r.nees_first_pos_mean);
         jnum("nees_first_rot_mean", "%.6g", r.nees_first_rot_mean);
+        jnum("noise_rho", "%.4f", r.noise_rho_mean);
         printf("\"nees_n\": %ld, ", r.nees_n);
         printf("\"scene\": \"%s\", \"start_frame\": %d, \"tracks_total\": %d, \"outlier_tracks\": %d, ",
                sim_scene_name(r.scene), c.start_frame, r.tracks_total, r.outlier_tracks);

@@ -110,7 +110,9 @@
  * depth is 1 reference unit, so the filter's units are true_scale_m metres
  * (the depth of that point); sim_run converts its estimates with that
  * factor, `sfm tracks` on the written files gives reference units.
- * Measurements: the true distorted pixel plus N(0, noise_px^2) per axis plus
+ * Measurements: the true distorted pixel plus N(0, noise_px^2) per axis (with
+ * --noise-rho R an AR(1) process along each track, lag-1 correlation R, the
+ * same stationary variance) plus
  * the outlier offset, undistorted with sfm_camera_undistort (nominal focal)
  * as the front end does. --outliers F: that fraction of tracks (never id 0)
  * are outliers, half "slip" (at a random frame of their life, within the
@@ -474,6 +476,8 @@ typedef struct {
     int start, end;               /* measured in frames [start, end) at most */
     int len, life, kind, slip_at;
     double slip[2], drift[2];
+    double ar[2];                 /* --noise-rho: the track's AR(1) pixel noise, px */
+    int ar_on;
     double Xw[3];                 /* true point, world = first camera */
 } cam_track_t;
 
@@ -736,7 +740,16 @@ static int cam_emit(cam_state_t *s, int t, int id, sfm_meas_t *m, sim_obs_t *o)
         k->drift[1] += DRIFT_SIGMA_PX * rng_gauss(&s->ro);
     }
     double ut = s->px[2 * k->pt], vt = s->px[2 * k->pt + 1];
-    double u = ut + c->noise_px * g0 + k->drift[0], v = vt + c->noise_px * g1 + k->drift[1];
+    double n0 = c->noise_px * g0, n1 = c->noise_px * g1;
+    if (c->noise_rho > 0.0) {   /* a tracker's error: correlated along the track, stationary from its first frame */
+        const double a = c->noise_rho, b = sqrt(1.0 - a * a);
+        k->ar[0] = k->ar_on ? a * k->ar[0] + b * n0 : n0;
+        k->ar[1] = k->ar_on ? a * k->ar[1] + b * n1 : n1;
+        k->ar_on = 1;
+        n0 = k->ar[0];
+        n1 = k->ar[1];
+    }
+    double u = ut + n0 + k->drift[0], v = vt + n1 + k->drift[1];
     if (k->kind == TRK_SLIP && t >= k->slip_at) { u += k->slip[0]; v += k->slip[1]; }
     if (!(u >= 0 && u <= s->W - 1 && v >= 0 && v <= s->H - 1)) return 0;
     double x, y;
@@ -869,7 +882,7 @@ static void sphere_motion(const sim_config_t *c, int t, double R[9], double T[3]
 
 static int validate(const sim_config_t *c, sim_scene_t scene, int npts, char *err, size_t errlen)
 {
-    if (c->frames < 1 || c->trials < 1 || c->noise_px < 0 || c->focal_px <= 0 || c->period < 2 ||
+    if (c->frames < 1 || c->trials < 1 || c->noise_px < 0 || !(c->noise_rho >= 0.0 && c->noise_rho < 1.0) || c->focal_px <= 0 || c->period < 2 ||
         c->cycle_frames < 0 || c->cycle_frames == 1 || c->start_frame < 0 || c->width < 16 || c->height < 16) {
         snprintf(err, errlen, "sim: invalid configuration (frames >= 1, trials >= 1, noise >= 0, focal > 0, "
                  "period >= 2, start frame >= 0, image >= 16 x 16)");
@@ -1387,6 +1400,7 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
         }
         if (!c->no_filter) {
             res->resets += (int)ekf.st.resets;
+            res->noise_rho_mean += ekf.st.noise_rho / c->trials;
             res->switches += (int)ekf.st.switches;
             res->switch_backs += (int)ekf.st.switch_backs;
             res->inserted += (int)ekf.st.inserted;

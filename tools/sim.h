@@ -51,6 +51,8 @@ typedef struct {
     sim_scene_t scene;
     int frames, points, trials;   /* points: scene points, 0 = per-scene default (sphere 40, else 3000) */
     double noise_px, focal_px;
+    double noise_rho;      /* camera scenes: lag-1 correlation of each track's pixel noise (AR(1),
+                              stationary std noise_px; 0: white, the generator's draws unchanged) */
     uint64_t seed;
     int switch_every;      /* 0: off; else kill the depth reference every K frames */
     int switch_start;      /* first frame after which switches are forced */
@@ -112,6 +114,8 @@ typedef struct {
     /* the same two at each trial's first published pose only, mean over
      * the trials (the start's consistency, before the run dilutes it) */
     double nees_first_pos_mean, nees_first_rot_mean;
+    double noise_rho_mean;   /* the filter's estimate of the tracking noise's lag-1 correlation at the
+                                last frame (sfm_ekf_stats_t.noise_rho), mean over the trials */
     double jump_excess_max_m, jump_excess_max_rad;
     double features_mean;
     double ms_per_frame_median;

@@ -49,10 +49,13 @@ static int project(int t, int n, sfm_meas_t *m, double sigma)
 
 static const double SIGMA = 0.5 / 500.0;   /* the default meas_var's sigma */
 
+static int g_noise_adapt = 1;   /* sfm_ekf_params_t.noise_adapt of healthy()'s filter */
+
 static void healthy(int frames)
 {
     sfm_ekf_params_t p;
     sfm_ekf_default_params(&p);
+    p.noise_adapt = g_noise_adapt;
     CHECK(sfm_ekf_init(&E, &p) == SFM_OK, "init");
     lcg = 7;
     make_scene();
@@ -145,10 +148,14 @@ static void test_few_features(void)
 }
 
 /* End to end: measurements 3x noisier than declared (a blurred or
- * vibrating camera): within the NIS window the quality falls to <= 10. */
+ * vibrating camera). With the declared noise taken as it is (noise_adapt
+ * 0), within the NIS window the quality falls to <= 10: the covariance
+ * sent is then 3x too narrow. */
 static void test_noisy(void)
 {
+    g_noise_adapt = 0;
     healthy(200);
+    g_noise_adapt = 1;
     int q_before = E.st.quality;
     sfm_meas_t m[NPTS];
     memset(m, 0, sizeof m);
@@ -166,10 +173,49 @@ static void test_noisy(void)
           "(NIS %.2f, residual %.2f sigma)", late_bad, late, E.st.nis_mean, E.st.rep_rms_sigma);
 }
 
+/* The same with noise_adapt (the default): the filter learns each feature's
+ * variance from its residuals (9x the declared), its frame statistics come
+ * back to their expectation under the learned noise (NIS per degree of
+ * freedom about 1), and the pose's covariance widens with it instead of the
+ * quality falling: the covariance sent is the one the noise gives. */
+static void test_noisy_adapt(void)
+{
+    healthy(200);
+    double tr0[2] = { 0, 0 };
+    for (int a = 0; a < 3; a++) { tr0[0] += E.P[(long)a * LDP + a]; tr0[1] += E.P[(long)(3 + a) * LDP + 3 + a]; }
+    sfm_meas_t m[NPTS];
+    memset(m, 0, sizeof m);
+    for (int t = 200; t < 400; t++) {
+        int nm = project(t, NPTS, m, 3.0 * SIGMA);
+        sfm_ekf_process(&E, t / 30.0, m, nm);
+    }
+    double s[NPTS];
+    int ns = 0;
+    for (int k = 0; k < E.nf; k++) {
+        const sfm_feature_t *f = &E.f[k];
+        if (f->res_n < 150) continue;   /* measured through the noisy frames */
+        s[ns++] = (E.p.noise_prior_frames + f->res_ratio_sum) / (E.p.noise_prior_frames + f->res_n);
+    }
+    for (int i = 1; i < ns; i++)
+        for (int j = i; j > 0 && s[j] < s[j - 1]; j--) { double x = s[j]; s[j] = s[j - 1]; s[j - 1] = x; }
+    double tr1[2] = { 0, 0 };
+    for (int a = 0; a < 3; a++) { tr1[0] += E.P[(long)a * LDP + a]; tr1[1] += E.P[(long)(3 + a) * LDP + 3 + a]; }
+    printf("test_quality: noise 3x, noise_adapt: %d features' variance ratio median %.2f (their 400 frames' "
+           "mean: 200 at 1, 200 at 9), NIS %.2f, residual %.2f learned sigmas, rho %.3f, pose variance x%.1f / x%.1f, "
+           "quality %d\n", ns, ns ? s[ns / 2] : NAN, E.st.nis_mean, E.st.rep_rms_sigma, E.st.noise_rho,
+           tr1[0] / tr0[0], tr1[1] / tr0[1], E.st.quality);
+    CHECK(ns >= 10 && s[ns / 2] > 3.0 && s[ns / 2] < 7.0, "the learned variance ratio %.2f (expected about 5)",
+          ns ? s[ns / 2] : NAN);
+    CHECK(E.st.nis_mean < 1.5 && E.st.rep_rms_sigma < 2.0, "under the learned noise: NIS %.2f, residual %.2f sigma",
+          E.st.nis_mean, E.st.rep_rms_sigma);
+    CHECK(E.st.noise_rho < 0.2, "white noise taken as correlated: rho %.3f", E.st.noise_rho);
+}
+
 int main(void)
 {
     test_factors();
     test_few_features();
     test_noisy();
+    test_noisy_adapt();
     return CHECK_DONE("test_quality");
 }

@@ -155,6 +155,40 @@ int main(void)
         CHECK(r.switches > 100, "orbit looking outward: %d switches, the scenario no longer tests them", r.switches);
         CHECK(r.nees_pos_mean < 60.0, "orbit looking outward: position NEES %.1f", r.nees_pos_mean);
     }
+    /* Time-correlated tracking noise (sfm_ekf_params_t.noise_adapt): each
+     * track's pixel noise an AR(1) process of lag-1 correlation 0.9 with
+     * the same 0.5 px std, the arc, 3 trials. Taken as white, the filter
+     * counts every track's information many times over: position NEES 451,
+     * 12.7 cm off. With the correlation estimated from the residuals (0.902)
+     * and the variance inflated by (1 + rho) / (1 - rho): NEES 8.5, 4.0 cm.
+     * On white noise the estimate stays at 0 and the filter is unchanged. */
+    {
+        sim_result_t w[2], ar[2];
+        for (int k = 0; k < 2; k++) {
+            sim_config_t c;
+            sim_default_config(&c);
+            c.motion = SIM_ARC;
+            c.frames = 300;
+            c.trials = 3;
+            c.params[0] = k ? "noise_adapt=1" : "noise_adapt=0";
+            c.nparams = 1;
+            char err[256];
+            CHECK(sim_run(&c, &w[k], err, sizeof err) == 0, "sim failed: %s", err);
+            c.noise_rho = 0.9;
+            CHECK(sim_run(&c, &ar[k], err, sizeof err) == 0, "sim failed: %s", err);
+            printf("test_sim: arc, noise_adapt %d: white noise NEES %.2f, %.4f m (rho estimate %.3f); AR(1) 0.9 "
+                   "NEES %.1f, %.4f m (rho estimate %.3f)\n", k, w[k].nees_pos_mean, w[k].translation_error_m,
+                   w[k].noise_rho_mean, ar[k].nees_pos_mean, ar[k].translation_error_m, ar[k].noise_rho_mean);
+        }
+        CHECK(fabs(ar[1].noise_rho_mean - 0.9) < 0.05, "AR(1) 0.9: estimated %.3f", ar[1].noise_rho_mean);
+        CHECK(w[1].noise_rho_mean < 0.1, "white noise: estimated correlation %.3f", w[1].noise_rho_mean);
+        CHECK(ar[1].nees_pos_mean < 0.1 * ar[0].nees_pos_mean && ar[1].nees_pos_mean < 20.0,
+              "AR(1) 0.9: NEES %.1f with noise_adapt, %.1f without", ar[1].nees_pos_mean, ar[0].nees_pos_mean);
+        CHECK(ar[1].translation_error_m < 0.5 * ar[0].translation_error_m, "AR(1) 0.9: error %.4f m, %.4f without",
+              ar[1].translation_error_m, ar[0].translation_error_m);
+        CHECK(fabs(w[1].nees_pos_mean - w[0].nees_pos_mean) < 0.1 * w[0].nees_pos_mean,
+              "white noise: NEES %.2f with noise_adapt, %.2f without", w[1].nees_pos_mean, w[0].nees_pos_mean);
+    }
     /* Fig. 1 (d): 20 forced switches of the scale reference in 200 frames
      * after a 60-frame start; paper about 1 cm drift. */
     sim_result_t d = run(SIM_SIDEWAYS, 260, 10, "switch");
