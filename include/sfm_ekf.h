@@ -382,6 +382,11 @@ typedef struct {
     double v_out[3], w_out[3];       /* output-frame velocity at the last healthy frame */
     double last_good_R[9], last_good_p[3];
     int last_good_frame;
+    /* at the last healthy frame: the covariance of the pose sent
+     * (sfm_ekf_pose_cov, output frame) and the moments of the scale the
+     * depth switches fixed (sfm_ekf_t.lost_*), for a restart to carry */
+    double last_good_C[36];
+    double snap_lost_w, snap_lost_p[3], snap_lost_pp[9];
     sfm_tv_pair_t pairs[SFM_MAX_FRAME_MEAS];
     int pair_meas[SFM_MAX_FRAME_MEAS];
     sfm_twoview_t tv;
@@ -444,6 +449,14 @@ typedef struct {
      * (sfm_ekf_pose_cov). Held as the moments sum w_s (dimensionless), sum
      * w_s p_s (output units) and sum w_s p_s p_s^T (output units^2, 3x3). */
     double lost_w, lost_p[3], lost_pp[9];
+    /* After a restart the output frame hangs on the new anchor's pose as
+     * the old filter sent it: that pose's covariance (output frame, [p;
+     * theta], 6x6) and position, added to every later pose's covariance
+     * through the lever p - carry_p (sfm_ekf_pose_cov); the carried scale's
+     * relative variance is one more lost_* term at the anchor. carry_on 0:
+     * none (before the first restart). */
+    double carry_C[36], carry_p[3];
+    int carry_on;
     double t_last;               /* timestamp of the last frame, s */
     double nis_hist[SFM_NIS_WINDOW];
     int nis_count;

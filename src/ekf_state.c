@@ -462,4 +462,29 @@ void sfm_ekf_pose_cov(const sfm_ekf_t *e, double C[36])
             for (int j = 0; j < 3; j++)
                 C[i * 6 + j] += e->lost_w * p[i] * p[j] - p[i] * e->lost_p[j] - e->lost_p[i] * p[j] + e->lost_pp[i * 3 + j];
     }
+    /* the restart's anchor (sfm_ekf_t.carry_*): an error (dp, dtheta) of
+     * its pose moves every later pose by dp + dtheta x (p - p_a) and turns it
+     * by dtheta: C += J C_a J^T, J = [I -[p - p_a]x; 0 I] */
+    if (e->carry_on) {
+        double R[9], p[3], Ja[36] = { 0 }, T[36];
+        sfm_ekf_pose(e, R, p);
+        const double d[3] = { p[0] - e->carry_p[0], p[1] - e->carry_p[1], p[2] - e->carry_p[2] };
+        for (int i = 0; i < 6; i++) Ja[i * 6 + i] = 1.0;
+        /* -[d]x */
+        Ja[0 * 6 + 4] = d[2];  Ja[0 * 6 + 5] = -d[1];
+        Ja[1 * 6 + 3] = -d[2]; Ja[1 * 6 + 5] = d[0];
+        Ja[2 * 6 + 3] = d[1];  Ja[2 * 6 + 4] = -d[0];
+        for (int i = 0; i < 6; i++)
+            for (int j = 0; j < 6; j++) {
+                double v = 0.0;
+                for (int k = 0; k < 6; k++) v += Ja[i * 6 + k] * e->carry_C[k * 6 + j];
+                T[i * 6 + j] = v;
+            }
+        for (int i = 0; i < 6; i++)
+            for (int j = 0; j < 6; j++) {
+                double v = 0.0;
+                for (int k = 0; k < 6; k++) v += T[i * 6 + k] * Ja[j * 6 + k];
+                C[i * 6 + j] += v;
+            }
+    }
 }

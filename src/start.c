@@ -411,11 +411,28 @@ static int start_features(sfm_ekf_t *e, const int *order, int no, const double (
     return no;
 }
 
+/* The spread of log x over n values (1.4826 MAD: robust, as the medians
+ * it goes with), x sorted and positive. */
+static double log_spread(const double *x, int n)
+{
+    if (n < 2) return INFINITY;
+    double med = log(x[n / 2]), d[SFM_MAX_FEATURES];
+    int m = n < SFM_MAX_FEATURES ? n : SFM_MAX_FEATURES;
+    for (int i = 0; i < m; i++) d[i] = fabs(log(x[i]) - med);
+    sfm_sort(d, m);
+    return 1.4826 * d[m / 2];
+}
+
 /* Output units per unit of the new filter: the features both filters know
- * keep their depth in the anchor camera; else the median scene depth. */
-static double carried_scale(const sfm_ekf_t *e, const int *order, int no, const double *lam, int rotation_only)
+ * keep their depth in the anchor camera; else the median scene depth. *w:
+ * its relative variance (the median's, (pi / 2) sigma^2 / n, sigma the
+ * ratios' log spread; two medians of different points: both spreads),
+ * which the covariance sent carries from then on. */
+static double carried_scale(const sfm_ekf_t *e, const int *order, int no, const double *lam, int rotation_only,
+                            double *w)
 {
     const sfm_ekf_start_t *S = &e->start;
+    *w = 0.0;
     if (!(e->st.starts > 0) || !S->have_snap) return 1.0;
     double r[SFM_MAX_FEATURES], dn[SFM_MAX_FEATURES];
     int nr = 0, nd = 0;
@@ -430,23 +447,54 @@ static double carried_scale(const sfm_ekf_t *e, const int *order, int no, const 
     }
     if (nr >= 3) {
         sfm_sort(r, nr);
+        const double sg = log_spread(r, nr);
+        *w = 1.5707963267948966 * sg * sg / nr;
         return r[nr / 2];
     }
     double ds[SFM_MAX_FEATURES];
     for (int j = 0; j < S->n_snap; j++) ds[j] = S->snap_depth[j];
     sfm_sort(ds, S->n_snap);
     sfm_sort(dn, nd);
-    if (S->n_snap > 0 && nd > 0 && ds[S->n_snap / 2] > 0.0)
+    if (S->n_snap > 1 && nd > 1 && ds[S->n_snap / 2] > 0.0) {
+        const double sa = log_spread(ds, S->n_snap), sb = log_spread(dn, nd);
+        *w = sa * sa + sb * sb;
         return ds[S->n_snap / 2] / dn[nd / 2];
+    }
+    *w = 1.0;   /* nothing to carry the scale by: as unknown as the scale itself */
     return S->snap_scale > 0.0 ? S->snap_scale : 1.0;
 }
 
-static void finish_start(sfm_ekf_t *e, int kind, double s_o)
+static void finish_start(sfm_ekf_t *e, int kind, double s_o, double w_s)
 {
     sfm_ekf_start_t *S = &e->start;
     memcpy(e->R_o, S->R_oa, sizeof e->R_o);
     memcpy(e->p_o, S->p_oa, sizeof e->p_o);
     e->s_o = s_o;
+    if (e->st.starts > 0 && S->have_snap) {
+        /* a restart: the anchor's pose as sent, with its covariance then,
+         * and the scale carried, with the old filter's lost scale */
+        memcpy(e->carry_C, S->last_good_C, sizeof e->carry_C);
+        memcpy(e->carry_p, S->p_oa, sizeof e->carry_p);
+        /* an anchor after the last healthy frame was extrapolated from it at
+         * constant velocity (predicted_pose): over k frames the model's
+         * velocity random walk (q_V, q_omega a frame) moves it by a variance
+         * of q sum_1^k j^2 (q_V in the old filter's units, snap_scale output
+         * units each) */
+        const double k = (double)(S->anchor_frame - S->last_good_frame);
+        if (k > 0.0) {
+            const double sk = k * (k + 1.0) * (2.0 * k + 1.0) / 6.0, so2 = S->snap_scale * S->snap_scale;
+            for (int i = 0; i < 3; i++) {
+                e->carry_C[i * 7] += e->p.q_V * so2 * sk;
+                e->carry_C[(3 + i) * 7] += e->p.q_omega * sk;
+            }
+        }
+        e->carry_on = 1;
+        e->lost_w = S->snap_lost_w + w_s;
+        for (int i = 0; i < 3; i++) {
+            e->lost_p[i] = S->snap_lost_p[i] + w_s * S->p_oa[i];
+            for (int j = 0; j < 3; j++) e->lost_pp[i * 3 + j] = S->snap_lost_pp[i * 3 + j] + w_s * S->p_oa[i] * S->p_oa[j];
+        }
+    }
     e->st.initialized = 1;
     e->st.last_reset_frame = (int)e->st.frames;
     if (e->st.starts == 0)
@@ -529,7 +577,9 @@ static int start_twoview(sfm_ekf_t *e, int np)
                 }
         }
     }
-    finish_start(e, 1, carried_scale(e, order, added, tv->lambda, 0));
+    double w_s;
+    const double s_c = carried_scale(e, order, added, tv->lambda, 0, &w_s);
+    finish_start(e, 1, s_c, w_s);
     return 1;
 }
 
@@ -613,7 +663,9 @@ static int start_rotation(sfm_ekf_t *e, int np, const double Rk[9])
         (void)kap;
     }
     int added = start_features(e, order, no, y0, lam, y0v, lamv);
-    finish_start(e, 2, carried_scale(e, order, added, lam, 1));
+    double w_s;
+    const double s_c = carried_scale(e, order, added, lam, 1, &w_s);
+    finish_start(e, 2, s_c, w_s);
     return 1;
 }
 
@@ -907,6 +959,10 @@ void ekf_start_note_frame(sfm_ekf_t *e, const sfm_meas_t *m, int nm, const doubl
     memcpy(S->last_good_R, Rwc, sizeof S->last_good_R);
     memcpy(S->last_good_p, pwc, sizeof S->last_good_p);
     S->last_good_frame = frame;
+    sfm_ekf_pose_cov(e, S->last_good_C);
+    S->snap_lost_w = e->lost_w;
+    memcpy(S->snap_lost_p, e->lost_p, sizeof S->snap_lost_p);
+    memcpy(S->snap_lost_pp, e->lost_pp, sizeof S->snap_lost_pp);
 }
 
 void ekf_start_after_reset(sfm_ekf_t *e)
