@@ -59,6 +59,7 @@ SCENES = [
     ("arc, lens k1 = -0.25", SIM, ["--motion", "arc", "--frames", "300", "--k1", "-0.25"], 0.5),
     ("arc, 1 px noise", SIM, ["--motion", "arc", "--frames", "300"], 1.0),
     ("arc, 2 % outlier tracks", SIM, ["--motion", "arc", "--frames", "300", "--outliers", "0.02"], 0.5),
+    ("arc, tracking noise AR(1) lag-1 0.9", SIM, ["--motion", "arc", "--frames", "300", "--noise-rho", "0.9"], 0.5),
     ("render figure8", REN, ["--traj", "figure8", "--frames", "300"], None),
     ("render orbit inward", REN, ["--traj", "orbit-in", "--frames", "421"], None),
     ("render yaw360, no translation", REN, ["--traj", "yaw360", "--frames", "300"], None),
