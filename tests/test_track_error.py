@@ -21,18 +21,10 @@ import tempfile
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+from pycheck import check, summary  # noqa: E402
+
 TOOL = os.path.join(HERE, "..", "tools", "track_error.py")
-fails = 0
-passes = 0
-
-
-def check(ok, msg):
-    global fails, passes
-    print(("ok   " if ok else "FAIL ") + msg)
-    if ok:
-        passes += 1
-    else:
-        fails += 1
 
 
 CAM = """image_width: 640
@@ -112,8 +104,7 @@ def main():
         open(paths[2], "w").write("100 0 0 0 0 0 0 1\n")
         rc, _, err = run(paths)
         check(rc == 2 and "truth" in err, "no truth at the tracks' times: %d %s" % (rc, err.strip()))
-    print("test_track_error: %d passed, %d failed" % (passes, fails))
-    return 1 if fails else 0
+    return summary("test_track_error")
 
 
 if __name__ == "__main__":
