@@ -221,7 +221,12 @@ typedef struct {
      * (1 + rho) / (1 - rho) is the variance of a mean over many frames of
      * an AR(1) error against a white one of the same variance: the
      * information the filter may take from a track's frames. White noise
-     * gives rho ~ 0 and s ~ 1, the model unchanged. */
+     * gives rho ~ 0 and s ~ 1, the model unchanged. The gate and (10)'s
+     * Sigma_n use var_i; the frame's NIS and residual health use
+     * var_fe_i max(1, s_i). The residuals that teach s_i and rho are taken
+     * less their least-squares fit on T, Omega (the filter's lag is common
+     * to the features, not the tracker's). README "Time-correlated
+     * tracking noise". */
     int noise_adapt;
     double noise_prior_frames, noise_rho_frames, noise_rho_max;
     /* Re-anchoring (anchor.c): when a feature's ray or the camera's optical

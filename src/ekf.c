@@ -689,7 +689,8 @@ static double meas_var(const sfm_ekf_t *e, const sfm_meas_t *m)
 
 /* Feature f's measurement variance as noise_adapt has learned it: its
  * error's variance in one frame (the front end's, or its residuals' when
- * larger). A frame's statistics use it: the gate, the NIS, the residual. */
+ * larger). A frame's statistics use it: the NIS and the residual health
+ * (the gate and the gain use feature_var). */
 static double feature_var_frame(const sfm_ekf_t *e, const sfm_feature_t *f, const sfm_meas_t *m)
 {
     const double v = meas_var(e, m);
