@@ -24,6 +24,8 @@ estimator:
   q_V: 1.0e-7                  # sigma_v of the paper (3.4), per frame
   q_omega: 1.0e-7
   transient_frames: 30         # paper 3.3: one second without new features
+  noise_adapt: 1               # learn each track's noise and its time correlation from the residuals
+                               # (README "Time-correlated tracking noise"); 0: the paper's white noise
 
 frontend:
   features: 64                 # tracks kept (main filter plus subfilters)
