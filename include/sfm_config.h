@@ -25,7 +25,7 @@
  * The minimal realization uses 3N+5 of them (features 1-3 have no y0 state,
  * feature 1 no rho); the spare rows keep the layout simple after switches. */
 /* Poses of subfilters' first frames held in the state (estimator.sub_clone,
- * off by default): at most this many frames at once, 6 states each. */
+ * on by default): at most this many frames at once, 6 states each. */
 #ifndef SFM_SUB_CLONES
 #define SFM_SUB_CLONES 8
 #endif

@@ -703,10 +703,19 @@ static double feature_var_frame(const sfm_ekf_t *e, const sfm_feature_t *f, cons
 
 /* The variance the update's gain uses: the equivalent white variance of the
  * time-correlated error over the frames the filter accumulates
- * (sfm_ekf_params_t.noise_adapt), the frame's times (1 + rho) / (1 - rho). */
+ * (sfm_ekf_params_t.noise_adapt), the frame's times (1 + rho) / (1 - rho)
+ * (st.noise_gain, 1 without noise_adapt). */
 static double feature_var(const sfm_ekf_t *e, const sfm_feature_t *f, const sfm_meas_t *m)
 {
-    return e->p.noise_adapt ? feature_var_frame(e, f, m) * e->st.noise_gain : meas_var(e, m);
+    return feature_var_frame(e, f, m) * e->st.noise_gain;
+}
+
+/* r^T S^-1 r for a 2x2 symmetric S = [s00 s01; s01 s11]; INFINITY when S is
+ * not positive definite */
+static double maha2(double s00, double s01, double s11, double r0, double r1)
+{
+    const double det = s00 * s11 - s01 * s01;
+    return det > 0.0 ? (s11 * r0 * r0 - 2.0 * s01 * r0 * r1 + s00 * r1 * r1) / det : INFINITY;
 }
 
 /* (9)-(11): batch update with every feature whose .meas >= 0. Each
@@ -756,11 +765,7 @@ sfm_status_t sfm_ekf_update(sfm_ekf_t *e, const sfm_meas_t *m_in)
             h01 += a0[u] * p1;
             h11 += a1[u] * p1;
         }
-        double s00 = h00 + rg, s01 = h01, s11 = h11 + rg;
-        double det = s00 * s11 - s01 * s01;
-        double d2 = det > 0.0 ? (s11 * r0 * r0 - 2.0 * s01 * r0 * r1 + s00 * r1 * r1) / det : INFINITY;
-        const double f00 = h00 + rv, f11 = h11 + rv, fdet = f00 * f11 - h01 * h01;
-        const double d2f = fdet > 0.0 ? (f11 * r0 * r0 - 2.0 * h01 * r0 * r1 + f00 * r1 * r1) / fdet : INFINITY;
+        const double d2 = maha2(h00 + rg, h01, h11 + rg, r0, r1), d2f = maha2(h00 + rv, h01, h11 + rv, r0, r1);
         /* No gate during the transient: the linearization is still poor and
          * the gate would throw away the information the filter needs. A
          * reference is never dropped by the gate (that would move the gauge
@@ -1019,7 +1024,7 @@ static void update_residual(sfm_ekf_t *e, const sfm_meas_t *m)
         if (nz < 0) continue;
         double dx = h[0] - z[0], dy = h[1] - z[1];
         const double v = meas_var(e, &m[mi]);
-        sq += (dx * dx + dy * dy) / (e->p.noise_adapt ? feature_var_frame(e, f, &m[mi]) : v);
+        sq += (dx * dx + dy * dy) / feature_var_frame(e, f, &m[mi]);
         n += 2;
         if (!e->p.noise_adapt) continue;
         double *J = Jp + 12 * nk;
@@ -1075,8 +1080,8 @@ static void update_residual(sfm_ekf_t *e, const sfm_meas_t *m)
     /* the factor the next frame's update uses */
     double rho = e->noise_rho_den > 0.0 ? e->noise_rho_num / e->noise_rho_den : 0.0;
     rho = rho > 0.0 ? (rho < e->p.noise_rho_max ? rho : e->p.noise_rho_max) : 0.0;
-    e->st.noise_rho = e->p.noise_adapt ? rho : 0.0;
-    e->st.noise_gain = e->p.noise_adapt ? (1.0 + rho) / (1.0 - rho) : 1.0;
+    e->st.noise_rho = rho;
+    e->st.noise_gain = (1.0 + rho) / (1.0 - rho);
 }
 
 /* A divergence: the filter is emptied and start.c restarts it, anchored at

@@ -466,14 +466,13 @@ void sfm_ekf_pose_cov(const sfm_ekf_t *e, double C[36])
      * its pose moves every later pose by dp + dtheta x (p - p_a) and turns it
      * by dtheta: C += J C_a J^T, J = [I -[p - p_a]x; 0 I] */
     if (e->carry_on) {
-        double R[9], p[3], Ja[36] = { 0 }, T[36];
+        double R[9], p[3], Ja[36] = { 0 }, T[36], dh[9];
         sfm_ekf_pose(e, R, p);
         const double d[3] = { p[0] - e->carry_p[0], p[1] - e->carry_p[1], p[2] - e->carry_p[2] };
+        sfm_so3_hat(d, dh);
         for (int i = 0; i < 6; i++) Ja[i * 6 + i] = 1.0;
-        /* -[d]x */
-        Ja[0 * 6 + 4] = d[2];  Ja[0 * 6 + 5] = -d[1];
-        Ja[1 * 6 + 3] = -d[2]; Ja[1 * 6 + 5] = d[0];
-        Ja[2 * 6 + 3] = d[1];  Ja[2 * 6 + 4] = -d[0];
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++) Ja[i * 6 + 3 + j] = -dh[i * 3 + j];
         for (int i = 0; i < 6; i++)
             for (int j = 0; j < 6; j++) {
                 double v = 0.0;
