@@ -25,9 +25,13 @@ trace of their 3x3 blocks) and the rotation's principal standard deviations.
 """
 import argparse
 import json
+import os
 import sys
 
 import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from sim3 import quat_to_R  # noqa: E402  (tools/sim3.py)
 
 
 def read_camera(path):
@@ -36,13 +40,6 @@ def read_camera(path):
     cam = yaml.safe_load(open(path))
     K = cam["camera_matrix"]["data"]
     return float(K[0]), float(K[4]), float(K[2]), float(K[5])
-
-
-def quat_to_R(q):
-    x, y, z, w = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
 def hat(v):

@@ -38,7 +38,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from sim3 import umeyama  # noqa: E402
+from sim3 import quat_to_R, umeyama  # noqa: E402
 
 # name, kind, args (sfm-sim or sfm-render), noise px (sim) / render frames
 SIM = "sim"
@@ -98,13 +98,6 @@ def run(cmd, **kw):
 def load_tum(path):
     rows = [list(map(float, l.split())) for l in open(path) if l.strip() and not l.startswith("#")]
     return np.array(rows) if rows else np.zeros((0, 8))
-
-
-def quat_to_R(q):
-    x, y, z, w = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
 def angle(R):

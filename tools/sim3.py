@@ -11,6 +11,15 @@ rank >= 1 (both move), else ValueError."""
 import numpy as np
 
 
+def quat_to_R(q):
+    """The rotation matrix of a unit quaternion q = (x, y, z, w) (TUM's order), shared by
+    tools/eval.py, tools/crb.py and tools/track_error.py."""
+    x, y, z, w = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
 def umeyama(x, y, with_scale=True):
     mx, my = x.mean(1), y.mean(1)
     n = x.shape[1]

@@ -28,9 +28,13 @@ Exit status: 0 ok, 2 bad input.
 """
 import argparse
 import json
+import os
 import sys
 
 import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from sim3 import quat_to_R  # noqa: E402  (tools/sim3.py)
 
 
 def die(msg):
@@ -53,13 +57,6 @@ def read_camera(path):
     return K[0], K[4], K[2], K[5]
 
 
-def quat_to_R(q):
-    x, y, z, w = q / np.linalg.norm(q)
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-
-
 def load(tracks, truth):
     try:
         gt = np.loadtxt(truth, ndmin=2)
@@ -67,7 +64,7 @@ def load(tracks, truth):
         die("%s: %s" % (truth, e))
     if gt.shape[1] != 8:
         die("%s: expected 8 columns (t tx ty tz qx qy qz qw)" % truth)
-    poses = {round(float(r[0]), 4): (quat_to_R(r[4:8]), r[1:4].copy()) for r in gt}
+    poses = {round(float(r[0]), 4): (quat_to_R(r[4:8] / np.linalg.norm(r[4:8])), r[1:4].copy()) for r in gt}
     tr = {}
     try:
         lines = open(tracks).read().splitlines()
