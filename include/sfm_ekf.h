@@ -505,6 +505,13 @@ typedef struct {
      * covariance"). */
     double sub_truth[6];
     int sub_truth_valid;
+    /* Diagnostic, never set in production: when jac_truth_valid, the main
+     * filter's measurement Jacobians (11) are taken at the true translation
+     * sub_truth[0:3] (the innovation still at the estimate). sfm-sim
+     * --jacobian-truth sets it, to measure what linearizing
+     * dh/dlambda = D T at the estimated T costs the covariance's
+     * consistency (README, "Position covariance"). */
+    int jac_truth_valid;
     /* sub_clone: state index of each slot's [T; Omega] (-1: free), the frame
      * it was taken at (st.frames), and how many subfilters use it */
     int clone_ix[SFM_SUB_CLONES], clone_frame[SFM_SUB_CLONES], clone_refs[SFM_SUB_CLONES];

@@ -356,6 +356,19 @@ int sfm_ekf_measure_frame(const sfm_ekf_t *e, int k, const double *Q, double h[2
     h[1] = kap * pi1;
     if (!cols)
         return 0;
+    /* Diagnostic (sfm_ekf_t.jac_truth_valid): the Jacobians below at the
+     * true translation, h at the estimate */
+    const double *T = e->x;
+    if (e->jac_truth_valid) {
+        T = e->sub_truth;
+        for (int i = 0; i < 3; i++)
+            X[i] = RY[i] + lam * T[i];
+        if (Q) sfm_mat3_vec(Q, X, Xq);
+        if (!(Xm[2] > 1e-6)) return -1;
+        iz = 1.0 / Xm[2];
+        pi0 = Xm[0] * iz;
+        pi1 = Xm[1] * iz;
+    }
     /* D = kappa dpi/dX (dpi/dX' Q in a tangent frame) */
     double D[6] = { kap * iz, 0.0, -kap * iz * pi0, 0.0, kap * iz, -kap * iz * pi1 };
     if (Q) {
@@ -400,7 +413,6 @@ int sfm_ekf_measure_frame(const sfm_ekf_t *e, int k, const double *Q, double h[2
         }
     }
     if (f->il >= 0) {                       /* dX/dlambda = T */
-        const double *T = e->x;
         cols[nz] = f->il;
         vals[0][nz] = D[0] * T[0] + D[1] * T[1] + D[2] * T[2];
         vals[1][nz] = D[3] * T[0] + D[4] * T[1] + D[5] * T[2];

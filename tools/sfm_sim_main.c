@@ -19,7 +19,7 @@ static void usage(FILE *o)
         "               [--width 640] [--height 480] [--tracks 64] [--lifetime MIN:MAX]\n"
         "               [--outliers F] [--k1 K1] [--k2 K2] [--depth-min 1.5] [--depth-max 4]\n"
         "               [--csv OUT.csv] [--write-tracks T.csv --write-camera C.yaml --write-truth G.tum]\n"
-        "               [--write-points P.csv] [--no-filter] [--subfilter-truth] [--param NAME=VALUE]... [--json]\n"
+        "               [--write-points P.csv] [--no-filter] [--subfilter-truth] [--jacobian-truth] [--param NAME=VALUE]... [--json]\n"
         "Runs the filter on simulated projections.\n"
         "  M: the paper's forward|sideways|fixating|general (section 4; scene sphere by default:\n"
         "     40 points in a 0.25 m sphere 1 m ahead, no image bounds; --period P frames, 200), or\n"
@@ -38,6 +38,9 @@ static void usage(FILE *o)
         "  --no-filter       generate the scene and the --write-* outputs only\n"
         "  --subfilter-truth diagnostic (room scenes): the subfilters condition on the true motion,\n"
         "                    carried through the filter's re-anchorings; the rest is unchanged\n"
+        "  --jacobian-truth  diagnostic (room scenes): the main filter's measurement Jacobians at the\n"
+        "                    true translation, the innovation at the estimate (the cost of (11)'s\n"
+        "                    linearization point); with --subfilter-truth, both\n"
         "Outputs are trial 0's; the truth is camera-to-world, world = the first camera, metres.\n"
         "Exit status: 0 ok, 2 bad arguments, 1 run failed.\n",
         SFM_SIM_MAX_POINTS, SFM_MAX_FRAME_MEAS);
@@ -81,6 +84,7 @@ int main(int argc, char **argv)
         else if (!strcmp(a, "--subminimal")) c.subminimal = 1;
         else if (!strcmp(a, "--no-filter")) c.no_filter = 1;
         else if (!strcmp(a, "--subfilter-truth")) c.subfilter_truth = 1;
+        else if (!strcmp(a, "--jacobian-truth")) c.jacobian_truth = 1;
         else if (!strcmp(a, "--estimate-focal")) { c.estimate_focal = 1; if (c.focal_error == 0) c.focal_error = 0.2; }
         else if (!strcmp(a, "--motion")) {
             NEEDV();

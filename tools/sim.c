@@ -1169,11 +1169,12 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                 fprintf(truth, "%.6f %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", t / 30.0, pwc[0], pwc[1], pwc[2], q[0], q[1], q[2], q[3]);
             }
             if (c->no_filter) continue;
-            /* --subfilter-truth: the true camera in the filter's world, the
+            /* --subfilter-truth, --jacobian-truth: the true camera in the filter's world, the
              * anchor camera in filter units moved by every re-anchoring since
              * (X_f = Rc X_a / s_m + Tc), until a restart changes the world */
             ekf.sub_truth_valid = 0;
-            if (c->subfilter_truth && !sphere && anc_set && ekf.st.starts == 1) {
+            ekf.jac_truth_valid = 0;
+            if ((c->subfilter_truth || c->jacobian_truth) && !sphere && anc_set && ekf.st.starts == 1) {
                 double Rrel[9], Trel[3], Rf[9], RfTc[3];
                 sfm_mat3_mul_nt(R, anc_R, Rrel);
                 sfm_mat3_vec(Rrel, anc_T, Trel);
@@ -1182,7 +1183,8 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                 sfm_mat3_vec(Rf, st_Tc, RfTc);
                 for (int k = 0; k < 3; k++) ekf.sub_truth[k] = Trel[k] / s_m - RfTc[k];
                 sfm_so3_log(Rf, ekf.sub_truth + 3);
-                ekf.sub_truth_valid = 1;
+                ekf.sub_truth_valid = c->subfilter_truth;
+                ekf.jac_truth_valid = c->jacobian_truth;
             }
             unsigned ra_before = ekf.st.reanchors;
             double t0 = now_ms();

@@ -74,6 +74,7 @@ typedef struct {
     double depth_min, depth_max; /* scene shaping, metres (default 1.5, 4) */
     int no_filter;         /* 1: generate the scene and outputs only */
     int subfilter_truth;   /* 1: the subfilters condition on the true motion (sfm_ekf_t.sub_truth; room scenes) */
+    int jacobian_truth;    /* 1: the main filter's Jacobians at the true translation (sfm_ekf_t.jac_truth_valid; room scenes) */
     /* filter parameter overrides, "name=value" (see sim_set_param) */
     const char *params[16];
     int nparams;

@@ -189,6 +189,33 @@ int main(void)
         CHECK(fabs(w[1].nees_pos_mean - w[0].nees_pos_mean) < 0.1 * w[0].nees_pos_mean,
               "white noise: NEES %.2f with noise_adapt, %.2f without", w[1].nees_pos_mean, w[0].nees_pos_mean);
     }
+    /* The linearization point of (11) (sfm_ekf_t.jac_truth_valid,
+     * sfm-sim --jacobian-truth): the hover, 3 trials. With dh/dlambda = D T
+     * taken at the true T instead of the estimate, the position NEES is
+     * 5.0 against 14.5, 2.4 mm off against 6.8 (README "Position
+     * covariance"): the estimate's translation error, 25 % of a hover's
+     * few centimetres, is what makes the filter over-confident. The
+     * diagnostic must stay a diagnostic (the innovation at the estimate,
+     * the same scene) and keep showing it. */
+    {
+        sim_result_t hv[2];
+        for (int k = 0; k < 2; k++) {
+            sim_config_t c;
+            sim_default_config(&c);
+            c.motion = SIM_HOVER;
+            c.frames = 300;
+            c.trials = 3;
+            c.jacobian_truth = k;
+            char err[256];
+            CHECK(sim_run(&c, &hv[k], err, sizeof err) == 0, "sim failed: %s", err);
+            printf("test_sim: hover, Jacobians at the %s translation: position NEES %.2f, %.4f m\n",
+                   k ? "true" : "estimated", hv[k].nees_pos_mean, hv[k].translation_error_m);
+        }
+        CHECK(hv[1].nees_pos_mean > 1.0 && hv[1].nees_pos_mean < 9.0, "hover, --jacobian-truth: NEES %.2f",
+              hv[1].nees_pos_mean);
+        CHECK(hv[1].translation_error_m < hv[0].translation_error_m, "hover: %.4f m at the true T, %.4f at the estimate",
+              hv[1].translation_error_m, hv[0].translation_error_m);
+    }
     /* Fig. 1 (d): 20 forced switches of the scale reference in 200 frames
      * after a 60-frame start; paper about 1 cm drift. */
     sim_result_t d = run(SIM_SIDEWAYS, 260, 10, "switch");
