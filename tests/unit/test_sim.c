@@ -22,6 +22,7 @@ static sim_result_t run(sim_motion_t motion, int frames, int trials, const char 
     if (extra && !strcmp(extra, "focal")) { c.estimate_focal = 1; c.focal_error = 0.2; }
     if (extra && !strcmp(extra, "deferred")) { c.params[0] = "fix_ref_directions=2"; c.nparams = 1; }
     if (extra && !strcmp(extra, "literal")) { c.params[0] = "fix_ref_directions=1"; c.nparams = 1; }
+    if (extra && !strcmp(extra, "jacobian-truth")) c.jacobian_truth = 1;
     sim_result_t r;
     char err[256];
     int rc = sim_run(&c, &r, err, sizeof err);
@@ -200,14 +201,7 @@ int main(void)
     {
         sim_result_t hv[2];
         for (int k = 0; k < 2; k++) {
-            sim_config_t c;
-            sim_default_config(&c);
-            c.motion = SIM_HOVER;
-            c.frames = 300;
-            c.trials = 3;
-            c.jacobian_truth = k;
-            char err[256];
-            CHECK(sim_run(&c, &hv[k], err, sizeof err) == 0, "sim failed: %s", err);
+            hv[k] = run(SIM_HOVER, 300, 3, k ? "jacobian-truth" : NULL);
             printf("test_sim: hover, Jacobians at the %s translation: position NEES %.2f, %.4f m\n",
                    k ? "true" : "estimated", hv[k].nees_pos_mean, hv[k].translation_error_m);
         }
