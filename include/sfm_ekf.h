@@ -235,6 +235,16 @@ typedef struct {
      * anchor, at most every anchor_min_frames frames. */
     double anchor_max_angle, anchor_max_dist;
     int anchor_min_frames;
+    /* 1: the new world is the current camera itself, a random variable, not
+     * its estimate: before the map, a gauge change (gauge.c) fixes the
+     * camera's (T, Omega) and the depth reference at their values, so the
+     * camera's error moves into the points, the first camera's copy and
+     * the subfilters' cameras, and the camera of the new chart is exact.
+     * 0: the estimate's fixed transform, the camera's error kept in its own
+     * rows (so a later T is off by it: dh/dlambda = D T linearized at a T
+     * whose error stays the size of the drift, README "Position
+     * covariance"). */
+    int reanchor_carry;
     int max_features;      /* <= SFM_MAX_FEATURES */
     int max_subfilters;    /* <= SFM_MAX_SUBFILTERS */
     int joseph;            /* 1: Joseph form (9); 0: P - B B^T (same in exact arithmetic) */

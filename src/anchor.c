@@ -28,6 +28,7 @@
 #include <string.h>
 
 #include "ekf_internal.h"
+#include "gauge.h"
 #include "sfm_so3.h"
 
 #define LD SFM_STATE_MAX
@@ -107,8 +108,30 @@ static int map_point(const double Ra[9], const double Ta[3], double y0[2], doubl
     return 1;
 }
 
+/* reanchor_carry: the gauge "the current camera and the depth reference as
+ * they are" (gauge.c, g solved for the camera's 6 coordinates and the
+ * reference's inverse depth), so that the map below moves an exact camera.
+ * The camera keeps its process noise. 0 when the gauge change refused
+ * (the focal state, no depth reference): the fixed transform only. */
+static int carry_camera(sfm_ekf_t *e)
+{
+    int ref = -1;
+    for (int k = 0; k < e->nf && ref < 0; k++)
+        if (e->f[k].roles & SFM_ROLE_DEPTH) ref = k;
+    if (ref < 0) return 0;
+    const int feat[7] = { -1, -1, -1, -1, -1, -1, ref }, comp[7] = { 0, 1, 2, 3, 4, 5, 2 };
+    double q[6];
+    memcpy(q, e->q, sizeof q);
+    double vs = 0.0;
+    if (!ekf_gauge_change(e, feat, comp, 7, &vs)) return 0;
+    memcpy(e->q, q, sizeof q);
+    if (vs > 0.0) e->lost_w += vs;
+    return 1;
+}
+
 void ekf_reanchor(sfm_ekf_t *e)
 {
+    if (e->p.reanchor_carry) (void)carry_camera(e);
     double Ra[9], Ta[3];
     sfm_so3_exp(e->x + 3, Ra);
     memcpy(Ta, e->x, sizeof Ta);

@@ -58,6 +58,10 @@
  * caller (a direction held as an image point would depend on kappa). */
 static double coord(const sfm_ekf_t *e, const double *x, int k, int comp, int *idx)
 {
+    if (k < 0) {   /* the current camera's T (comp 0-2) or Omega (3-5) */
+        *idx = comp;
+        return x[comp];
+    }
     const sfm_feature_t *f = &e->f[k];
     if (comp < 2) {
         *idx = f->iy >= 0 ? f->iy + comp : -1;
@@ -101,6 +105,11 @@ static void map_all(const sfm_ekf_t *e, const double g[GDIM], const int *feat, c
     map_camera(Rg, g, xo, xo + 3);
     for (int i = 6; i < 9; i++) xo[i] *= exp(g[6]);
     if (e->i_clone >= 0) map_camera(Rg, g, xo + e->i_clone, xo + e->i_clone + 3);
+    for (int q = 0; q < SFM_SUB_CLONES; q++)   /* the subfilters' cameras tau (dormant: constants) */
+        if (e->clone_ix[q] >= 0 && e->clone_refs[q] > 0)
+            map_camera(Rg, g, xo + e->clone_ix[q], xo + e->clone_ix[q] + 3);
+    for (int i = 0; i < m; i++)
+        if (feat[i] < 0) c[i] = xo[comp[i]];
     for (int k = 0; k < e->nf; k++) {
         const sfm_feature_t *f = &e->f[k];
         int iy, il;
@@ -149,7 +158,7 @@ static int solve_square(double *A, double *B, int m)
     return 1;
 }
 
-int ekf_gauge_change(sfm_ekf_t *e, const int *feat, const int *comp, int m)
+int ekf_gauge_change(sfm_ekf_t *e, const int *feat, const int *comp, int m, double *var_scale)
 {
     if (m != GDIM || e->i_kappa >= 0 || e->n > SFM_STATE_MAX)
         return 0;
@@ -192,6 +201,7 @@ int ekf_gauge_change(sfm_ekf_t *e, const int *feat, const int *comp, int m)
                 if (idx[i] >= 0) s += W[a][idx[i]] * Minv[b * m + i];
             Z[a * m + b] = s;
         }
+    if (var_scale) *var_scale = Z[6 * m + 6];   /* sigma = (-M^-1 C delta)_6 */
     double U[GDIM][SFM_STATE_MAX];
     for (int b = 0; b < m; b++)
         for (int r = 0; r < n; r++) {
@@ -199,6 +209,8 @@ int ekf_gauge_change(sfm_ekf_t *e, const int *feat, const int *comp, int m)
             for (int a = 0; a < m; a++) s += D[a][r] * Z[a * m + b];
             U[b][r] = s;
         }
+    double d0[SFM_STATE_MAX];
+    for (int r = 0; r < n; r++) d0[r] = PIX(e, r, r);
     /* P' = P - D W - W^T D^T + D Z D^T, upper triangle then mirrored */
     for (int r = 0; r < n; r++)
         for (int c = r; c < n; c++) {
@@ -208,6 +220,13 @@ int ekf_gauge_change(sfm_ekf_t *e, const int *feat, const int *comp, int m)
             PIX(e, r, c) = s;
             PIX(e, c, r) = s;
         }
+    /* a state the new gauge makes exact (a subfilter's camera tau copied
+     * this frame, with the camera fixed) is left at zero to rounding, of
+     * either sign: exactly zero (P' is positive semidefinite; a variance
+     * 1e12 times smaller than before is that rounding) */
+    for (int r = 0; r < n; r++)
+        if (!(PIX(e, r, r) > 1e-12 * d0[r]))
+            for (int j = 0; j < n; j++) PIX(e, r, j) = PIX(e, j, r) = 0.0;
     /* the fixed coordinates are exact now (their rows vanish to rounding) */
     for (int i = 0; i < m; i++) {
         if (idx[i] < 0) continue;

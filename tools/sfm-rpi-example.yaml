@@ -26,6 +26,8 @@ estimator:
   transient_frames: 30         # paper 3.3: one second without new features
   noise_adapt: 1               # learn each track's noise and its time correlation from the residuals
                                # (README "Time-correlated tracking noise"); 0: the paper's white noise
+  reanchor_carry: 1            # a re-anchoring's new world is the camera itself, its error moved into
+                               # the points (README "Re-anchoring"); 0: the estimate's fixed transform
 
 frontend:
   features: 64                 # tracks kept (main filter plus subfilters)

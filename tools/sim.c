@@ -1196,10 +1196,19 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
             }
             if (c->filter_observer) c->filter_observer(c->filter_observer_ctx, trial, t, &ekf);
             if (ekf.st.reanchors != ra_before) {   /* X' = R_a X + T_a on the chart */
-                double Rn[9], Tn[3];
-                sfm_mat3_mul(ekf.anchor_R, st_Rc, Rn);
-                sfm_mat3_vec(ekf.anchor_R, st_Tc, Tn);
-                for (int k = 0; k < 3; k++) st_Tc[k] = Tn[k] + ekf.anchor_T[k];
+                /* the new chart's camera: the estimate's, or with
+                 * reanchor_carry the true camera itself (in the old chart:
+                 * this frame's truth, when computed) */
+                double Ra[9], Ta[3], Rn[9], Tn[3];
+                memcpy(Ra, ekf.anchor_R, sizeof Ra);
+                memcpy(Ta, ekf.anchor_T, sizeof Ta);
+                if (ekf.p.reanchor_carry && ekf.i_kappa < 0 && (ekf.sub_truth_valid || ekf.jac_truth_valid)) {
+                    sfm_so3_exp(ekf.sub_truth + 3, Ra);
+                    memcpy(Ta, ekf.sub_truth, sizeof Ta);
+                }
+                sfm_mat3_mul(Ra, st_Rc, Rn);
+                sfm_mat3_vec(Ra, st_Tc, Tn);
+                for (int k = 0; k < 3; k++) st_Tc[k] = Tn[k] + Ta[k];
                 memcpy(st_Rc, Rn, sizeof Rn);
             }
             memcpy(ring_R[t % SIM_POSE_RING], R, sizeof R);

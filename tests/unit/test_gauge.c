@@ -67,6 +67,15 @@ static void constraints(const sfm_ekf_t *e, const double *x, const double g[7], 
     sfm_so3_exp(g, Rg);
     double s = exp(g[6]);
     for (int i = 0; i < m; i++) {
+        if (feat[i] < 0) {   /* the current camera's coordinate comp[i] after the move */
+            double R[9], Rn[9], t[3], Om[3];
+            sfm_so3_exp(x + 3, R);
+            sfm_mat3_mul_nt(R, Rg, Rn);
+            sfm_mat3_vec(Rn, g + 3, t);
+            sfm_so3_log(Rn, Om);
+            c[i] = comp[i] < 3 ? s * (x[comp[i]] - t[comp[i]]) : Om[comp[i] - 3];
+            continue;
+        }
         const sfm_feature_t *f = &e->f[feat[i]];
         double y0[2] = { f->iy >= 0 ? x[f->iy] : f->y0[0], f->iy >= 0 ? x[f->iy + 1] : f->y0[1] };
         double lam = f->il >= 0 ? x[f->il] : f->lambda;
@@ -169,7 +178,7 @@ static double compare(const int *feat, const int *comp, int m, const char *what)
         move_world(&E, x, g, xm);
         for (int i = 0; i < n; i++) J[i * n + j] = (xp[i] - xm[i]) / (2 * h);
     }
-    CHECK(ekf_gauge_change(&E, feat, comp, m) == 1, "%s: gauge change refused", what);
+    CHECK(ekf_gauge_change(&E, feat, comp, m, NULL) == 1, "%s: gauge change refused", what);
     double pmax = 0.0, emax = 0.0, asym = 0.0;
     for (int i = 0; i < n; i++)
         for (int j = 0; j < n; j++) {
@@ -183,7 +192,8 @@ static double compare(const int *feat, const int *comp, int m, const char *what)
     for (int i = 0; i < n; i++) CHECK(E.x[i] == xs[i], "%s: state %d changed", what, i);
     CHECK(asym == 0.0, "%s: P' not symmetric (%g)", what, asym);
     for (int i = 0; i < m; i++) {
-        int idx = comp[i] == 2 ? E.f[feat[i]].il : (E.f[feat[i]].iy >= 0 ? E.f[feat[i]].iy + comp[i] : -1);
+        int idx = feat[i] < 0 ? comp[i]
+                  : comp[i] == 2 ? E.f[feat[i]].il : (E.f[feat[i]].iy >= 0 ? E.f[feat[i]].iy + comp[i] : -1);
         if (idx < 0) continue;
         double r = 0.0;
         for (int j = 0; j < n; j++) r = fmax(r, fabs(E.P[(long)idx * LD + j]));
@@ -278,6 +288,65 @@ int main(void)
             for (int j = 3; j < 6; j++) { e = fmax(e, fabs(C1[i * 6 + j] - C0[i * 6 + j])); mx = fmax(mx, fabs(C0[i * 6 + j])); }
         worst_pose = fmax(worst_pose, e / mx);
     }
+    /* The re-anchoring's gauge (sfm_ekf_params_t.reanchor_carry, anchor.c):
+     * the current camera's T, Omega and the constant depth reference fixed,
+     * so the camera's error moves into the points and the first camera's
+     * copy; against the same oracle, and the output rotation's covariance
+     * unchanged. Then ekf_reanchor with and without it: the same values,
+     * the camera exact in the new chart with it, the output pose's
+     * covariance the same to first order either way. */
+    double worst_cam = 0.0, worst_cam_pose = 0.0, worst_re = 0.0, worst_re_pos = 0.0;
+    for (int t = 0; t < 10; t++) {
+        random_filter(&seed, 10);
+        int dref = -1;
+        for (int k = 0; k < E.nf; k++) if (E.f[k].roles & SFM_ROLE_DEPTH) dref = k;
+        const int feat[7] = { -1, -1, -1, -1, -1, -1, dref }, comp[7] = { 0, 1, 2, 3, 4, 5, 2 };
+        double C0[36], C1[36];
+        sfm_ekf_pose_cov(&E, C0);
+        worst_cam = fmax(worst_cam, compare(feat, comp, 7, "camera"));
+        sfm_ekf_pose_cov(&E, C1);
+        double e = 0.0, mx = 0.0;
+        for (int i = 3; i < 6; i++)
+            for (int j = 3; j < 6; j++) { e = fmax(e, fabs(C1[i * 6 + j] - C0[i * 6 + j])); mx = fmax(mx, fabs(C0[i * 6 + j])); }
+        worst_cam_pose = fmax(worst_cam_pose, e / mx);
+        /* ekf_reanchor itself, carry 0 then 1 on the same filter */
+        random_filter(&seed, 10);
+        static sfm_ekf_t F;
+        double Cb[36], Ca[36], Cc[36];
+        sfm_ekf_pose_cov(&E, Cb);
+        F = E;
+        F.p.reanchor_carry = 0;
+        ekf_reanchor(&F);
+        sfm_ekf_pose_cov(&F, Ca);
+        E.p.reanchor_carry = 1;
+        ekf_reanchor(&E);
+        sfm_ekf_pose_cov(&E, Cc);
+        for (int i = 0; i < E.n; i++) CHECK(fabs(E.x[i] - F.x[i]) <= 1e-12 * fmax(1.0, fabs(F.x[i])), "re-anchoring: state %d differs with carry", i);
+        double r = 0.0;
+        for (int i = 0; i < 6; i++)
+            for (int j = 0; j < E.n; j++) r = fmax(r, fabs(E.P[(long)i * LD + j]));
+        CHECK(r == 0.0, "re-anchoring with carry: the camera keeps variance %g", r);
+        CHECK(E.q[0] > 0.0 && E.q[3] > 0.0, "re-anchoring with carry: the camera lost its process noise");
+        double ea = 0.0, ec = 0.0, er = 0.0, mb = 0.0;
+        for (int i = 0; i < 36; i++) {
+            ea = fmax(ea, fabs(Ca[i] - Cb[i]));
+            if (i / 6 >= 3 && i % 6 >= 3) er = fmax(er, fabs(Cc[i] - Cb[i]));
+            else ec = fmax(ec, fabs(Cc[i] - Cb[i]));
+            mb = fmax(mb, fabs(Cb[i]));
+        }
+        worst_re = fmax(worst_re, fmax(ea, er) / mb);
+        worst_re_pos = fmax(worst_re_pos, ec / mb);
+    }
+    /* With the carry the output position's covariance is that of the new
+     * unit (the change's sigma scales every length: up to 37 % on these
+     * random filters, whose P is far wider than a filter's; on sfm-sim's
+     * figure eight and yaw360t the sent position sigma moves 0.1-4 %) */
+    printf("test_gauge: re-anchoring's gauge: P' against the exact change %.2e, output rotation covariance change "
+           "%.2e; ekf_reanchor's output pose covariance change %.2e (fixed transform; rotation with the carry), "
+           "position with the carry %.2e\n", worst_cam, worst_cam_pose, worst_re, worst_re_pos);
+    CHECK(worst_cam < 1e-5, "camera gauge: %g", worst_cam);
+    CHECK(worst_cam_pose < 1e-6, "camera gauge: the output rotation's covariance moved: %g", worst_cam_pose);
+    CHECK(worst_re < 1e-5, "re-anchoring: the output pose covariance moved: %g", worst_re);
     printf("test_gauge: P' against the exact change's Jacobian, worst relative difference: "
            "freeze %.2e, depth switch %.2e, direction switch %.2e; output rotation covariance change %.2e\n",
            worst7, worst1, worst_fixed, worst_pose);
