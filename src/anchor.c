@@ -23,7 +23,20 @@
  * saturation of 2.2.1: the part of their new value that came from free
  * states is frozen at its estimate, a bias of the kind 3.2 accepts for a
  * switch). Subfilters and the store of lost features move with the world.
- * Cost O(n^2) (each block of J touches its rows and columns once). */
+ * Cost O(n^2) (each block of J touches its rows and columns once).
+ *
+ * With reanchor_carry (the default) the new world is the current camera
+ * itself, a random variable: before the fixed map above, the gauge change
+ * of gauge.c fixes the camera's (T, Omega) and the depth reference at their
+ * values (g = [w, d, sigma] solved for those 7 coordinates), so P' carries
+ * the camera's error in the points, the first camera's copy and the
+ * subfilters' cameras, and the map then moves an exact camera to exact 0.
+ * Without it the camera kept its error after every re-anchoring, and each
+ * later T was off by it in the depth column dh/dlambda = D T of (11)
+ * (sfm-sim --jacobian-truth measures that column's cost). The values are
+ * the same either way; the change's log scale sigma (the new unit against
+ * the old) joins the lost scale about the output's origin (lost_w). Cost
+ * O(7 n^2) more: 2.0-2.3 M instructions on yaw360t's re-anchoring frames. */
 #include <math.h>
 #include <string.h>
 
