@@ -243,7 +243,8 @@ typedef struct {
      * 0: the estimate's fixed transform, the camera's error kept in its own
      * rows (so a later T is off by it: dh/dlambda = D T linearized at a T
      * whose error stays the size of the drift, README "Position
-     * covariance"). */
+     * covariance"). Under the first camera's gauge only
+     * (fix_ref_directions 0): the others fix the world by constants. */
     int reanchor_carry;
     int max_features;      /* <= SFM_MAX_FEATURES */
     int max_subfilters;    /* <= SFM_MAX_SUBFILTERS */

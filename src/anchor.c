@@ -125,7 +125,9 @@ static int map_point(const double Ra[9], const double Ta[3], double y0[2], doubl
  * they are" (gauge.c, g solved for the camera's 6 coordinates and the
  * reference's inverse depth), so that the map below moves an exact camera.
  * The camera keeps its process noise. 0 when the gauge change refused
- * (the focal state, no depth reference): the fixed transform only. */
+ * (the focal state, no depth reference): the fixed transform only. Only
+ * under the first camera's gauge, where no reference direction is a
+ * constant. */
 static int carry_camera(sfm_ekf_t *e)
 {
     int ref = -1;
@@ -144,7 +146,9 @@ static int carry_camera(sfm_ekf_t *e)
 
 void ekf_reanchor(sfm_ekf_t *e)
 {
-    if (e->p.reanchor_carry) (void)carry_camera(e);
+    /* (the three-direction gauges fix the world by constants of their
+     * references, which a moved world would leave wrong: not carried) */
+    if (e->p.reanchor_carry && e->p.fix_ref_directions == SFM_GAUGE_FIRST_CAMERA) (void)carry_camera(e);
     double Ra[9], Ta[3];
     sfm_so3_exp(e->x + 3, Ra);
     memcpy(Ta, e->x, sizeof Ta);
