@@ -244,8 +244,15 @@ typedef struct {
      * rows (so a later T is off by it: dh/dlambda = D T linearized at a T
      * whose error stays the size of the drift, README "Position
      * covariance"). Under the first camera's gauge only
-     * (fix_ref_directions 0): the others fix the world by constants. */
+     * (fix_ref_directions 0): the others fix the world by constants.
+     * 2: the same but for the camera's translation along the depth
+     * reference's ray, which keeps its error, so that the unit (that
+     * reference's depth from the world camera) does not step (with 1 it
+     * steps by the change's log scale at each re-anchoring). */
     int reanchor_carry;
+    /* 1: re-anchor on every frame (the world always the current camera),
+     * whatever anchor_max_angle, anchor_max_dist, anchor_min_frames say */
+    int anchor_every_frame;
     int max_features;      /* <= SFM_MAX_FEATURES */
     int max_subfilters;    /* <= SFM_MAX_SUBFILTERS */
     int joseph;            /* 1: Joseph form (9); 0: P - B B^T (same in exact arithmetic) */

@@ -121,24 +121,54 @@ static int map_point(const double Ra[9], const double Ta[3], double y0[2], doubl
     return 1;
 }
 
-/* reanchor_carry: the gauge "the current camera and the depth reference as
- * they are" (gauge.c, g solved for the camera's 6 coordinates and the
- * reference's inverse depth), so that the map below moves an exact camera.
- * The camera keeps its process noise. 0 when the gauge change refused
- * (the focal state, no depth reference): the fixed transform only. Only
- * under the first camera's gauge, where no reference direction is a
- * constant. */
+/* reanchor_carry: a gauge that holds the current camera as it is (gauge.c),
+ * so that the map below moves an exact camera (it keeps its process noise).
+ *   1: the camera's 6 coordinates and the depth reference's inverse depth.
+ *      The unit, that reference's depth from the world camera, then steps
+ *      by the change's log scale sigma (its variance joins lost_w).
+ *   2: the camera's rotation, the two components of T across the
+ *      reference's ray, the reference's inverse depth, and sigma pinned at
+ *      0: the unit is kept exactly, and the camera's translation along
+ *      that ray (the one move that would change the reference's depth)
+ *      keeps its error in the camera's row.
+ * 0 when the gauge change refused (the focal state, no depth reference):
+ * the fixed transform only. Only under the first camera's gauge, where no
+ * reference direction is a constant. */
 static int carry_camera(sfm_ekf_t *e)
 {
     int ref = -1;
     for (int k = 0; k < e->nf && ref < 0; k++)
         if (e->f[k].roles & SFM_ROLE_DEPTH) ref = k;
     if (ref < 0) return 0;
-    const int feat[7] = { -1, -1, -1, -1, -1, -1, ref }, comp[7] = { 0, 1, 2, 3, 4, 5, 2 };
+    int feat[7] = { -1, -1, -1, -1, -1, -1, ref }, comp[7] = { 0, 1, 2, 3, 4, 5, 2 };
+    double proj[2][3];
+    if (e->p.reanchor_carry == 2) {
+        /* the reference's ray r in the world, two unit vectors across it,
+         * as the camera sees them: T' = T - R d moves along R e for a world
+         * move d = e */
+        double y0[2], lam, R[9], r[3], e1[3], e2[3];
+        sfm_ekf_feature_y0lambda(e, ref, y0, &lam);
+        const double nr = sqrt(y0[0] * y0[0] + y0[1] * y0[1] + 1.0);
+        r[0] = y0[0] / nr; r[1] = y0[1] / nr; r[2] = 1.0 / nr;
+        const double a[3] = { fabs(r[0]) < 0.9 ? 1.0 : 0.0, fabs(r[0]) < 0.9 ? 0.0 : 1.0, 0.0 };
+        const double ar = a[0] * r[0] + a[1] * r[1] + a[2] * r[2];
+        for (int i = 0; i < 3; i++) e1[i] = a[i] - ar * r[i];
+        const double n1 = sfm_vec3_norm(e1);
+        for (int i = 0; i < 3; i++) e1[i] /= n1;
+        e2[0] = r[1] * e1[2] - r[2] * e1[1];
+        e2[1] = r[2] * e1[0] - r[0] * e1[2];
+        e2[2] = r[0] * e1[1] - r[1] * e1[0];
+        sfm_so3_exp(e->x + 3, R);
+        sfm_mat3_vec(R, e1, proj[0]);
+        sfm_mat3_vec(R, e2, proj[1]);
+        const int f2[7] = { -1, -1, -1, -2, -2, ref, -3 }, c2[7] = { 3, 4, 5, 0, 1, 2, 6 };
+        memcpy(feat, f2, sizeof feat);
+        memcpy(comp, c2, sizeof comp);
+    }
     double q[6];
     memcpy(q, e->q, sizeof q);
     double vs = 0.0;
-    if (!ekf_gauge_change(e, feat, comp, 7, &vs)) return 0;
+    if (!ekf_gauge_change(e, feat, comp, 7, (const double (*)[3])proj, &vs)) return 0;
     memcpy(e->q, q, sizeof q);
     if (vs > 0.0) e->lost_w += vs;
     return 1;
@@ -256,7 +286,15 @@ void ekf_reanchor(sfm_ekf_t *e)
 
 int ekf_anchor_maybe(sfm_ekf_t *e)
 {
-    if (!e->st.initialized || e->nf < 3 || (int)e->st.frames - e->last_anchor_frame < e->p.anchor_min_frames)
+    if (!e->st.initialized || e->nf < 3)
+        return 0;
+    /* anchor_every_frame: the world is always the current camera (the
+     * robocentric chart), whatever the chart's conditioning */
+    if (e->p.anchor_every_frame && (int)e->st.frames > e->last_anchor_frame) {
+        ekf_reanchor(e);
+        return 1;
+    }
+    if ((int)e->st.frames - e->last_anchor_frame < e->p.anchor_min_frames)
         return 0;
     /* The chart's conditioning: the largest angle between a measured
      * feature's ray from the anchor and the anchor's axis, atan |y0|. The

@@ -96,6 +96,7 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
     p->anchor_max_dist = 2.0;
     p->anchor_min_frames = 15;
     p->reanchor_carry = 1;
+    p->anchor_every_frame = 0;
     p->max_features = SFM_MAX_FEATURES;
     p->max_subfilters = SFM_MAX_SUBFILTERS;
     p->joseph = 1;
@@ -135,7 +136,7 @@ static const ekf_param_def_t k_params[] = {
     PI(max_features, 3, SFM_MAX_FEATURES), PI(max_subfilters, 0, SFM_MAX_SUBFILTERS), PI(joseph, 0, 1), PI(simd, 0, 1),
     PI(fix_ref_directions, 0, 2), PI(sub_insert_now, 0, 1), PI(wide_rays, 0, 1), PI(depth_free, 0, 1), PI(sub_clone, 0, 1), PI(noise_adapt, 0, 1), PI(init_max_frames, 1, SFM_INIT_FRAMES - 1),
     PI(init_ransac_iters, 1, 100000), PI(init_ba_iters, 1, 1000),
-    PI(init_window_systems, 0, 1000), PI(anchor_min_frames, 1, 100000), PI(reanchor_carry, 0, 1),
+    PI(init_window_systems, 0, 1000), PI(anchor_min_frames, 1, 100000), PI(reanchor_carry, 0, 2), PI(anchor_every_frame, 0, 1),
 };
 #undef PD
 #undef PI
@@ -1326,7 +1327,7 @@ static void ekf_fix_directions(sfm_ekf_t *e)
             for (int c = 0; c < 2; c++) { feat[m] = pick[t]; comp[m++] = c; }
         for (int k = 0; k < e->nf && m < 7; k++)
             if (e->f[k].roles & SFM_ROLE_DEPTH) { feat[m] = k; comp[m++] = 2; }
-        if (m == 7) (void)ekf_gauge_change(e, feat, comp, m, NULL);
+        if (m == 7) (void)ekf_gauge_change(e, feat, comp, m, NULL, NULL);
     }
     int drop[6], nd = 0;
     double kap = e->i_kappa >= 0 ? e->x[e->i_kappa] : 1.0;

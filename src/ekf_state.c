@@ -240,7 +240,7 @@ static void gauge_switch(sfm_ekf_t *e, int k, int best, unsigned roles)
     double rel = (roles & SFM_ROLE_DEPTH) && b->il >= 0 && e->x[b->il] > 0.0
                  ? sqrt(fmax(PIX(e, b->il, b->il), 0.0)) / e->x[b->il] : INFINITY;
     if (ndep == 1 && ndir == 3 && !(roles & SFM_ROLE_DIR) && rel <= e->p.init_rel_sigma) {
-        (void)ekf_gauge_change(e, feat, comp, m, NULL);
+        (void)ekf_gauge_change(e, feat, comp, m, NULL, NULL);
         return;
     }
     /* not carried: the scale it fixes is off by the stand-in's relative

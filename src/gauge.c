@@ -58,6 +58,10 @@
  * caller (a direction held as an image point would depend on kappa). */
 static double coord(const sfm_ekf_t *e, const double *x, int k, int comp, int *idx)
 {
+    if (k <= -2) {   /* a projection of T or a component of g: no single state */
+        *idx = -1;
+        return 0.0;
+    }
     if (k < 0) {   /* the current camera's T (comp 0-2) or Omega (3-5) */
         *idx = comp;
         return x[comp];
@@ -97,7 +101,7 @@ static void map_camera(const double Rg[9], const double g[GDIM], double *T, doub
 
 /* Phi(x, g): every state (xo, n values) and the m constraints (c). */
 static void map_all(const sfm_ekf_t *e, const double g[GDIM], const int *feat, const int *comp, int m,
-                    double *xo, double *c)
+                    const double (*proj)[3], double *xo, double *c)
 {
     double Rg[9];
     sfm_so3_exp(g, Rg);
@@ -108,8 +112,11 @@ static void map_all(const sfm_ekf_t *e, const double g[GDIM], const int *feat, c
     for (int q = 0; q < SFM_SUB_CLONES; q++)   /* the subfilters' cameras tau (dormant: constants) */
         if (e->clone_ix[q] >= 0 && e->clone_refs[q] > 0)
             map_camera(Rg, g, xo + e->clone_ix[q], xo + e->clone_ix[q] + 3);
-    for (int i = 0; i < m; i++)
-        if (feat[i] < 0) c[i] = xo[comp[i]];
+    for (int i = 0; i < m; i++) {
+        if (feat[i] == -1) c[i] = xo[comp[i]];
+        if (feat[i] == -2) c[i] = proj[comp[i]][0] * xo[0] + proj[comp[i]][1] * xo[1] + proj[comp[i]][2] * xo[2];
+        if (feat[i] == -3) c[i] = g[comp[i]];
+    }
     for (int k = 0; k < e->nf; k++) {
         const sfm_feature_t *f = &e->f[k];
         int iy, il;
@@ -158,10 +165,14 @@ static int solve_square(double *A, double *B, int m)
     return 1;
 }
 
-int ekf_gauge_change(sfm_ekf_t *e, const int *feat, const int *comp, int m, double *var_scale)
+int ekf_gauge_change(sfm_ekf_t *e, const int *feat, const int *comp, int m, const double (*proj)[3],
+                     double *var_scale)
 {
     if (m != GDIM || e->i_kappa >= 0 || e->n > SFM_STATE_MAX)
         return 0;
+    for (int i = 0; i < m; i++)
+        if ((feat[i] == -2 && (!proj || comp[i] < 0 || comp[i] > 1)) || (feat[i] == -3 && (comp[i] < 0 || comp[i] >= GDIM)))
+            return 0;
     const int n = e->n;
     static const double h = 1e-6;
     double D[GDIM][SFM_STATE_MAX], M[GDIM * GDIM], xp[SFM_STATE_MAX], xm[SFM_STATE_MAX];
@@ -169,9 +180,9 @@ int ekf_gauge_change(sfm_ekf_t *e, const int *feat, const int *comp, int m, doub
     for (int a = 0; a < m; a++) {
         double g[GDIM] = { 0 };
         g[a] = h;
-        map_all(e, g, feat, comp, m, xp, cp);
+        map_all(e, g, feat, comp, m, proj, xp, cp);
         g[a] = -h;
-        map_all(e, g, feat, comp, m, xm, cm);
+        map_all(e, g, feat, comp, m, proj, xm, cm);
         for (int i = 0; i < n; i++) D[a][i] = (xp[i] - xm[i]) / (2 * h);
         for (int i = 0; i < m; i++) M[i * m + a] = (cp[i] - cm[i]) / (2 * h);
     }
@@ -188,8 +199,11 @@ int ekf_gauge_change(sfm_ekf_t *e, const int *feat, const int *comp, int m, doub
     for (int a = 0; a < m; a++)
         for (int j = 0; j < n; j++) {
             double s = 0.0;
-            for (int i = 0; i < m; i++)
+            for (int i = 0; i < m; i++) {
                 if (idx[i] >= 0) s += Minv[a * m + i] * PIX(e, idx[i], j);
+                if (feat[i] == -2)   /* C's row: the projection of T */
+                    for (int k = 0; k < 3; k++) s += Minv[a * m + i] * proj[comp[i]][k] * PIX(e, k, j);
+            }
             W[a][j] = s;
         }
     /* Z = W K^T (m x m), U = D Z (as U[b][r] = sum_a D[a][r] Z[a][b]) */
@@ -197,11 +211,14 @@ int ekf_gauge_change(sfm_ekf_t *e, const int *feat, const int *comp, int m, doub
     for (int a = 0; a < m; a++)
         for (int b = 0; b < m; b++) {
             double s = 0.0;
-            for (int i = 0; i < m; i++)
+            for (int i = 0; i < m; i++) {
                 if (idx[i] >= 0) s += W[a][idx[i]] * Minv[b * m + i];
+                if (feat[i] == -2)
+                    for (int k = 0; k < 3; k++) s += W[a][k] * proj[comp[i]][k] * Minv[b * m + i];
+            }
             Z[a * m + b] = s;
         }
-    if (var_scale) *var_scale = Z[6 * m + 6];   /* sigma = (-M^-1 C delta)_6 */
+    if (var_scale) *var_scale = Z[6 * m + 6];   /* sigma = (-M^-1 C delta)_6 (0 when pinned) */
     double U[GDIM][SFM_STATE_MAX];
     for (int b = 0; b < m; b++)
         for (int r = 0; r < n; r++) {

@@ -24,6 +24,7 @@
 #define LD SFM_STATE_MAX
 static sfm_ekf_t E;
 static double P0[SFM_STATE_MAX * SFM_STATE_MAX];
+static double g_proj[2][3];   /* the unit vectors of feat -2 constraints */
 
 static double urand(unsigned *s) { *s = *s * 1103515245u + 12345u; return ((*s >> 8) & 0xffffff) / 16777216.0; }
 static double srand1(unsigned *s) { return 2.0 * urand(s) - 1.0; }
@@ -67,13 +68,21 @@ static void constraints(const sfm_ekf_t *e, const double *x, const double g[7], 
     sfm_so3_exp(g, Rg);
     double s = exp(g[6]);
     for (int i = 0; i < m; i++) {
+        if (feat[i] == -3) {   /* the change's own component, pinned */
+            c[i] = g[comp[i]];
+            continue;
+        }
         if (feat[i] < 0) {   /* the current camera's coordinate comp[i] after the move */
-            double R[9], Rn[9], t[3], Om[3];
+            double R[9], Rn[9], t[3], Om[3], Tn[3];
             sfm_so3_exp(x + 3, R);
             sfm_mat3_mul_nt(R, Rg, Rn);
             sfm_mat3_vec(Rn, g + 3, t);
             sfm_so3_log(Rn, Om);
-            c[i] = comp[i] < 3 ? s * (x[comp[i]] - t[comp[i]]) : Om[comp[i] - 3];
+            for (int a = 0; a < 3; a++) Tn[a] = s * (x[a] - t[a]);
+            if (feat[i] == -2)
+                c[i] = g_proj[comp[i]][0] * Tn[0] + g_proj[comp[i]][1] * Tn[1] + g_proj[comp[i]][2] * Tn[2];
+            else
+                c[i] = comp[i] < 3 ? Tn[comp[i]] : Om[comp[i] - 3];
             continue;
         }
         const sfm_feature_t *f = &e->f[feat[i]];
@@ -178,7 +187,7 @@ static double compare(const int *feat, const int *comp, int m, const char *what)
         move_world(&E, x, g, xm);
         for (int i = 0; i < n; i++) J[i * n + j] = (xp[i] - xm[i]) / (2 * h);
     }
-    CHECK(ekf_gauge_change(&E, feat, comp, m, NULL) == 1, "%s: gauge change refused", what);
+    CHECK(ekf_gauge_change(&E, feat, comp, m, g_proj, NULL) == 1, "%s: gauge change refused", what);
     double pmax = 0.0, emax = 0.0, asym = 0.0;
     for (int i = 0; i < n; i++)
         for (int j = 0; j < n; j++) {
@@ -192,7 +201,14 @@ static double compare(const int *feat, const int *comp, int m, const char *what)
     for (int i = 0; i < n; i++) CHECK(E.x[i] == xs[i], "%s: state %d changed", what, i);
     CHECK(asym == 0.0, "%s: P' not symmetric (%g)", what, asym);
     for (int i = 0; i < m; i++) {
-        int idx = feat[i] < 0 ? comp[i]
+        if (feat[i] == -2) {   /* a projection of T: exact along it, to rounding */
+            double v = 0.0;
+            for (int a = 0; a < 3; a++)
+                for (int b = 0; b < 3; b++) v += g_proj[comp[i]][a] * E.P[(long)a * LD + b] * g_proj[comp[i]][b];
+            CHECK(fabs(v) <= 1e-12 * pmax, "%s: the projection %d of T keeps variance %g", what, comp[i], v);
+            continue;
+        }
+        int idx = feat[i] <= -3 ? -1 : feat[i] < 0 ? comp[i]
                   : comp[i] == 2 ? E.f[feat[i]].il : (E.f[feat[i]].iy >= 0 ? E.f[feat[i]].iy + comp[i] : -1);
         if (idx < 0) continue;
         double r = 0.0;
@@ -347,6 +363,62 @@ int main(void)
     CHECK(worst_cam < 1e-5, "camera gauge: %g", worst_cam);
     CHECK(worst_cam_pose < 1e-6, "camera gauge: the output rotation's covariance moved: %g", worst_cam_pose);
     CHECK(worst_re < 1e-5, "re-anchoring: the output pose covariance moved: %g", worst_re);
+    /* reanchor_carry 2: rotation, T across the depth reference's ray, its
+     * inverse depth, the scale pinned. A rigid move: the output pose (the
+     * current camera in the first camera's frame) does not depend on it,
+     * so its whole covariance stays, the position's too; and ekf_reanchor
+     * with it gives the same values and output covariance as without. */
+    double worst_k2 = 0.0, worst_k2_pose = 0.0, worst_k2_re = 0.0;
+    for (int t = 0; t < 10; t++) {
+        random_filter(&seed, 10);
+        int dref = -1;
+        for (int k = 0; k < E.nf; k++) if (E.f[k].roles & SFM_ROLE_DEPTH) dref = k;
+        double y0[2], lam, R[9];
+        sfm_ekf_feature_y0lambda(&E, dref, y0, &lam);
+        const double nr = sqrt(y0[0] * y0[0] + y0[1] * y0[1] + 1.0);
+        const double r[3] = { y0[0] / nr, y0[1] / nr, 1.0 / nr };
+        double e1[3] = { 1.0 - r[0] * r[0], -r[0] * r[1], -r[0] * r[2] }, e2[3];
+        const double n1 = sfm_vec3_norm(e1);
+        for (int i = 0; i < 3; i++) e1[i] /= n1;
+        e2[0] = r[1] * e1[2] - r[2] * e1[1]; e2[1] = r[2] * e1[0] - r[0] * e1[2]; e2[2] = r[0] * e1[1] - r[1] * e1[0];
+        sfm_so3_exp(E.x + 3, R);
+        sfm_mat3_vec(R, e1, g_proj[0]);
+        sfm_mat3_vec(R, e2, g_proj[1]);
+        const int feat[7] = { -1, -1, -1, -2, -2, dref, -3 }, comp[7] = { 3, 4, 5, 0, 1, 2, 6 };
+        double C0[36], C1[36];
+        sfm_ekf_pose_cov(&E, C0);
+        worst_k2 = fmax(worst_k2, compare(feat, comp, 7, "camera, unit kept"));
+        sfm_ekf_pose_cov(&E, C1);
+        double e = 0.0, mx = 0.0;
+        for (int i = 0; i < 36; i++) { e = fmax(e, fabs(C1[i] - C0[i])); mx = fmax(mx, fabs(C0[i])); }
+        worst_k2_pose = fmax(worst_k2_pose, e / mx);
+        random_filter(&seed, 10);
+        static sfm_ekf_t F;
+        double Cb[36], Ca[36], Cc[36];
+        sfm_ekf_pose_cov(&E, Cb);
+        F = E;
+        F.p.reanchor_carry = 0;
+        ekf_reanchor(&F);
+        sfm_ekf_pose_cov(&F, Ca);
+        E.p.reanchor_carry = 2;
+        ekf_reanchor(&E);
+        sfm_ekf_pose_cov(&E, Cc);
+        for (int i = 0; i < E.n; i++)
+            CHECK(fabs(E.x[i] - F.x[i]) <= 1e-12 * fmax(1.0, fabs(F.x[i])), "re-anchoring, unit kept: state %d differs", i);
+        double rr = 0.0;
+        for (int i = 3; i < 6; i++)
+            for (int j = 0; j < E.n; j++) rr = fmax(rr, fabs(E.P[(long)i * LD + j]));
+        CHECK(rr == 0.0, "re-anchoring, unit kept: the camera's rotation keeps variance %g", rr);
+        CHECK(E.lost_w == F.lost_w, "re-anchoring, unit kept: lost scale %g against %g", E.lost_w, F.lost_w);
+        double ec = 0.0, mb = 0.0;
+        for (int i = 0; i < 36; i++) { ec = fmax(ec, fabs(Cc[i] - Cb[i]) + fabs(Ca[i] - Cb[i])); mb = fmax(mb, fabs(Cb[i])); }
+        worst_k2_re = fmax(worst_k2_re, ec / mb);
+    }
+    printf("test_gauge: re-anchoring's gauge with the unit kept: P' against the exact change %.2e, output pose "
+           "covariance change %.2e; ekf_reanchor's %.2e\n", worst_k2, worst_k2_pose, worst_k2_re);
+    CHECK(worst_k2 < 1e-5, "camera gauge, unit kept: %g", worst_k2);
+    CHECK(worst_k2_pose < 1e-6, "camera gauge, unit kept: the output pose covariance moved: %g", worst_k2_pose);
+    CHECK(worst_k2_re < 1e-5, "re-anchoring, unit kept: the output pose covariance moved: %g", worst_k2_re);
     printf("test_gauge: P' against the exact change's Jacobian, worst relative difference: "
            "freeze %.2e, depth switch %.2e, direction switch %.2e; output rotation covariance change %.2e\n",
            worst7, worst1, worst_fixed, worst_pose);
