@@ -251,7 +251,8 @@ typedef struct {
      * steps by the change's log scale at each re-anchoring). */
     int reanchor_carry;
     /* 1: re-anchor on every frame (the world always the current camera),
-     * whatever anchor_max_angle, anchor_max_dist, anchor_min_frames say */
+     * whatever anchor_max_angle, anchor_max_dist, anchor_min_frames say;
+     * only with reanchor_carry under the first camera's gauge */
     int anchor_every_frame;
     int max_features;      /* <= SFM_MAX_FEATURES */
     int max_subfilters;    /* <= SFM_MAX_SUBFILTERS */

@@ -289,8 +289,11 @@ int ekf_anchor_maybe(sfm_ekf_t *e)
     if (!e->st.initialized || e->nf < 3)
         return 0;
     /* anchor_every_frame: the world is always the current camera (the
-     * robocentric chart), whatever the chart's conditioning */
-    if (e->p.anchor_every_frame && (int)e->st.frames > e->last_anchor_frame) {
+     * robocentric chart), whatever the chart's conditioning; only where the
+     * re-anchoring is carried (a fixed transform every frame would keep
+     * the camera's error and add a map's linearization each time) */
+    if (e->p.anchor_every_frame && e->p.reanchor_carry && e->p.fix_ref_directions == SFM_GAUGE_FIRST_CAMERA &&
+        (int)e->st.frames > e->last_anchor_frame) {
         ekf_reanchor(e);
         return 1;
     }
