@@ -223,6 +223,52 @@ static double compare(const int *feat, const int *comp, int m, const char *what)
     return emax / pmax;
 }
 
+/* ekf_reanchor on a copy of E with the fixed transform (into F) and on E
+ * with reanchor_carry `carry`: the output pose covariance before (Cb) and
+ * after each (Ca fixed, Cc carried); the values must be the same */
+static sfm_ekf_t F;
+
+/* compare() for one gauge change (its worst relative difference into
+ * *worst), and the output pose covariance's relative change over it: the
+ * rotation block only (rot_only) or all of it */
+static double compare_pose(const int *feat, const int *comp, const char *what, int rot_only, double *worst)
+{
+    double C0[36], C1[36], e = 0.0, mx = 0.0;
+    sfm_ekf_pose_cov(&E, C0);
+    *worst = fmax(*worst, compare(feat, comp, 7, what));
+    sfm_ekf_pose_cov(&E, C1);
+    for (int i = rot_only ? 3 : 0; i < 6; i++)
+        for (int j = rot_only ? 3 : 0; j < 6; j++) {
+            e = fmax(e, fabs(C1[i * 6 + j] - C0[i * 6 + j]));
+            mx = fmax(mx, fabs(C0[i * 6 + j]));
+        }
+    return e / mx;
+}
+
+/* the largest |P| over rows i0 .. i1-1 of E */
+static double rows_max(int i0, int i1)
+{
+    double r = 0.0;
+    for (int i = i0; i < i1; i++)
+        for (int j = 0; j < E.n; j++) r = fmax(r, fabs(E.P[(long)i * LD + j]));
+    return r;
+}
+
+static void reanchor_both(int carry, double Cb[36], double Ca[36], double Cc[36])
+{
+    sfm_ekf_pose_cov(&E, Cb);
+    F = E;
+    F.p.reanchor_carry = 0;
+    ekf_reanchor(&F);
+    sfm_ekf_pose_cov(&F, Ca);
+    E.p.reanchor_carry = carry;
+    ekf_reanchor(&E);
+    sfm_ekf_pose_cov(&E, Cc);
+    for (int i = 0; i < E.n; i++)
+        CHECK(fabs(E.x[i] - F.x[i]) <= 1e-12 * fmax(1.0, fabs(F.x[i])), "re-anchoring, carry %d: state %d differs",
+              carry, i);
+}
+
 int main(void)
 {
     unsigned seed = 7;
@@ -317,30 +363,12 @@ int main(void)
         int dref = -1;
         for (int k = 0; k < E.nf; k++) if (E.f[k].roles & SFM_ROLE_DEPTH) dref = k;
         const int feat[7] = { -1, -1, -1, -1, -1, -1, dref }, comp[7] = { 0, 1, 2, 3, 4, 5, 2 };
-        double C0[36], C1[36];
-        sfm_ekf_pose_cov(&E, C0);
-        worst_cam = fmax(worst_cam, compare(feat, comp, 7, "camera"));
-        sfm_ekf_pose_cov(&E, C1);
-        double e = 0.0, mx = 0.0;
-        for (int i = 3; i < 6; i++)
-            for (int j = 3; j < 6; j++) { e = fmax(e, fabs(C1[i * 6 + j] - C0[i * 6 + j])); mx = fmax(mx, fabs(C0[i * 6 + j])); }
-        worst_cam_pose = fmax(worst_cam_pose, e / mx);
+        worst_cam_pose = fmax(worst_cam_pose, compare_pose(feat, comp, "camera", 1, &worst_cam));
         /* ekf_reanchor itself, carry 0 then 1 on the same filter */
         random_filter(&seed, 10);
-        static sfm_ekf_t F;
         double Cb[36], Ca[36], Cc[36];
-        sfm_ekf_pose_cov(&E, Cb);
-        F = E;
-        F.p.reanchor_carry = 0;
-        ekf_reanchor(&F);
-        sfm_ekf_pose_cov(&F, Ca);
-        E.p.reanchor_carry = 1;
-        ekf_reanchor(&E);
-        sfm_ekf_pose_cov(&E, Cc);
-        for (int i = 0; i < E.n; i++) CHECK(fabs(E.x[i] - F.x[i]) <= 1e-12 * fmax(1.0, fabs(F.x[i])), "re-anchoring: state %d differs with carry", i);
-        double r = 0.0;
-        for (int i = 0; i < 6; i++)
-            for (int j = 0; j < E.n; j++) r = fmax(r, fabs(E.P[(long)i * LD + j]));
+        reanchor_both(1, Cb, Ca, Cc);
+        const double r = rows_max(0, 6);
         CHECK(r == 0.0, "re-anchoring with carry: the camera keeps variance %g", r);
         CHECK(E.q[0] > 0.0 && E.q[3] > 0.0, "re-anchoring with carry: the camera lost its process noise");
         double ea = 0.0, ec = 0.0, er = 0.0, mb = 0.0;
@@ -385,29 +413,11 @@ int main(void)
         sfm_mat3_vec(R, e1, g_proj[0]);
         sfm_mat3_vec(R, e2, g_proj[1]);
         const int feat[7] = { -1, -1, -1, -2, -2, dref, -3 }, comp[7] = { 3, 4, 5, 0, 1, 2, 6 };
-        double C0[36], C1[36];
-        sfm_ekf_pose_cov(&E, C0);
-        worst_k2 = fmax(worst_k2, compare(feat, comp, 7, "camera, unit kept"));
-        sfm_ekf_pose_cov(&E, C1);
-        double e = 0.0, mx = 0.0;
-        for (int i = 0; i < 36; i++) { e = fmax(e, fabs(C1[i] - C0[i])); mx = fmax(mx, fabs(C0[i])); }
-        worst_k2_pose = fmax(worst_k2_pose, e / mx);
+        worst_k2_pose = fmax(worst_k2_pose, compare_pose(feat, comp, "camera, unit kept", 0, &worst_k2));
         random_filter(&seed, 10);
-        static sfm_ekf_t F;
         double Cb[36], Ca[36], Cc[36];
-        sfm_ekf_pose_cov(&E, Cb);
-        F = E;
-        F.p.reanchor_carry = 0;
-        ekf_reanchor(&F);
-        sfm_ekf_pose_cov(&F, Ca);
-        E.p.reanchor_carry = 2;
-        ekf_reanchor(&E);
-        sfm_ekf_pose_cov(&E, Cc);
-        for (int i = 0; i < E.n; i++)
-            CHECK(fabs(E.x[i] - F.x[i]) <= 1e-12 * fmax(1.0, fabs(F.x[i])), "re-anchoring, unit kept: state %d differs", i);
-        double rr = 0.0;
-        for (int i = 3; i < 6; i++)
-            for (int j = 0; j < E.n; j++) rr = fmax(rr, fabs(E.P[(long)i * LD + j]));
+        reanchor_both(2, Cb, Ca, Cc);
+        const double rr = rows_max(3, 6);
         CHECK(rr == 0.0, "re-anchoring, unit kept: the camera's rotation keeps variance %g", rr);
         CHECK(E.lost_w == F.lost_w, "re-anchoring, unit kept: lost scale %g against %g", E.lost_w, F.lost_w);
         double ec = 0.0, mb = 0.0;
