@@ -146,21 +146,14 @@ static int carry_camera(sfm_ekf_t *e)
         /* the reference's ray r in the world, two unit vectors across it,
          * as the camera sees them: T' = T - R d moves along R e for a world
          * move d = e */
-        double y0[2], lam, R[9], r[3], e1[3], e2[3];
+        double y0[2], lam, R[9], Qr[9];
         sfm_ekf_feature_y0lambda(e, ref, y0, &lam);
         const double nr = sqrt(y0[0] * y0[0] + y0[1] * y0[1] + 1.0);
-        r[0] = y0[0] / nr; r[1] = y0[1] / nr; r[2] = 1.0 / nr;
-        const double a[3] = { fabs(r[0]) < 0.9 ? 1.0 : 0.0, fabs(r[0]) < 0.9 ? 0.0 : 1.0, 0.0 };
-        const double ar = a[0] * r[0] + a[1] * r[1] + a[2] * r[2];
-        for (int i = 0; i < 3; i++) e1[i] = a[i] - ar * r[i];
-        const double n1 = sfm_vec3_norm(e1);
-        for (int i = 0; i < 3; i++) e1[i] /= n1;
-        e2[0] = r[1] * e1[2] - r[2] * e1[1];
-        e2[1] = r[2] * e1[0] - r[0] * e1[2];
-        e2[2] = r[0] * e1[1] - r[1] * e1[0];
+        const double r[3] = { y0[0] / nr, y0[1] / nr, 1.0 / nr };
+        sfm_tangent_frame(r, Qr);   /* rows 0, 1: across r */
         sfm_so3_exp(e->x + 3, R);
-        sfm_mat3_vec(R, e1, proj[0]);
-        sfm_mat3_vec(R, e2, proj[1]);
+        sfm_mat3_vec(R, Qr, proj[0]);
+        sfm_mat3_vec(R, Qr + 3, proj[1]);
         const int f2[7] = { -1, -1, -1, -2, -2, ref, -3 }, c2[7] = { 3, 4, 5, 0, 1, 2, 6 };
         memcpy(feat, f2, sizeof feat);
         memcpy(comp, c2, sizeof comp);
@@ -174,11 +167,17 @@ static int carry_camera(sfm_ekf_t *e)
     return 1;
 }
 
+/* Whether re-anchorings are carried: reanchor_carry on, and the first
+ * camera's gauge (the three-direction gauges fix the world by constants of
+ * their references, which a moved world would leave wrong). */
+static int carried(const sfm_ekf_t *e)
+{
+    return e->p.reanchor_carry && e->p.fix_ref_directions == SFM_GAUGE_FIRST_CAMERA;
+}
+
 void ekf_reanchor(sfm_ekf_t *e)
 {
-    /* (the three-direction gauges fix the world by constants of their
-     * references, which a moved world would leave wrong: not carried) */
-    if (e->p.reanchor_carry && e->p.fix_ref_directions == SFM_GAUGE_FIRST_CAMERA) (void)carry_camera(e);
+    if (carried(e)) (void)carry_camera(e);
     double Ra[9], Ta[3];
     sfm_so3_exp(e->x + 3, Ra);
     memcpy(Ta, e->x, sizeof Ta);
@@ -292,8 +291,7 @@ int ekf_anchor_maybe(sfm_ekf_t *e)
      * robocentric chart), whatever the chart's conditioning; only where the
      * re-anchoring is carried (a fixed transform every frame would keep
      * the camera's error and add a map's linearization each time) */
-    if (e->p.anchor_every_frame && e->p.reanchor_carry && e->p.fix_ref_directions == SFM_GAUGE_FIRST_CAMERA &&
-        (int)e->st.frames > e->last_anchor_frame) {
+    if (e->p.anchor_every_frame && carried(e) && (int)e->st.frames > e->last_anchor_frame) {
         ekf_reanchor(e);
         return 1;
     }

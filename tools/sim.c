@@ -1196,13 +1196,16 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
             }
             if (c->filter_observer) c->filter_observer(c->filter_observer_ctx, trial, t, &ekf);
             if (ekf.st.reanchors != ra_before) {   /* X' = R_a X + T_a on the chart */
-                /* the new chart's camera: the estimate's, or with
-                 * reanchor_carry the true camera itself (in the old chart:
-                 * this frame's truth, when computed) */
+                /* the new chart's camera: the estimate's, or where the
+                 * re-anchoring is carried (anchor.c) the true camera itself
+                 * (in the old chart: this frame's truth, when computed; with
+                 * reanchor_carry 2 the camera's translation along the depth
+                 * reference's ray is the estimate's, so this is approximate) */
                 double Ra[9], Ta[3], Rn[9], Tn[3];
                 memcpy(Ra, ekf.anchor_R, sizeof Ra);
                 memcpy(Ta, ekf.anchor_T, sizeof Ta);
-                if (ekf.p.reanchor_carry && ekf.i_kappa < 0 && (ekf.sub_truth_valid || ekf.jac_truth_valid)) {
+                if (ekf.p.reanchor_carry && ekf.p.fix_ref_directions == SFM_GAUGE_FIRST_CAMERA && ekf.i_kappa < 0 &&
+                    (ekf.sub_truth_valid || ekf.jac_truth_valid)) {
                     sfm_so3_exp(ekf.sub_truth + 3, Ra);
                     memcpy(Ta, ekf.sub_truth, sizeof Ta);
                 }

@@ -401,17 +401,14 @@ int main(void)
         random_filter(&seed, 10);
         int dref = -1;
         for (int k = 0; k < E.nf; k++) if (E.f[k].roles & SFM_ROLE_DEPTH) dref = k;
-        double y0[2], lam, R[9];
+        double y0[2], lam, R[9], Qr[9];
         sfm_ekf_feature_y0lambda(&E, dref, y0, &lam);
         const double nr = sqrt(y0[0] * y0[0] + y0[1] * y0[1] + 1.0);
         const double r[3] = { y0[0] / nr, y0[1] / nr, 1.0 / nr };
-        double e1[3] = { 1.0 - r[0] * r[0], -r[0] * r[1], -r[0] * r[2] }, e2[3];
-        const double n1 = sfm_vec3_norm(e1);
-        for (int i = 0; i < 3; i++) e1[i] /= n1;
-        e2[0] = r[1] * e1[2] - r[2] * e1[1]; e2[1] = r[2] * e1[0] - r[0] * e1[2]; e2[2] = r[0] * e1[1] - r[1] * e1[0];
+        sfm_tangent_frame(r, Qr);   /* rows 0, 1: across the reference's ray */
         sfm_so3_exp(E.x + 3, R);
-        sfm_mat3_vec(R, e1, g_proj[0]);
-        sfm_mat3_vec(R, e2, g_proj[1]);
+        sfm_mat3_vec(R, Qr, g_proj[0]);
+        sfm_mat3_vec(R, Qr + 3, g_proj[1]);
         const int feat[7] = { -1, -1, -1, -2, -2, dref, -3 }, comp[7] = { 3, 4, 5, 0, 1, 2, 6 };
         worst_k2_pose = fmax(worst_k2_pose, compare_pose(feat, comp, "camera, unit kept", 0, &worst_k2));
         random_filter(&seed, 10);
