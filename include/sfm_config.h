@@ -43,6 +43,12 @@
 /* Bounded store of last estimates of lost features (section 3.1). Oldest
  * entries are overwritten first. */
 #define SFM_MAX_STORE 512
+/* Frames a feature's image velocity is averaged over (ref_lifetime: the
+ * stand-in's expected stay in view). */
+#define SFM_REF_VEL_FRAMES 8
+/* The longest stay in view ref_lifetime credits (frames): a feature that
+ * does not move in the image is not promised forever. */
+#define SFM_REF_STAY_MAX 1000.0
 /* Longest wait for parallax at a start (frames): sfm_ekf_params_t's
  * init_max_frames must be below it. Nothing is buffered per frame (the start
  * keeps the anchor and the previous frame only); the bound is the promise

@@ -254,6 +254,15 @@ typedef struct {
      * whatever anchor_max_angle, anchor_max_dist, anchor_min_frames say;
      * only with reanchor_carry under the first camera's gauge */
     int anchor_every_frame;
+    /* (3.2) which visible feature takes a lost reference's roles. 0: the
+     * lowest variance of the states it will freeze (the oldest, so the
+     * first to leave the view). 1: the lowest rate of lost gauge, that
+     * variance over the frames it is expected to stay in view (its image
+     * velocity against the extent of this frame's measurements): each
+     * switch freezes the stand-in's error into the unit (a step of the
+     * scale), so the scale's drift per frame is that variance divided by
+     * the frames to the next switch */
+    int ref_lifetime;
     int max_features;      /* <= SFM_MAX_FEATURES */
     int max_subfilters;    /* <= SFM_MAX_SUBFILTERS */
     int joseph;            /* 1: Joseph form (9); 0: P - B B^T (same in exact arithmetic) */
@@ -289,6 +298,11 @@ typedef struct {
     uint64_t res_frame;
     int age;              /* frames in the main filter */
     int meas;             /* index into this frame's measurements, -1 if unseen */
+    /* where it was last measured (current camera, normalized: x/z, y/z) and
+     * its image velocity (normalized units per frame, averaged over up to
+     * SFM_REF_VEL_FRAMES frames), z_n frames in a row (ref_lifetime) */
+    double z_img[2], z_vel[2];
+    int z_n;
 } sfm_feature_t;
 
 typedef struct {
@@ -504,6 +518,9 @@ typedef struct {
      * the gain L^T (the plain form only), then the packed downdate operands */
     double W[SFM_STATE_MAX * SFM_STATE_MAX];
     int meas_used[SFM_MAX_FRAME_MEAS];
+    /* the extent of this frame's measurements (normalized, current camera:
+     * x min, x max, y min, y max): the part of the view tracks live in */
+    double meas_box[4];
     /* this frame's measurements without the wide rays (the start's) */
     sfm_meas_t narrow[SFM_MAX_FRAME_MEAS];
     int dirs_fixed;              /* deferred gauge: directions frozen */

@@ -233,6 +233,8 @@ static void tracks_usage(FILE *out)
             "                          (default 0.5)\n"
             "  --focal-var-px SIGMA    estimate the focal length too, with a prior standard\n"
             "                          deviation of SIGMA pixels around the calibrated fx\n"
+            "  --param NAME=VALUE      set one filter parameter (the names of the YAML's\n"
+            "                          estimator section, e.g. reanchor_carry=2); repeatable\n"
             "  -h, --help              this text\n"
             "\n"
             "Options also take the form --name=value. Positions and points are in units of\n"
@@ -268,6 +270,8 @@ static int cmd_tracks(int argc, char **argv)
     unsigned long frames_with_pose = 0;
     int first_pose_frame = -1;
     int rc = EXIT_OK;
+    const char *params[16];
+    int nparams = 0;
 
     /* -- arguments -- */
     for (int i = 1; i < argc; ++i) {
@@ -312,7 +316,8 @@ static int cmd_tracks(int argc, char **argv)
         }
         if (strcmp(name, "--camera") != 0 && strcmp(name, "--trajectory") != 0 &&
             strcmp(name, "--points") != 0 && strcmp(name, "--summary-json") != 0 &&
-            strcmp(name, "--times-csv") != 0 && strcmp(name, "--sigma-px") != 0 && strcmp(name, "--focal-var-px") != 0) {
+            strcmp(name, "--times-csv") != 0 && strcmp(name, "--sigma-px") != 0 && strcmp(name, "--focal-var-px") != 0 &&
+            strcmp(name, "--param") != 0) {
             return tracks_usage_error("unknown option '%s'", a);
         }
         if (val == NULL) {
@@ -334,6 +339,11 @@ static int cmd_tracks(int argc, char **argv)
             summary_path = val;
         } else if (strcmp(name, "--times-csv") == 0) {
             times_path = val;
+        } else if (strcmp(name, "--param") == 0) {
+            if (nparams >= (int)(sizeof params / sizeof params[0])) {
+                return tracks_usage_error("%s", "too many --param (at most 16)");
+            }
+            params[nparams++] = val;
         } else if (strcmp(name, "--sigma-px") == 0) {
             if (!cli_parse_pos(val, &sigma_px)) {
                 return tracks_usage_error("--sigma-px: expected a positive number, got '%s'", val);
@@ -366,6 +376,27 @@ static int cmd_tracks(int argc, char **argv)
     if (focal_sigma_px > 0.0) {
         par.estimate_focal = 1;
         par.p0_kappa = (focal_sigma_px / cam.fx) * (focal_sigma_px / cam.fx);
+    }
+    for (int i = 0; i < nparams; ++i) {
+        const char *eq = strchr(params[i], '=');
+        char pname[64], *end;
+        double v;
+        if (eq == NULL || eq == params[i] || (size_t)(eq - params[i]) >= sizeof pname) {
+            return tracks_usage_error("--param: expected NAME=VALUE, got '%s'", params[i]);
+        }
+        memcpy(pname, params[i], (size_t)(eq - params[i]));
+        pname[eq - params[i]] = '\0';
+        v = strtod(eq + 1, &end);
+        if (end == eq + 1 || *end != '\0' || !isfinite(v)) {
+            return tracks_usage_error("--param: expected a number after '=', got '%s'", params[i]);
+        }
+        if (sfm_ekf_params_set(&par, pname, v) != SFM_OK) {
+            return tracks_usage_error("--param: unknown parameter or value out of range: '%s'", params[i]);
+        }
+    }
+    if (sfm_ekf_params_fault(&par) != NULL) {
+        fprintf(stderr, "sfm tracks: --param: %s\n", sfm_ekf_params_fault(&par));
+        return EXIT_USAGE;
     }
     st = sfm_ekf_init(&g_ekf, &par);
     if (st != SFM_OK) {

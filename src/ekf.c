@@ -97,6 +97,7 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
     p->anchor_min_frames = 15;
     p->reanchor_carry = 1;
     p->anchor_every_frame = 0;
+    p->ref_lifetime = 0;   /* README "Reference switching": mixed results, an option */
     p->max_features = SFM_MAX_FEATURES;
     p->max_subfilters = SFM_MAX_SUBFILTERS;
     p->joseph = 1;
@@ -137,6 +138,7 @@ static const ekf_param_def_t k_params[] = {
     PI(fix_ref_directions, 0, 2), PI(sub_insert_now, 0, 1), PI(wide_rays, 0, 1), PI(depth_free, 0, 1), PI(sub_clone, 0, 1), PI(noise_adapt, 0, 1), PI(init_max_frames, 1, SFM_INIT_FRAMES - 1),
     PI(init_ransac_iters, 1, 100000), PI(init_ba_iters, 1, 1000),
     PI(init_window_systems, 0, 1000), PI(anchor_min_frames, 1, 100000), PI(reanchor_carry, 0, 2), PI(anchor_every_frame, 0, 1),
+    PI(ref_lifetime, 0, 1),
 };
 #undef PD
 #undef PI
@@ -430,6 +432,17 @@ int sfm_ekf_measure(const sfm_ekf_t *e, int k, double h[2], int cols[10], double
 
 /* A measurement's tangent frame (wide rays) or NULL, and the measured value
  * in that frame ((0, 0) at the tangent point) or the normalized one. */
+/* A measurement's normalized image in the current camera: 0 for a wide
+ * ray beyond 80 deg of the axis. */
+static int meas_image(const sfm_meas_t *m, double z[2])
+{
+    if (!m->wide) { z[0] = m->x; z[1] = m->y; return 1; }
+    if (!(m->b[2] > 0.17)) return 0;
+    z[0] = m->b[0] / m->b[2];
+    z[1] = m->b[1] / m->b[2];
+    return 1;
+}
+
 static const double *meas_frame(const sfm_meas_t *m, double Q[9], double z[2])
 {
     if (!m->wide) {
@@ -1156,6 +1169,38 @@ static void settle_check(sfm_ekf_t *e, const double pred[2])
 }
 
 /* One frame of the filter, after the input has been validated. */
+/* The image position and velocity of every associated feature, and the
+ * extent of this frame's measurements (ref_lifetime's expected stay in
+ * view). A wide ray counts where it has a normalized image (within 80 deg
+ * of the axis). */
+static void track_motion(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
+{
+    double box[4] = { INFINITY, -INFINITY, INFINITY, -INFINITY };
+    for (int i = 0; i < nm; i++) {
+        double z[2];
+        if (!meas_image(&m[i], z)) continue;
+        box[0] = fmin(box[0], z[0]); box[1] = fmax(box[1], z[0]);
+        box[2] = fmin(box[2], z[1]); box[3] = fmax(box[3], z[1]);
+    }
+    memcpy(e->meas_box, box, sizeof box);
+    for (int k = 0; k < e->nf; k++) {
+        sfm_feature_t *f = &e->f[k];
+        double z[2];
+        if (f->meas < 0 || !meas_image(&m[f->meas], z)) { f->z_n = 0; continue; }
+        if (f->z_n > 0) {
+            /* a running mean over the last SFM_REF_VEL_FRAMES frames: one
+             * frame's difference is the pixel noise's size on a slow track */
+            const double w = 1.0 / (double)(f->z_n < SFM_REF_VEL_FRAMES ? f->z_n : SFM_REF_VEL_FRAMES);
+            for (int c = 0; c < 2; c++) f->z_vel[c] += w * ((z[c] - f->z_img[c]) - f->z_vel[c]);
+        } else {
+            f->z_vel[0] = f->z_vel[1] = 0.0;
+        }
+        f->z_img[0] = z[0];
+        f->z_img[1] = z[1];
+        if (f->z_n < SFM_REF_VEL_FRAMES) f->z_n++;
+    }
+}
+
 static void ekf_frame(sfm_ekf_t *e, const sfm_meas_t *m_all, int nm_all)
 {
     /* Wide rays (sfm_meas_t.wide) enter the filter through the subfilters:
@@ -1217,6 +1262,7 @@ static void ekf_frame(sfm_ekf_t *e, const sfm_meas_t *m_all, int nm_all)
                 break;
             }
     }
+    track_motion(e, m, nm);
     for (int k = e->nf - 1; k >= 0; k--)
         if (e->f[k].meas < 0)
             sfm_ekf_remove_feature(e, k);

@@ -171,6 +171,22 @@ static double ref_variance(const sfm_ekf_t *e, int j, unsigned roles)
     return v;
 }
 
+/* (3.2) The frames feature f is expected to stay in view: the time its
+ * image velocity takes it to the edge of the region this frame's tracks
+ * span, at least 1, at most SFM_REF_STAY_MAX. Not yet two frames measured
+ * in a row: 1 (no velocity known, no promise). */
+static double expected_stay(const sfm_ekf_t *e, const sfm_feature_t *f)
+{
+    if (f->z_n < 2) return 1.0;
+    double t = SFM_REF_STAY_MAX;
+    for (int c = 0; c < 2; c++) {
+        const double v = f->z_vel[c], lo = e->meas_box[2 * c], hi = e->meas_box[2 * c + 1];
+        if (v > 0.0) t = fmin(t, (hi - f->z_img[c]) / v);
+        else if (v < 0.0) t = fmin(t, (lo - f->z_img[c]) / v);
+    }
+    return t > 1.0 ? t : 1.0;
+}
+
 /* Remove nd states (their rows and columns of P, their Sigma_w) and renumber
  * the rest; a feature index that pointed at a removed state becomes -1. */
 void ekf_drop_states(sfm_ekf_t *e, const int *drop, int nd)
@@ -286,6 +302,7 @@ void sfm_ekf_remove_feature(sfm_ekf_t *e, int k)
                 continue;
             int vis = e->f[j].meas >= 0;
             double v = ref_variance(e, j, roles);
+            if (e->p.ref_lifetime && vis) v /= expected_stay(e, &e->f[j]);
             if ((vis && !best_vis) || (vis == best_vis && v < bv)) {
                 best = j; bv = v; best_vis = vis;
             }

@@ -164,6 +164,20 @@ def main():
             expect(r, 4, "/dev/full", "No space left on device", what="F4 sfm tracks --trajectory /dev/full")
         else:
             print("test_hardening: /dev/full absent: the disk-full checks are skipped")
+        # ---- F5: sfm tracks --param NAME=VALUE (the estimator's names and ranges)
+        rep = ["tracks", os.path.join(REPO, "tests/data/replay/tracks.csv"), "--camera",
+               os.path.join(REPO, "tests/data/replay/camera.yaml"), "--trajectory", os.path.join(d, "p.tum")]
+        for bad, word in (("no_such_param=1", "unknown parameter"), ("reanchor_carry=7", "out of range"),
+                          ("reanchor_carry=1.5", "out of range"), ("gate_chi2=abc", "expected a number"),
+                          ("=3", "NAME=VALUE"), ("gate_chi2", "NAME=VALUE"), ("q_T=nan", "expected a number")):
+            r = run(rep + ["--param", bad])
+            expect(r, 2, "--param", word, what=f"F5 sfm tracks --param {bad}")
+        r = run(rep + ["--param", "min_features=10", "--param", "min_init_features=8"])
+        expect(r, 2, "min_init_features", what="F5 sfm tracks --param, a rule between two values")
+        r = run(rep + ["--param", "ref_lifetime=0"])
+        ok = r.returncode == 0 and open(os.path.join(d, "p.tum")).read() == \
+            open(os.path.join(REPO, "tests/data/replay/expected.tum")).read()
+        check(ok, f"sfm tracks --param ref_lifetime=0 (its default): exit {r.returncode}, the committed replay's output")
         missing = os.path.join(d, "no", "such", "dir", "x.json")
         r = run([seq, "--trajectory", os.path.join(d, "ok.tum"), "--summary-json", missing])
         expect(r, 4, missing, "No such file or directory", what="F4 --summary-json in a missing directory")

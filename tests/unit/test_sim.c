@@ -23,6 +23,7 @@ static sim_result_t run(sim_motion_t motion, int frames, int trials, const char 
     if (extra && !strcmp(extra, "deferred")) { c.params[0] = "fix_ref_directions=2"; c.nparams = 1; }
     if (extra && !strcmp(extra, "literal")) { c.params[0] = "fix_ref_directions=1"; c.nparams = 1; }
     if (extra && !strcmp(extra, "jacobian-truth")) c.jacobian_truth = 1;
+    if (extra && !strcmp(extra, "ref-lifetime")) { c.params[0] = "ref_lifetime=1"; c.nparams = 1; }
     sim_result_t r;
     char err[256];
     int rc = sim_run(&c, &r, err, sizeof err);
@@ -155,6 +156,16 @@ int main(void)
                r.nees_pos_mean, r.nees_rot_mean, r.switches);
         CHECK(r.switches > 100, "orbit looking outward: %d switches, the scenario no longer tests them", r.switches);
         CHECK(r.nees_pos_mean < 60.0, "orbit looking outward: position NEES %.1f", r.nees_pos_mean);
+        /* ref_lifetime: the stand-in of least lost gauge per frame in view
+         * instead of the least variance (the oldest, the next to leave):
+         * 3 trials, switches 427 -> 60, position NEES 18.0 -> 21.1, error 17.8 -> 19.2 mm */
+        sim_result_t q = run(SIM_ORBIT_OUT, 600, 3, "ref-lifetime");
+        printf("test_sim: orbit looking outward, ref_lifetime 1: switches %d (%d with 0), position NEES %.1f, error %.4f m\n",
+               q.switches, r.switches, q.nees_pos_mean, q.translation_error_m);
+        CHECK(3 * q.switches < r.switches, "ref_lifetime: %d switches against %d", q.switches, r.switches);
+        CHECK(q.resets == 0 && q.nees_pos_mean < 60.0 && q.translation_error_m < 1.5 * r.translation_error_m,
+              "ref_lifetime: resets %d, NEES %.1f, error %.4f m against %.4f m", q.resets, q.nees_pos_mean,
+              q.translation_error_m, r.translation_error_m);
     }
     /* Time-correlated tracking noise (sfm_ekf_params_t.noise_adapt): each
      * track's pixel noise an AR(1) process of lag-1 correlation 0.9 with
