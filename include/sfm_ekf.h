@@ -248,11 +248,15 @@ typedef struct {
      * 2: the same but for the camera's translation along the depth
      * reference's ray, which keeps its error, so that the unit (that
      * reference's depth from the world camera) does not step (with 1 it
-     * steps by the change's log scale at each re-anchoring). */
+     * steps by the change's log scale at each re-anchoring). Default 2
+     * (with anchor_every_frame) since 2026-12-24, 1 before. */
     int reanchor_carry;
-    /* 1: re-anchor on every frame (the world always the current camera),
-     * whatever anchor_max_angle, anchor_max_dist, anchor_min_frames say;
-     * only with reanchor_carry under the first camera's gauge */
+    /* 1 (default): re-anchor on every frame (the world always the current
+     * camera), whatever anchor_max_angle, anchor_max_dist,
+     * anchor_min_frames say; only with reanchor_carry under the first
+     * camera's gauge and not with depth_free. The camera's T is then one
+     * frame's motion, so the depth column dh/dlambda = D T of (11) is
+     * linearized at a T whose error is one frame's, not the drift's */
     int anchor_every_frame;
     /* (3.2) which visible feature takes a lost reference's roles. 0: the
      * lowest variance of the states it will freeze (the oldest, so the

@@ -172,7 +172,9 @@ static int carry_camera(sfm_ekf_t *e)
  * their references, which a moved world would leave wrong). */
 static int carried(const sfm_ekf_t *e)
 {
-    return e->p.reanchor_carry && e->p.fix_ref_directions == SFM_GAUGE_FIRST_CAMERA;
+    /* depth_free: the unit is the start reference's, not the depth holder's
+     * (whose depth is a free state the carry would pin) */
+    return e->p.reanchor_carry && e->p.fix_ref_directions == SFM_GAUGE_FIRST_CAMERA && !ekf_depth_free(e);
 }
 
 void ekf_reanchor(sfm_ekf_t *e)

@@ -95,8 +95,8 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
     p->anchor_max_angle = 1.05;
     p->anchor_max_dist = 2.0;
     p->anchor_min_frames = 15;
-    p->reanchor_carry = 1;
-    p->anchor_every_frame = 0;
+    p->reanchor_carry = 2;
+    p->anchor_every_frame = 1;
     p->ref_lifetime = 0;   /* README "Reference switching": mixed results, an option */
     p->max_features = SFM_MAX_FEATURES;
     p->max_subfilters = SFM_MAX_SUBFILTERS;
