@@ -26,8 +26,11 @@ estimator:
   transient_frames: 30         # paper 3.3: one second without new features
   noise_adapt: 1               # learn each track's noise and its time correlation from the residuals
                                # (README "Time-correlated tracking noise"); 0: the paper's white noise
-  reanchor_carry: 1            # a re-anchoring's new world is the camera itself, its error moved into
-                               # the points (README "Re-anchoring"); 0: the estimate's fixed transform
+  reanchor_carry: 2            # a re-anchoring's new world is the camera itself, its error moved into
+                               # the points but along the depth reference's ray (README "Re-anchoring");
+                               # 1: all of it (the unit steps); 0: the estimate's fixed transform
+  anchor_every_frame: 1        # re-anchor on every frame: the camera's T is one frame's motion, so (11)'s
+                               # depth column is linearized at a T one frame's error off, not the drift's
 
 frontend:
   features: 64                 # tracks kept (main filter plus subfilters)
