@@ -67,11 +67,14 @@ static int p_psd_clones(const sfm_ekf_t *e)
         if (c_in) cl[m++] = i;
         else if (e->P[(long)i * LDP + i] != 0.0) rest[k++] = i;
     }
-    /* semi-definite to a relative 1e-10: reanchor_carry 2 leaves the
-     * camera's T one-dimensional (its rows rank 1), singular by design */
+    /* semi-definite to a relative 1e-8: reanchor_carry 2 leaves the
+     * camera's T one-dimensional (its rows rank 1, singular by design), and
+     * with the reference's ray near an axis one component of it is small, so
+     * its Cholesky pivot is a difference of near-equal numbers (-3e-10 of
+     * its diagonal seen at frame 229 of the switch scene) */
     for (int a = 0; a < k; a++)
         for (int b = 0; b < k; b++)
-            W[(long)a * k + b] = e->P[(long)rest[a] * LDP + rest[b]] * (a == b ? 1.0 + 1e-10 : 1.0);
+            W[(long)a * k + b] = e->P[(long)rest[a] * LDP + rest[b]] * (a == b ? 1.0 + 1e-8 : 1.0);
     if (sfm_chol(W, k, k) != SFM_OK) return 0;
     static double X[6 * SFM_SUB_CLONES][SFM_STATE_MAX], S[36 * SFM_SUB_CLONES * SFM_SUB_CLONES], wv[6 * SFM_SUB_CLONES],
         Vv[36 * SFM_SUB_CLONES * SFM_SUB_CLONES];
