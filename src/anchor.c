@@ -285,6 +285,29 @@ void ekf_reanchor(sfm_ekf_t *e)
     e->last_anchor_frame = (int)e->st.frames;
 }
 
+/* anchor_every_frame's chart: the current camera's, when it holds every
+ * feature within anchor_max_angle of its axis, the conditioning the rule
+ * below keeps for the anchor. A wide lens sees rays beyond it (up to 100
+ * degrees off the axis with a 200-degree fisheye), which that chart would
+ * hold badly or, beyond 90 degrees, not at all: the anchor then stays and
+ * the rule below decides. */
+static int every_frame_chart_ok(const sfm_ekf_t *e)
+{
+    double R[9];
+    sfm_so3_exp(e->x + 3, R);
+    const double cmin = cos(e->p.anchor_max_angle);
+    for (int k = 0; k < e->nf; k++) {
+        double y0[2], lam, Y[3], X[3];
+        sfm_ekf_feature_y0lambda(e, k, y0, &lam);
+        Y[0] = y0[0]; Y[1] = y0[1]; Y[2] = 1.0;
+        sfm_mat3_vec(R, Y, X);
+        for (int i = 0; i < 3; i++) X[i] += lam * e->x[i];
+        const double nx = sfm_vec3_norm(X);
+        if (!(nx > 0.0) || X[2] < cmin * nx) return 0;
+    }
+    return 1;
+}
+
 int ekf_anchor_maybe(sfm_ekf_t *e)
 {
     if (!e->st.initialized || e->nf < 3)
@@ -293,7 +316,8 @@ int ekf_anchor_maybe(sfm_ekf_t *e)
      * robocentric chart), whatever the chart's conditioning; only where the
      * re-anchoring is carried (a fixed transform every frame would keep
      * the camera's error and add a map's linearization each time) */
-    if (e->p.anchor_every_frame && carried(e) && (int)e->st.frames > e->last_anchor_frame) {
+    if (e->p.anchor_every_frame && carried(e) && (int)e->st.frames > e->last_anchor_frame &&
+        every_frame_chart_ok(e)) {
         ekf_reanchor(e);
         return 1;
     }

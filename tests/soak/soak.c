@@ -55,12 +55,16 @@ static long rss_kb(void)
  * The first camera's copy (T0, Omega0) holds only the gauge's share
  * (src/gauge.c), which may be rank-deficient: with it, positive
  * semidefinite, checked as definite after adding 1e-9 of its largest
- * variance to its diagonal. */
+ * variance to its diagonal. So is the camera's T after a re-anchoring with
+ * reanchor_carry 2 (rank 1: only its component along the depth
+ * reference's ray keeps its error), with 1e-8 of its largest variance. */
 static int free_block_pd(const sfm_ekf_t *e, int with_clone)
 {
     int idx[SFM_STATE_MAX], k = 0;
     double cmax = 0.0;
     for (int i = 0; i < 6 && e->i_clone >= 0; i++) cmax = fmax(cmax, e->P[(long)(e->i_clone + i) * LDP + e->i_clone + i]);
+    double tmax = 0.0;
+    for (int i = 0; i < 3; i++) tmax = fmax(tmax, e->P[(long)i * LDP + i]);
     for (int i = 0; i < e->n; i++) {
         int clone = e->i_clone >= 0 && i >= e->i_clone && i < e->i_clone + 6;
         /* the subfilters' cameras tau (sub_clone) start as exact copies of
@@ -75,7 +79,8 @@ static int free_block_pd(const sfm_ekf_t *e, int with_clone)
     for (int a = 0; a < k; a++)
         for (int b = 0; b <= a; b++) {
             int clone = e->i_clone >= 0 && idx[a] >= e->i_clone && idx[a] < e->i_clone + 6;
-            W[(long)a * k + b] = e->P[(long)idx[a] * LDP + idx[b]] + (a == b && clone ? 1e-9 * cmax : 0.0);
+            W[(long)a * k + b] = e->P[(long)idx[a] * LDP + idx[b]] + (a == b && clone ? 1e-9 * cmax : 0.0) +
+                                 (a == b && idx[a] < 3 ? 1e-8 * tmax : 0.0);
         }
     for (int j = 0; j < k; j++) {
         double d = W[(long)j * k + j];
