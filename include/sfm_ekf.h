@@ -327,6 +327,15 @@ typedef struct {
     int clone;            /* sub_clone: slot of camera tau's pose in the state (sfm_ekf_t.clone_ix), -1: none */
 } sfm_subfilter_t;
 
+/* A re-anchoring's Jacobian J, block-diagonal (anchor.c): each block's
+ * state indices (m <= 6) and its m x m matrix (row-major). Scratch. */
+typedef struct {
+    int n;
+    int m[SFM_MAX_FEATURES + 2 + SFM_SUB_CLONES];
+    int idx[SFM_MAX_FEATURES + 2 + SFM_SUB_CLONES][6];
+    double B[SFM_MAX_FEATURES + 2 + SFM_SUB_CLONES][36];
+} sfm_ekf_jblocks_t;
+
 typedef struct {
     uint32_t id;
     int valid;
@@ -522,6 +531,7 @@ typedef struct {
      * the gain L^T (the plain form only), then the packed downdate operands */
     double W[SFM_STATE_MAX * SFM_STATE_MAX];
     int meas_used[SFM_MAX_FRAME_MEAS];
+    sfm_ekf_jblocks_t jb;        /* scratch of a re-anchoring (anchor.c) */
     /* the extent of this frame's measurements (normalized, current camera:
      * x min, x max, y min, y max): the part of the view tracks live in */
     double meas_box[4];

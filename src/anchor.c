@@ -47,30 +47,71 @@
 #define LD SFM_STATE_MAX
 #define PIX(e, i, j) ((e)->P[(long)(i) * LD + (j)])
 
-/* One block of J: rows/cols idx[0..m-1] (m <= 6) get B (m x m, row-major):
- * P <- J P J^T restricted to that block's rows and columns. */
-static void apply_block(sfm_ekf_t *e, const int *idx, int m, const double *B)
+/* J, block-diagonal (sfm_ekf_t.jb): the blocks' state indices idx[0..m-1]
+ * (m <= 6) and their m x m Jacobians B (row-major). */
+typedef sfm_ekf_jblocks_t jblocks_t;
+
+static void jblocks_add(jblocks_t *J, const int *idx, int m, const double *B)
+{
+    if (m <= 0 || J->n >= (int)(sizeof J->m / sizeof J->m[0])) return;
+    J->m[J->n] = m;
+    memcpy(J->idx[J->n], idx, (size_t)m * sizeof(int));
+    memcpy(J->B[J->n], B, (size_t)(m * m) * sizeof(double));
+    J->n++;
+}
+
+/* P <- J P on the blocks' rows (a state in no block keeps its row). Each
+ * block's new rows are combinations of its old rows, built in the scratch
+ * tmp (6 rows of n) along the rows, which are contiguous. */
+static void jblocks_rows(sfm_ekf_t *e, const jblocks_t *J, double *tmp)
 {
     const int n = e->n;
-    double tmp[6];
-    /* rows: P[idx, :] <- B P[idx, :] */
-    for (int j = 0; j < n; j++) {
+    for (int k = 0; k < J->n; k++) {
+        const int m = J->m[k];
+        const int *idx = J->idx[k];
+        const double *B = J->B[k];
         for (int a = 0; a < m; a++) {
-            double v = 0.0;
-            for (int b = 0; b < m; b++) v += B[a * m + b] * PIX(e, idx[b], j);
-            tmp[a] = v;
+            double *t = tmp + (long)a * n;
+            const double *ba = B + a * m;
+            if (m == 3) {   /* a feature's (y0, lambda): one fused pass */
+                const double *r0 = &PIX(e, idx[0], 0), *r1 = &PIX(e, idx[1], 0), *r2 = &PIX(e, idx[2], 0);
+                for (int j = 0; j < n; j++) t[j] = ba[0] * r0[j] + ba[1] * r1[j] + ba[2] * r2[j];
+                continue;
+            }
+            const double *r0 = &PIX(e, idx[0], 0);
+            for (int j = 0; j < n; j++) t[j] = ba[0] * r0[j];
+            for (int b = 1; b + 1 < m; b += 2) {
+                const double *rb = &PIX(e, idx[b], 0), *rc = &PIX(e, idx[b + 1], 0);
+                for (int j = 0; j < n; j++) t[j] += ba[b] * rb[j] + ba[b + 1] * rc[j];
+            }
+            if (m % 2 == 0) {
+                const double *rl = &PIX(e, idx[m - 1], 0);
+                for (int j = 0; j < n; j++) t[j] += ba[m - 1] * rl[j];
+            }
         }
-        for (int a = 0; a < m; a++) PIX(e, idx[a], j) = tmp[a];
+        for (int a = 0; a < m; a++) memcpy(&PIX(e, idx[a], 0), tmp + (long)a * n, (size_t)n * sizeof(double));
     }
-    /* columns: P[:, idx] <- P[:, idx] B^T */
-    for (int i = 0; i < n; i++) {
-        for (int a = 0; a < m; a++) {
-            double v = 0.0;
-            for (int b = 0; b < m; b++) v += PIX(e, i, idx[b]) * B[a * m + b];
-            tmp[a] = v;
+}
+
+/* P' = J P J^T = J (J P)^T: the rows pass, a transpose, the rows pass
+ * again, then exact symmetry (the two sides round differently). */
+static void jblocks_apply(sfm_ekf_t *e, const jblocks_t *J)
+{
+    const int n = e->n;
+    double *tmp = e->W;   /* the update's scratch, free here */
+    jblocks_rows(e, J, tmp);
+    for (int i = 0; i < n; i++)
+        for (int j = i + 1; j < n; j++) {
+            const double t = PIX(e, i, j);
+            PIX(e, i, j) = PIX(e, j, i);
+            PIX(e, j, i) = t;
         }
-        for (int a = 0; a < m; a++) PIX(e, i, idx[a]) = tmp[a];
-    }
+    jblocks_rows(e, J, tmp);
+    for (int i = 0; i < n; i++)
+        for (int j = i + 1; j < n; j++) {
+            const double v = 0.5 * (PIX(e, i, j) + PIX(e, j, i));
+            PIX(e, i, j) = PIX(e, j, i) = v;
+        }
 }
 
 /* Pose (T, Omega) of a camera under G, and the 6x6 Jacobian [T; Omega]. */
@@ -191,7 +232,10 @@ void ekf_reanchor(sfm_ekf_t *e)
         sfm_ekf_feature_y0lambda(e, k, y0, &lam);
         if (!map_point(Ra, Ta, y0, &lam, B)) sfm_ekf_remove_feature(e, k);
     }
-    /* features first (they need the old camera only through Ra, Ta) */
+    /* J's blocks, and the values (each block's from its own states and
+     * Ra, Ta only); P once at the end */
+    jblocks_t *const J = &e->jb;
+    J->n = 0;
     for (int k = 0; k < e->nf; k++) {
         sfm_feature_t *f = &e->f[k];
         double y0[2], lam, B[9];
@@ -206,7 +250,7 @@ void ekf_reanchor(sfm_ekf_t *e)
         double Bs[9];
         for (int a = 0; a < m; a++)
             for (int b = 0; b < m; b++) Bs[a * m + b] = B[rows[a] * 3 + rows[b]];
-        if (m > 0) apply_block(e, idx, m, Bs);
+        jblocks_add(J, idx, m, Bs);
         if (f->iy >= 0) { e->x[f->iy] = y0[0]; e->x[f->iy + 1] = y0[1]; }
         else if (f->y0_img && e->i_kappa >= 0) { f->y0[0] = y0[0] * kap; f->y0[1] = y0[1] * kap; }
         else { f->y0[0] = y0[0]; f->y0[1] = y0[1]; }
@@ -222,14 +266,9 @@ void ekf_reanchor(sfm_ekf_t *e)
         int base = c == 0 ? 0 : c == 1 ? e->i_clone : e->clone_ix[c - 2];
         for (int i = 0; i < 6; i++) idx[i] = base + i;
         map_pose(Ra, Ta, e->x + base, e->x + base + 3, B);
-        apply_block(e, idx, 6, B);
+        jblocks_add(J, idx, 6, B);
     }
-    /* exact symmetry after the two-sided products */
-    for (int i = 0; i < e->n; i++)
-        for (int j = i + 1; j < e->n; j++) {
-            double v = 0.5 * (PIX(e, i, j) + PIX(e, j, i));
-            PIX(e, i, j) = PIX(e, j, i) = v;
-        }
+    jblocks_apply(e, J);
     /* subfilters: the pose at tau and its covariance */
     for (int i = 0; i < SFM_MAX_SUBFILTERS; i++) {
         sfm_subfilter_t *s = &e->sub[i];

@@ -219,24 +219,29 @@ int ekf_gauge_change(sfm_ekf_t *e, const int *feat, const int *comp, int m, cons
             Z[a * m + b] = s;
         }
     if (var_scale) *var_scale = Z[6 * m + 6];   /* sigma = (-M^-1 C delta)_6 (0 when pinned) */
-    double U[GDIM][SFM_STATE_MAX];
+    /* V = D Z - W (as V[b][r] = sum_a D[a][r] Z[a][b] - W[b][r]) */
+    double V[GDIM][SFM_STATE_MAX];
     for (int b = 0; b < m; b++)
         for (int r = 0; r < n; r++) {
             double s = 0.0;
             for (int a = 0; a < m; a++) s += D[a][r] * Z[a * m + b];
-            U[b][r] = s;
+            V[b][r] = s - W[b][r];
         }
     double d0[SFM_STATE_MAX];
     for (int r = 0; r < n; r++) d0[r] = PIX(e, r, r);
-    /* P' = P - D W - W^T D^T + D Z D^T, upper triangle then mirrored */
-    for (int r = 0; r < n; r++)
-        for (int c = r; c < n; c++) {
-            double s = PIX(e, r, c);
-            for (int a = 0; a < m; a++)
-                s += -D[a][r] * W[a][c] - W[a][r] * D[a][c] + U[a][r] * D[a][c];
-            PIX(e, r, c) = s;
-            PIX(e, c, r) = s;
+    /* P' = P - D W - W^T D^T + D Z D^T = P - D W + V^T D^T, the upper
+     * triangle along its rows (two rank-m products, contiguous), then
+     * mirrored */
+    for (int r = 0; r < n; r++) {
+        double *row = &PIX(e, r, 0);
+        for (int a = 0; a < m; a++) {
+            const double dr = -D[a][r], vr = V[a][r];
+            const double *wa = W[a], *da = D[a];
+            for (int c = r; c < n; c++) row[c] += dr * wa[c] + vr * da[c];
         }
+    }
+    for (int r = 0; r < n; r++)
+        for (int c = r + 1; c < n; c++) PIX(e, c, r) = PIX(e, r, c);
     /* a state the new gauge makes exact (a subfilter's camera tau copied
      * this frame, with the camera fixed) is left at zero to rounding, of
      * either sign: exactly zero (P' is positive semidefinite; a variance

@@ -712,11 +712,14 @@ void ekf_subfilters_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm, int allow_ne
         const sfm_meas_t *mm = &m[s->meas];
         double rv = mm->var > 0.0 ? mm->var : e->p.meas_var;
         if (s->clone >= 0) clone_tau(e, s);
-        /* the subfilter accumulates the track's frames too: its update takes
-         * the time-correlated error's equivalent white variance, as the main
-         * filter's does (noise_adapt's (1 + rho) / (1 - rho), 1 without); the
-         * linearity test below is against one frame's noise */
-        if (!sub_update(e, s, mm, rv * e->st.noise_gain)) { sub_end(e, s); continue; }
+        /* The subfilter takes one frame's variance, not noise_adapt's
+         * (1 + rho) / (1 - rho): its depth comes from the track's motion,
+         * which a track's constant offset (the renders' tracker error,
+         * lag-1 0.7-0.98) leaves alone. With that factor (39 on the renders)
+         * the AR(1) arc went 4.1 -> 3.5 NEES, 26.2 -> 24.0 mm, but make
+         * eval's orbit-inward render 0.51 -> 0.71 % ATE and its figure
+         * eight 0.07 -> 0.16 % (2026-12-24). */
+        if (!sub_update(e, s, mm, rv)) { sub_end(e, s); continue; }
         if (s->updates >= e->p.sub_min_frames && e->nf < e->p.max_features) {
             double y0[2], lam, C[9], Bx[3][6];
             if (s->clone >= 0) {
