@@ -717,7 +717,7 @@ void ekf_subfilters_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm, int allow_ne
          * which a track's constant offset (the renders' tracker error,
          * lag-1 0.7-0.98) leaves alone. With that factor (39 on the renders)
          * the AR(1) arc went 4.1 -> 3.5 NEES, 26.2 -> 24.0 mm, but make
-         * eval's orbit-inward render 0.51 -> 0.71 % ATE and its figure
+         * eval's orbit-inward render 0.50 -> 0.71 % ATE and its figure
          * eight 0.07 -> 0.16 % (2026-12-24). */
         if (!sub_update(e, s, mm, rv)) { sub_end(e, s); continue; }
         if (s->updates >= e->p.sub_min_frames && e->nf < e->p.max_features) {
