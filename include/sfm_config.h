@@ -43,6 +43,13 @@
 /* Bounded store of last estimates of lost features (section 3.1). Oldest
  * entries are overwritten first. */
 #define SFM_MAX_STORE 512
+/* The filter's health check (src/ekf.c, state_healthy): P's Cholesky on a
+ * copy taken every SFM_HEALTH_FRAMES frames, spread over the next frames at
+ * about SFM_HEALTH_WORK multiply-adds each (n^3 / 6 in all: 2.7 M at n =
+ * 253, so 11 frames of the 30), instead of one frame of 5.5 M instructions
+ * more. */
+#define SFM_HEALTH_FRAMES 30
+#define SFM_HEALTH_WORK 2.5e5
 /* Frames a feature's image velocity is averaged over (ref_lifetime: the
  * stand-in's expected stay in view). */
 #define SFM_REF_VEL_FRAMES 8

@@ -532,6 +532,10 @@ typedef struct {
     double W[SFM_STATE_MAX * SFM_STATE_MAX];
     int meas_used[SFM_MAX_FRAME_MEAS];
     sfm_ekf_jblocks_t jb;        /* scratch of a re-anchoring (anchor.c) */
+    /* the health check's copy of P's free block (state_healthy), factored
+     * a part a frame: its size, the next column, 1 while in progress */
+    double health_A[SFM_STATE_MAX * SFM_STATE_MAX];
+    int health_k, health_col, health_active;
     /* the extent of this frame's measurements (normalized, current camera:
      * x min, x max, y min, y max): the part of the view tracks live in */
     double meas_box[4];

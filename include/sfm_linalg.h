@@ -8,6 +8,12 @@
 /* In-place lower Cholesky A = C C^T of the n x n leading block (upper part is
  * left untouched). SFM_E_NUMERIC when A is not positive definite. */
 sfm_status_t sfm_chol(double *A, int n, int ld);
+/* sfm_chol a part at a time: columns *j, *j + 1, ... until about `work`
+ * multiply-adds are spent (at least one column) or the factor is done
+ * (*j == n); *j is where the next call goes on. The same arithmetic as
+ * sfm_chol, so the finished factor is bit-identical. SFM_E_NUMERIC as
+ * sfm_chol (at the column that fails). */
+sfm_status_t sfm_chol_part(double *A, int n, int ld, int *j, double work);
 /* Solve C C^T x = b in place, C from sfm_chol. */
 void sfm_chol_solve(const double *C, int n, int ld, double *b);
 /* Solve C y = b in place (forward substitution). */

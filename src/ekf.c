@@ -949,8 +949,12 @@ static int state_healthy(sfm_ekf_t *e)
      * scale switch moves T0 along T0 alone), which is not a failure; and so
      * are the subfilters' cameras tau (sub_clone): each starts as an exact
      * copy of the camera, so the joint is singular by construction until
-     * the motion's noise separates them. */
-    if (e->st.frames % 30 == 0) {
+     * the motion's noise separates them. The copy is taken on the frame
+     * (and checked for exact symmetry then); its Cholesky is spread over
+     * the next frames (SFM_HEALTH_WORK each), so no frame pays n^3 / 6 at
+     * once, and a P that was not positive definite resets the filter a few
+     * frames later, on the frame the factor fails. */
+    if (!e->health_active && e->st.frames % SFM_HEALTH_FRAMES == 0) {
         int idx[SFM_STATE_MAX], k = 0;
         for (int i = 0; i < e->n; i++) {
             int cloned = 0;
@@ -960,15 +964,23 @@ static int state_healthy(sfm_ekf_t *e)
         }
         for (int a = 0; a < k; a++)
             for (int b = 0; b < k; b++)
-                e->W[(long)a * k + b] = PIX(e, idx[a], idx[b]);
+                e->health_A[(long)a * k + b] = PIX(e, idx[a], idx[b]);
         for (int a = 0; a < k; a++)
             for (int b = 0; b < a; b++)
-                if (e->W[(long)a * k + b] != e->W[(long)b * k + a]) {
+                if (e->health_A[(long)a * k + b] != e->health_A[(long)b * k + a]) {
                     return 0;
                 }
-        if (sfm_chol(e->W, k, k) != SFM_OK) {
+        e->health_k = k;
+        e->health_col = 0;
+        e->health_active = 1;
+        return 1;   /* the copy is this frame's share */
+    }
+    if (e->health_active) {
+        if (sfm_chol_part(e->health_A, e->health_k, e->health_k, &e->health_col, SFM_HEALTH_WORK) != SFM_OK) {
+            e->health_active = 0;
             return 0;
         }
+        if (e->health_col >= e->health_k) e->health_active = 0;
     }
     return 1;
 }

@@ -35,6 +35,7 @@ void ekf_clear_filter(sfm_ekf_t *e)
     e->st.initialized = 0;
     e->st.pose_valid = 0;
     e->lost_w = 0.0;
+    e->health_active = 0;
     memset(e->lost_p, 0, sizeof e->lost_p);
     memset(e->lost_pp, 0, sizeof e->lost_pp);
 }

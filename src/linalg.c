@@ -19,19 +19,39 @@ double sfm_dot(const double *a, const double *b, int n)
     return (s0 + s1) + (s2 + s3);
 }
 
+/* Column j of the factor (its rows j..n-1), from columns 0..j-1. */
+static sfm_status_t chol_column(double *A, int n, int ld, int j)
+{
+    double *rj = A + (long)j * ld;
+    double d = rj[j] - sfm_dot(rj, rj, j);
+    if (!(d > 0.0) || !isfinite(d))
+        return SFM_E_NUMERIC;
+    d = sqrt(d);
+    rj[j] = d;
+    for (int i = j + 1; i < n; i++) {
+        double *ri = A + (long)i * ld;
+        ri[j] = (ri[j] - sfm_dot(ri, rj, j)) / d;
+    }
+    return SFM_OK;
+}
+
 sfm_status_t sfm_chol(double *A, int n, int ld)
 {
-    for (int j = 0; j < n; j++) {
-        double *rj = A + (long)j * ld;
-        double d = rj[j] - sfm_dot(rj, rj, j);
-        if (!(d > 0.0) || !isfinite(d))
+    for (int j = 0; j < n; j++)
+        if (chol_column(A, n, ld, j) != SFM_OK)
             return SFM_E_NUMERIC;
-        d = sqrt(d);
-        rj[j] = d;
-        for (int i = j + 1; i < n; i++) {
-            double *ri = A + (long)i * ld;
-            ri[j] = (ri[j] - sfm_dot(ri, rj, j)) / d;
-        }
+    return SFM_OK;
+}
+
+sfm_status_t sfm_chol_part(double *A, int n, int ld, int *j, double work)
+{
+    double spent = 0.0;
+    while (*j < n) {
+        if (chol_column(A, n, ld, *j) != SFM_OK)
+            return SFM_E_NUMERIC;
+        spent += (double)(n - *j) * (double)(*j + 1);
+        (*j)++;
+        if (spent >= work) break;
     }
     return SFM_OK;
 }

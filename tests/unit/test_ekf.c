@@ -337,6 +337,57 @@ static void test_divergence(void)
     CHECK(E.st.initialized, "not re-initialized after divergence");
 }
 
+/* The health check's Cholesky, spread over frames (state_healthy,
+ * SFM_HEALTH_WORK). sfm_chol_part a little at a time gives sfm_chol's
+ * factor bit for bit and fails where it fails; in the filter, with 60
+ * features, the factor of a check runs over several frames and a clean run
+ * never resets. */
+static void test_health_spread(void)
+{
+    enum { N = 180 };
+    static double A[N * N], B[N * N], C[N * N];
+    for (int i = 0; i < N * N; i++) C[i] = ur();
+    for (int i = 0; i < N; i++)          /* A = C C^T + N I: positive definite */
+        for (int j = 0; j < N; j++) {
+            double v = i == j ? N : 0.0;
+            for (int k = 0; k < N; k++) v += C[i * N + k] * C[j * N + k];
+            A[i * N + j] = B[i * N + j] = v;
+        }
+    CHECK(sfm_chol(A, N, N) == SFM_OK, "sfm_chol refused a positive definite matrix");
+    int j = 0, calls = 0;
+    while (j < N && calls < 10 * N) {
+        CHECK(sfm_chol_part(B, N, N, &j, 2.0e4) == SFM_OK, "sfm_chol_part refused it at column %d", j);
+        calls++;
+    }
+    CHECK(j == N && calls > 5, "sfm_chol_part: %d calls, column %d", calls, j);
+    CHECK(!memcmp(A, B, sizeof A), "sfm_chol_part's factor differs from sfm_chol's");
+    memset(B, 0, sizeof B);              /* indefinite: -1 at (100, 100) */
+    for (int i = 0; i < N; i++) B[i * N + i] = i == 100 ? -1.0 : 1.0;
+    j = 0;
+    sfm_status_t st = SFM_OK;
+    for (calls = 0; calls < 10 * N && st == SFM_OK && j < N; calls++) st = sfm_chol_part(B, N, N, &j, 2.0e4);
+    CHECK(st == SFM_E_NUMERIC && j == 100, "sfm_chol_part on an indefinite matrix: status %d at column %d", (int)st, j);
+
+    sfm_ekf_params_t p;
+    sfm_ekf_default_params(&p);
+    sfm_ekf_init(&E, &p);
+    make_scene(60);
+    sfm_meas_t m[64];
+    memset(m, 0, sizeof m);
+    int factor_frames = 0, longest = 0, run = 0;
+    for (int t = 0; t < 300; t++) {
+        int nm = project(t, NULL, 60, m, 1e-3);
+        CHECK(sfm_ekf_process(&E, t / 30.0, m, nm) == SFM_OK, "process failed at %d", t);
+        factor_frames += E.health_active;
+        run = E.health_active ? run + 1 : 0;
+        if (run > longest) longest = run;
+    }
+    printf("  health: n %d at the end, %d frames with a check's factor in progress, at most %d in a row\n", E.n,
+           factor_frames, longest);
+    CHECK(longest >= 1 && longest < SFM_HEALTH_FRAMES, "a check's factor ran %d frames in a row", longest);
+    CHECK(E.st.resets == 0, "%u resets in a clean run", E.st.resets);
+}
+
 static void test_determinism(void)
 {
     sim_config_t c;
@@ -399,6 +450,7 @@ int main(void)
     test_sub_clone();
     test_bad_input();
     test_divergence();
+    test_health_spread();
     test_determinism();
     test_start_window();
     return CHECK_DONE("test_ekf");
