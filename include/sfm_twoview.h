@@ -73,10 +73,11 @@ typedef struct {
      * the paper's fixating scene, not converged). */
     const sfm_tv_sol_t *warm;
     const unsigned char *warm_ok;
-    /* With a warm start, the RANSAC families to run: -1 all, else one of 0
-     * (rotation + 2-point), 1 (essential matrix), 2 (homography). A caller
-     * that solves every frame cycles them: the warm start carries the best
-     * so far, and each frame costs two candidates instead of five. */
+    /* The RANSAC families to run: -1 all, else one of 0 (rotation +
+     * 2-point), 1 (essential matrix), 2 (homography). A caller that solves
+     * every frame cycles them: the warm start carries the best so far, and
+     * each frame costs two candidates instead of five (one on the first
+     * solve, which has no warm start). */
     int family;
 } sfm_tv_params_t;
 

@@ -866,8 +866,12 @@ void ekf_start_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
                 }
                 tp.warm = &S->warm_sol;
                 tp.warm_ok = S->warm_ok;
-                tp.family = frame % 3;   /* one RANSAC family a frame (bounded cost) */
             }
+            /* one RANSAC family a frame (bounded cost), the first solve too:
+             * all three at once made it the start's costliest frame (13.7-16.1
+             * M instructions on make eval's point scenes, 10.1-13.8 M with one;
+             * the same start on every scene but one, a frame earlier there) */
+            tp.family = frame % 3;
             sfm_twoview_t *tv = &S->tv;
             e->st.start_solves++;
             sfm_status_t solve_st = sfm_twoview_solve(S->pairs, np, ref, &tp, tv);

@@ -1108,7 +1108,7 @@ sfm_status_t sfm_twoview_solve(const sfm_tv_pair_t *pr, int n, int ref, const sf
     double cost[5] = { INFINITY, INFINITY, INFINITY, INFINITY, INFINITY };
     int refc[5] = { -1, -1, -1, -1, -1 };
     double Rh[2][9], th[2][3];
-    const int fam = p->warm && p->warm_ok ? p->family : -1;
+    const int fam = p->family;
     int nh = fam < 0 || fam == 2 ? cand_homography(pr, n, p, &rs, Rh, th, inl + 2) : 0;
     for (int c = 0; c < 5; c++) {
         double R[9], t[3];
