@@ -310,14 +310,20 @@ static void test_bad_input(void)
     CHECK(sfm_ekf_process(&E, 4.0, m, nm) == SFM_OK, "a unit bearing beyond 90 degrees refused");
 }
 
-static void test_divergence(void)
+/* The filter at its defaults on make_scene(n), no measurement yet. */
+static void default_filter_scene(int n, sfm_meas_t m[64])
 {
     sfm_ekf_params_t p;
     sfm_ekf_default_params(&p);
     sfm_ekf_init(&E, &p);
-    make_scene(30);
+    make_scene(n);
+    memset(m, 0, 64 * sizeof m[0]);
+}
+
+static void test_divergence(void)
+{
     sfm_meas_t m[64];
-    memset(m, 0, sizeof m);
+    default_filter_scene(30, m);
     int nan_seen = 0, corrupted = 0;
     for (int t = 0; t < 300; t++) {
         int nm = project(t, NULL, 30, m, 1e-3);
@@ -368,12 +374,8 @@ static void test_health_spread(void)
     for (calls = 0; calls < 10 * N && st == SFM_OK && j < N; calls++) st = sfm_chol_part(B, N, N, &j, 2.0e4);
     CHECK(st == SFM_E_NUMERIC && j == 100, "sfm_chol_part on an indefinite matrix: status %d at column %d", (int)st, j);
 
-    sfm_ekf_params_t p;
-    sfm_ekf_default_params(&p);
-    sfm_ekf_init(&E, &p);
-    make_scene(60);
     sfm_meas_t m[64];
-    memset(m, 0, sizeof m);
+    default_filter_scene(60, m);
     int factor_frames = 0, longest = 0, run = 0;
     for (int t = 0; t < 300; t++) {
         int nm = project(t, NULL, 60, m, 1e-3);
