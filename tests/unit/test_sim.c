@@ -165,8 +165,8 @@ int main(void)
         CHECK(r.nees_pos_mean < 60.0, "orbit looking outward: position NEES %.1f", r.nees_pos_mean);
         /* ref_lifetime: the stand-in of least lost gauge per frame in view
          * instead of the least variance (the oldest, the next to leave):
-         * 3 trials, switches 400 -> 55, position NEES 5.1 -> 11.0, error
-         * 20.1 -> 23.5 mm (with reanchor_carry 1 not on every frame: 427 ->
+         * 3 trials, switches 400 -> 55, position NEES 5.2 -> 11.1, error
+         * 20.2 -> 23.5 mm (with reanchor_carry 1 not on every frame: 427 ->
          * 60, 18.0 -> 21.1, 17.8 -> 19.2 mm) */
         sim_result_t q = run(SIM_ORBIT_OUT, 600, 3, "ref-lifetime");
         printf("test_sim: orbit looking outward, ref_lifetime 1: switches %d (%d with 0), position NEES %.1f, error %.4f m\n",
@@ -180,15 +180,15 @@ int main(void)
      * track's pixel noise an AR(1) process of lag-1 correlation 0.9 with
      * the same 0.5 px std, the arc, 3 trials. Taken as white, the filter
      * counts every track's information many times over. With the
-     * correlation estimated from the residuals (0.90) and the variance
-     * inflated by (1 + rho) / (1 - rho), in the main filter and the
-     * subfilters: NEES 14.5 -> 3.5, 31.2 -> 24.0 mm (with the re-anchoring
-     * of reanchor_carry 1, before 2026-12-24's carry 2 on every frame: 451
-     * -> 8.5, 12.7 -> 4.0 cm). On white noise the correlation estimate
-     * stays at 0; the per-feature variances and the small rho still move
-     * the estimate: 4.02 -> 5.16 (one of the three trials parts from frame
-     * 150 on, 15 -> 20 mm at frame 180; seeds 4 and 1 over 6 trials: +16 %
-     * and +19 %), bounded here at +35 %. */
+     * correlation estimated from the residuals (0.90) and the main
+     * filter's variance inflated by (1 + rho) / (1 - rho): NEES 14.5 ->
+     * 4.1, 31.2 -> 26.2 mm (with the re-anchoring of reanchor_carry 1,
+     * before 2026-12-24's carry 2 on every frame: 451 -> 8.5, 12.7 -> 4.0
+     * cm). On white noise the correlation estimate stays at 0; the
+     * per-feature variances and the small rho still move the estimate:
+     * 4.02 -> 5.20 (one of the three trials parts from frame 150 on, 15 ->
+     * 20 mm at frame 180; seeds 4 and 1 over 6 trials: +16 % and +19 %),
+     * bounded here at +35 %. */
     {
         sim_result_t w[2], ar[2];
         for (int k = 0; k < 2; k++) {
