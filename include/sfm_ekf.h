@@ -583,6 +583,10 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p);
  * value outside its documented range (sfm_ekf_params_range) or a
  * non-integer for an integer field; p is then unchanged. */
 sfm_status_t sfm_ekf_params_set(sfm_ekf_params_t *p, const char *name, double v);
+/* The same from "name=value" (--param): SFM_E_PARSE without a name and an
+ * '=', SFM_E_NUMERIC when the value is not a finite number, else
+ * sfm_ekf_params_set's status. */
+sfm_status_t sfm_ekf_params_set_kv(sfm_ekf_params_t *p, const char *kv);
 /* SFM_OK when the parameters are acceptable to sfm_ekf_init. */
 sfm_status_t sfm_ekf_params_check(const sfm_ekf_params_t *p);
 /* The documented range of parameter `name` (inclusive; src/ekf.c k_params):

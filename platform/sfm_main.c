@@ -378,19 +378,14 @@ static int cmd_tracks(int argc, char **argv)
         par.p0_kappa = (focal_sigma_px / cam.fx) * (focal_sigma_px / cam.fx);
     }
     for (int i = 0; i < nparams; ++i) {
-        const char *eq = strchr(params[i], '=');
-        char pname[64], *end;
-        double v;
-        if (eq == NULL || eq == params[i] || (size_t)(eq - params[i]) >= sizeof pname) {
+        st = sfm_ekf_params_set_kv(&par, params[i]);
+        if (st == SFM_E_PARSE) {
             return tracks_usage_error("--param: expected NAME=VALUE, got '%s'", params[i]);
         }
-        memcpy(pname, params[i], (size_t)(eq - params[i]));
-        pname[eq - params[i]] = '\0';
-        v = strtod(eq + 1, &end);
-        if (end == eq + 1 || *end != '\0' || !isfinite(v)) {
+        if (st == SFM_E_NUMERIC) {
             return tracks_usage_error("--param: expected a number after '=', got '%s'", params[i]);
         }
-        if (sfm_ekf_params_set(&par, pname, v) != SFM_OK) {
+        if (st != SFM_OK) {
             return tracks_usage_error("--param: unknown parameter or value out of range: '%s'", params[i]);
         }
     }

@@ -8,6 +8,7 @@
 
 #include <math.h>
 #include <stddef.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "sfm_linalg.h"
@@ -170,6 +171,21 @@ sfm_status_t sfm_ekf_params_set(sfm_ekf_params_t *p, const char *name, double v)
     if (d->is_int) *(int *)(void *)base = (int)v;
     else *(double *)(void *)base = v;
     return SFM_OK;
+}
+
+sfm_status_t sfm_ekf_params_set_kv(sfm_ekf_params_t *p, const char *kv)
+{
+    char name[64];
+    const char *eq = kv ? strchr(kv, '=') : NULL;
+    if (!p || !eq || eq == kv || (size_t)(eq - kv) >= sizeof name)
+        return SFM_E_PARSE;
+    memcpy(name, kv, (size_t)(eq - kv));
+    name[eq - kv] = '\0';
+    char *end;
+    const double v = strtod(eq + 1, &end);
+    if (end == eq + 1 || *end != '\0' || !isfinite(v))
+        return SFM_E_NUMERIC;
+    return sfm_ekf_params_set(p, name, v);
 }
 
 sfm_status_t sfm_ekf_params_range(const char *name, double *lo, double *hi, int *is_int)
@@ -1274,7 +1290,8 @@ static void ekf_frame(sfm_ekf_t *e, const sfm_meas_t *m_all, int nm_all)
                 break;
             }
     }
-    track_motion(e, m, nm);
+    if (e->p.ref_lifetime)
+        track_motion(e, m, nm);
     for (int k = e->nf - 1; k >= 0; k--)
         if (e->f[k].meas < 0)
             sfm_ekf_remove_feature(e, k);

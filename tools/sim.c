@@ -268,15 +268,7 @@ static void true_motion(const sim_config_t *c, int t, double R[9], double T[3])
 
 int sim_set_param(void *pv, const char *kv)
 {
-    char name[64];
-    const char *eq = strchr(kv, '=');
-    if (!eq || (size_t)(eq - kv) >= sizeof name) return 0;
-    memcpy(name, kv, (size_t)(eq - kv));
-    name[eq - kv] = 0;
-    char *end;
-    double v = strtod(eq + 1, &end);
-    if (end == eq + 1 || *end) return 0;
-    return sfm_ekf_params_set(pv, name, v) == SFM_OK;
+    return sfm_ekf_params_set_kv(pv, kv) == SFM_OK;
 }
 
 static void random_point(rng_t *r, double X[3])
