@@ -165,6 +165,14 @@ static void random_filter(unsigned *seed, int nfeat)
         }
 }
 
+/* The feature holding the depth reference's role (the last one), -1: none. */
+static int depth_ref(void)
+{
+    int r = -1;
+    for (int k = 0; k < E.nf; k++) if (E.f[k].roles & SFM_ROLE_DEPTH) r = k;
+    return r;
+}
+
 static double compare(const int *feat, const int *comp, int m, const char *what)
 {
     const int n = E.n;
@@ -276,8 +284,7 @@ int main(void)
     for (int t = 0; t < 20; t++) {
         /* the deferred freeze: three free directions, the constant depth */
         random_filter(&seed, 10);
-        int dref = -1;
-        for (int k = 0; k < E.nf; k++) if (E.f[k].roles & SFM_ROLE_DEPTH) dref = k;
+        int dref = depth_ref();
         CHECK(dref >= 0 && E.f[dref].il < 0, "no constant depth reference");
         int feat[7], comp[7], m = 0;
         for (int k = 0, nd = 0; k < E.nf && nd < 3; k++) {
@@ -291,7 +298,7 @@ int main(void)
          * carries, ekf_state.c): three constant directions, the stand-in's
          * free inverse depth */
         random_filter(&seed, 12);
-        for (int k = 0; k < E.nf; k++) if (E.f[k].roles & SFM_ROLE_DEPTH) dref = k;
+        dref = depth_ref();
         m = 0;
         int stand_in = -1;
         for (int k = 0, nd = 0; k < E.nf; k++) {
@@ -313,7 +320,7 @@ int main(void)
         /* a direction switch after the freeze: two constant directions, a
          * free one, the constant depth */
         random_filter(&seed, 12);
-        for (int k = 0; k < E.nf; k++) if (E.f[k].roles & SFM_ROLE_DEPTH) dref = k;
+        dref = depth_ref();
         m = 0;
         int done = 0;
         for (int k = 0; k < E.nf && done < 3; k++) {
@@ -331,7 +338,7 @@ int main(void)
 
         /* the freeze again: the output rotation's covariance holds */
         random_filter(&seed, 10);
-        for (int k = 0; k < E.nf; k++) if (E.f[k].roles & SFM_ROLE_DEPTH) dref = k;
+        dref = depth_ref();
         m = 0;
         for (int k = 0, nd = 0; k < E.nf && nd < 3; k++) {
             if (k == dref) continue;
@@ -360,8 +367,7 @@ int main(void)
     double worst_cam = 0.0, worst_cam_pose = 0.0, worst_re = 0.0, worst_re_pos = 0.0;
     for (int t = 0; t < 10; t++) {
         random_filter(&seed, 10);
-        int dref = -1;
-        for (int k = 0; k < E.nf; k++) if (E.f[k].roles & SFM_ROLE_DEPTH) dref = k;
+        const int dref = depth_ref();
         const int feat[7] = { -1, -1, -1, -1, -1, -1, dref }, comp[7] = { 0, 1, 2, 3, 4, 5, 2 };
         worst_cam_pose = fmax(worst_cam_pose, compare_pose(feat, comp, "camera", 1, &worst_cam));
         /* ekf_reanchor itself, carry 0 then 1 on the same filter */
@@ -399,8 +405,7 @@ int main(void)
     double worst_k2 = 0.0, worst_k2_pose = 0.0, worst_k2_re = 0.0;
     for (int t = 0; t < 10; t++) {
         random_filter(&seed, 10);
-        int dref = -1;
-        for (int k = 0; k < E.nf; k++) if (E.f[k].roles & SFM_ROLE_DEPTH) dref = k;
+        const int dref = depth_ref();
         double y0[2], lam, R[9], Qr[9];
         sfm_ekf_feature_y0lambda(&E, dref, y0, &lam);
         const double nr = sqrt(y0[0] * y0[0] + y0[1] * y0[1] + 1.0);
@@ -441,8 +446,7 @@ int main(void)
         double worst_lost = 0.0;
         for (int t = 0; t < 10; t++) {
             random_filter(&seed, 10);
-            int dref = -1;
-            for (int k = 0; k < E.nf; k++) if (E.f[k].roles & SFM_ROLE_DEPTH) dref = k;
+            const int dref = depth_ref();
             CHECK(dref >= 0, "no depth reference");
             /* every other feature visible, so the stand-in is the one with
              * the lowest inverse-depth variance */
@@ -458,8 +462,7 @@ int main(void)
             sfm_ekf_pose(&E, Rs, ps);
             CHECK(E.lost_w == 0.0, "lost scale before any switch");
             sfm_ekf_remove_feature(&E, dref);
-            int nref = -1;
-            for (int k = 0; k < E.nf; k++) if (E.f[k].roles & SFM_ROLE_DEPTH) nref = k;
+            const int nref = depth_ref();
             CHECK(nref >= 0, "no stand-in");
             double w = -1.0;
             for (int k = 0; k < n0; k++) if (ids[k] == E.f[nref].id) w = wv[k];
