@@ -587,6 +587,10 @@ sfm_status_t sfm_ekf_params_set(sfm_ekf_params_t *p, const char *name, double v)
  * '=', SFM_E_NUMERIC when the value is not a finite number, else
  * sfm_ekf_params_set's status. */
 sfm_status_t sfm_ekf_params_set_kv(sfm_ekf_params_t *p, const char *kv);
+/* 1 when a re-anchoring moves the world to the camera itself
+ * (reanchor_carry, under the first camera's gauge, not with depth_free);
+ * 0 when it is the estimate's fixed transform (src/anchor.c). */
+int sfm_ekf_reanchor_carried(const sfm_ekf_t *e);
 /* SFM_OK when the parameters are acceptable to sfm_ekf_init. */
 sfm_status_t sfm_ekf_params_check(const sfm_ekf_params_t *p);
 /* The documented range of parameter `name` (inclusive; src/ekf.c k_params):

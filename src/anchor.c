@@ -211,7 +211,7 @@ static int carry_camera(sfm_ekf_t *e)
 /* Whether re-anchorings are carried: reanchor_carry on, and the first
  * camera's gauge (the three-direction gauges fix the world by constants of
  * their references, which a moved world would leave wrong). */
-static int carried(const sfm_ekf_t *e)
+int sfm_ekf_reanchor_carried(const sfm_ekf_t *e)
 {
     /* depth_free: the unit is the start reference's, not the depth holder's
      * (whose depth is a free state the carry would pin) */
@@ -220,7 +220,7 @@ static int carried(const sfm_ekf_t *e)
 
 void ekf_reanchor(sfm_ekf_t *e)
 {
-    if (carried(e)) (void)carry_camera(e);
+    if (sfm_ekf_reanchor_carried(e)) (void)carry_camera(e);
     double Ra[9], Ta[3];
     sfm_so3_exp(e->x + 3, Ra);
     memcpy(Ta, e->x, sizeof Ta);
@@ -355,7 +355,7 @@ int ekf_anchor_maybe(sfm_ekf_t *e)
      * robocentric chart), whatever the chart's conditioning; only where the
      * re-anchoring is carried (a fixed transform every frame would keep
      * the camera's error and add a map's linearization each time) */
-    if (e->p.anchor_every_frame && carried(e) && (int)e->st.frames > e->last_anchor_frame &&
+    if (e->p.anchor_every_frame && sfm_ekf_reanchor_carried(e) && (int)e->st.frames > e->last_anchor_frame &&
         every_frame_chart_ok(e)) {
         ekf_reanchor(e);
         return 1;

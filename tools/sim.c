@@ -1196,8 +1196,7 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                 double Ra[9], Ta[3], Rn[9], Tn[3];
                 memcpy(Ra, ekf.anchor_R, sizeof Ra);
                 memcpy(Ta, ekf.anchor_T, sizeof Ta);
-                if (ekf.p.reanchor_carry && ekf.p.fix_ref_directions == SFM_GAUGE_FIRST_CAMERA && ekf.i_kappa < 0 &&
-                    (ekf.sub_truth_valid || ekf.jac_truth_valid)) {
+                if (sfm_ekf_reanchor_carried(&ekf) && ekf.i_kappa < 0 && (ekf.sub_truth_valid || ekf.jac_truth_valid)) {
                     sfm_so3_exp(ekf.sub_truth + 3, Ra);
                     memcpy(Ta, ekf.sub_truth, sizeof Ta);
                 }
