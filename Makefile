@@ -40,7 +40,7 @@ PY   := $(VENV)/bin/python
 MAVLINK_DIR := $(BUILD)/mavlink
 MAVLINK_H   := $(MAVLINK_DIR)/common/mavlink.h
 
-.PHONY: all deps test bench budget costmodel fc demo results clean venv eval compare-frontend
+.PHONY: all deps test bench budget costmodel fc demo results clean venv eval nees compare-frontend
 all: $(LIB) $(PLIB) $(BUILD)/sfm-sim $(BUILD)/sfm $(BUILD)/sfm-render $(BUILD)/sfm-calibrate $(UNIT_BIN) $(BUILD)/tests/test_oracle $(BUILD)/tests/test_oracle_selfcheck $(BUILD)/bench_ekf $(BUILD)/bench_frames $(BUILD)/sfm-fc
 
 deps:
@@ -221,6 +221,11 @@ results: deps all venv
 # truth and against batch bundle adjustment on the same tracks -> docs/EVAL.md
 eval: deps all venv
 	$(PY) tools/eval.py --build $(BUILD) --out docs/EVAL.md --json $(BUILD)/eval/eval.json
+
+# The covariance the filter sends against the truth over make eval's point scenes, 10 trials
+# each, with the 95 % chi-square band (issue 11; docs/NEES.md)
+nees: deps all venv
+	$(PY) tools/nees.py --build $(BUILD) --out docs/NEES.md --json $(BUILD)/nees.json
 
 # The first-sighting templates against the KLT alone and other front-end settings, on cached
 # renders (docs/EVAL.md, front-end findings)
