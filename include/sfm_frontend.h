@@ -98,6 +98,16 @@ sfm_status_t sfm_frontend_process(sfm_frontend_t *f, const sfm_image_t *img, sfm
  * differences along its tangent frame (sfm_tangent_frame). Returns 0 when
  * the lens maps no ray to the pixel (beyond a fold, outside omni's domain). */
 int sfm_frontend_pixel_meas(const sfm_camera_t *cam, double u, double v, int nominal, sfm_meas_t *m, double J[4]);
+/* A pixel variance var_px (pixels^2, isotropic) as the variance of the
+ * measurement whose pixel Jacobian J is (sfm_frontend_pixel_meas): var_px
+ * times the larger eigenvalue of J^-1 J^-T, so that no direction is
+ * over-trusted (a distorted lens's edge, where the lens compresses the
+ * rays). 0 when J is singular or not finite. */
+double sfm_frontend_lens_var(const double J[4], double var_px);
+/* 1 when the camera maps normalized coordinates to pixels by fx, fy, cx,
+ * cy alone (plumb_bob with every coefficient 0): there the variance of a
+ * measurement is var_px / fx^2 everywhere (fx = fy) and needs no Jacobian. */
+int sfm_frontend_lens_is_pinhole(const sfm_camera_t *cam);
 /* Pixel position of track id in the current frame; 0 if not tracked. */
 int sfm_frontend_track_pixel(const sfm_frontend_t *f, uint32_t id, float *u, float *v);
 

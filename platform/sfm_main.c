@@ -373,6 +373,7 @@ static int cmd_tracks(int argc, char **argv)
     }
     sfm_ekf_default_params(&par);
     par.meas_var = (sigma_px / cam.fx) * (sigma_px / cam.fx);
+    const int lens = !sfm_frontend_lens_is_pinhole(&cam);
     if (focal_sigma_px > 0.0) {
         par.estimate_focal = 1;
         par.p0_kappa = (focal_sigma_px / cam.fx) * (focal_sigma_px / cam.fx);
@@ -459,13 +460,23 @@ static int cmd_tracks(int argc, char **argv)
         n_obs_total += (unsigned long)n;
         for (int i = 0; i < n; ++i) {
             /* normalized coordinates, or a wide ray's bearing (a fisheye's
-             * rim, sfm_meas_t.wide); the focal is the calibration's fx */
-            if (!sfm_frontend_pixel_meas(&cam, g_obs[i].u, g_obs[i].v, 0, &g_meas[nm], NULL)) {
+             * rim, sfm_meas_t.wide); the focal is the calibration's fx.
+             * The variance: --sigma-px through the lens (the front end's
+             * rule, sfm_frontend_lens_var): a distorted lens's edge
+             * stretches the pixel noise in normalized units (k1 = -0.25:
+             * 2.2 times in sigma at pixel (600, 450) of sfm-sim's 640 x 480),
+             * and a constant variance over-trusted it */
+            double J[4];
+            if (!sfm_frontend_pixel_meas(&cam, g_obs[i].u, g_obs[i].v, 0, &g_meas[nm], lens ? J : NULL)) {
                 n_dropped++;
                 continue;
             }
             g_meas[nm].id = g_obs[i].id;
-            g_meas[nm].var = par.meas_var;
+            g_meas[nm].var = lens ? sfm_frontend_lens_var(J, sigma_px * sigma_px) : par.meas_var;
+            if (!(g_meas[nm].var > 0.0)) {
+                n_dropped++;
+                continue;
+            }
             nm++;
         }
         {

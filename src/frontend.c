@@ -167,15 +167,26 @@ static int to_meas(const sfm_frontend_t *f, uint32_t id, double u, double v, con
         return 1;
     }
     /* J = d(u, v) / d(x, y') with y' = y fy / fx (or the tangent angles) */
+    m->var = sfm_frontend_lens_var(J, var_px);
+    return m->var > 0.0;
+}
+
+double sfm_frontend_lens_var(const double J[4], double var_px)
+{
     const double a = J[0], b = J[1], c = J[2], d = J[3], det = a * d - b * c;
     if (!(fabs(det) > 0.0) || !isfinite(det))
-        return 0;
+        return 0.0;
     /* J^-1 J^-T = adj adj^T / det^2, adj = [d -b; -c a] */
     const double m00 = (d * d + b * b) / (det * det), m11 = (c * c + a * a) / (det * det),
                  m01 = -(d * c + b * a) / (det * det);
     const double tr = 0.5 * (m00 + m11), df = 0.5 * (m00 - m11);
-    m->var = var_px * (tr + sqrt(df * df + m01 * m01));
-    return 1;
+    return var_px * (tr + sqrt(df * df + m01 * m01));
+}
+
+int sfm_frontend_lens_is_pinhole(const sfm_camera_t *cam)
+{
+    return cam->model == SFM_LENS_PLUMB_BOB && cam->k1 == 0.0 && cam->k2 == 0.0 && cam->p1 == 0.0 &&
+           cam->p2 == 0.0 && cam->k3 == 0.0;
 }
 
 sfm_status_t sfm_frontend_process(sfm_frontend_t *f, const sfm_image_t *img, sfm_meas_t *out, int max_out,

@@ -135,6 +135,7 @@
 #include "sfm_camera_yaml.h"
 #include "sfm_config.h"
 #include "sfm_ekf.h"
+#include "sfm_frontend.h"
 #include "sfm_linalg.h"
 #include "sfm_so3.h"
 
@@ -747,6 +748,14 @@ static int cam_emit(cam_state_t *s, int t, int id, sfm_meas_t *m, sim_obs_t *o)
     double x, y;
     if (sfm_camera_undistort(&s->cam_nom, u, v, &x, &y) != SFM_OK || !isfinite(x) || !isfinite(y)) return 0;
     m->id = (uint32_t)id; m->x = x; m->y = y; m->var = 0.0;
+    if (!sfm_frontend_lens_is_pinhole(&s->cam_nom)) {
+        /* the pixel noise through the lens, as the front end and sfm tracks
+         * take it (sfm_frontend_lens_var); 0: the filter's meas_var */
+        double J[4], pu, pv, sig = c->noise_px > 0 ? c->noise_px : 0.05;
+        sfm_camera_project_jacobian(&s->cam_nom, x, y, &pu, &pv, J);
+        m->var = sfm_frontend_lens_var(J, sig * sig);
+        if (!(m->var > 0.0)) return 0;
+    }
     o->id = (uint32_t)id; o->u = u; o->v = v; o->u_true = ut; o->v_true = vt; o->x = x; o->y = y;
     memcpy(o->Xw, k->Xw, sizeof k->Xw);
     o->depth = s->zc[k->pt];

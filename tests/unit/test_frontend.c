@@ -419,8 +419,51 @@ static void tf_scenario(render_traj_t traj, int strict)
     sfm_render_scene_destroy(sc);
 }
 
+/* sfm_frontend_lens_var, the measurement variance through the lens (the
+ * front end, sfm tracks and sfm-sim take it): without distortion var_px /
+ * min(fx, fy)^2; through plumb_bob k1 = -0.25 near the corner of 640 x 480
+ * (pixel (600, 450); the corner is beyond the lens's fold) the larger
+ * eigenvalue of (J^-1)(J^-1)^T with J by central differences of
+ * sfm_camera_project (the independent derivative), to 1e-6 relative; a
+ * singular Jacobian 0. */
+static void lens_var_checks(void)
+{
+    sfm_camera_t pin = { 640, 480, 500.0, 520.0, 320.0, 240.0, 0, 0, 0, 0, 0, SFM_LENS_PLUMB_BOB, 0, 0 };
+    sfm_camera_t bar = pin;
+    bar.fy = 500.0;
+    bar.k1 = -0.25;
+    CHECK(sfm_frontend_lens_is_pinhole(&pin) && !sfm_frontend_lens_is_pinhole(&bar), "pinhole / distorted told apart");
+    double J[4], u, v;
+    sfm_camera_project_jacobian(&pin, 0.3, -0.2, &u, &v, J);
+    double w = sfm_frontend_lens_var(J, 0.25);
+    CHECK(fabs(w / (0.25 / (500.0 * 500.0)) - 1.0) < 1e-12, "pinhole: %.6e against 0.25 / 500^2", w);
+    double x, y;
+    CHECK(sfm_camera_undistort(&bar, 600.0, 450.0, &x, &y) == SFM_OK, "(600, 450) undistorts");
+    sfm_camera_project_jacobian(&bar, x, y, &u, &v, J);
+    w = sfm_frontend_lens_var(J, 0.25);
+    const double h = 1e-6;
+    double N[4], up, vp, um, vm;
+    sfm_camera_project(&bar, x + h, y, &up, &vp);
+    sfm_camera_project(&bar, x - h, y, &um, &vm);
+    N[0] = (up - um) / (2 * h); N[2] = (vp - vm) / (2 * h);
+    sfm_camera_project(&bar, x, y + h, &up, &vp);
+    sfm_camera_project(&bar, x, y - h, &um, &vm);
+    N[1] = (up - um) / (2 * h); N[3] = (vp - vm) / (2 * h);
+    const double det = N[0] * N[3] - N[1] * N[2];
+    const double i00 = N[3] / det, i01 = -N[1] / det, i10 = -N[2] / det, i11 = N[0] / det;
+    const double a = i00 * i00 + i01 * i01, b = i00 * i10 + i01 * i11, c = i10 * i10 + i11 * i11;
+    const double lmax = 0.5 * (a + c) + sqrt(0.25 * (a - c) * (a - c) + b * b);
+    CHECK(fabs(w / (0.25 * lmax) - 1.0) < 1e-6, "k1 = -0.25 at (600, 450): %.6e against %.6e", w, 0.25 * lmax);
+    const double ratio = sqrt(w / (0.25 / (500.0 * 500.0)));
+    printf("test_frontend: lens k1 = -0.25, pixel (600, 450) = (%.3f, %.3f): sigma %.2f times the centre's\n", x, y, ratio);
+    CHECK(ratio > 2.0, "k1 = -0.25 at (600, 450): sigma only %.2f times the centre's", ratio);
+    const double Z[4] = { 1.0, 2.0, 2.0, 4.0 };
+    CHECK(sfm_frontend_lens_var(Z, 0.25) == 0.0, "singular Jacobian: 0");
+}
+
 int main(void)
 {
+    lens_var_checks();
     tf_scenario(RENDER_TRAJ_SIDEWAYS, 1);
     tf_scenario(RENDER_TRAJ_FIGURE8, 0);
     CHECK(g_new_checked > 0, "no re-detection after frame 0 in any scenario: min_distance to tracks untested");

@@ -128,6 +128,30 @@ int main(void)
         CHECK(h.nees_pos_mean < 30.0, "hover: position NEES %.2f", h.nees_pos_mean);
         CHECK(h.translation_error_m < 0.015, "hover: position error %.4f m", h.translation_error_m);
     }
+    /* A distorted lens: the pixel noise in normalized units is stretched at
+     * the image's edge (k1 = -0.25: 2.2 times in sigma at pixel (600, 450) of
+     * 640 x 480, f 500), and the measurement's variance must say so
+     * (sfm_frontend_lens_var, as the front end takes it). With a constant
+     * variance the position NEES was 6.34, the attitude's 5.01 (10 trials,
+     * make nees); now 3.34 and 2.58, inside the band [1.68, 4.70]. */
+    {
+        sim_config_t c;
+        sim_default_config(&c);
+        c.motion = SIM_ARC;
+        c.frames = 300;
+        c.trials = 10;
+        c.k1 = -0.25;
+        sim_result_t r;
+        char err[256];
+        CHECK(sim_run(&c, &r, err, sizeof err) == 0, "sim failed: %s", err);
+        printf("test_sim: arc, lens k1 = -0.25: position NEES %.2f, attitude NEES %.2f, error %.4f m\n",
+               r.nees_pos_mean, r.nees_rot_mean, r.translation_error_m);
+        CHECK(r.nees_pos_mean >= 1.68 && r.nees_pos_mean <= 4.70, "lens k1 = -0.25: position NEES %.2f outside [1.68, 4.70]",
+              r.nees_pos_mean);
+        CHECK(r.nees_rot_mean >= 1.68 && r.nees_rot_mean <= 4.70, "lens k1 = -0.25: attitude NEES %.2f outside [1.68, 4.70]",
+              r.nees_rot_mean);
+        CHECK(r.translation_error_m < 0.015, "lens k1 = -0.25: position error %.4f m", r.translation_error_m);
+    }
     /* The truth is compared in the filter's own first anchor camera, at that
      * anchor's reference depth: with tracks of 15-60 frames (seed 2) the
      * anchor is frame 1 and the depth reference another point than frame
