@@ -50,7 +50,7 @@ typedef struct {
 typedef struct {
     uint64_t frames;
     uint32_t tracked, lost[6], detected;   /* lost[] indexed by sfm_klt_result_t */
-    uint32_t patch_lost[7];                /* dropped by the template, by sfm_patch_result_t */
+    uint32_t patch_lost[8];                /* dropped by the template, by sfm_patch_result_t */
     uint32_t patch_aligned, patch_skipped; /* aligned; kept on the KLT alone (border, texture) */
     uint32_t patch_far;                    /* dropped: the template moved it over patch_max_correction_px */
     double noise_sigma;                    /* the last frame's sensor noise estimate, grey levels */

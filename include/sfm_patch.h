@@ -81,11 +81,30 @@ typedef struct {
      * frontend.patch_deform_sigma): tracks over the whole sequence 15
      * without it, 23 at 0.02, 27 at 0.01 (33 on the KLT alone). */
     double deform_sigma;
-    /* The template is taken again (and the warp reset to a translation)
-     * when a singular value of the warp's linear part leaves
-     * [1 / max_stretch, max_stretch]: beyond it the bilinear template is
-     * resampled too coarsely or too finely for an accurate fit. */
+    /* When a singular value of the warp's linear part leaves
+     * [1 / max_stretch, max_stretch] (4) the bilinear template is resampled
+     * too coarsely or too finely for an accurate fit. Without refresh it is
+     * a backstop: a track ends when its patch stops being an affine image
+     * of its first sighting (max_dissimilarity), which is the model's own
+     * test. tools/compare_frontend.py over its 11 renders, ATE geometric
+     * mean / max (% of the mean depth): refresh at 1.25 (the default until
+     * 2026-12-24) 0.064 / 0.35; no refresh, ending at 1.25: 0.063 / 0.26
+     * (tracks end early: more turnover), at 2: 0.056 / 0.27, at 4: 0.052 /
+     * 0.22. */
     double max_stretch;
+    /* What happens then. 0 (default): the alignment returns
+     * SFM_PATCH_STRETCHED and the track ends (a new one, with a new id,
+     * may start there). 1: the template is taken again at the aligned
+     * centre and the track goes on. A template taken again carries the
+     * centre's error at that moment for the rest of the track, so the
+     * track's error becomes a walk over the refreshes, not white noise
+     * about one point (paper 3.3's measurement model): on the rendered orbit
+     * of make fc (a table top seen at a grazing angle while the camera
+     * turns around it) 17 % of the observations were on tracks that follow
+     * no rigid point (tools/track_error.py, over 0.5 px RMS about the best
+     * point), 4 % without refreshes, and the position NEES went 18 -> 8
+     * (README "Front end"). */
+    int refresh;
 } sfm_patch_params_t;
 
 typedef enum {
@@ -95,7 +114,8 @@ typedef enum {
     SFM_PATCH_NOT_CONVERGED = 3,   /* diverged: a collapsing or runaway warp */
     SFM_PATCH_NO_TEXTURE = 4,      /* the template has no usable Hessian */
     SFM_PATCH_BAD_ARG = 5,         /* a NULL argument or a non-finite start */
-    SFM_PATCH_SLOW = 6             /* the centre still moved by over 10 eps after max_iter */
+    SFM_PATCH_SLOW = 6,            /* the centre still moved by over 10 eps after max_iter */
+    SFM_PATCH_STRETCHED = 7        /* the warp left the max_stretch range (refresh 0): the track ends */
 } sfm_patch_result_t;
 
 void sfm_patch_default_params(sfm_patch_params_t *p);

@@ -79,7 +79,8 @@ static void replay_usage(FILE *o)
         "the pose in the tag frame in metres once the scale has converged (quality 0 until then);\n"
         "reference_depth scales by scale.reference_depth (m) of the configuration.\n"
         "--log-csv writes one row per frame: frame,t,features,subfilters,measured,nis,innov_white,quality,\n"
-        "resets,frame_ms (innov_white: the frame's whitened innovation, N(0,1) and white when tuned).\n"
+        "resets,frame_ms,switches,inserted,reanchors (innov_white: the frame's whitened innovation, N(0,1)\n"
+        "and white when tuned; the last three counted since the start, as in the summary).\n"
         "--mavlink streams HEARTBEAT (1 Hz of frame time) and one ODOMETRY per frame (MAVLink 2).\n"
         "--realtime paces frames at their timestamps on an absolute clock (the live loop's\n"
         "timing); the estimates are bit-identical to the unpaced replay.\n"
@@ -232,7 +233,7 @@ int sfm_cmd_replay(int argc, char **argv)
             sfm_sequence_close(&g_seq);
             return EXIT_OUTPUT;
         }
-        fprintf(out.log, "frame,t,features,subfilters,measured,nis,innov_white,quality,resets,frame_ms\n");
+        fprintf(out.log, "frame,t,features,subfilters,measured,nis,innov_white,quality,resets,frame_ms,switches,inserted,reanchors\n");
     }
     if (mav_spec) {
         int tr = sfm_transport_open(&g_tx, mav_spec, err, sizeof err);
@@ -406,9 +407,9 @@ int sfm_cmd_replay(int argc, char **argv)
                                   "%.3f");
             sfm_pipeline_json_num(f, "ms_per_frame_median", med.exact ? med.ms : med.approx_ms, "%.4f");
             fprintf(f, ", \"patch_aligned\": %u, \"patch_dropped_dissimilar\": %u, \"patch_dropped_unsettled\": %u, "
-                       "\"patch_dropped_diverged\": %u, \"patch_dropped_far\": %u",
+                       "\"patch_dropped_diverged\": %u, \"patch_dropped_far\": %u, \"patch_dropped_stretched\": %u",
                     fe->st.patch_aligned, fe->st.patch_lost[SFM_PATCH_DISSIMILAR], fe->st.patch_lost[SFM_PATCH_SLOW],
-                    fe->st.patch_lost[SFM_PATCH_NOT_CONVERGED], fe->st.patch_far);
+                    fe->st.patch_lost[SFM_PATCH_NOT_CONVERGED], fe->st.patch_far, fe->st.patch_lost[SFM_PATCH_STRETCHED]);
             sfm_pipeline_json_num(f, "noise_sigma_grey", fe->st.noise_sigma, "%.3f");
             int n = (int)acc.n;
             if (n >= 3) {

@@ -387,9 +387,9 @@ sfm_status_t sfm_pipeline_step(sfm_pipeline_t *p, const sfm_image_t *img, double
         p->rep_n++;
     }
     if (p->out.log)
-        fprintf(p->out.log, "%u,%.9f,%d,%d,%d,%.6f,%.6f,%d,%u,%.4f\n", p->frame, t, e->st.n_features,
+        fprintf(p->out.log, "%u,%.9f,%d,%d,%d,%.6f,%.6f,%d,%u,%.4f,%u,%u,%u\n", p->frame, t, e->st.n_features,
                 e->st.n_subfilters, e->st.n_measured, e->st.nis, e->st.innov_white, e->st.quality, e->st.resets,
-                t1 - t0);
+                t1 - t0, e->st.switches, e->st.inserted, e->st.reanchors);
     if (p->out.tracks)
         for (int k = 0; k < p->fe.ntr; k++)
             fprintf(p->out.tracks, "%u,%.6f,%u,%.4f,%.4f\n", p->frame, t, p->fe.tr[k].id, (double)p->fe.tr[k].u,

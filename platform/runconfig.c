@@ -76,6 +76,7 @@ static const keydef_t k_keys[] = {
     { "frontend", "patch_max_dissimilarity", K_DBL, OFF(fe.patch.max_dissimilarity), 1e-4, 1, NULL },
     { "frontend", "patch_max_iter", K_INT, OFF(fe.patch.max_iter), 1, 50, NULL },
     { "frontend", "patch_max_stretch", K_DBL, OFF(fe.patch.max_stretch), 1.01, 4, NULL },
+    { "frontend", "patch_refresh", K_INT, OFF(fe.patch.refresh), 0, 1, NULL },
     { "frontend", "patch_eps", K_DBL, OFF(fe.patch.eps), 1e-4, 1, NULL },
     { "frontend", "patch_deform_sigma", K_DBL, OFF(fe.patch.deform_sigma), 0, 1, NULL },
     { "frontend", "patch_max_correction_px", K_DBL, OFF(fe.patch_max_correction_px), 0.01, 100, NULL },

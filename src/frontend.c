@@ -255,7 +255,8 @@ sfm_status_t sfm_frontend_process(sfm_frontend_t *f, const sfm_image_t *img, sfm
                     f->cov[i][1] = c[1];
                     f->cov[i][2] = c[2];
                     f->st.patch_aligned++;
-                } else if (r == SFM_PATCH_DISSIMILAR || r == SFM_PATCH_NOT_CONVERGED || r == SFM_PATCH_SLOW) {
+                } else if (r == SFM_PATCH_DISSIMILAR || r == SFM_PATCH_NOT_CONVERGED || r == SFM_PATCH_SLOW ||
+                           r == SFM_PATCH_STRETCHED) {
                     /* not settling counts too: kept on the KLT alone, such
                      * tracks were the ones that slid (sideways render) */
                     f->st.patch_lost[r]++;

@@ -35,7 +35,8 @@ void sfm_patch_default_params(sfm_patch_params_t *p)
     p->max_dissimilarity = 0.1;
     p->noise_sigma = 0.0;
     p->deform_sigma = 0.01;
-    p->max_stretch = 1.25;
+    p->max_stretch = 4.0;
+    p->refresh = 0;
 }
 
 /* Bilinear sample at (x, y), which the caller knows is inside
@@ -305,10 +306,13 @@ sfm_patch_result_t sfm_patch_align(sfm_patch_t *pt, const sfm_patch_params_t *p,
     memcpy(pt->M, M, sizeof M);
     *u = M[2];
     *v = M[5];
-    /* a warp stretched beyond max_stretch: take the template again here */
+    /* a warp stretched beyond max_stretch: the track ends, or (refresh)
+     * the template is taken again here */
     double sa, sb;
     sv2(M[0], M[1], M[3], M[4], &sa, &sb);
     if (sa > p->max_stretch || sb < 1.0 / p->max_stretch) {
+        if (!p->refresh)
+            return SFM_PATCH_STRETCHED;
         pt->refreshes++;
         if (sfm_patch_init(pt, img, *u, *v, half) != SFM_OK)
             pt->valid = 0;   /* too near the border to take it: align no more */

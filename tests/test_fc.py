@@ -126,16 +126,19 @@ def main():
             after, with_v = velocity_after_gaps(mav)
             check(after >= 1 and with_v == 0, "hover+reset: %d poses after a gap, %d of them with a velocity" % (after, with_v))
         # issue 11: the NEES of the position we send within 3x of its expectation (3) on the
-        # renders, in the filter's own gauge (the scale reference's true depth). The figure eight
-        # and the hover (its restart carries the anchor's covariance and the carried scale's,
-        # sfm_ekf_t.carry_*) are; the orbit is not (docs/FC.md), reported only.
-        if not name.startswith("orbit"):
-            check(1.0 <= d["nees_pos_mean"] <= 9.0, "%s: position NEES %.2f within 3x of 3 ([1, 9])"
-                  % (name, d["nees_pos_mean"]))
+        # renders, in the filter's own gauge (the scale reference's true depth). The orbit is
+        # since its tracks keep their first template (frontend.patch_refresh 0; 18 before,
+        # docs/FC.md); its worst 1 s window is still over (reported).
+        check(1.0 <= d["nees_pos_mean"] <= 9.0, "%s: position NEES %.2f within 3x of 3 ([1, 9]); first 5 s %.2f, "
+              "worst 1 s %.1f from t = %.1f s" % (name, d["nees_pos_mean"], d["nees_pos_first_5s"],
+                                                   d["nees_pos_worst_1s"], d["nees_pos_worst_1s_t"]))
+        check(d["nees_n"] > 100 and d["nees_pos_worst_1s"] >= d["nees_pos_mean"] * 0.999,
+              "%s: the NEES series (%d poses): its worst 1 s window %.2f is at least its mean %.2f"
+              % (name, d["nees_n"], d["nees_pos_worst_1s"], d["nees_pos_mean"]))
         rows.append((name, d, lat, nolat, drop, s))
         print("test_fc: %-12s EV start %.2f s, pos ratio<1 %.3f, yaw ratio<1 %.3f, rejected %.2f s, pos err %.2f %% of "
               "%.1f m, yaw err %.2f deg, vel rms %.3f m/s, resets %d, NEES %.0f (3 if consistent); rates RMS err %.4f of "
-              "%.4f rad/s (NEES a axis %.2f); no pose for up to %.2f s "
+              "%.4f rad/s (NEES %.2f, 3 if consistent); no pose for up to %.2f s "
               "(EKF2 dead-reckons: up to %.3f m); late 100 ms without EKF2_EV_DELAY: pos %.2f %%, yaw %.2f deg"
               % (name, d["ev_start_s"], d["ev_pos_ratio_below1"], d["ev_yaw_ratio_below1"], d["rejected_s_max"],
                  d["pos_err_pct_distance"], d["distance_m"], d["yaw_err_deg_max"], d["vel_err_mps_rms"],

@@ -6,6 +6,7 @@
 //   fc_harness --gt groundtruth.tum --mav stream.mav --R-bc r0..r8 [--p-bc x y z]
 //              [--ev-delay-ms D] [--latency-ms L] [--drop-pct P] [--seed S] [--json OUT]
 //              [--truth-stream] [--no-timesync] [--inject-jump T M] [--csv SERIES.csv]
+//              [--nees-csv NEES.csv]
 //
 // Truth. groundtruth.tum holds camera-to-world poses (sfm-render: scene frame
 // z up, metres, camera x right y down z forward). The body is the camera moved
@@ -239,7 +240,7 @@ static bool load_stream(const char *path, std::vector<Odo> &out)
 
 int main(int argc, char **argv)
 {
-    const char *gt = nullptr, *mav = nullptr, *json = nullptr, *csv_path = nullptr;
+    const char *gt = nullptr, *mav = nullptr, *json = nullptr, *csv_path = nullptr, *nees_path = nullptr;
     double R_bc[9] = { 0, 0, 1, 1, 0, 0, 0, 1, 0 }, p_bc[3] = { 0, 0, 0 };
     double ev_delay_ms = 0.0, latency_ms = 0.0, drop_pct = 0.0;
     unsigned seed = 1;
@@ -252,6 +253,7 @@ int main(int argc, char **argv)
         else if (a == "--mav") { need(1); mav = argv[++i]; }
         else if (a == "--json") { need(1); json = argv[++i]; }
         else if (a == "--csv") { need(1); csv_path = argv[++i]; }
+        else if (a == "--nees-csv") { need(1); nees_path = argv[++i]; }
         else if (a == "--R-bc") { need(9); for (int k = 0; k < 9; k++) R_bc[k] = std::atof(argv[++i]); }
         else if (a == "--p-bc") { need(3); for (int k = 0; k < 3; k++) p_bc[k] = std::atof(argv[++i]); }
         else if (a == "--ev-delay-ms") { need(1); ev_delay_ms = std::atof(argv[++i]); }
@@ -287,7 +289,10 @@ int main(int argc, char **argv)
 
     // consistency of the position we send: NEES against the truth at each
     // sample's time, with the covariance we send (3 dof: mean 3 if consistent)
-    std::vector<double> nees;
+    std::vector<double> nees, nees_t;
+    FILE *nees_csv = nees_path ? std::fopen(nees_path, "w") : nullptr;
+    if (nees_path && !nees_csv) { std::fprintf(stderr, "fc_harness: cannot write %s\n", nees_path); return 2; }
+    if (nees_csv) std::fprintf(nees_csv, "t,err_x,err_y,err_z,sd_x,sd_y,sd_z,nees\n");
     for (const Odo &o : ev) {
         double t = (double)o.t_us * 1e-6, tp[3], tv[3], ta[3], tR[9], tw[3];
         if (t > T.t.back()) break;
@@ -304,6 +309,10 @@ int main(int argc, char **argv)
         double iv[3];
         mulv(inv, e, iv);
         nees.push_back(e[0] * iv[0] + e[1] * iv[1] + e[2] * iv[2]);
+        nees_t.push_back(t);
+        if (nees_csv)
+            std::fprintf(nees_csv, "%.4f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.4f\n", t, e[0], e[1], e[2], std::sqrt(a),
+                         std::sqrt(d), std::sqrt(g), nees.back());
         if (getenv("FC_DEBUG") && nees.size() % 50 == 1)
             std::fprintf(stderr, "t %.2f err %.4f %.4f %.4f sd %.5f %.5f %.5f nees %.1f\n", t, e[0], e[1], e[2],
                          std::sqrt(a), std::sqrt(d), std::sqrt(g), nees.back());
@@ -323,8 +332,26 @@ int main(int argc, char **argv)
         }
         rate_n++;
     }
+    if (nees_csv) std::fclose(nees_csv);
     double nees_mean = NAN;
     if (!nees.empty()) { double sum = 0; for (double x : nees) sum += x; nees_mean = sum / nees.size(); }
+    // where the covariance fails: the largest mean over a 1 s window of
+    // samples (its start time), and the mean over the first 5 s of the stream
+    double nees_w_max = NAN, nees_w_t = NAN, nees_5s = NAN;
+    {
+        size_t j = 0, n5 = 0;
+        double sum = 0.0, s5 = 0.0;
+        for (size_t i = 0; i < nees.size(); i++) {
+            if (nees_t[i] - nees_t[0] < 5.0) { s5 += nees[i]; n5++; }
+            sum += nees[i];
+            while (nees_t[i] - nees_t[j] >= 1.0) sum -= nees[j++];
+            if (nees_t[i] - nees_t[0] >= 1.0 && !(sum / (double)(i - j + 1) <= nees_w_max)) {
+                nees_w_max = sum / (double)(i - j + 1);
+                nees_w_t = nees_t[j];
+            }
+        }
+        if (n5) nees_5s = s5 / (double)n5;
+    }
 
     Ekf ekf;
     parameters *prm = ekf.getParamHandle();
@@ -465,12 +492,12 @@ int main(int argc, char **argv)
                  "\"ev_pos_ratio_below1\": %.4f, \"ev_yaw_ratio_below1\": %.4f, \"rejected_s_max\": %.3f, "
                  "\"distance_m\": %.3f, \"pos_err_m_max\": %.4f, \"pos_err_pct_distance\": %.3f, "
                  "\"yaw_err_deg_max\": %.3f, \"vel_err_mps_rms\": %.4f, \"ev_resets\": %d, \"ev_delay_ms\": %.1f, "
-                 "\"latency_ms\": %.1f, \"timesync\": %s, \"no_pose_s_max\": %.3f, \"no_pose_err_m_max\": %.4f, \"nees_pos_mean\": %.3f, \"nees_n\": %zu, \"rate_n\": %zu, \"rate_err_rms\": %.4f, \"rate_truth_rms\": %.4f, \"rate_nees_mean\": %.3f}\n",
+                 "\"latency_ms\": %.1f, \"timesync\": %s, \"no_pose_s_max\": %.3f, \"no_pose_err_m_max\": %.4f, \"nees_pos_mean\": %.3f, \"nees_pos_first_5s\": %.3f, \"nees_pos_worst_1s\": %.3f, \"nees_pos_worst_1s_t\": %.2f, \"nees_n\": %zu, \"rate_n\": %zu, \"rate_err_rms\": %.4f, \"rate_truth_rms\": %.4f, \"rate_nees_mean\": %.3f}\n",
                  ev.size(), fed, dropped, unknown, T.tilt0_deg, ev_start_s, pct(pos_ratio, 0.99), pct(yaw_ratio, 0.99),
                  frac_below(pos_ratio, 1.0), frac_below(yaw_ratio, 1.0), rejected_max, dist, pos_max,
                  dist > 0 ? 100.0 * pos_max / dist : NAN,
                  yaw_err_deg.empty() ? NAN : *std::max_element(yaw_err_deg.begin(), yaw_err_deg.end()), vel_rms,
-                 ev_resets, ev_delay_ms, latency_ms, timesync ? "true" : "false", gap_s_max, gap_err_max, nees_mean, nees.size(), rate_n,
+                 ev_resets, ev_delay_ms, latency_ms, timesync ? "true" : "false", gap_s_max, gap_err_max, nees_mean, nees_5s, nees_w_max, nees_w_t, nees.size(), rate_n,
                  rate_n ? std::sqrt(rate_e2 / (3.0 * rate_n)) : NAN, rate_n ? std::sqrt(rate_t2 / (3.0 * rate_n)) : NAN,
                  rate_n ? rate_z2 / rate_n : NAN);
     if (o != stdout) std::fclose(o);

@@ -170,12 +170,21 @@ int main(void)
     }
 
     /* 3. a slow zoom to 1.6x with a 25 deg roll over 40 frames: the warp
-     * passes max_stretch, the template is taken again, and the centre stays */
-    {
+     * passes max_stretch (1.25 here), and with refresh the template is taken
+     * again and the centre stays; without it (the default) the track ends
+     * there, SFM_PATCH_STRETCHED, and every frame before is accurate; with
+     * the defaults (no refresh, max_stretch 4) the first sighting's template
+     * follows the whole zoom */
+    for (int mode = 0; mode < 3; mode++) {
+        sfm_patch_params_t pz = pp;
+        const int refresh = mode == 0;
+        if (mode < 2)
+            pz.max_stretch = 1.25;
+        pz.refresh = refresh;
         sfm_patch_init(&g_p, &tv, C1X, C1Y, HALF);
         g_p.refreshes = 0;
         double u = C1X, v = C1Y, emax = 0.0;
-        int bad = 0;
+        int bad = 0, ended = 0;
         for (int f = 1; f <= 40; f++) {
             const double a = f / 40.0, th = 25.0 * 3.141592653589793 / 180.0 * a, s = 1.0 + 0.6 * a;
             const double A[4] = { s * cos(th), -s * sin(th), s * sin(th), s * cos(th) };
@@ -186,7 +195,12 @@ int main(void)
             u += 0.31;
             v -= 0.17;
             double c[3], d;
-            if (sfm_patch_align(&g_p, &pp, &iv, &u, &v, c, &d) != SFM_PATCH_OK) {
+            const sfm_patch_result_t r = sfm_patch_align(&g_p, &pz, &iv, &u, &v, c, &d);
+            if (!refresh && r == SFM_PATCH_STRETCHED) {
+                ended = f;
+                break;
+            }
+            if (r != SFM_PATCH_OK) {
                 bad++;
                 continue;
             }
@@ -195,6 +209,22 @@ int main(void)
                 emax = e;
         }
         CHECK(bad == 0, "zoom and roll: %d frames failed", bad);
+        if (mode == 2) {
+            CHECK(ended == 0 && g_p.refreshes == 0 && emax < 0.1,
+                  "zoom and roll, defaults: ended at %d (0: never), %d re-templates, worst centre error %.4f px",
+                  ended, g_p.refreshes, emax);
+            printf("zoom + roll, defaults: 40 frames on the first template, worst error %.4f px\n", emax);
+            continue;
+        }
+        if (!refresh) {
+            /* the 1.25 stretch is reached at a / 40 = 0.42: frame 17 */
+            CHECK(ended >= 15 && ended <= 19 && g_p.refreshes == 0,
+                  "zoom and roll, no refresh: ended at frame %d (expected 15-19), %d re-templates", ended,
+                  g_p.refreshes);
+            CHECK(emax < 0.05, "zoom and roll, no refresh: worst centre error %.4f px before the end", emax);
+            printf("zoom + roll, no refresh: the track ends at frame %d, worst error %.4f px before\n", ended, emax);
+            continue;
+        }
         CHECK(g_p.refreshes >= 1, "zoom and roll: template taken again %d times", g_p.refreshes);
         /* each re-template re-anchors at the aligned centre, whose error is
          * then carried: a few such hand-overs stay far below a KLT walk */
