@@ -27,3 +27,19 @@ def load_json(path):
         raise ValueError(f"{path}: non-JSON constant {c}")
     with open(path) as f:
         return json.loads(f.read(), parse_constant=bad)
+
+
+def paths(argv):
+    """(ROOT, B, TOOLS) of a Python test: the repository, the build directory (argv[1] or
+    "build", relative to the repository unless it exists here) and tools/, which goes on
+    sys.path so that a test can import the tool it checks."""
+    import os
+    import sys
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    b = argv[1] if len(argv) > 1 else "build"
+    if not os.path.isdir(b):
+        b = os.path.join(root, b)
+    tools = os.path.join(root, "tools")
+    if tools not in sys.path:
+        sys.path.insert(0, tools)
+    return root, b, tools

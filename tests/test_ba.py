@@ -23,16 +23,11 @@ import sys
 import tempfile
 import time
 
-from pycheck import check, counts, summary  # noqa: E402  (tests/pycheck.py)
+from pycheck import check, paths, counts, summary  # noqa: E402  (tests/pycheck.py)
 
 import numpy as np
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-B = sys.argv[1] if len(sys.argv) > 1 else "build"
-if not os.path.isdir(B):
-    B = os.path.join(ROOT, B)
-TOOLS = os.path.join(ROOT, "tools")
-sys.path.insert(0, TOOLS)
+ROOT, B, TOOLS = paths(sys.argv)   # tools/ goes on sys.path
 import ba  # noqa: E402  (tools/ba.py)
 
 NOISE = 0.5

@@ -15,14 +15,9 @@ import subprocess
 import sys
 import tempfile
 
-from pycheck import check, summary  # noqa: E402  (tests/pycheck.py)
+from pycheck import check, paths, summary  # noqa: E402  (tests/pycheck.py)
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-B = sys.argv[1] if len(sys.argv) > 1 else "build"
-if not os.path.isdir(B):
-    B = os.path.join(ROOT, B)
-TOOLS = os.path.join(ROOT, "tools")
-sys.path.insert(0, TOOLS)
+ROOT, B, TOOLS = paths(sys.argv)   # tools/ goes on sys.path
 import nees  # noqa: E402  (tools/nees.py)
 
 
