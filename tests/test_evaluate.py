@@ -56,6 +56,15 @@ with tempfile.TemporaryDirectory() as d:
     summ = load_json(f"{d}/s.json")
     gt = f"{d}/seq/groundtruth.tum"
 
+    # --- the per-frame log's running counts end where the summary's totals are ---
+    import csv
+    rows = list(csv.DictReader(open(f"{d}/log.csv")))
+    check(len(rows) == summ["frames"], "log.csv has %d rows for %d frames" % (len(rows), summ["frames"]))
+    for k in ("switches", "inserted", "reanchors", "resets"):
+        v = [int(r[k]) for r in rows] if rows and k in rows[0] else []
+        check(bool(v) and all(a <= b for a, b in zip(v, v[1:])) and v[-1] == summ[k],
+              "log.csv's %s: non-decreasing and last %s, the summary's %s" % (k, v[-1] if v else None, summ[k]))
+
     # --- evaluate.py against the C summary ---
     r = evaluate(gt, f"{d}/t.tum", f"{d}/eval")
     check(r.returncode == 0, "evaluate.py failed (%d): %s" % (r.returncode, r.stderr[-800:]))
