@@ -1328,8 +1328,6 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                     nees_rot_n++;
                     if (!first_pose_seen) { nees_first_rot_sum += nees_rot_frame; nees_first_rot_n++; }
                 }
-                if (!first_pose_seen && getenv("DBG_START"))
-                    fprintf(stderr, "START trial frame %d evidence %.2f nonlin %.3f nees_rot %.2f\n", t, ekf.start.evidence, ekf.start.nonlinearity, nees_rot_csv);
                 first_pose_seen = 1;
             }
             double frob = 0;
