@@ -79,7 +79,11 @@ def main():
                "nees_pos": pos, "nees_rot": d.get("nees_rot_mean"),
                "nees_first_pos": d.get("nees_first_pos_mean"), "nees_first_rot": d.get("nees_first_rot_mean"),
                "translation_error_m": d.get("translation_error_m"), "rotation_error_rad": d.get("rotation_error_rad"),
-               "resets": d.get("resets"), "samples": d.get("nees_n")}
+               "resets": d.get("resets"), "samples": d.get("nees_n"),
+               "start_trials": d.get("start_trials"), "start_settled": d.get("start_settled"),
+               "start_rotation_only": d.get("start_rotation_only"), "start_frame_median": d.get("start_frame_median"),
+               "start_evidence_median": d.get("start_evidence_median"),
+               "start_nonlinearity_median": d.get("start_nonlinearity_median")}
         row["in_band"] = None if pos is None else bool(lo <= pos <= hi)
         rows.append(row)
     secs = time.time() - t0
@@ -89,16 +93,29 @@ def main():
            "NEES of the pose the filter publishes against the truth, in the filter's gauge (`sfm-sim --json`), "
            "mean over %d trials; 3 for a consistent covariance; 95 %% band of %d trials [%.2f, %.2f] "
            "(each trial's time average one chi-square sample of 3 degrees of freedom). *First pose*: each "
-           "trial's first published pose, the start's covariance alone. Scenes and arguments: `make eval`'s "
-           "point scenes (`tools/eval.py`)." % (a.trials, a.trials, lo, hi), "",
-           "| scene | position NEES | in band | attitude NEES | first pose: position / attitude | position error, mm | attitude error max, rad | resets |",
-           "|---|---|---|---|---|---|---|---|"]
+           "trial's first published pose, the start's covariance alone. *Starts*: of the trials, how many "
+           "started settled (two-view, the relief evidence over 13.8 squared sigmas and h linear over the "
+           "solution: the start's own tests), late (two-view without them: the window over or half the "
+           "anchor's tracks gone) or rotation-only (no parallax in the window); the median first-pose frame, "
+           "and over the two-view starts the median evidence (*no alternative*: most found no mirrored relief) and nonlinearity (measurement sigmas, bound "
+           "0.3). Scenes and arguments: `make eval`'s point scenes (`tools/eval.py`)." % (a.trials, a.trials, lo, hi), "",
+           "| scene | position NEES | in band | attitude NEES | first pose: position / attitude | position error, mm "
+           "| attitude error max, rad | resets | starts: settled / late / rotation-only (frame; evidence, nonlinearity) |",
+           "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        out.append("| %s | %s | %s | %s | %s / %s | %s | %s | %s |" % (
+        st = "—"
+        if r["start_trials"]:
+            late = r["start_trials"] - r["start_settled"] - r["start_rotation_only"]
+            st = "%d / %d / %d (%s; %s, %s)" % (r["start_settled"], late, r["start_rotation_only"],
+                                               fmt(r["start_frame_median"], 0),
+                                               "no alternative" if (r["start_evidence_median"] or 0) >= 1e9
+                                               else fmt(r["start_evidence_median"], 1),
+                                               fmt(r["start_nonlinearity_median"], 2))
+        out.append("| %s | %s | %s | %s | %s / %s | %s | %s | %s | %s |" % (
             r["scene"], fmt(r["nees_pos"]), "—" if r["in_band"] is None else ("yes" if r["in_band"] else "**no**"),
             fmt(r["nees_rot"]), fmt(r["nees_first_pos"]), fmt(r["nees_first_rot"]),
             fmt(None if r["translation_error_m"] is None else 1000.0 * r["translation_error_m"], 1),
-            fmt(r["rotation_error_rad"], 4), r["resets"]))
+            fmt(r["rotation_error_rad"], 4), r["resets"], st))
     n_in = sum(1 for r in rows if r["in_band"])
     n_all = sum(1 for r in rows if r["in_band"] is not None)
     out += ["", "In the band: %d of %d scenes." % (n_in, n_all), ""]

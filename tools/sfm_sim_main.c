@@ -189,6 +189,11 @@ int main(int argc, char **argv)
         jnum("nees_rot_mean", "%.6g", r.nees_rot_mean);
         jnum("nees_first_pos_mean", "%.6g", r.nees_first_pos_mean);
         jnum("nees_first_rot_mean", "%.6g", r.nees_first_rot_mean);
+        printf("\"start_trials\": %d, \"start_settled\": %d, \"start_rotation_only\": %d, ", r.start_trials,
+               r.start_settled, r.start_rotation_only);
+        jnum("start_frame_median", "%.1f", r.start_frame_median);
+        jnum("start_evidence_median", "%.4g", r.start_evidence_median);
+        jnum("start_nonlinearity_median", "%.4g", r.start_nonlinearity_median);
         jnum("noise_rho", "%.4f", r.noise_rho_mean);
         printf("\"nees_n\": %ld, ", r.nees_n);
         printf("\"scene\": \"%s\", \"start_frame\": %d, \"tracks_total\": %d, \"outlier_tracks\": %d, ",

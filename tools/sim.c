@@ -290,6 +290,19 @@ typedef struct {
     int born;       /* frame it appeared */
 } sim_point_t;
 
+static int cmp_double(const void *a, const void *b);
+
+/* The median of the finite values of v[0..n) (sorted in place); NAN when none. */
+static double median_finite(double *v, int n)
+{
+    int m = 0;
+    for (int i = 0; i < n; i++)
+        if (isfinite(v[i])) v[m++] = v[i];
+    if (!m) return NAN;
+    qsort(v, (size_t)m, sizeof(double), cmp_double);
+    return m % 2 ? v[m / 2] : 0.5 * (v[m / 2 - 1] + v[m / 2]);
+}
+
 static int cmp_double(const void *a, const void *b)
 {
     double x = *(const double *)a, y = *(const double *)b;
@@ -954,6 +967,9 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
     double f_nom = c->focal_px * (1.0 + c->focal_error);
     double w_sum = 0, w_sq = 0; long w_n = 0;
     double trial_err[1000]; int n_trial_err = 0;
+    /* each trial's start as the filter took it (at its first published pose) */
+    double start_ev[1000], start_nl[1000], start_fr[1000];
+    int n_start = 0, start_settled = 0, start_rot = 0;
     double tw_sum = 0; long tw_n = 0;
     double te_sum = 0, re_sum = 0, rf_sum = 0; int te_n = 0;
     double tef_sum = 0, ref_sum = 0, fe_sum = 0, feat_sum = 0; long feat_n = 0;
@@ -1328,6 +1344,20 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                     nees_rot_n++;
                     if (!first_pose_seen) { nees_first_rot_sum += nees_rot_frame; nees_first_rot_n++; }
                 }
+                if (!first_pose_seen && n_start < 1000) {
+                    /* settled: a two-view start whose relief the data decided
+                     * and whose h is linear over its uncertainty (the start's
+                     * own tests); otherwise it was taken late (ekf_start) */
+                    const sfm_ekf_start_t *S = &ekf.start;
+                    /* no mirrored alternative at all: evidence INFINITY, kept in the median as 1e9 */
+                    start_ev[n_start] = ekf.st.start_kind == 1 ? fmin(S->evidence, 1e9) : NAN;
+                    start_nl[n_start] = ekf.st.start_kind == 1 ? S->nonlinearity : NAN;
+                    start_fr[n_start] = (double)t;
+                    start_settled += ekf.st.start_kind == 1 && S->evidence > ekf.p.init_min_evidence &&
+                                     S->nonlinearity <= ekf.p.init_linearity;
+                    start_rot += ekf.st.start_kind == 2;
+                    n_start++;
+                }
                 first_pose_seen = 1;
             }
             double frob = 0;
@@ -1457,6 +1487,12 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
     res->nees_n = nees_n;
     res->nees_first_pos_mean = nees_first_n ? nees_first_sum / (double)nees_first_n : NAN;
     res->nees_first_rot_mean = nees_first_rot_n ? nees_first_rot_sum / (double)nees_first_rot_n : NAN;
+    res->start_trials = n_start;
+    res->start_settled = start_settled;
+    res->start_rotation_only = start_rot;
+    res->start_frame_median = median_finite(start_fr, n_start);
+    res->start_evidence_median = median_finite(start_ev, n_start);
+    res->start_nonlinearity_median = median_finite(start_nl, n_start);
     res->nees_rot_mean = nees_rot_n ? nees_rot_sum / (double)nees_rot_n : NAN;
     qsort(times, (size_t)ntimes, sizeof(double), cmp_double);
     res->ms_per_frame_median = ntimes ? times[ntimes / 2] : 0;

@@ -115,6 +115,14 @@ typedef struct {
     /* the same two at each trial's first published pose only, mean over
      * the trials (the start's consistency, before the run dilutes it) */
     double nees_first_pos_mean, nees_first_rot_mean;
+    /* the trials' starts (at their first published pose): how many were
+     * settled (two-view, relief evidence above init_min_evidence and the
+     * linearity test passed; the rest were taken late: the window over or
+     * half the anchor's tracks gone) and rotation-only; the medians of the
+     * start frame and, over the two-view starts, of the relief evidence
+     * (squared sigmas) and the nonlinearity (measurement sigmas) */
+    int start_trials, start_settled, start_rotation_only;
+    double start_frame_median, start_evidence_median, start_nonlinearity_median;
     double noise_rho_mean;   /* the filter's estimate of the tracking noise's lag-1 correlation at the
                                 last frame (sfm_ekf_stats_t.noise_rho), mean over the trials */
     double jump_excess_max_m, jump_excess_max_rad;

@@ -262,6 +262,33 @@ int main(void)
               hv[1].nees_pos_mean);
         CHECK(hv[1].translation_error_m < hv[0].translation_error_m, "hover: %.4f m at the true T, %.4f at the estimate",
               hv[1].translation_error_m, hv[0].translation_error_m);
+        /* how the starts were taken (sim_result_t.start_*): the hover's few
+         * centimetres leave no parallax in the 60-frame window, so every
+         * trial starts rotation-only at its end */
+        CHECK(hv[0].start_trials == 3 && hv[0].start_rotation_only == 3 && hv[0].start_settled == 0 &&
+                  hv[0].start_frame_median >= 60.0 && !isfinite(hv[0].start_evidence_median),
+              "hover starts: %d trials, %d rotation-only, %d settled, median frame %.1f, evidence %g",
+              hv[0].start_trials, hv[0].start_rotation_only, hv[0].start_settled, hv[0].start_frame_median,
+              hv[0].start_evidence_median);
+    }
+    /* the figure eight moves from frame 0: its two-view starts are settled
+     * by the data (relief evidence over 13.8, h linear over the solution) */
+    {
+        sim_config_t c;
+        sim_default_config(&c);
+        c.motion = SIM_FIGURE8;
+        c.frames = 120;
+        c.trials = 3;
+        sim_result_t r;
+        char err[256];
+        CHECK(sim_run(&c, &r, err, sizeof err) == 0, "sim failed: %s", err);
+        printf("test_sim: figure eight starts: %d of %d settled, median frame %.1f, evidence %.1f, nonlinearity %.3f\n",
+               r.start_settled, r.start_trials, r.start_frame_median, r.start_evidence_median,
+               r.start_nonlinearity_median);
+        CHECK(r.start_trials == 3 && r.start_settled >= 2 && r.start_rotation_only == 0 &&
+                  r.start_evidence_median > 13.82 && r.start_nonlinearity_median <= 0.3,
+              "figure eight starts: %d of %d settled, evidence %g, nonlinearity %g", r.start_settled, r.start_trials,
+              r.start_evidence_median, r.start_nonlinearity_median);
     }
     /* Fig. 1 (d): 20 forced switches of the scale reference in 200 frames
      * after a 60-frame start; paper about 1 cm drift. */
