@@ -644,6 +644,15 @@ void sfm_ekf_point(const sfm_ekf_t *e, int k, double X[3]);
 /* Covariance of [p_wc; theta] (6x6, world frame, small-angle rotation of
  * R_wc about world axes), from P. */
 void sfm_ekf_pose_cov(const sfm_ekf_t *e, double C[36]);
+/* The camera's motion over the last frame, in its own frame (x right, y
+ * down, z forward), output units: the displacement of its centre d_c =
+ * -s_o V (model (1): T(t+1) = exp(omega^) T(t) + V moves the centre by
+ * -R(t+1)^T V) and its rotation w_c = -omega, rad (R_wc(t+1) = R_wc(t)
+ * exp(-omega^)). C: covariance of [d_c; w_c] (6x6) from P's V and omega
+ * blocks, plus the scale the depth switches fixed (lost_w d_c d_c^T); no
+ * world-frame term: a pose error of the world rotates neither. Zeros before
+ * the filter has started. */
+void sfm_ekf_motion_cov(const sfm_ekf_t *e, double d_c[3], double w_c[3], double C[36]);
 const sfm_ekf_stats_t *sfm_ekf_stats(const sfm_ekf_t *e);
 int sfm_ekf_find(const sfm_ekf_t *e, uint32_t id);
 

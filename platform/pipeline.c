@@ -73,9 +73,9 @@ int sfm_pipeline_output_pose(sfm_pipeline_mav_t *mav, int source, double ref_m, 
 }
 
 /* One ODOMETRY (or VISION_POSITION_ESTIMATE) for this frame: pose of the
- * body in the local FRD frame (the body at the first frame), velocity by
- * finite difference of consecutive positions (in the body frame), pose
- * covariance from the filter rotated into FRD, reset counter and quality
+ * body in the local FRD frame (the body at the first frame), velocity and
+ * body rates from the state (in the body frame), pose and motion
+ * covariances from the filter rotated into FRD, reset counter and quality
  * (-1 while the filter has no pose). */
 static void send_odometry(sfm_transport_t *tx, sfm_pipeline_mav_t *mav, const sfm_ekf_t *e, double t,
                           const double R_wc[9], const double p_wc[3])
@@ -85,39 +85,62 @@ static void send_odometry(sfm_transport_t *tx, sfm_pipeline_mav_t *mav, const sf
     double v_body[3], *vb = NULL, w_body[3], *wb = NULL, vc21[21], *vcv = NULL;
     const double dt = mav->prev_t >= 0.0 && t > mav->prev_t ? t - mav->prev_t : 0.0;
     if (dt > 0.0 && e->st.pose_valid) {
-        /* body rates: omega (state 9..11) is the rotation of the world in the
-         * camera per frame, R_cw(t+1) = exp(omega^) R_cw(t), so the camera
-         * turns by -omega in its own frame: w_c = -omega / dt, w_b = R_bc w_c;
-         * its covariance R_bc P_omega R_bc^T / dt^2 (rates 15..20 of the
-         * velocity covariance's upper triangle) */
-        double wc[3], Pw[9], T1[9], Cw[9];
-        for (int i = 0; i < 3; i++) wc[i] = -e->x[9 + i] / dt;
-        sfm_mat3_vec(mav->R_bc, wc, w_body);
-        wb = w_body;
+        /* velocity and body rates from the state, as the filter models them:
+         * the camera's motion over the last frame in its own frame (d_c, w_c,
+         * sfm_ekf_motion_cov), w_b = R_bc w_c / dt, and the body origin's
+         * velocity in the body frame
+         *     v_b = R_Lb^T d/dt p_Lb = R_bc v_c - w_b x p_bc,
+         * v_c = cov_s d_c / dt (p_Lb = R_bc p_wc + p_bc - R_Lb p_bc, and
+         * R_Lb^T R_bc p'_wc = R_bc R_wc^T p'_wc = R_bc v_c). Its covariance by
+         * the same linear map, J C J^T with
+         *     J = [cov_s R_bc / dt   [p_bc]x R_bc / dt]
+         *         [0                 R_bc / dt        ],
+         * the whole 6x6 upper triangle (velocity, rates and their
+         * cross-covariance) in BODY_FRD. Until 2026-12-25 the velocity was
+         * the difference of consecutive positions with 2 var(p) / dt^2 in the
+         * local frame: 20-70x the variance of its error on make fc's flights
+         * (vel_nees_mean 0.03-0.06) and the wrong frame once the body turned. */
+        double dc[3], wcam[3], Cm[36], J[36] = { 0 }, px[9], pR[9], T1[36], Cb[36];
+        sfm_ekf_motion_cov(e, dc, wcam, Cm);
+        sfm_so3_hat(mav->p_bc, px);
+        sfm_mat3_mul(px, mav->R_bc, pR);
         for (int i = 0; i < 3; i++)
-            for (int j = 0; j < 3; j++) Pw[i * 3 + j] = e->P[(long)(9 + i) * SFM_STATE_MAX + 9 + j] / (dt * dt);
-        sfm_mat3_mul(mav->R_bc, Pw, T1);
-        sfm_mat3_mul_nt(T1, mav->R_bc, Cw);
-        for (int k = 0; k < 21; k++) vc21[k] = 0.0;
-        vc21[15] = Cw[0]; vc21[16] = Cw[1]; vc21[17] = Cw[2];
-        vc21[18] = Cw[4]; vc21[19] = Cw[5]; vc21[20] = Cw[8];
+            for (int j = 0; j < 3; j++) {
+                J[i * 6 + j] = mav->cov_s * mav->R_bc[i * 3 + j] / dt;
+                J[i * 6 + 3 + j] = pR[i * 3 + j] / dt;
+                J[(3 + i) * 6 + 3 + j] = mav->R_bc[i * 3 + j] / dt;
+            }
+        for (int i = 0; i < 3; i++) {
+            double v = 0.0, w = 0.0;
+            for (int k = 0; k < 3; k++) {
+                v += J[i * 6 + k] * dc[k] + J[i * 6 + 3 + k] * wcam[k];
+                w += J[(3 + i) * 6 + 3 + k] * wcam[k];
+            }
+            v_body[i] = v;
+            w_body[i] = w;
+        }
+        for (int i = 0; i < 6; i++)
+            for (int j = 0; j < 6; j++) {
+                double acc = 0.0;
+                for (int k = 0; k < 6; k++) acc += J[i * 6 + k] * Cm[k * 6 + j];
+                T1[i * 6 + j] = acc;
+            }
+        for (int i = 0; i < 6; i++)
+            for (int j = 0; j < 6; j++) {
+                double acc = 0.0;
+                for (int k = 0; k < 6; k++) acc += T1[i * 6 + k] * J[j * 6 + k];
+                Cb[i * 6 + j] = acc;
+            }
+        int n = 0;
+        for (int i = 0; i < 6; i++)
+            for (int j = i; j < 6; j++) vc21[n++] = Cb[i * 6 + j];
+        vb = v_body;
+        wb = w_body;
         vcv = vc21;
     }
-    if (dt > 0.0) {
-        double vl[3], R[9];
-        for (int i = 0; i < 3; i++) vl[i] = (p[i] - mav->prev_p[i]) / dt;
-        /* R_Lb from q (w, x, y, z): v_body = R_Lb^T v_local */
-        double w = q[0], x = q[1], y = q[2], z = q[3];
-        R[0] = 1 - 2 * (y * y + z * z); R[1] = 2 * (x * y - w * z); R[2] = 2 * (x * z + w * y);
-        R[3] = 2 * (x * y + w * z); R[4] = 1 - 2 * (x * x + z * z); R[5] = 2 * (y * z - w * x);
-        R[6] = 2 * (x * z - w * y); R[7] = 2 * (y * z + w * x); R[8] = 1 - 2 * (x * x + y * y);
-        for (int i = 0; i < 3; i++) v_body[i] = R[i] * vl[0] + R[3 + i] * vl[1] + R[6 + i] * vl[2];
-        vb = v_body;
-    }
-    /* the velocity is a difference of two estimates: a frame without one
-     * (the start, a restart waiting for parallax) breaks the chain, or the
-     * first pose after it would be differenced against the held pose over
-     * one frame interval instead of the gap */
+    /* the state's motion is per frame: dt is the interval since the last
+     * pose sent; a frame without one (the start, a restart waiting for
+     * parallax) sends no velocity on the first pose after it */
     if (e->st.pose_valid) {
         memcpy(mav->prev_p, p, sizeof mav->prev_p);
         mav->prev_t = t;
@@ -150,14 +173,6 @@ static void send_odometry(sfm_transport_t *tx, sfm_pipeline_mav_t *mav, const sf
                 cov21[n++] = acc;
             }
         cv = cov21;
-        if (vcv) {   /* the velocity is a difference of two poses: about 2 var(p) / dt^2 */
-            vc21[0] = 2.0 * cov21[0] / (dt * dt);
-            vc21[6] = 2.0 * cov21[6] / (dt * dt);
-            vc21[11] = 2.0 * cov21[11] / (dt * dt);
-            vc21[1] = 2.0 * cov21[1] / (dt * dt);
-            vc21[2] = 2.0 * cov21[2] / (dt * dt);
-            vc21[7] = 2.0 * cov21[7] / (dt * dt);
-        }
     }
     if (!e->st.pose_valid) {
         /* no estimate (before the start, while a restart waits for parallax):

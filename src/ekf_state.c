@@ -505,3 +505,25 @@ void sfm_ekf_pose_cov(const sfm_ekf_t *e, double C[36])
             }
     }
 }
+
+void sfm_ekf_motion_cov(const sfm_ekf_t *e, double d_c[3], double w_c[3], double C[36])
+{
+    memset(C, 0, 36 * sizeof(double));
+    if (!e->st.initialized) {
+        for (int i = 0; i < 3; i++) d_c[i] = w_c[i] = 0.0;
+        return;
+    }
+    for (int i = 0; i < 3; i++) {
+        d_c[i] = -e->s_o * e->x[6 + i];
+        w_c[i] = -e->x[9 + i];
+    }
+    /* J = diag(-s_o I, -I) over [V; omega] (states 6..11): C = J P J^T */
+    for (int i = 0; i < 6; i++)
+        for (int j = 0; j < 6; j++) {
+            const double gi = i < 3 ? e->s_o : 1.0, gj = j < 3 ? e->s_o : 1.0;
+            C[i * 6 + j] = gi * gj * PIX(e, 6 + i, 6 + j);
+        }
+    if (e->lost_w > 0.0)
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++) C[i * 6 + j] += e->lost_w * d_c[i] * d_c[j];
+}

@@ -118,6 +118,12 @@ def main():
             check(d["rate_n"] > 100 and d["rate_err_rms"] < 0.1 * d["rate_truth_rms"],
                   "%s: body rates: RMS error %.4f rad/s against %.4f rad/s of motion (%d samples)"
                   % (name, d["rate_err_rms"], d["rate_truth_rms"], d["rate_n"]))
+        # the body-frame velocity we send (ODOMETRY vx vy vz, from the state's V) against the
+        # truth's, and its covariance (velocity_covariance's 3x3 block) not over-confident: a
+        # wrong sign, frame or lever arm is an error of the order of the motion itself
+        check(d["vel_n"] > 100 and d["vel_err_rms"] < 0.15 * d["vel_truth_rms"] and d["vel_nees_mean"] <= 9.0,
+              "%s: velocity: RMS error %.4f m/s against %.4f m/s of motion (%d samples), NEES %.3f (<= 9)"
+              % (name, d["vel_err_rms"], d["vel_truth_rms"], d["vel_n"], d["vel_nees_mean"]))
         if name.startswith("hover"):
             check(d["ev_resets"] >= 1, "hover+reset: the stream's reset_counter stepped (%d)" % d["ev_resets"])
             check(d["no_pose_s_max"] > 0.5, "hover+reset: the restart left a gap without poses (%.2f s)" % d["no_pose_s_max"])
@@ -154,8 +160,14 @@ def main():
     d = harness(seq, mav, R, p_bc=lever)
     judge("orbit, camera at p_bc (0.10, 0, 0.05) m", d, t["pos_err_m_max"])
     wrong = harness(seq, mav, R, p_bc=(0.0, 0.0, 0.0))
-    print("test_fc: orbit with the lever arm: pos err %.2f %%, yaw %.2f deg; truth taken without it: pos err %.3f m"
-          % (d["pos_err_pct_distance"], d["yaw_err_deg_max"], wrong["pos_err_m_max"]))
+    # the velocity sent is the body's (v_b = R_bc v_c - w_b x p_bc): nearer the body's true
+    # velocity than the camera's by over 2x (w_b x p_bc is 0.03 m/s on this orbit)
+    check(d["vel_n"] > 100 and d["vel_err_rms"] < 0.5 * wrong["vel_err_rms"],
+          "orbit with the lever arm: velocity RMS error %.4f m/s against the body's truth, %.4f against the camera's"
+          % (d["vel_err_rms"], wrong["vel_err_rms"]))
+    print("test_fc: orbit with the lever arm: pos err %.2f %%, yaw %.2f deg, velocity RMS error %.4f m/s; truth taken "
+          "without it: pos err %.3f m, velocity %.4f m/s"
+          % (d["pos_err_pct_distance"], d["yaw_err_deg_max"], d["vel_err_rms"], wrong["pos_err_m_max"], wrong["vel_err_rms"]))
     with open(os.path.join(B, "fc", "summary.json"), "w") as f:
         json.dump([{"flight": r[0], "base": r[1], "late_100ms_delay_100": r[2], "late_100ms_no_delay": r[3],
                     "drop_10pct": r[4]} for r in rows], f, indent=1)

@@ -74,8 +74,8 @@ def main():
     out = ["Measured by `make fc` (tools/fc_report.py; the same flights as `tests/test_fc.py`).", "",
            "| flight | EV fusion from | EV pos / yaw ratio < 1 | rejected | EKF2 position error (aided) | yaw error "
            "| velocity RMS | no pose (EKF2 dead-reckons) | NEES of our position (3 if consistent): mean; first 5 s; "
-           "worst 1 s (from) | body-rate RMS error (NEES, 3 if consistent) |",
-           "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+           "worst 1 s (from) | body-rate RMS error (NEES, 3 if consistent) | our velocity's RMS error (NEES) |",
+           "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     notes = []
     for name, seq, R in fc_flights.flights():
         tag = name.replace("+", "_")
@@ -89,12 +89,13 @@ def main():
         png = "fc_%s.png" % tag
         plot(series, nees, os.path.join(img, png), "%s: EKF2 (PX4 v1.12) on our stream" % name)
         out.append("| %s, %.1f m | %.2f s | %.1f %% / %.1f %% | %.2f s | %.3f m (%.2f %% of distance) | %.2f deg | "
-                   "%.3f m/s | %.2f s (%.3f m) | %.1f; %.1f; %.1f (%.1f s) | %.4f of %.4f rad/s (%.3f) |"
+                   "%.3f m/s | %.2f s (%.3f m) | %.1f; %.1f; %.1f (%.1f s) | %.4f of %.4f rad/s (%.3f) | %.4f of %.4f m/s (%.3f) |"
                    % (name, d["distance_m"], d["ev_start_s"], 100 * d["ev_pos_ratio_below1"],
                       100 * d["ev_yaw_ratio_below1"], d["rejected_s_max"], d["pos_err_m_max"],
                       d["pos_err_pct_distance"], d["yaw_err_deg_max"], d["vel_err_mps_rms"], d["no_pose_s_max"],
                       d["no_pose_err_m_max"], d["nees_pos_mean"], d["nees_pos_first_5s"], d["nees_pos_worst_1s"],
-                      d["nees_pos_worst_1s_t"], d["rate_err_rms"], d["rate_truth_rms"], d["rate_nees_mean"]))
+                      d["nees_pos_worst_1s_t"], d["rate_err_rms"], d["rate_truth_rms"], d["rate_nees_mean"],
+                      d["vel_err_rms"], d["vel_truth_rms"], d["vel_nees_mean"]))
         notes.append("- %s: stamped 100 ms late with EKF2_EV_DELAY 100: position %.2f %%, yaw %.2f deg; without the "
                      "delay parameter: %.2f %%, %.2f deg; 10 %% dropped: %.2f %%, %.2f deg. ![%s](img/%s)"
                      % (name, lat["pos_err_pct_distance"], lat["yaw_err_deg_max"], nolat["pos_err_pct_distance"],

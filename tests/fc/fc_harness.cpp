@@ -207,7 +207,17 @@ static void flight_at(const Truth &T, double t, double p[3], double v[3], double
     mul(T.R[i].data(), Ri, R);
 }
 
-struct Odo { uint64_t t_us; double p[3], q[4], cov[21], w[3], wcov[3]; uint8_t reset; int8_t quality; };
+// a JSON number, or null for a figure that has no samples (the truth stream
+// sends no velocity)
+static std::string jnum(double x, int digits)
+{
+    if (!std::isfinite(x)) return "null";
+    char b[64];
+    std::snprintf(b, sizeof b, "%.*f", digits, x);
+    return b;
+}
+
+struct Odo { uint64_t t_us; double p[3], q[4], cov[21], v[3], vcov[21], w[3], wcov[3]; uint8_t reset; int8_t quality; };
 
 static bool load_stream(const char *path, std::vector<Odo> &out)
 {
@@ -227,6 +237,8 @@ static bool load_stream(const char *path, std::vector<Odo> &out)
             d.p[0] = o.x; d.p[1] = o.y; d.p[2] = o.z;
             for (int k = 0; k < 4; k++) d.q[k] = o.q[k];
             for (int k = 0; k < 21; k++) d.cov[k] = o.pose_covariance[k];
+            d.v[0] = o.vx; d.v[1] = o.vy; d.v[2] = o.vz;
+            for (int k = 0; k < 21; k++) d.vcov[k] = o.velocity_covariance[k];
             d.w[0] = o.rollspeed; d.w[1] = o.pitchspeed; d.w[2] = o.yawspeed;
             d.wcov[0] = o.velocity_covariance[15]; d.wcov[1] = o.velocity_covariance[18]; d.wcov[2] = o.velocity_covariance[20];
             d.reset = o.reset_counter;
@@ -276,6 +288,7 @@ int main(int argc, char **argv)
             R_to_quat(T.R[k].data(), d.q);
             d.cov[0] = d.cov[6] = d.cov[11] = 1e-4;
             d.cov[15] = d.cov[18] = d.cov[20] = 1e-4;
+            d.v[0] = d.v[1] = d.v[2] = NAN;   // no velocity: EKF2 v1.12 fuses none from ODOMETRY here
             ev.push_back(d);
         }
     } else if (!mav || !load_stream(mav, ev)) {
@@ -331,6 +344,34 @@ int main(int argc, char **argv)
             if (o.wcov[k] > 0) rate_z2 += e * e / o.wcov[k];
         }
         rate_n++;
+    }
+    // the body-frame velocity we send against the truth's, over the same
+    // last frame interval, and its NEES with the 3x3 velocity block of
+    // velocity_covariance (upper triangle [0 1 2; . 6 7; . . 11])
+    double vel_e2 = 0.0, vel_t2 = 0.0, vel_z = 0.0;
+    size_t vel_n = 0, vel_nz = 0;
+    for (const Odo &o : ev) {
+        double t = (double)o.t_us * 1e-6, tp[3], tv[3], ta[3], tR[9], tw[3], vb[3];
+        if (t > T.t.back() || !std::isfinite(o.v[0] + o.v[1] + o.v[2])) continue;
+        truth_at(T, t - 1.0 / 60.0, tp, tv, ta, tR, tw);
+        mulTv(tR, tv, vb);   // R_Lb^T v_L
+        double e[3];
+        for (int k = 0; k < 3; k++) {
+            e[k] = o.v[k] - vb[k];
+            vel_e2 += e[k] * e[k];
+            vel_t2 += vb[k] * vb[k];
+        }
+        vel_n++;
+        double a = o.vcov[0], b = o.vcov[1], c = o.vcov[2], d = o.vcov[6], f = o.vcov[7], g = o.vcov[11];
+        double det = a * (d * g - f * f) - b * (b * g - f * c) + c * (b * f - d * c);
+        if (!(det > 0) || !std::isfinite(det)) continue;
+        double inv[9] = { (d * g - f * f) / det, (c * f - b * g) / det, (b * f - c * d) / det,
+                          (c * f - b * g) / det, (a * g - c * c) / det, (b * c - a * f) / det,
+                          (b * f - c * d) / det, (b * c - a * f) / det, (a * d - b * b) / det };
+        double iv[3];
+        mulv(inv, e, iv);
+        vel_z += e[0] * iv[0] + e[1] * iv[1] + e[2] * iv[2];
+        vel_nz++;
     }
     if (nees_csv) std::fclose(nees_csv);
     double nees_mean = NAN;
@@ -492,14 +533,15 @@ int main(int argc, char **argv)
                  "\"ev_pos_ratio_below1\": %.4f, \"ev_yaw_ratio_below1\": %.4f, \"rejected_s_max\": %.3f, "
                  "\"distance_m\": %.3f, \"pos_err_m_max\": %.4f, \"pos_err_pct_distance\": %.3f, "
                  "\"yaw_err_deg_max\": %.3f, \"vel_err_mps_rms\": %.4f, \"ev_resets\": %d, \"ev_delay_ms\": %.1f, "
-                 "\"latency_ms\": %.1f, \"timesync\": %s, \"no_pose_s_max\": %.3f, \"no_pose_err_m_max\": %.4f, \"nees_pos_mean\": %.3f, \"nees_pos_first_5s\": %.3f, \"nees_pos_worst_1s\": %.3f, \"nees_pos_worst_1s_t\": %.2f, \"nees_n\": %zu, \"rate_n\": %zu, \"rate_err_rms\": %.4f, \"rate_truth_rms\": %.4f, \"rate_nees_mean\": %.3f}\n",
+                 "\"latency_ms\": %.1f, \"timesync\": %s, \"no_pose_s_max\": %.3f, \"no_pose_err_m_max\": %.4f, \"nees_pos_mean\": %.3f, \"nees_pos_first_5s\": %.3f, \"nees_pos_worst_1s\": %.3f, \"nees_pos_worst_1s_t\": %.2f, \"nees_n\": %zu, \"rate_n\": %zu, \"rate_err_rms\": %.4f, \"rate_truth_rms\": %.4f, \"rate_nees_mean\": %.3f, \"vel_n\": %zu, \"vel_err_rms\": %s, \"vel_truth_rms\": %s, \"vel_nees_mean\": %s}\n",
                  ev.size(), fed, dropped, unknown, T.tilt0_deg, ev_start_s, pct(pos_ratio, 0.99), pct(yaw_ratio, 0.99),
                  frac_below(pos_ratio, 1.0), frac_below(yaw_ratio, 1.0), rejected_max, dist, pos_max,
                  dist > 0 ? 100.0 * pos_max / dist : NAN,
                  yaw_err_deg.empty() ? NAN : *std::max_element(yaw_err_deg.begin(), yaw_err_deg.end()), vel_rms,
                  ev_resets, ev_delay_ms, latency_ms, timesync ? "true" : "false", gap_s_max, gap_err_max, nees_mean, nees_5s, nees_w_max, nees_w_t, nees.size(), rate_n,
                  rate_n ? std::sqrt(rate_e2 / (3.0 * rate_n)) : NAN, rate_n ? std::sqrt(rate_t2 / (3.0 * rate_n)) : NAN,
-                 rate_n ? rate_z2 / rate_n : NAN);
+                 rate_n ? rate_z2 / rate_n : NAN, vel_n, jnum(vel_n ? std::sqrt(vel_e2 / (3.0 * vel_n)) : NAN, 4).c_str(),
+                 jnum(vel_n ? std::sqrt(vel_t2 / (3.0 * vel_n)) : NAN, 4).c_str(), jnum(vel_nz ? vel_z / vel_nz : NAN, 3).c_str());
     if (o != stdout) std::fclose(o);
     return 0;
 }

@@ -444,6 +444,69 @@ static void test_start_window(void)
           start[1]);
 }
 
+/* sfm_ekf_motion_cov: the camera's motion over the last frame in its own
+ * frame is the state's -s_o V and -omega (model (1)), the quantities the
+ * ODOMETRY message sends as velocity and body rates. Checked against the
+ * output poses' own difference R_wc(t)^T (p_wc(t) - p_wc(t-1)) and the
+ * truth's direction (the camera moves along +x here, without turning), and
+ * its covariance symmetric with a positive diagonal. */
+static void test_motion_cov(void)
+{
+    sfm_ekf_params_t p;
+    sfm_ekf_default_params(&p);
+    p.meas_var = 1e-6;
+    CHECK(sfm_ekf_init(&E, &p) == SFM_OK, "init");
+    make_scene(40);
+    sfm_meas_t m[64];
+    memset(m, 0, sizeof m);
+    double prevp[3] = { 0 }, worst_rel = 0.0, worst_dir = 1.0, worst_w = 0.0, rels[160];
+    int have_prev = 0, n = 0, cov_ok = 1;
+    for (int t = 0; t < 160; t++) {
+        int nm = project(t, NULL, 40, m, 1e-3);
+        CHECK(sfm_ekf_process(&E, t / 30.0, m, nm) == SFM_OK, "process failed at %d", t);
+        if (!E.st.pose_valid) { have_prev = 0; continue; }
+        double R[9], pw[3], d[3], w[3], C[36];
+        sfm_ekf_pose(&E, R, pw);
+        sfm_ekf_motion_cov(&E, d, w, C);
+        for (int i = 0; i < 6; i++) {
+            cov_ok &= C[i * 6 + i] > 0.0 && isfinite(C[i * 6 + i]);
+            for (int j = 0; j < 6; j++) cov_ok &= C[i * 6 + j] == C[j * 6 + i];
+        }
+        const double speed = 0.15 * 2.0 * M_PI / 200.0 * fabs(sin(2.0 * M_PI * t / 200.0));
+        if (have_prev && t > 90 && speed > 0.5 * 0.15 * 2.0 * M_PI / 200.0) {
+            double dw[3] = { pw[0] - prevp[0], pw[1] - prevp[1], pw[2] - prevp[2] }, fd[3];
+            for (int i = 0; i < 3; i++) fd[i] = R[0 * 3 + i] * dw[0] + R[1 * 3 + i] * dw[1] + R[2 * 3 + i] * dw[2];
+            const double nf = sqrt(fd[0] * fd[0] + fd[1] * fd[1] + fd[2] * fd[2]);
+            const double nd = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+            const double e = sqrt((d[0] - fd[0]) * (d[0] - fd[0]) + (d[1] - fd[1]) * (d[1] - fd[1]) +
+                                  (d[2] - fd[2]) * (d[2] - fd[2])) / nf;
+            /* the truth moves the camera along +x while t < 100, along -x after */
+            const double dir = (t < 100 ? 1.0 : -1.0) * d[0] / nd;
+            if (e > worst_rel) worst_rel = e;
+            rels[n] = e;
+            if (dir < worst_dir) worst_dir = dir;
+            const double wn = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+            if (wn > worst_w) worst_w = wn;
+            n++;
+        }
+        memcpy(prevp, pw, sizeof prevp);
+        have_prev = 1;
+    }
+    sfm_sort(rels, n);
+    const double med_rel = n > 0 ? rels[n / 2] : INFINITY;
+    printf("test_ekf: motion over a frame: %d frames, -s_o V against the poses' difference: median %.3f of it "
+           "(max %.3f: the difference carries each update's correction), direction cosine with the truth >= %.4f, "
+           "|omega| <= %.2e rad\n", n, med_rel, worst_rel, worst_dir, worst_w);
+    CHECK(n > 20, "only %d frames compared", n);
+    CHECK(med_rel < 0.25, "the state's motion is %.3f of the poses' difference away from it (median)", med_rel);
+    /* the sign (a reversed V points at -1); the frame is checked where the
+     * camera turns, tests/test_fc.py's orbit (the velocity within 15 % of
+     * the motion's) */
+    CHECK(worst_dir > 0.9, "the state's motion points %.4f along the truth's", worst_dir);
+    CHECK(worst_w < 1e-3, "a camera that does not turn has a rotation rate of %.2e rad per frame", worst_w);
+    CHECK(cov_ok, "the motion covariance is not symmetric with a positive diagonal");
+}
+
 int main(void)
 {
     test_zero_gain();
@@ -455,5 +518,6 @@ int main(void)
     test_health_spread();
     test_determinism();
     test_start_window();
+    test_motion_cov();
     return CHECK_DONE("test_ekf");
 }
