@@ -25,8 +25,10 @@ error <= 2 deg; the same with the stream stamped 100 ms late (no TIMESYNC)
 and EKF2_EV_DELAY = 100 ms, and with 10 % of the messages dropped; and that
 a 1 m jump the stream does not announce fails those checks (the test can
 fail). The NEES of the position covariance we send (issue 11: within 3x of
-3 on the renders, [1, 9]): asserted on the figure eight and the hover,
-reported on the orbit, which is not (docs/FC.md). Reported, not asserted:
+3 on the renders, [1, 9]): asserted on all three flights (the orbit since
+its tracks keep their first template; its worst 1 s window, 29.5, is
+reported, docs/FC.md). The velocity we send within 15 % RMS of the truth's,
+its NEES at most 9. Reported, not asserted:
 EKF2's dead reckoning while a restart waits for parallax (the hover's gap
 after the reset).
 
