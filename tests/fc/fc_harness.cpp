@@ -81,6 +81,21 @@ static void mulv(const double A[9], const double v[3], double o[3])
 {
     for (int i = 0; i < 3; i++) o[i] = A[i * 3] * v[0] + A[i * 3 + 1] * v[1] + A[i * 3 + 2] * v[2];
 }
+// e^T C^-1 e for the 3x3 block that leads a MAVLink upper-triangle 6x6
+// covariance ([0 1 2; . 6 7; . . 11]); false when C is not positive definite
+static bool nees3_upper(const double cov[21], const double e[3], double *z)
+{
+    const double a = cov[0], b = cov[1], c = cov[2], d = cov[6], f = cov[7], g = cov[11];
+    const double det = a * (d * g - f * f) - b * (b * g - f * c) + c * (b * f - d * c);
+    if (!(det > 0) || !std::isfinite(det)) return false;
+    const double inv[9] = { (d * g - f * f) / det, (c * f - b * g) / det, (b * f - c * d) / det,
+                            (c * f - b * g) / det, (a * g - c * c) / det, (b * c - a * f) / det,
+                            (b * f - c * d) / det, (b * c - a * f) / det, (a * d - b * b) / det };
+    double iv[3];
+    mulv(inv, e, iv);
+    *z = e[0] * iv[0] + e[1] * iv[1] + e[2] * iv[2];
+    return true;
+}
 static void so3_log(const double R[9], double w[3])
 {
     double c = std::max(-1.0, std::min(1.0, (R[0] + R[4] + R[8] - 1) / 2)), th = std::acos(c);
@@ -312,23 +327,13 @@ int main(int argc, char **argv)
         truth_at(T, t, tp, tv, ta, tR, tw);
         double e[3] = { o.p[0] - tp[0], o.p[1] - tp[1], o.p[2] - tp[2] };
         if (!std::isfinite(e[0] + e[1] + e[2])) continue;
-        // position block of the upper triangle: [0 1 2; . 6 7; . . 11]
-        double a = o.cov[0], b = o.cov[1], c = o.cov[2], d = o.cov[6], f = o.cov[7], g = o.cov[11];
-        double det = a * (d * g - f * f) - b * (b * g - f * c) + c * (b * f - d * c);
-        if (!(det > 0) || !std::isfinite(det)) continue;
-        double inv[9] = { (d * g - f * f) / det, (c * f - b * g) / det, (b * f - c * d) / det,
-                          (c * f - b * g) / det, (a * g - c * c) / det, (b * c - a * f) / det,
-                          (b * f - c * d) / det, (b * c - a * f) / det, (a * d - b * b) / det };
-        double iv[3];
-        mulv(inv, e, iv);
-        nees.push_back(e[0] * iv[0] + e[1] * iv[1] + e[2] * iv[2]);
+        double z;
+        if (!nees3_upper(o.cov, e, &z)) continue;   // the position block
+        nees.push_back(z);
         nees_t.push_back(t);
         if (nees_csv)
-            std::fprintf(nees_csv, "%.4f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.4f\n", t, e[0], e[1], e[2], std::sqrt(a),
-                         std::sqrt(d), std::sqrt(g), nees.back());
-        if (getenv("FC_DEBUG") && nees.size() % 50 == 1)
-            std::fprintf(stderr, "t %.2f err %.4f %.4f %.4f sd %.5f %.5f %.5f nees %.1f\n", t, e[0], e[1], e[2],
-                         std::sqrt(a), std::sqrt(d), std::sqrt(g), nees.back());
+            std::fprintf(nees_csv, "%.4f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.4f\n", t, e[0], e[1], e[2], std::sqrt(o.cov[0]),
+                         std::sqrt(o.cov[6]), std::sqrt(o.cov[11]), z);
     }
     // the body rates we send against the truth's
     double rate_e2 = 0.0, rate_t2 = 0.0, rate_z2 = 0.0;
@@ -362,15 +367,9 @@ int main(int argc, char **argv)
             vel_t2 += vb[k] * vb[k];
         }
         vel_n++;
-        double a = o.vcov[0], b = o.vcov[1], c = o.vcov[2], d = o.vcov[6], f = o.vcov[7], g = o.vcov[11];
-        double det = a * (d * g - f * f) - b * (b * g - f * c) + c * (b * f - d * c);
-        if (!(det > 0) || !std::isfinite(det)) continue;
-        double inv[9] = { (d * g - f * f) / det, (c * f - b * g) / det, (b * f - c * d) / det,
-                          (c * f - b * g) / det, (a * g - c * c) / det, (b * c - a * f) / det,
-                          (b * f - c * d) / det, (b * c - a * f) / det, (a * d - b * b) / det };
-        double iv[3];
-        mulv(inv, e, iv);
-        vel_z += e[0] * iv[0] + e[1] * iv[1] + e[2] * iv[2];
+        double z;
+        if (!nees3_upper(o.vcov, e, &z)) continue;
+        vel_z += z;
         vel_nz++;
     }
     if (nees_csv) std::fclose(nees_csv);

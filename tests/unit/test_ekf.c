@@ -145,7 +145,7 @@ static void test_zero_gain(void)
 /* The turnover scenes' start: the filter, 40 points, all of them alive. */
 static void scene_setup(const sfm_ekf_params_t *p, int alive[64], sfm_meas_t m[64])
 {
-    sfm_ekf_init(&E, p);
+    CHECK(sfm_ekf_init(&E, p) == SFM_OK, "init");
     make_scene(40);
     for (int i = 0; i < 64; i++) alive[i] = i < 40;
     memset(m, 0, 64 * sizeof *m);
@@ -424,12 +424,9 @@ static void test_start_window(void)
         sfm_ekf_params_t p;
         sfm_ekf_default_params(&p);
         p.meas_var = 1e-6;
-        CHECK(sfm_ekf_init(&E, &p) == SFM_OK, "init");
-        make_scene(40);
         int alive[64];
-        for (int i = 0; i < 40; i++) alive[i] = 1;
         sfm_meas_t m[64];
-        memset(m, 0, sizeof m);
+        scene_setup(&p, alive, m);
         for (int t = 0; t < 90 && start[run] < 0; t++) {
             if (run == 1 && t == 30)
                 for (int i = 15; i < 40; i++) alive[i] = 0;
@@ -455,10 +452,10 @@ static void test_motion_cov(void)
     sfm_ekf_params_t p;
     sfm_ekf_default_params(&p);
     p.meas_var = 1e-6;
-    CHECK(sfm_ekf_init(&E, &p) == SFM_OK, "init");
-    make_scene(40);
+    int alive[64];
     sfm_meas_t m[64];
-    memset(m, 0, sizeof m);
+    scene_setup(&p, alive, m);
+    (void)alive;
     double prevp[3] = { 0 }, worst_rel = 0.0, worst_dir = 1.0, worst_w = 0.0, rels[160];
     int have_prev = 0, n = 0, cov_ok = 1;
     for (int t = 0; t < 160; t++) {
