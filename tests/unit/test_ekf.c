@@ -151,6 +151,15 @@ static void scene_setup(const sfm_ekf_params_t *p, int alive[64], sfm_meas_t m[6
     memset(m, 0, 64 * sizeof *m);
 }
 
+/* scene_setup with the default parameters and a 1e-3 pixel-noise model */
+static void scene_setup_default(int alive[64], sfm_meas_t m[64])
+{
+    sfm_ekf_params_t p;
+    sfm_ekf_default_params(&p);
+    p.meas_var = 1e-6;
+    scene_setup(&p, alive, m);
+}
+
 /* depth_free 0: the stand-in's depth is frozen (row and column of P zero,
  * its relative variance kept for the output in lost_w); 1: it stays a state
  * with its variance, nothing in lost_w. Either way the start's own reference
@@ -421,12 +430,9 @@ static void test_start_window(void)
 {
     int start[2] = { -1, -1 };
     for (int run = 0; run < 2; run++) {
-        sfm_ekf_params_t p;
-        sfm_ekf_default_params(&p);
-        p.meas_var = 1e-6;
         int alive[64];
         sfm_meas_t m[64];
-        scene_setup(&p, alive, m);
+        scene_setup_default(alive, m);
         for (int t = 0; t < 90 && start[run] < 0; t++) {
             if (run == 1 && t == 30)
                 for (int i = 15; i < 40; i++) alive[i] = 0;
@@ -449,12 +455,9 @@ static void test_start_window(void)
  * its covariance symmetric with a positive diagonal. */
 static void test_motion_cov(void)
 {
-    sfm_ekf_params_t p;
-    sfm_ekf_default_params(&p);
-    p.meas_var = 1e-6;
     int alive[64];
     sfm_meas_t m[64];
-    scene_setup(&p, alive, m);
+    scene_setup_default(alive, m);
     (void)alive;
     double prevp[3] = { 0 }, worst_rel = 0.0, worst_dir = 1.0, worst_w = 0.0, rels[160];
     int have_prev = 0, n = 0, cov_ok = 1;
