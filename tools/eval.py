@@ -14,7 +14,9 @@ For every scene:
                 writes the tracks it followed; ba.py adjusts those tracks.
 Metrics, the same code for the filter and the BA: ATE = RMS position error after the similarity
 (Umeyama, tools/sim3.py) that best maps the trajectory onto the truth, as % of the mean depth of
-the scene (sfm-sim's true figure; for renders the replay's own estimate in metres); rotation
+the scene (sfm-sim's true figure; for renders the median depth of the bundle adjustment's points
+(metric: it starts from the truth) in the true cameras, or, when it has none (a pure rotation),
+the renderer's ray-cast depth on a grid of pixels); rotation
 error = the angle of R_true^T R_align R_est after that alignment, max over frames; points % =
 mean distance of the final points to the true ones after the same alignment, % of the mean
 depth (point scenes). Output jumps: frame-to-frame steps of the output that the true motion does
@@ -303,6 +305,27 @@ def eval_sim(B, name, args, noise, work, py):
     return row
 
 
+def render_depth(B, args, seq, frames):
+    """The scene's median depth (m) under a 3 x 3 grid of pixels on six frames, ray-cast by
+    sfm-render --depth-at: the truth, for a scene the bundle adjustment cannot triangulate (a pure
+    rotation has no baseline)"""
+    cam = open(os.path.join(seq, "camera.yaml")).read()
+    w = float(re.search(r"width:\s*([0-9.]+)", cam).group(1))
+    h = float(re.search(r"height:\s*([0-9.]+)", cam).group(1))
+    dep = []
+    for f in range(0, frames, max(1, frames // 6)):
+        for i in range(3):
+            for j in range(3):
+                r = subprocess.run([f"{B}/sfm-render", *args, "--supersample", "1", "--depth-at",
+                                    "%d,%.1f,%.1f" % (f, w * (i + 0.5) / 3, h * (j + 0.5) / 3)],
+                                   capture_output=True, text=True)
+                if r.returncode == 0:
+                    z = json.loads(r.stdout).get("depth_m")
+                    if z and 0.2 < z < 20.0:
+                        dep.append(z)
+    return float(np.median(dep)) if dep else None
+
+
 def eval_render(B, name, args, work, py):
     d = os.path.join(work, name.replace(" ", "_").replace("/", "").replace(",", "").replace("%", "pct"))
     os.makedirs(d, exist_ok=True)
@@ -349,6 +372,11 @@ def eval_render(B, name, args, work, py):
         row["ba"]["seconds"] = info.get("seconds")
     except RuntimeError as e:
         row["ba"] = {"error": str(e)[-300:]}
+    if depth is None:
+        # no points from the adjustment (a pure rotation): the renderer's own depth, so the
+        # attitude error and the jumps are still measured (the ATE % stays null: no path)
+        depth = render_depth(B, args, seq, int(summ.get("frames") or 1))
+        row["depth_m"], row["depth_source"] = depth, "sfm-render --depth-at"
     row["ours"] = metrics(load_tum(est_p), gtt, depth)
     return row
 
