@@ -326,6 +326,33 @@ def render_depth(B, args, seq, frames):
     return float(np.median(dep)) if dep else None
 
 
+SEED_SWEEP = (2, 3, 4, 5, 6)   # the point scenes again on other random scenes and noise (seed 1: the table)
+
+
+def sweep_sim(B, name, args, noise, work, row):
+    """The filter alone (no BA, no timing) on the same motion with other seeds: other points, tracks
+    and noise. Seed 1's figures from the main row join them; the sweep is how far the table's one
+    scene generalizes."""
+    d = os.path.join(work, name.replace(" ", "_").replace("/", "").replace(",", "").replace("%", "pct"), "seeds")
+    os.makedirs(d, exist_ok=True)
+    o = row.get("ours", {})
+    per = [{"seed": 1, "ate_pct": o.get("ate_pct"), "rot_max_rad": o.get("rot_max_rad"), "resets": row.get("resets"),
+            "jumps": o.get("jumps")}]
+    for sd in SEED_SWEEP:
+        tr, cam, gt, sjp = (os.path.join(d, "%s%d.%s" % (f, sd, e)) for f, e in
+                            (("tracks", "csv"), ("camera", "yaml"), ("truth", "tum"), ("est", "json")))
+        sj = json.loads(run([f"{B}/sfm-sim", *args, "--trials", "1", "--seed", str(sd), "--noise-px", str(noise),
+                             "--write-tracks", tr, "--write-camera", cam, "--write-truth", gt, "--no-filter", "--json"]))
+        est_p = os.path.join(d, "est%d.tum" % sd)
+        run([f"{B}/sfm", "tracks", tr, "--camera", cam, "--trajectory", est_p, "--summary-json", sjp,
+             "--sigma-px", str(noise)])
+        summ = json.load(open(sjp))
+        m = metrics(load_tum(est_p), load_tum(gt), sj.get("mean_depth_m"))
+        per.append({"seed": sd, "ate_pct": m.get("ate_pct"), "rot_max_rad": m.get("rot_max_rad"),
+                    "resets": summ.get("resets"), "jumps": m.get("jumps")})
+    row["seeds"] = per
+
+
 def eval_render(B, name, args, work, py):
     d = os.path.join(work, name.replace(" ", "_").replace("/", "").replace(",", "").replace("%", "pct"))
     os.makedirs(d, exist_ok=True)
@@ -404,6 +431,27 @@ def table(rows):
     return "\n".join(out)
 
 
+def seed_table(rows):
+    """One line per point scene: the filter's figures over seed 1 and SEED_SWEEP."""
+    out = ["| scene | seeds | ATE % depth: median / max (seed) | over 0.5 % | rotation max, rad (seed) | resets | jumps |",
+           "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        per = r.get("seeds")
+        if not per:
+            continue
+        ates = [(p["ate_pct"], p["seed"]) for p in per if p.get("ate_pct") is not None]
+        rots = [(p["rot_max_rad"], p["seed"]) for p in per if p.get("rot_max_rad") is not None]
+        a_med = float(np.median([v for v, _ in ates])) if ates else None
+        a_max = max(ates) if ates else None
+        r_max = max(rots) if rots else None
+        out.append("| %s | %d | %s / %s | %s | %s | %s | %s |" % (
+            r["scene"], len(per), fmt(a_med), "—" if not a_max else "%.2f (%d)" % a_max,
+            "—" if not ates else "%d of %d" % (sum(v > 0.5 for v, _ in ates), len(ates)),
+            "—" if not r_max else "%.3f (%d)" % r_max,
+            sum(p.get("resets") or 0 for p in per), sum(p.get("jumps") or 0 for p in per)))
+    return "\n".join(out) if len(out) > 2 else ""
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--build", default="build")
@@ -411,6 +459,7 @@ def main():
     ap.add_argument("--work", default=None)
     ap.add_argument("--only", default=None)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--no-seeds", action="store_true", help="skip the point scenes' seed sweep")
     a = ap.parse_args()
     B = a.build
     py = sys.executable
@@ -425,6 +474,8 @@ def main():
         log("eval: %s ..." % name)
         try:
             rows.append(eval_sim(B, name, args, noise, work, py) if kind == SIM else eval_render(B, name, args, work, py))
+            if kind == SIM and not a.no_seeds:
+                sweep_sim(B, name, args, noise, work, rows[-1])
         except RuntimeError as e:
             rows.append({"scene": name, "error": str(e)[-400:]})
             log("eval: %s failed: %s" % (name, e))
@@ -453,6 +504,11 @@ def main():
         f.write("`—`: not applicable (no translation: a percentage of a path of ~0 says nothing; no true points "
                 "for renders) or not available. The BA columns are tools/ba.py (Levenberg-Marquardt, Huber "
                 "loss, 5-sigma outlier drop) from the truth's basin: the non-causal optimum on the same tracks.\n")
+        st = seed_table(rows)
+        if st:
+            f.write("\nThe point scenes on other seeds (`sfm-sim --seed 1, %s`: other points, tracks and noise, "
+                    "the same motion; the filter alone, `sfm tracks`, the same metrics; seed 1 is the table "
+                    "above):\n\n" % ", ".join(str(v) for v in SEED_SWEEP) + st + "\n")
         for kind, what, budget in (("point", "the filter alone (`sfm tracks`)", BUDGET_MS["filter"]),
                                    ("image", "the whole frame (`sfm replay`)", BUDGET_MS["frame"])):
             tk = [r for r in timed if r.get("kind") == kind]
