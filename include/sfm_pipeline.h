@@ -35,7 +35,7 @@ typedef struct {
     double cov_s, cov_R[9];
     int quality_cap;          /* 0..100: 0 while a metric scale is still initializing */
     unsigned reset_extra;     /* output-frame switches, added to the filter's reset counter */
-    double prev_p[3], prev_t; /* last pose sent (FRD, m), its time (s; < 0: none, no velocity) */
+    double prev_t;            /* time of the last pose sent (s; < 0: none, no velocity) */
     double next_hb;           /* time of the next HEARTBEAT (s, of the caller's clock) */
     int last_sightings;       /* tag sightings already reported */
 } sfm_pipeline_mav_t;

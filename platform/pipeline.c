@@ -72,6 +72,26 @@ int sfm_pipeline_output_pose(sfm_pipeline_mav_t *mav, int source, double ref_m, 
     return metric;
 }
 
+/* The upper triangle (row by row, 21 values: MAVLink's covariance layout)
+ * of J C J^T for 6x6 J and C (row-major). */
+static void cov6_upper(const double J[36], const double C[36], double out[21])
+{
+    double T[36];
+    for (int i = 0; i < 6; i++)
+        for (int j = 0; j < 6; j++) {
+            double acc = 0.0;
+            for (int k = 0; k < 6; k++) acc += J[i * 6 + k] * C[k * 6 + j];
+            T[i * 6 + j] = acc;
+        }
+    int n = 0;
+    for (int i = 0; i < 6; i++)
+        for (int j = i; j < 6; j++) {
+            double acc = 0.0;
+            for (int k = 0; k < 6; k++) acc += T[i * 6 + k] * J[j * 6 + k];
+            out[n++] = acc;
+        }
+}
+
 /* One ODOMETRY (or VISION_POSITION_ESTIMATE) for this frame: pose of the
  * body in the local FRD frame (the body at the first frame), velocity and
  * body rates from the state (in the body frame), pose and motion
@@ -100,7 +120,7 @@ static void send_odometry(sfm_transport_t *tx, sfm_pipeline_mav_t *mav, const sf
          * the difference of consecutive positions with 2 var(p) / dt^2 in the
          * local frame: 20-70x the variance of its error on make fc's flights
          * (vel_nees_mean 0.03-0.06) and the wrong frame once the body turned. */
-        double dc[3], wcam[3], Cm[36], J[36] = { 0 }, px[9], pR[9], T1[36], Cb[36];
+        double dc[3], wcam[3], Cm[36], J[36] = { 0 }, px[9], pR[9];
         sfm_ekf_motion_cov(e, dc, wcam, Cm);
         sfm_so3_hat(mav->p_bc, px);
         sfm_mat3_mul(px, mav->R_bc, pR);
@@ -119,21 +139,7 @@ static void send_odometry(sfm_transport_t *tx, sfm_pipeline_mav_t *mav, const sf
             v_body[i] = v;
             w_body[i] = w;
         }
-        for (int i = 0; i < 6; i++)
-            for (int j = 0; j < 6; j++) {
-                double acc = 0.0;
-                for (int k = 0; k < 6; k++) acc += J[i * 6 + k] * Cm[k * 6 + j];
-                T1[i * 6 + j] = acc;
-            }
-        for (int i = 0; i < 6; i++)
-            for (int j = 0; j < 6; j++) {
-                double acc = 0.0;
-                for (int k = 0; k < 6; k++) acc += T1[i * 6 + k] * J[j * 6 + k];
-                Cb[i * 6 + j] = acc;
-            }
-        int n = 0;
-        for (int i = 0; i < 6; i++)
-            for (int j = i; j < 6; j++) vc21[n++] = Cb[i * 6 + j];
+        cov6_upper(J, Cm, vc21);
         vb = v_body;
         wb = w_body;
         vcv = vc21;
@@ -141,37 +147,20 @@ static void send_odometry(sfm_transport_t *tx, sfm_pipeline_mav_t *mav, const sf
     /* the state's motion is per frame: dt is the interval since the last
      * pose sent; a frame without one (the start, a restart waiting for
      * parallax) sends no velocity on the first pose after it */
-    if (e->st.pose_valid) {
-        memcpy(mav->prev_p, p, sizeof mav->prev_p);
-        mav->prev_t = t;
-    } else {
-        mav->prev_t = -1.0;
-    }
+    mav->prev_t = e->st.pose_valid ? t : -1.0;
     double C[36], cov21[21], *cv = NULL;
     if (e->st.pose_valid) {
         /* [p; theta] in the first camera's frame -> the output frame (scale
          * source: cov_s, cov_R) -> FRD: both blocks by R_bc cov_R, the
          * position block also by cov_s */
         sfm_ekf_pose_cov(e, C);
-        double M[36], T[36], RR[9];
+        double M[36], RR[9];
         sfm_mat3_mul(mav->R_bc, mav->cov_R, RR);
         memset(M, 0, sizeof M);
         for (int b = 0; b < 2; b++)
             for (int i = 0; i < 3; i++)
                 for (int j = 0; j < 3; j++) M[(b * 3 + i) * 6 + b * 3 + j] = RR[i * 3 + j] * (b == 0 ? mav->cov_s : 1.0);
-        for (int i = 0; i < 6; i++)
-            for (int j = 0; j < 6; j++) {
-                double acc = 0.0;
-                for (int k = 0; k < 6; k++) acc += M[i * 6 + k] * C[k * 6 + j];
-                T[i * 6 + j] = acc;
-            }
-        int n = 0;
-        for (int i = 0; i < 6; i++)
-            for (int j = i; j < 6; j++) {
-                double acc = 0.0;
-                for (int k = 0; k < 6; k++) acc += T[i * 6 + k] * M[j * 6 + k];
-                cov21[n++] = acc;
-            }
+        cov6_upper(M, C, cov21);
         cv = cov21;
     }
     if (!e->st.pose_valid) {
