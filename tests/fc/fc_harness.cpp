@@ -335,42 +335,41 @@ int main(int argc, char **argv)
             std::fprintf(nees_csv, "%.4f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.4f\n", t, e[0], e[1], e[2], std::sqrt(o.cov[0]),
                          std::sqrt(o.cov[6]), std::sqrt(o.cov[11]), z);
     }
-    // the body rates we send against the truth's
-    double rate_e2 = 0.0, rate_t2 = 0.0, rate_z2 = 0.0;
-    size_t rate_n = 0;
-    for (const Odo &o : ev) {
-        double t = (double)o.t_us * 1e-6, tp[3], tv[3], ta[3], tR[9], tw[3];
-        if (t > T.t.back() || !std::isfinite(o.w[0] + o.w[1] + o.w[2])) continue;
-        truth_at(T, t - 1.0 / 60.0, tp, tv, ta, tR, tw);   // the rate over the last frame interval
-        for (int k = 0; k < 3; k++) {
-            double e = o.w[k] - tw[k];
-            rate_e2 += e * e;
-            rate_t2 += tw[k] * tw[k];
-            if (o.wcov[k] > 0) rate_z2 += e * e / o.wcov[k];
-        }
-        rate_n++;
-    }
-    // the body-frame velocity we send against the truth's, over the same
-    // last frame interval, and its NEES with the 3x3 velocity block of
+    // the body rates and the body-frame velocity we send against the
+    // truth's over the last frame interval (one truth per sample for both),
+    // and the velocity's NEES with the 3x3 velocity block of
     // velocity_covariance (upper triangle [0 1 2; . 6 7; . . 11])
-    double vel_e2 = 0.0, vel_t2 = 0.0, vel_z = 0.0;
-    size_t vel_n = 0, vel_nz = 0;
+    double rate_e2 = 0.0, rate_t2 = 0.0, rate_z2 = 0.0, vel_e2 = 0.0, vel_t2 = 0.0, vel_z = 0.0;
+    size_t rate_n = 0, vel_n = 0, vel_nz = 0;
     for (const Odo &o : ev) {
         double t = (double)o.t_us * 1e-6, tp[3], tv[3], ta[3], tR[9], tw[3], vb[3];
-        if (t > T.t.back() || !std::isfinite(o.v[0] + o.v[1] + o.v[2])) continue;
+        const bool has_w = std::isfinite(o.w[0] + o.w[1] + o.w[2]), has_v = std::isfinite(o.v[0] + o.v[1] + o.v[2]);
+        if (t > T.t.back() || !(has_w || has_v)) continue;
         truth_at(T, t - 1.0 / 60.0, tp, tv, ta, tR, tw);
-        mulTv(tR, tv, vb);   // R_Lb^T v_L
-        double e[3];
-        for (int k = 0; k < 3; k++) {
-            e[k] = o.v[k] - vb[k];
-            vel_e2 += e[k] * e[k];
-            vel_t2 += vb[k] * vb[k];
+        if (has_w) {
+            for (int k = 0; k < 3; k++) {
+                double e = o.w[k] - tw[k];
+                rate_e2 += e * e;
+                rate_t2 += tw[k] * tw[k];
+                if (o.wcov[k] > 0) rate_z2 += e * e / o.wcov[k];
+            }
+            rate_n++;
         }
-        vel_n++;
-        double z;
-        if (!nees3_upper(o.vcov, e, &z)) continue;
-        vel_z += z;
-        vel_nz++;
+        if (has_v) {
+            mulTv(tR, tv, vb);   // R_Lb^T v_L
+            double e[3];
+            for (int k = 0; k < 3; k++) {
+                e[k] = o.v[k] - vb[k];
+                vel_e2 += e[k] * e[k];
+                vel_t2 += vb[k] * vb[k];
+            }
+            vel_n++;
+            double z;
+            if (nees3_upper(o.vcov, e, &z)) {
+                vel_z += z;
+                vel_nz++;
+            }
+        }
     }
     if (nees_csv) std::fclose(nees_csv);
     double nees_mean = NAN;
