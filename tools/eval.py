@@ -270,8 +270,13 @@ def ba_run(B, tracks, cam, gt_tum, noise, outdir, py):
     return load_tum(out), load_points(pts), info
 
 
+def scene_dir(work, name):
+    """A scene's working directory under work: its name without spaces, slashes, commas or %"""
+    return os.path.join(work, name.replace(" ", "_").replace("/", "").replace(",", "").replace("%", "pct"))
+
+
 def eval_sim(B, name, args, noise, work, py):
-    d = os.path.join(work, name.replace(" ", "_").replace("/", "").replace(",", "").replace("%", "pct"))
+    d = scene_dir(work, name)
     os.makedirs(d, exist_ok=True)
     tr, cam, gt, pt = (os.path.join(d, f) for f in ("tracks.csv", "camera.yaml", "truth.tum", "points.csv"))
     sj = json.loads(run([f"{B}/sfm-sim", *args, "--trials", "1", "--noise-px", str(noise), "--write-tracks", tr,
@@ -333,7 +338,7 @@ def sweep_sim(B, name, args, noise, work, row):
     """The filter alone (no BA, no timing) on the same motion with other seeds: other points, tracks
     and noise. Seed 1's figures from the main row join them; the sweep is how far the table's one
     scene generalizes."""
-    d = os.path.join(work, name.replace(" ", "_").replace("/", "").replace(",", "").replace("%", "pct"), "seeds")
+    d = os.path.join(scene_dir(work, name), "seeds")
     os.makedirs(d, exist_ok=True)
     o = row.get("ours", {})
     per = [{"seed": 1, "ate_pct": o.get("ate_pct"), "rot_max_rad": o.get("rot_max_rad"), "resets": row.get("resets"),
@@ -354,7 +359,7 @@ def sweep_sim(B, name, args, noise, work, row):
 
 
 def eval_render(B, name, args, work, py):
-    d = os.path.join(work, name.replace(" ", "_").replace("/", "").replace(",", "").replace("%", "pct"))
+    d = scene_dir(work, name)
     os.makedirs(d, exist_ok=True)
     seq = os.path.join(d, "seq")
     if not os.path.exists(os.path.join(seq, "times.txt")):
