@@ -404,6 +404,46 @@ static double msac_H(const double H[9], const sfm_tv_pair_t *pr, int n, double c
  * translation), 4-point RANSAC with a least-squares refit on its inliers,
  * decomposed by Faugeras' method into its eight (R, t, n), of which the two
  * with the most points in front of both cameras are kept. */
+/* The eight decompositions (R, t), |t| = 1, of a homography H ~ R + t m^T
+ * (Faugeras); 0 when its singular values are too close to tell them apart. */
+static int h_decompose(const double H[9], double Rs[8][9], double ts[8][3])
+{
+    /* Faugeras: H = U diag(d1, d2, d3) V^T, d' = +-d2 */
+    double U[9], d[3], Vv[9];
+    if (sfm_svd3(H, U, d, Vv) != SFM_OK) return 0;
+    if (!(d[0] / d[1] > 1.00001) || !(d[1] / d[2] > 1.00001)) return 0;
+    double dU = U[0] * (U[4] * U[8] - U[5] * U[7]) - U[1] * (U[3] * U[8] - U[5] * U[6]) + U[2] * (U[3] * U[7] - U[4] * U[6]);
+    double dV = Vv[0] * (Vv[4] * Vv[8] - Vv[5] * Vv[7]) - Vv[1] * (Vv[3] * Vv[8] - Vv[5] * Vv[6]) + Vv[2] * (Vv[3] * Vv[7] - Vv[4] * Vv[6]);
+    double sgn = dU * dV > 0.0 ? 1.0 : -1.0;
+    double d1 = d[0], d2 = d[1], d3 = d[2];
+    double a1 = sqrt((d1 * d1 - d2 * d2) / (d1 * d1 - d3 * d3)), a3 = sqrt((d2 * d2 - d3 * d3) / (d1 * d1 - d3 * d3));
+    double x1[4] = { a1, a1, -a1, -a1 }, x3[4] = { a3, -a3, a3, -a3 };
+    double st = sqrt((d1 * d1 - d2 * d2) * (d2 * d2 - d3 * d3)) / ((d1 + d3) * d2), ct = (d2 * d2 + d1 * d3) / ((d1 + d3) * d2);
+    double sp = sqrt((d1 * d1 - d2 * d2) * (d2 * d2 - d3 * d3)) / ((d1 - d3) * d2), cp = (d1 * d3 - d2 * d2) / ((d1 - d3) * d2);
+    double sth[4] = { st, -st, -st, st }, sph[4] = { sp, -sp, -sp, sp };
+    for (int i = 0; i < 8; i++) {
+        double Rp[9], tp[3];
+        if (i < 4) {
+            double R0[9] = { ct, 0, -sth[i], 0, 1, 0, sth[i], 0, ct };
+            memcpy(Rp, R0, sizeof Rp);
+            tp[0] = x1[i] * (d1 - d3); tp[1] = 0.0; tp[2] = -x3[i] * (d1 - d3);
+        } else {
+            int j = i - 4;
+            double R0[9] = { cp, 0, sph[j], 0, -1, 0, sph[j], 0, -cp };
+            memcpy(Rp, R0, sizeof Rp);
+            tp[0] = x1[j] * (d1 + d3); tp[1] = 0.0; tp[2] = x3[j] * (d1 + d3);
+        }
+        double UR[9];
+        sfm_mat3_mul(U, Rp, UR);
+        sfm_mat3_mul_nt(UR, Vv, Rs[i]);
+        for (int k = 0; k < 9; k++) Rs[i][k] *= sgn;
+        sfm_mat3_vec(U, tp, ts[i]);
+        double tn = sfm_vec3_norm(ts[i]);
+        if (tn > 0.0) for (int k = 0; k < 3; k++) ts[i][k] /= tn;
+    }
+    return 1;
+}
+
 static int cand_homography(const sfm_tv_pair_t *pr, int n, const sfm_tv_params_t *p, uint64_t *rs,
                            double R[2][9], double t[2][3], int inl[2][NMAX])
 {
@@ -453,40 +493,8 @@ static int cand_homography(const sfm_tv_pair_t *pr, int n, const sfm_tv_params_t
         best = c2;
         memcpy(bH, H2, sizeof H2);
     }
-    /* Faugeras: H = U diag(d1, d2, d3) V^T, d' = +-d2 */
-    double U[9], d[3], Vv[9];
-    if (sfm_svd3(bH, U, d, Vv) != SFM_OK) return 0;
-    if (!(d[0] / d[1] > 1.00001) || !(d[1] / d[2] > 1.00001)) return 0;
-    double dU = U[0] * (U[4] * U[8] - U[5] * U[7]) - U[1] * (U[3] * U[8] - U[5] * U[6]) + U[2] * (U[3] * U[7] - U[4] * U[6]);
-    double dV = Vv[0] * (Vv[4] * Vv[8] - Vv[5] * Vv[7]) - Vv[1] * (Vv[3] * Vv[8] - Vv[5] * Vv[6]) + Vv[2] * (Vv[3] * Vv[7] - Vv[4] * Vv[6]);
-    double sgn = dU * dV > 0.0 ? 1.0 : -1.0;
-    double d1 = d[0], d2 = d[1], d3 = d[2];
-    double a1 = sqrt((d1 * d1 - d2 * d2) / (d1 * d1 - d3 * d3)), a3 = sqrt((d2 * d2 - d3 * d3) / (d1 * d1 - d3 * d3));
-    double x1[4] = { a1, a1, -a1, -a1 }, x3[4] = { a3, -a3, a3, -a3 };
-    double st = sqrt((d1 * d1 - d2 * d2) * (d2 * d2 - d3 * d3)) / ((d1 + d3) * d2), ct = (d2 * d2 + d1 * d3) / ((d1 + d3) * d2);
-    double sp = sqrt((d1 * d1 - d2 * d2) * (d2 * d2 - d3 * d3)) / ((d1 - d3) * d2), cp = (d1 * d3 - d2 * d2) / ((d1 - d3) * d2);
-    double sth[4] = { st, -st, -st, st }, sph[4] = { sp, -sp, -sp, sp };
     double Rs[8][9], ts[8][3];
-    for (int i = 0; i < 8; i++) {
-        double Rp[9], tp[3];
-        if (i < 4) {
-            double R0[9] = { ct, 0, -sth[i], 0, 1, 0, sth[i], 0, ct };
-            memcpy(Rp, R0, sizeof Rp);
-            tp[0] = x1[i] * (d1 - d3); tp[1] = 0.0; tp[2] = -x3[i] * (d1 - d3);
-        } else {
-            int j = i - 4;
-            double R0[9] = { cp, 0, sph[j], 0, -1, 0, sph[j], 0, -cp };
-            memcpy(Rp, R0, sizeof Rp);
-            tp[0] = x1[j] * (d1 + d3); tp[1] = 0.0; tp[2] = x3[j] * (d1 + d3);
-        }
-        double UR[9];
-        sfm_mat3_mul(U, Rp, UR);
-        sfm_mat3_mul_nt(UR, Vv, Rs[i]);
-        for (int k = 0; k < 9; k++) Rs[i][k] *= sgn;
-        sfm_mat3_vec(U, tp, ts[i]);
-        double tn = sfm_vec3_norm(ts[i]);
-        if (tn > 0.0) for (int k = 0; k < 3; k++) ts[i][k] /= tn;
-    }
+    if (!h_decompose(bH, Rs, ts)) return 0;
     /* rank by cheirality over the homography's inliers */
     int hin[NMAX], good[8];
     double Hi[9];
@@ -978,6 +986,65 @@ static int resection(const sfm_tv_pair_t *pr, int n, const int *use, const doubl
     return m;
 }
 
+/* The plane's other solution. Points on a plane m^T X = 1 (anchor frame)
+ * map to camera k by the homography H = R + T m^T, and H has a second
+ * physical decomposition (R', t', m') that explains the two views exactly
+ * as well (Faugeras; Ma, Soatto et al., An Invitation to 3-D Vision, 5.3).
+ * When the translation is nearly along the plane's normal (a camera moving
+ * towards a wall, yaw360t's start) the two are a few milliradians apart and
+ * further views do not separate them while the motion keeps its direction;
+ * the mirrored-depth starts above never reach it (on sfm-sim's yaw360t
+ * with 0.001 px of noise the start took the other solution, 0.0018 rad of
+ * pitch for 5.7 mm of climb, as settled: no alternative, a position NEES
+ * of 5678). The plane is the least-squares one through the solution's
+ * points; the alternative starts from the decomposition nearest neither
+ * this solution nor its sign twins, triangulated like any candidate. */
+static int planar_alternative(const sfm_tv_pair_t *pr, int n, const int *act, int ref, const sfm_tv_params_t *p,
+                              const tv_sol_t *s, tv_sol_t *a)
+{
+    double A[9] = { 0 }, b[3] = { 0 }, Ai[9], mpl[3];
+    int cnt = 0;
+    for (int i = 0; i < n; i++) {
+        if (!act[i] || !(s->lam[i] > 0.0)) continue;
+        const double X[3] = { s->y0[i][0] / s->lam[i], s->y0[i][1] / s->lam[i], 1.0 / s->lam[i] };
+        for (int u = 0; u < 3; u++) {
+            b[u] += X[u];
+            for (int v = 0; v < 3; v++) A[u * 3 + v] += X[u] * X[v];
+        }
+        cnt++;
+    }
+    if (cnt < 8 || !sfm_mat3_inv(A, Ai)) return 0;
+    sfm_mat3_vec(Ai, b, mpl);
+    double R[9], H[9], Rs[8][9], ts[8][3];
+    sfm_so3_exp(s->Om, R);
+    for (int u = 0; u < 3; u++)
+        for (int v = 0; v < 3; v++) H[u * 3 + v] = R[u * 3 + v] + s->T[u] * mpl[v];
+    if (!h_decompose(H, Rs, ts)) return 0;
+    const double tn = sfm_vec3_norm(s->T);
+    if (!(tn > 0.0)) return 0;
+    /* this solution: the decomposition nearest (R, T / |T|) */
+    int self = -1;
+    double dself = INFINITY, dist[8];
+    for (int j = 0; j < 8; j++) {
+        double dR[9], w[3], dt = 0.0;
+        sfm_mat3_mul_nt(Rs[j], R, dR);
+        sfm_so3_log(dR, w);
+        for (int k = 0; k < 3; k++) dt += (ts[j][k] - s->T[k] / tn) * (ts[j][k] - s->T[k] / tn);
+        dist[j] = sfm_vec3_norm(w) + sqrt(dt);
+        if (dist[j] < dself) { dself = dist[j]; self = j; }
+    }
+    int alt = -1, good_alt = 7;
+    for (int j = 0; j < 8; j++) {
+        if (j == self) continue;
+        const int g = cheirality(Rs[j], ts[j], pr, n, act);
+        if (g > good_alt) { good_alt = g; alt = j; }
+    }
+    if (alt < 0 || !cand_start(pr, n, act, ref, Rs[alt], ts[alt], p, a)) return 0;
+    for (int i = 0; i < n; i++)
+        if (!act[i]) { a->lam[i] = s->lam[i]; a->y0[i][0] = s->y0[i][0]; a->y0[i][1] = s->y0[i][1]; }
+    return 1;
+}
+
 /* The relief ambiguity (the paper's 4.1 local minima; Necker reversal and
  * bas-relief under weak perspective): the structure mirrored in depth about
  * its median, seen rotating the other way about the image-plane axes,
@@ -998,16 +1065,20 @@ static double relief_ambiguity(const sfm_tv_pair_t *pr, int n, const int *act, i
     sfm_sort(srt, m);
     double med = srt[m / 2];
     double c0 = ba_cost(s, pr, n, act, ref, p), best_alt = INFINITY;
-    for (int start = 0; start < 2; start++) {
+    for (int start = 0; start < 3; start++) {
         tv_sol_t *a = &tv->work;
         memcpy(a, s, sizeof *a);
-        for (int i = 0; i < n; i++) {
-            if (!act[i] || !(s->lam[i] > 0.0)) continue;
-            double r = 2.0 * med - rho[i];
-            if (r < 0.2 * med) r = 0.2 * med;
-            a->lam[i] = 1.0 / r;
+        if (start == 2) {
+            if (!planar_alternative(pr, n, act, ref, p, s, a)) continue;
+        } else {
+            for (int i = 0; i < n; i++) {
+                if (!act[i] || !(s->lam[i] > 0.0)) continue;
+                double r = 2.0 * med - rho[i];
+                if (r < 0.2 * med) r = 0.2 * med;
+                a->lam[i] = 1.0 / r;
+            }
+            if (start == 1) { a->Om[0] = -a->Om[0]; a->Om[1] = -a->Om[1]; }
         }
-        if (start == 1) { a->Om[0] = -a->Om[0]; a->Om[1] = -a->Om[1]; }
         double c = ba_run(a, pr, n, act, ref, p, tv);
         if (!isfinite(c)) continue;
         /* back in the solution's basin? */

@@ -3,7 +3,8 @@
  * solver on random scenes (general, lateral, forward, a room corner, with 5 %
  * outliers) against the true motion and structure; the covariance against
  * the spread over Monte-Carlo trials (NEES of the pose, 6 dof); the
- * rotation-only parallax of a pure rotation. */
+ * rotation-only parallax of a pure rotation; a wall approached head-on,
+ * whose homography's second decomposition must be found as the alternative. */
 #include <math.h>
 #include <string.h>
 
@@ -316,11 +317,79 @@ static void test_warm(void)
     CHECK(wrong_won == 0, "a wrong-basin warm start won %d times", wrong_won);
 }
 
+/* A wall ahead and a camera moving towards it, climbing a little and
+ * turning (sfm-sim's yaw360t at its start): the plane's homography has a
+ * second decomposition a few milliradians of pitch away that explains the
+ * views as well (planar_alternative in src/twoview.c). Whatever candidate
+ * family the frame runs (the start runs one a frame), the solve must find
+ * that alternative and call the relief unsettled; before, the rotation and
+ * essential families reported no alternative (an infinite evidence) and the
+ * start took whichever solution came first as settled. */
+static void test_wall(void)
+{
+    int solved = 0, found = 0, unsettled = 0, trials = 12;
+    int planar = 0;   /* alternatives a plane's other decomposition away: pitch 1-3 mrad here */
+    double amb_max = 0.0;
+    for (int trial = 0; trial < trials; trial++) {
+        scene_t sc;
+        sc.n = 50;
+        for (int i = 0; i < sc.n; i++) {
+            sc.X[i][0] = (ur() - 0.5) * 3.0;
+            sc.X[i][1] = (ur() - 0.5) * 2.0;
+            sc.X[i][2] = 3.25;
+        }
+        /* 10 frames of yaw360t: 5.2 cm forward, 5.2 mm up, 0.105 rad of yaw */
+        double R[9], T[3], Rp[9], Tp[3];
+        for (int s = 0; s < 2; s++) {
+            double f = s == 0 ? 1.0 : 0.9, w[3] = { 0.0, -0.105 * f, 0.0 }, c[3] = { 0.0, -0.0052 * f, 0.052 * f };
+            double Rs[9], Rc[3];
+            sfm_so3_exp(w, Rs);
+            sfm_mat3_vec(Rs, c, Rc);
+            memcpy(s == 0 ? R : Rp, Rs, sizeof Rs);
+            for (int k = 0; k < 3; k++) (s == 0 ? T : Tp)[k] = -Rc[k];
+        }
+        sfm_tv_pair_t pr[64];
+        int bad[64];
+        const double sig = 0.01 / 500.0;
+        int n = make_pairs(&sc, R, T, Rp, Tp, sig, 0.0, pr, bad);
+        sfm_tv_params_t p;
+        sfm_twoview_default_params(&p);
+        p.ref_lambda = 1.0 / sc.X[0][2];
+        p.lambda_prior = 1.0 / 2.5;
+        p.seed = (uint64_t)trial + 1;
+        p.family = trial % 2;   /* rotation-seeded, essential */
+        if (sfm_twoview_solve(pr, n, 0, &p, &TV) != SFM_OK || !TV.ok) continue;
+        solved++;
+        if (!TV.has_alt || !isfinite(TV.ambiguity)) continue;
+        found++;
+        amb_max = fmax(amb_max, TV.ambiguity);
+        unsettled += TV.ambiguity < 13.8;
+        double Ra[9], Rb[9], dR[9], w[3];
+        sfm_so3_exp(TV.alt.Om, Ra);
+        sfm_so3_exp(TV.best.Om, Rb);
+        sfm_mat3_mul_nt(Ra, Rb, dR);
+        sfm_so3_log(dR, w);
+        planar += sfm_vec3_norm(w) > 1e-3;
+    }
+    printf("twoview wall    : %d/%d solved, an alternative found in %d, unsettled in %d "
+           "(ambiguity max %.3g squared sigmas), the plane's other decomposition in %d\n",
+           solved, trials, found, unsettled, amb_max, planar);
+    CHECK(solved >= trials - 1, "wall: solved %d of %d", solved, trials);
+    CHECK(found == solved, "wall: the plane's other decomposition found in %d of %d solves", found, solved);
+    CHECK(unsettled == found, "wall: %d of %d solves called the relief settled (ambiguity max %.3g)",
+          found - unsettled, found, amb_max);
+    /* the rest found a second basin of the depths at the same pose (a
+     * mirrored start that did not return within its iterations); before
+     * planar_alternative that was 2 of 12 */
+    CHECK(planar >= 9, "wall: the alternative 1 mrad or more from the solution in %d of %d solves", planar, found);
+}
+
 int main(void)
 {
     test_kernels();
     test_solve();
     test_pure_rotation();
     test_warm();
+    test_wall();
     return CHECK_DONE("test_twoview");
 }
