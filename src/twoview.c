@@ -1088,6 +1088,20 @@ static double relief_ambiguity(const sfm_tv_pair_t *pr, int n, const int *act, i
             if (act[i] && s->lam[i] > 0.0 && i != ref) dev[k++] = fabs(a->lam[i] / s->lam[i] - 1.0);
         sfm_sort(dev, k);
         if (k > 0 && dev[k / 2] < 0.01) continue;
+        /* or at the solution's pose, its depths not yet back within the
+         * adjustment's iterations (a second basin needs another pose: on a
+         * wall such starts ended 1e-6 rad from the solution and, their cost
+         * a little higher, stood in for the plane's real alternative) */
+        {
+            double Ra[9], Rs[9], dR[9], w[3], ta = sfm_vec3_norm(a->T), ts = sfm_vec3_norm(s->T), dt = 0.0;
+            sfm_so3_exp(a->Om, Ra);
+            sfm_so3_exp(s->Om, Rs);
+            sfm_mat3_mul_nt(Ra, Rs, dR);
+            sfm_so3_log(dR, w);
+            if (ta > 0.0 && ts > 0.0)
+                for (int q = 0; q < 3; q++) dt += (a->T[q] / ta - s->T[q] / ts) * (a->T[q] / ta - s->T[q] / ts);
+            if (sfm_vec3_norm(w) < 1e-4 && sqrt(dt) < 1e-4) continue;
+        }
         if (c < best_alt) { best_alt = c; memcpy(&tv->alt, a, sizeof tv->alt); }
     }
     tv->has_alt = isfinite(best_alt);

@@ -106,8 +106,9 @@ int main(void)
      * minimal realization (2)), its freeze carried by the covariance
      * (gauge.c): consistent on sideways and fixating too, but its scale is
      * worse fixed (see sfm_ekf.h, fix_ref_directions). Its forward NEES
-     * rose 5.59 -> 6.22 (first pose 2.84 -> 3.97) with the start's plane
-     * alternative (2026-12-25, planar_alternative in twoview.c), which
+     * rose 5.59 -> 6.02 with the start's plane alternative (2026-12-25,
+     * planar_alternative in twoview.c; 6.22 before a mirrored start left
+     * at the solution's pose stopped counting as the alternative), which
      * moved the default gauge's scenes into the band (make nees: 14 of 16,
      * was 11): bounded at 7. */
     const double def_bound[3] = { 2.5, 1.5, 1.5 };
@@ -218,10 +219,10 @@ int main(void)
      * re-anchoring of reanchor_carry 1, before 2026-12-24's carry 2 on
      * every frame: 451 -> 8.5, 12.7 -> 4.0 cm). On white noise the
      * correlation estimate stays at 0; the per-feature variances and the
-     * small rho still move the estimate: 4.21 -> 5.44 (4.02 -> 5.20 before
-     * the plane's solution; one of the three trials parts from frame 150
-     * on, 15 -> 20 mm at frame 180; seeds 4 and 1 over 6 trials: +16 % and
-     * +19 %), bounded here at +35 %. */
+     * small rho still move the estimate: 2.74 -> 2.62, 7.0 -> 6.7 mm
+     * (4.02 -> 5.20, 14.6 -> 16.5 mm before the plane's solution, when one
+     * of the three trials parted from frame 150 on), bounded here at
+     * +35 %. */
     {
         sim_result_t w[2], ar[2];
         for (int k = 0; k < 2; k++) {

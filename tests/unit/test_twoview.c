@@ -378,10 +378,12 @@ static void test_wall(void)
     CHECK(found == solved, "wall: the plane's other decomposition found in %d of %d solves", found, solved);
     CHECK(unsettled == found, "wall: %d of %d solves called the relief settled (ambiguity max %.3g)",
           found - unsettled, found, amb_max);
-    /* the rest found a second basin of the depths at the same pose (a
-     * mirrored start that did not return within its iterations); before
-     * planar_alternative that was 2 of 12 */
-    CHECK(planar >= 9, "wall: the alternative 1 mrad or more from the solution in %d of %d solves", planar, found);
+    /* 10 of 12 (of the other two, one is 0.5 mrad off, one at the
+     * solution's rotation with another translation); before planar_alternative
+     * 2 of 12, and 9 of 12 while a mirrored start that had not returned
+     * to the solution's depths within its iterations (1e-6 rad from its
+     * pose) could stand in for the alternative */
+    CHECK(planar >= 10, "wall: the alternative 1 mrad or more from the solution in %d of %d solves", planar, found);
 }
 
 int main(void)
