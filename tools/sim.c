@@ -1479,9 +1479,15 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
         res->rotation_error_final_rad = ref_sum / c->trials;
     }
     res->focal_error_pct = c->estimate_focal && !c->no_filter ? fe_sum / c->trials : NAN;
-    qsort(trial_err, (size_t)n_trial_err, sizeof(double), cmp_double);
-    res->structure_error_mm_median_trial = n_trial_err ? (n_trial_err % 2 ? trial_err[n_trial_err / 2] : 0.5 * (trial_err[n_trial_err / 2 - 1] + trial_err[n_trial_err / 2])) : NAN;
-    res->structure_error_mm_worst_trial = n_trial_err ? trial_err[n_trial_err - 1] : NAN;
+    /* over the trials that measured a structure error (a trial without one
+     * is NAN, which qsort's comparison cannot order) */
+    {
+        double worst = NAN;
+        for (int i = 0; i < n_trial_err; i++)
+            if (isfinite(trial_err[i]) && !(worst >= trial_err[i])) worst = trial_err[i];
+        res->structure_error_mm_worst_trial = worst;
+    }
+    res->structure_error_mm_median_trial = median_finite(trial_err, n_trial_err);
     res->features_mean = feat_n ? feat_sum / (double)feat_n : 0;
     res->nees_pos_mean = nees_n ? nees_sum / (double)nees_n : NAN;
     res->nees_n = nees_n;
