@@ -132,6 +132,11 @@ int main(void)
                h.translation_error_m, h.rotation_error_rad);
         CHECK(h.nees_pos_mean < 30.0, "hover: position NEES %.2f", h.nees_pos_mean);
         CHECK(h.translation_error_m < 0.015, "hover: position error %.4f m", h.translation_error_m);
+        /* and its roll as the rotation fit knows it (information sum r^2,
+         * not n): the first pose's attitude NEES 8.86 -> 5.87 over these
+         * three trials (10 trials, make nees: 7.16 -> 4.76) */
+        printf("test_sim: hover: first pose attitude NEES %.2f\n", h.nees_first_rot_mean);
+        CHECK(h.nees_first_rot_mean < 7.5, "hover: first pose attitude NEES %.2f", h.nees_first_rot_mean);
     }
     /* A distorted lens: the pixel noise in normalized units is stretched at
      * the image's edge (k1 = -0.25: 2.2 times in sigma at pixel (600, 450) of
