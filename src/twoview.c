@@ -399,11 +399,6 @@ static double msac_H(const double H[9], const sfm_tv_pair_t *pr, int n, double c
     return c;
 }
 
-/* Candidates 2 and 3: a homography (a scene dominated by one plane, where
- * the essential matrix is degenerate and the rotation-only fit absorbs the
- * translation), 4-point RANSAC with a least-squares refit on its inliers,
- * decomposed by Faugeras' method into its eight (R, t, n), of which the two
- * with the most points in front of both cameras are kept. */
 /* The eight decompositions (R, t), |t| = 1, of a homography H ~ R + t m^T
  * (Faugeras); 0 when its singular values are too close to tell them apart. */
 static int h_decompose(const double H[9], double Rs[8][9], double ts[8][3])
@@ -444,6 +439,11 @@ static int h_decompose(const double H[9], double Rs[8][9], double ts[8][3])
     return 1;
 }
 
+/* Candidates 2 and 3: a homography (a scene dominated by one plane, where
+ * the essential matrix is degenerate and the rotation-only fit absorbs the
+ * translation), 4-point RANSAC with a least-squares refit on its inliers,
+ * decomposed by Faugeras' method into its eight (R, t, n), of which the two
+ * with the most points in front of both cameras are kept. */
 static int cand_homography(const sfm_tv_pair_t *pr, int n, const sfm_tv_params_t *p, uint64_t *rs,
                            double R[2][9], double t[2][3], int inl[2][NMAX])
 {
@@ -986,6 +986,18 @@ static int resection(const sfm_tv_pair_t *pr, int n, const int *use, const doubl
     return m;
 }
 
+/* The angle (rad) of exp(a^) exp(b^)^T: how far apart two solutions'
+ * rotations are */
+static double om_apart(const double a[3], const double b[3])
+{
+    double Ra[9], Rb[9], dR[9], w[3];
+    sfm_so3_exp(a, Ra);
+    sfm_so3_exp(b, Rb);
+    sfm_mat3_mul_nt(Ra, Rb, dR);
+    sfm_so3_log(dR, w);
+    return sfm_vec3_norm(w);
+}
+
 /* The plane's other solution. Points on a plane m^T X = 1 (anchor frame)
  * map to camera k by the homography H = R + T m^T, and H has a second
  * physical decomposition (R', t', m') that explains the two views exactly
@@ -1024,14 +1036,14 @@ static int planar_alternative(const sfm_tv_pair_t *pr, int n, const int *act, in
     if (!(tn > 0.0)) return 0;
     /* this solution: the decomposition nearest (R, T / |T|) */
     int self = -1;
-    double dself = INFINITY, dist[8];
+    double dself = INFINITY;
     for (int j = 0; j < 8; j++) {
         double dR[9], w[3], dt = 0.0;
         sfm_mat3_mul_nt(Rs[j], R, dR);
         sfm_so3_log(dR, w);
         for (int k = 0; k < 3; k++) dt += (ts[j][k] - s->T[k] / tn) * (ts[j][k] - s->T[k] / tn);
-        dist[j] = sfm_vec3_norm(w) + sqrt(dt);
-        if (dist[j] < dself) { dself = dist[j]; self = j; }
+        const double dist = sfm_vec3_norm(w) + sqrt(dt);
+        if (dist < dself) { dself = dist; self = j; }
     }
     int alt = -1, good_alt = 7;
     for (int j = 0; j < 8; j++) {
@@ -1093,14 +1105,10 @@ static double relief_ambiguity(const sfm_tv_pair_t *pr, int n, const int *act, i
          * wall such starts ended 1e-6 rad from the solution and, their cost
          * a little higher, stood in for the plane's real alternative) */
         {
-            double Ra[9], Rs[9], dR[9], w[3], ta = sfm_vec3_norm(a->T), ts = sfm_vec3_norm(s->T), dt = 0.0;
-            sfm_so3_exp(a->Om, Ra);
-            sfm_so3_exp(s->Om, Rs);
-            sfm_mat3_mul_nt(Ra, Rs, dR);
-            sfm_so3_log(dR, w);
+            double ta = sfm_vec3_norm(a->T), ts = sfm_vec3_norm(s->T), dt = 0.0;
             if (ta > 0.0 && ts > 0.0)
                 for (int q = 0; q < 3; q++) dt += (a->T[q] / ta - s->T[q] / ts) * (a->T[q] / ta - s->T[q] / ts);
-            if (sfm_vec3_norm(w) < 1e-4 && sqrt(dt) < 1e-4) continue;
+            if (om_apart(a->Om, s->Om) < 1e-4 && sqrt(dt) < 1e-4) continue;
         }
         if (c < best_alt) { best_alt = c; memcpy(&tv->alt, a, sizeof tv->alt); }
     }
@@ -1292,12 +1300,7 @@ sfm_status_t sfm_twoview_solve(const sfm_tv_pair_t *pr, int n, int ref, const sf
                 dev[k++] = fabs((sol[c].lam[i] / sol[c].lam[refc[best]]) / (sol[best].lam[i] / sol[best].lam[refc[best]]) - 1.0);
         if (!(sol[c].lam[refc[best]] > 0.0) || k < 8) continue;
         sfm_sort(dev, k);
-        double Rb[9], Rc[9], dR[9], w[3];
-        sfm_so3_exp(sol[best].Om, Rb);
-        sfm_so3_exp(sol[c].Om, Rc);
-        sfm_mat3_mul_nt(Rb, Rc, dR);
-        sfm_so3_log(dR, w);
-        if (dev[k / 2] < 0.01 && sfm_vec3_norm(w) < 1e-3) continue;   /* the same basin */
+        if (dev[k / 2] < 0.01 && om_apart(sol[best].Om, sol[c].Om) < 1e-3) continue;   /* the same basin */
         double amb = cost[c] - cost[best];
         if (!tv->has_alt || amb < tv->ambiguity) {
             tv->ambiguity = amb;
