@@ -18,6 +18,9 @@ void sfm_so3_jl(const double w[3], double J[9]);      /* left Jacobian */
 void sfm_so3_jl_inv(const double w[3], double J[9]);  /* its inverse */
 /* Angle of R (radians, 0..pi). */
 double sfm_so3_angle(const double R[9]);
+/* Angle (radians) of exp(a^) exp(b^)^T: how far apart two rotation
+ * vectors' rotations are. */
+double sfm_so3_apart(const double a[3], const double b[3]);
 /* How far R (row-major) is from a rotation: max |R^T R - I| over the
  * elements, and det R in *det (configuration checks). */
 double sfm_so3_orth_error(const double R[9], double *det);

@@ -121,6 +121,15 @@ double sfm_so3_angle(const double R[9])
     return sfm_vec3_norm(w);
 }
 
+double sfm_so3_apart(const double a[3], const double b[3])
+{
+    double Ra[9], Rb[9], dR[9];
+    sfm_so3_exp(a, Ra);
+    sfm_so3_exp(b, Rb);
+    sfm_mat3_mul_nt(Ra, Rb, dR);
+    return sfm_so3_angle(dR);
+}
+
 void sfm_mat3_mul(const double A[9], const double B[9], double C[9])
 {
     double T[9];

@@ -660,7 +660,18 @@ static int start_rotation(sfm_ekf_t *e, int np, const double Rk[9])
      * that of the noise alone, 2 sigma^2 / n: on sfm-sim's hover, which
      * translates 4.7 cm at 2.3 m in the window and starts here, the start's
      * rotation was 0.018 rad off with a sigma of 0.0002 and the first
-     * camera's position NEES stayed in the thousands. */
+     * camera's position NEES stayed in the thousands.
+     * rho is not known, though: it is the scene's typical depth in units of
+     * the reference point's, and the reference is one point whose inverse
+     * depth the paper's prior gives a relative variance p0_rho about it
+     * (the depths below start with the same). With B = B_0 (1 + eps), eps
+     * of variance p0_rho and independent of delta_T, the rotation takes
+     * B_0 P_TT B_0^T (1 + p0_rho) and the cross term stays B_0 P_TT. With
+     * the tie exact (before 2026-12-25) a scene whose typical depth was not
+     * the reference's had its rotation error off the tie, where only the
+     * noise's sigma was left: make nees' hover at 5.49 (3.92 with the
+     * factor); sfm-sim --motion hover --trials 1 --seed 1..20, mean 4.94
+     * (3.53), 3 of 20 over 7, the worst 16.6 (2, 10.4). */
     {
         double Ji[9], ez[9] = { 0, -1, 0, 1, 0, 0, 0, 0, 0 }, B[9];
         sfm_so3_jl_inv(Om, Ji);
@@ -672,7 +683,7 @@ static int start_rotation(sfm_ekf_t *e, int np, const double Rk[9])
                 double bb = 0.0;
                 for (int c = 0; c < 3; c++) bb += B[a * 3 + c] * B[b * 3 + c];
                 PTO[(3 + a) * 6 + b] = PTO[b * 6 + 3 + a] = B[a * 3 + b] * t2;   /* P_theta,T = B P_TT */
-                PTO[(3 + a) * 6 + 3 + b] += bb * t2;
+                PTO[(3 + a) * 6 + 3 + b] += bb * t2 * (1.0 + p->p0_rho);
             }
     }
     start_motion(e, zero, Om, zero, w, PTO, pV, pw);

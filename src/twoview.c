@@ -986,18 +986,6 @@ static int resection(const sfm_tv_pair_t *pr, int n, const int *use, const doubl
     return m;
 }
 
-/* The angle (rad) of exp(a^) exp(b^)^T: how far apart two solutions'
- * rotations are */
-static double om_apart(const double a[3], const double b[3])
-{
-    double Ra[9], Rb[9], dR[9], w[3];
-    sfm_so3_exp(a, Ra);
-    sfm_so3_exp(b, Rb);
-    sfm_mat3_mul_nt(Ra, Rb, dR);
-    sfm_so3_log(dR, w);
-    return sfm_vec3_norm(w);
-}
-
 /* The plane's other solution. Points on a plane m^T X = 1 (anchor frame)
  * map to camera k by the homography H = R + T m^T, and H has a second
  * physical decomposition (R', t', m') that explains the two views exactly
@@ -1108,7 +1096,7 @@ static double relief_ambiguity(const sfm_tv_pair_t *pr, int n, const int *act, i
             double ta = sfm_vec3_norm(a->T), ts = sfm_vec3_norm(s->T), dt = 0.0;
             if (ta > 0.0 && ts > 0.0)
                 for (int q = 0; q < 3; q++) dt += (a->T[q] / ta - s->T[q] / ts) * (a->T[q] / ta - s->T[q] / ts);
-            if (om_apart(a->Om, s->Om) < 1e-4 && sqrt(dt) < 1e-4) continue;
+            if (sfm_so3_apart(a->Om, s->Om) < 1e-4 && sqrt(dt) < 1e-4) continue;
         }
         if (c < best_alt) { best_alt = c; memcpy(&tv->alt, a, sizeof tv->alt); }
     }
@@ -1300,7 +1288,7 @@ sfm_status_t sfm_twoview_solve(const sfm_tv_pair_t *pr, int n, int ref, const sf
                 dev[k++] = fabs((sol[c].lam[i] / sol[c].lam[refc[best]]) / (sol[best].lam[i] / sol[best].lam[refc[best]]) - 1.0);
         if (!(sol[c].lam[refc[best]] > 0.0) || k < 8) continue;
         sfm_sort(dev, k);
-        if (dev[k / 2] < 0.01 && om_apart(sol[best].Om, sol[c].Om) < 1e-3) continue;   /* the same basin */
+        if (dev[k / 2] < 0.01 && sfm_so3_apart(sol[best].Om, sol[c].Om) < 1e-3) continue;   /* the same basin */
         double amb = cost[c] - cost[best];
         if (!tv->has_alt || amb < tv->ambiguity) {
             tv->ambiguity = amb;

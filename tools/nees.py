@@ -77,6 +77,7 @@ def main():
         pos = d.get("nees_pos_mean")
         row = {"scene": name, "args": args, "noise_px": noise,
                "nees_pos": pos, "nees_rot": d.get("nees_rot_mean"),
+               "nees_pos_trial_max": d.get("nees_pos_trial_max"), "nees_pos_trial_max_at": d.get("nees_pos_trial_max_at"),
                "nees_first_pos": d.get("nees_first_pos_mean"), "nees_first_rot": d.get("nees_first_rot_mean"),
                "translation_error_m": d.get("translation_error_m"), "rotation_error_rad": d.get("rotation_error_rad"),
                "resets": d.get("resets"), "samples": d.get("nees_n"),
@@ -93,15 +94,17 @@ def main():
            "NEES of the pose the filter publishes against the truth, in the filter's gauge (`sfm-sim --json`), "
            "mean over %d trials; 3 for a consistent covariance; 95 %% band of %d trials [%.2f, %.2f] "
            "(each trial's time average one chi-square sample of 3 degrees of freedom). *First pose*: each "
-           "trial's first published pose, the start's covariance alone. *Starts*: of the trials, how many "
+           "trial's first published pose, the start's covariance alone. *Worst trial*: the largest of the trials' "
+           "own position NEES means (one trial's time average: a mean over trials can hide one far off) and "
+           "its trial index. *Starts*: of the trials, how many "
            "started settled (two-view, the relief evidence over 13.8 squared sigmas and h linear over the "
            "solution: the start's own tests), late (two-view without them: the window over or half the "
            "anchor's tracks gone) or rotation-only (no parallax in the window); the median first-pose frame, "
            "and over the two-view starts the median evidence (*no alternative*: most found no mirrored relief) and nonlinearity (measurement sigmas, bound "
            "0.3). Scenes and arguments: `make eval`'s point scenes (`tools/eval.py`)." % (a.trials, a.trials, lo, hi), "",
-           "| scene | position NEES | in band | attitude NEES | first pose: position / attitude | position error, mm "
+           "| scene | position NEES | in band | worst trial | attitude NEES | first pose: position / attitude | position error, mm "
            "| attitude error max, rad | resets | starts: settled / late / rotation-only (frame; evidence, nonlinearity) |",
-           "|---|---|---|---|---|---|---|---|---|"]
+           "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         st = "—"
         if r["start_trials"]:
@@ -111,8 +114,10 @@ def main():
                                                "no alternative" if (r["start_evidence_median"] or 0) >= 1e9
                                                else fmt(r["start_evidence_median"], 1),
                                                fmt(r["start_nonlinearity_median"], 2))
-        out.append("| %s | %s | %s | %s | %s / %s | %s | %s | %s | %s |" % (
-            r["scene"], fmt(r["nees_pos"]), "—" if r["in_band"] is None else ("yes" if r["in_band"] else "**no**"),
+        worst = "—" if r["nees_pos_trial_max"] is None else "%s (%d)" % (fmt(r["nees_pos_trial_max"], 1),
+                                                                      r["nees_pos_trial_max_at"])
+        out.append("| %s | %s | %s | %s | %s | %s / %s | %s | %s | %s | %s |" % (
+            r["scene"], fmt(r["nees_pos"]), "—" if r["in_band"] is None else ("yes" if r["in_band"] else "**no**"), worst,
             fmt(r["nees_rot"]), fmt(r["nees_first_pos"]), fmt(r["nees_first_rot"]),
             fmt(None if r["translation_error_m"] is None else 1000.0 * r["translation_error_m"], 1),
             fmt(r["rotation_error_rad"], 4), r["resets"], st))

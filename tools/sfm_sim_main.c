@@ -186,6 +186,8 @@ int main(int argc, char **argv)
                r.jumps_unflagged, r.jumps_large, r.jump_excess_max_m, r.jump_excess_max_rad);
         jnum("features_mean", "%.3f", r.features_mean);
         jnum("nees_pos_mean", "%.6g", r.nees_pos_mean);
+        jnum("nees_pos_trial_max", "%.6g", r.nees_pos_trial_max);
+        printf("\"nees_pos_trial_max_at\": %d, ", r.nees_pos_trial_max_at);
         jnum("nees_rot_mean", "%.6g", r.nees_rot_mean);
         jnum("nees_first_pos_mean", "%.6g", r.nees_first_pos_mean);
         jnum("nees_first_rot_mean", "%.6g", r.nees_first_rot_mean);

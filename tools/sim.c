@@ -991,6 +991,8 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
 
     for (int trial = 0; trial < c->trials; trial++) {
         int first_pose_seen = 0;   /* this trial's first published pose is counted apart */
+        const double nees_sum_0 = nees_sum;
+        const long nees_n_0 = nees_n;
         /* output continuity (issue 9): the last valid output and the truth then */
         int cont_have = 0;
         unsigned cont_resets = 0, cont_starts = 0;
@@ -1405,6 +1407,10 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
         }
         if (!c->no_filter) {
             if (n_trial_err < 1000) trial_err[n_trial_err++] = tw_n ? tw_sum / (double)tw_n : NAN;
+            if (nees_n > nees_n_0) {
+                const double m = (nees_sum - nees_sum_0) / (double)(nees_n - nees_n_0);
+                if (!(res->nees_pos_trial_max >= m)) { res->nees_pos_trial_max = m; res->nees_pos_trial_max_at = trial; }
+            }
             tw_sum = 0; tw_n = 0;
         }
         if (tracks) { fclose(tracks); tracks = NULL; }
@@ -1490,6 +1496,7 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
     res->structure_error_mm_median_trial = median_finite(trial_err, n_trial_err);
     res->features_mean = feat_n ? feat_sum / (double)feat_n : 0;
     res->nees_pos_mean = nees_n ? nees_sum / (double)nees_n : NAN;
+    if (!nees_n) res->nees_pos_trial_max = NAN;
     res->nees_n = nees_n;
     res->nees_first_pos_mean = nees_first_n ? nees_first_sum / (double)nees_first_n : NAN;
     res->nees_first_rot_mean = nees_first_rot_n ? nees_first_rot_sum / (double)nees_first_rot_n : NAN;

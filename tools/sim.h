@@ -108,6 +108,10 @@ typedef struct {
      * over trials of e^T C^-1 e (3 dof: 3 when consistent), and how many */
     double nees_pos_mean;
     long nees_n;
+    /* the largest of the trials' own position NEES means, and its trial: a
+     * mean over trials can hide one that is far off, or be one */
+    double nees_pos_trial_max;
+    int nees_pos_trial_max_at;
     /* the same for the attitude sent: e^T C^-1 e with e = log(R_wc R_true^T)
      * (rad, output-frame axes) and C the rotation block of
      * sfm_ekf_pose_cov; 3 for a consistent filter */

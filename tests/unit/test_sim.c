@@ -130,11 +130,16 @@ int main(void)
         sim_result_t h = run(SIM_HOVER, 300, 3, NULL);
         printf("test_sim: hover: position NEES %.2f, error %.4f m, rotation %.4f rad\n", h.nees_pos_mean,
                h.translation_error_m, h.rotation_error_rad);
-        CHECK(h.nees_pos_mean < 30.0, "hover: position NEES %.2f", h.nees_pos_mean);
+        /* and the tie's depth is uncertain (the reference is one point):
+         * 4.95 -> 3.00 over these three trials with that in the start's
+         * covariance (make nees' 10: 5.49 -> 3.92); the bound is the upper
+         * end of the 95 % band of a 3-trial mean, chi2(9, 0.975) / 3 */
+        CHECK(h.nees_pos_mean < 6.34, "hover: position NEES %.2f", h.nees_pos_mean);
         CHECK(h.translation_error_m < 0.015, "hover: position error %.4f m", h.translation_error_m);
         /* and its roll as the rotation fit knows it (information sum r^2,
          * not n): the first pose's attitude NEES 8.86 -> 5.87 over these
-         * three trials (10 trials, make nees: 7.16 -> 4.76) */
+         * three trials (10 trials, make nees: 7.16 -> 4.76; 5.79 and 4.51
+         * with the tie's depth uncertain) */
         printf("test_sim: hover: first pose attitude NEES %.2f\n", h.nees_first_rot_mean);
         CHECK(h.nees_first_rot_mean < 7.5, "hover: first pose attitude NEES %.2f", h.nees_first_rot_mean);
     }
