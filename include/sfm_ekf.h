@@ -463,6 +463,19 @@ typedef struct {
     int mv_view_frame[SFM_STARTBA_CAMS - 1];
     sfm_startba_sol_t mv_init;
     int mv_active;
+    /* A late start whose relief the solve left unsettled takes three
+     * waiting frames, one bounded job each (start.c): the window adjustment
+     * of the solution (its problem kept in cmp_*), then on the next frame
+     * the paper's initial condition (7) adjusted on that same problem into
+     * mv_alt, the lower cost the solution (in tv), then its adjustment on
+     * the frame after, which starts. cmp_phase: 1 the second job is due,
+     * 2 the third (of the solution of frame cmp_tv_frame). */
+    int cmp_phase, cmp_np, cmp_nv, cmp_ref, cmp_tv_frame;
+    int cmp_act[SFM_MAX_FEATURES];
+    sfm_tv_pair_t cmp_pairs[SFM_MAX_FEATURES];
+    sfm_tv_params_t cmp_tp;
+    sfm_startba_t mv_alt;
+    sfm_startba_sol_t mv_init_alt;
     /* A waiting frame does one of two bounded jobs (start.c): the
      * two-view solve with its relief evidence, or the window adjustment
      * of the previous frame's solution. ba_turn: the frame whose job is

@@ -73,6 +73,7 @@ static int find_id(const sfm_meas_t *m, int n, uint32_t id)
 static void set_anchor(sfm_ekf_t *e, const sfm_meas_t *m, int nm, int frame, const double R[9], const double p[3])
 {
     sfm_ekf_start_t *S = &e->start;
+    S->cmp_phase = 0;
     S->have_anchor = nm >= e->p.min_init_features && nm >= 8;
     if (!S->have_anchor) return;
     memcpy(S->anchor, m, (size_t)nm * sizeof *m);
@@ -207,6 +208,13 @@ static void start_window(sfm_ekf_t *e, int np, int frame, int tv_frame)
     sfm_startba_t *b = &S->mv;
     if (sfm_startba_solve(b, S->pairs, np, act, ref, S->mv_views, nv, in, &tp, e->p.init_window_systems) != SFM_OK)
         return;
+    /* the problem, for start_compare next frame */
+    memcpy(S->cmp_pairs, S->pairs, (size_t)np * sizeof S->pairs[0]);
+    memcpy(S->cmp_act, act, (size_t)np * sizeof act[0]);
+    S->cmp_np = np;
+    S->cmp_nv = nv;
+    S->cmp_ref = ref;
+    S->cmp_tp = tp;
     /* a solution that does not explain the window is not used. One that
      * has not converged within the bound still is (it is nearer the
      * window's optimum than the two-view solution it started from: on the
@@ -244,6 +252,52 @@ static void start_window(sfm_ekf_t *e, int np, int frame, int tv_frame)
         tv->has_prev = 0;
     }
     S->mv_active = 1;
+}
+
+/* The second job of an unsettled late start: the window problem that
+ * start_window adjusted last frame (S->cmp_*, its views still in
+ * S->mv_views, its result in S->mv and tv) adjusted again from the paper's
+ * own initial condition (7): every point at the reference's depth, every
+ * camera where the anchor was, turned as the solution has it. Two minima of
+ * one cost: the lower is the solution (into tv, for the next frame's
+ * adjustment, which starts), and their difference the relief's evidence
+ * over the window, where the solve's was over fixed structures. On
+ * yaw360t (a wall approached while turning) the solve's basin was 11.7
+ * squared sigmas above the one (7) reaches on seed 6: 0.018 rad off in
+ * pitch against 0.010. Its own frame: both adjustments in one were 18.9 M
+ * instructions on sideways against the stage's 16 M (tools/frame_insn.py). */
+static void start_compare(sfm_ekf_t *e)
+{
+    sfm_ekf_start_t *S = &e->start;
+    sfm_twoview_t *tv = &S->tv;
+    const int np = S->cmp_np, nv = S->cmp_nv, ref = S->cmp_ref;
+    const sfm_startba_sol_t *in = &S->mv_init;
+    sfm_startba_sol_t *ia = &S->mv_init_alt;
+    memcpy(ia, in, sizeof *ia);
+    for (int i = 0; i < np; i++) {
+        ia->y0[i][0] = S->cmp_pairs[i].za[0];
+        ia->y0[i][1] = S->cmp_pairs[i].za[1];
+        ia->lam[i] = in->lam[ref];
+    }
+    for (int v = 0; v <= nv; v++)
+        for (int q = 0; q < 3; q++) ia->T[v][q] = 0.0;
+    sfm_startba_t *ba = &S->mv_alt, *b = &S->mv;
+    if (sfm_startba_solve(ba, S->cmp_pairs, np, S->cmp_act, ref, S->mv_views, nv, ia, &S->cmp_tp,
+                          e->p.init_window_systems) != SFM_OK || !(ba->rms_sigma < 2.0))
+        return;
+    const double ev = ba->cost - b->cost;
+    if (sfm_so3_apart(ba->s.Om[0], b->s.Om[0]) > 1e-3) S->evidence = fabs(ev);
+    if (!(ev < 0.0)) return;
+    memcpy(tv->T, ba->s.T[0], sizeof tv->T);
+    memcpy(tv->Omega, ba->s.Om[0], sizeof tv->Omega);
+    tv->n_inliers = 0;
+    for (int i = 0; i < np; i++) {
+        tv->inlier[i] = S->cmp_act[i] && (i == ref || ba->s.lam[i] > 0.0);
+        tv->n_inliers += tv->inlier[i] != 0;
+        tv->y0[i][0] = ba->s.y0[i][0];
+        tv->y0[i][1] = ba->s.y0[i][1];
+        tv->lambda[i] = ba->s.lam[i];
+    }
 }
 
 /* The last frame's solution (S->tv, on the pairs of S->ba_pair_meas)
@@ -850,13 +904,31 @@ void ekf_start_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
          * 1.8 as they went): the window is over then too. */
         const int late = frame - S->anchor_frame >= p->init_max_frames || 2 * np < n0;
         const int window = p->init_window_systems > 0;
-        if (window && S->ba_turn == frame && frame > 0 && S->ba_anchor == S->anchor_frame) {
+        if (window && S->ba_turn == frame && frame > 0 && S->ba_anchor == S->anchor_frame && S->cmp_phase == 1) {
+            /* an unsettled late start's second job (start_compare) */
+            S->ba_turn = frame + 1;
+            S->cmp_phase = 2;
+            S->cmp_tv_frame = frame - 1;
+            e->st.start_adjustments++;
+            start_compare(e);
+            hold = 1;
+        } else if (window && S->ba_turn == frame && frame > 0 && S->ba_anchor == S->anchor_frame) {
             S->ba_turn = 0;
             sfm_twoview_t *tv = &S->tv;
             S->mv_active = 0;
             e->st.start_adjustments++;
-            if (remap_solution(S, np)) start_window(e, np, frame, frame - 1);
-            if (S->mv_active) {
+            const int compared = S->cmp_phase == 2;
+            S->cmp_phase = 0;
+            if (remap_solution(S, np)) start_window(e, np, frame, compared ? S->cmp_tv_frame : frame - 1);
+            if (S->mv_active && !compared && late && !(S->evidence > p->init_min_evidence)) {
+                /* unsettled: start_compare next frame, on this adjustment
+                 * (now in tv, on these pairs) */
+                S->cmp_phase = 1;
+                S->ba_turn = frame + 1;
+                S->ba_np = np;
+                memcpy(S->ba_pair_meas, S->pair_meas, (size_t)np * sizeof S->pair_meas[0]);
+                hold = 1;
+            } else if (S->mv_active) {
                 save_warm(S, np);
                 /* when the window is over, a solution that fits is a better
                  * start than none: the filter carries the depths'
@@ -872,7 +944,7 @@ void ekf_start_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
                     start_twoview(e, np))
                     return;
             }
-            if (late) {
+            if (late && S->cmp_phase != 1) {
                 /* no start from the adjustment: the next solve is a start
                  * as it is (or, if it fits none, the fallback below) */
                 S->ba_failed_anchor = S->anchor_frame + 1;
@@ -931,6 +1003,7 @@ void ekf_start_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
                 /* the adjustment, next frame, decides */
                 S->ba_turn = frame + 1;
                 S->ba_anchor = S->anchor_frame;
+                S->cmp_phase = 0;
                 S->ba_np = np;
                 memcpy(S->ba_pair_meas, S->pair_meas, (size_t)np * sizeof S->pair_meas[0]);
                 hold = 1;

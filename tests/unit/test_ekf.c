@@ -424,7 +424,7 @@ static void test_determinism(void)
 /* The start's window ends early when half of the anchor's tracks are gone
  * (start.c): on the sideways scene the start waits for the relief and for
  * linearity, to the end of the 60-frame window here; with 25 of the 40
- * tracks lost at frame 30 it starts within two frames of the loss instead
+ * tracks lost at frame 30 it starts within four frames of the loss instead
  * of waiting while the geometry dwindles. */
 static void test_start_window(void)
 {
@@ -443,7 +443,9 @@ static void test_start_window(void)
     }
     printf("test_ekf: start at frame %d with every track, %d with 25 of 40 lost at frame 30\n", start[0], start[1]);
     CHECK(start[0] > 40, "the full scene started at frame %d: the window is no longer exercised", start[0]);
-    CHECK(start[1] >= 30 && start[1] <= 32, "with half the anchor's tracks gone at frame 30 the start came at %d",
+    /* two frames for the solve and its adjustment, two more when the
+     * relief is unsettled there (start.c, start_compare) */
+    CHECK(start[1] >= 30 && start[1] <= 34, "with half the anchor's tracks gone at frame 30 the start came at %d",
           start[1]);
 }
 

@@ -79,7 +79,7 @@ static outcome_t run(int scen, int drop_at)
     CHECK(sfm_ekf_init(&E, &p) == SFM_OK, "init");
     static sfm_meas_t m[NP];
     uint32_t s0 = 0, a0 = 0;
-    int last_solve = -10;
+    int last_solve = -10, last_adjust = -10, chain = 0;
     o.first_adjustment = -1;
     for (int t = 0; t < NF; t++) {
         int n = frame_meas(scen, t, drop_at, m);
@@ -87,8 +87,14 @@ static outcome_t run(int scen, int drop_at)
         const sfm_ekf_stats_t *st = sfm_ekf_stats(&E);
         int solved = st->start_solves != s0, adjusted = st->start_adjustments != a0;
         if (solved && adjusted) o.both++;
-        if (adjusted && last_solve != t - 1) o.orphan++;
+        /* an adjustment follows a solve, or (an unsettled late start's
+         * comparison, start.c: the solution's adjustment, the paper's (7)
+         * on the same window, the winner's on the next frame) at most two
+         * more adjustments follow it */
+        if (adjusted) chain = last_adjust == t - 1 ? chain + 1 : 0;
+        if (adjusted && last_solve != t - 1 && !(last_adjust == t - 1 && chain <= 2)) o.orphan++;
         if (solved) last_solve = t;
+        if (adjusted) last_adjust = t;
         if (adjusted && o.first_adjustment < 0) {
             o.first_adjustment = t;
             o.first_adjustment_ran = E.start.mv_active;   /* the adjustment had a solution to refine */
