@@ -153,6 +153,10 @@ typedef struct {
      * of keyframes between, from the two-view solution); 0: the filter
      * starts from the two-view solution alone */
     int init_window_systems;
+    /* 1: a late start whose relief the solve left unsettled is compared
+     * with the paper's initial condition (7) over the same window (start.c,
+     * start_compare); 0: started from the solution's adjustment */
+    int init_compare;
     /* the relief (Necker / bas-relief) alternative's extra cost, squared
      * sigmas, before a start is taken without waiting for init_max_frames */
     double init_min_evidence;
@@ -366,6 +370,8 @@ typedef struct {
     /* the start's work while it waits (start.c): two-view solves and window
      * adjustments, at most one of the two a frame */
     uint32_t start_solves, start_adjustments;
+    /* start_compare's runs, and how many of them (7)'s minimum won */
+    uint32_t start_compares, start_compare_wins;
     int start_frames;       /* frames the last start waited for parallax */
     int start_kind;         /* 0 none, 1 two-view, 2 rotation-only */
     double start_scale;     /* output units per filter unit carried into the last start */

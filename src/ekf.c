@@ -69,6 +69,7 @@ void sfm_ekf_default_params(sfm_ekf_params_t *p)
     p->init_ransac_iters = 64;
     p->init_ba_iters = 12;
     p->init_window_systems = 12;
+    p->init_compare = 1;
     /* the relief settled 1000:1 (2 ln 1000 squared sigmas), else wait, up
      * to init_max_frames, then take the likelier one */
     p->init_min_evidence = 13.82;
@@ -138,7 +139,7 @@ static const ekf_param_def_t k_params[] = {
     PI(max_features, 3, SFM_MAX_FEATURES), PI(max_subfilters, 0, SFM_MAX_SUBFILTERS), PI(joseph, 0, 1), PI(simd, 0, 1),
     PI(fix_ref_directions, 0, 2), PI(sub_insert_now, 0, 1), PI(wide_rays, 0, 1), PI(depth_free, 0, 1), PI(sub_clone, 0, 1), PI(noise_adapt, 0, 1), PI(init_max_frames, 1, SFM_INIT_FRAMES - 1),
     PI(init_ransac_iters, 1, 100000), PI(init_ba_iters, 1, 1000),
-    PI(init_window_systems, 0, 1000), PI(anchor_min_frames, 1, 100000), PI(reanchor_carry, 0, 2), PI(anchor_every_frame, 0, 1),
+    PI(init_window_systems, 0, 1000), PI(init_compare, 0, 1), PI(anchor_min_frames, 1, 100000), PI(reanchor_carry, 0, 2), PI(anchor_every_frame, 0, 1),
     PI(ref_lifetime, 0, 1),
 };
 #undef PD

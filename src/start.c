@@ -286,8 +286,10 @@ static void start_compare(sfm_ekf_t *e)
                           e->p.init_window_systems) != SFM_OK || !(ba->rms_sigma < 2.0))
         return;
     const double ev = ba->cost - b->cost;
+    e->st.start_compares++;
     if (sfm_so3_apart(ba->s.Om[0], b->s.Om[0]) > 1e-3) S->evidence = fabs(ev);
     if (!(ev < 0.0)) return;
+    e->st.start_compare_wins++;
     memcpy(tv->T, ba->s.T[0], sizeof tv->T);
     memcpy(tv->Omega, ba->s.Om[0], sizeof tv->Omega);
     tv->n_inliers = 0;
@@ -920,7 +922,7 @@ void ekf_start_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
             const int compared = S->cmp_phase == 2;
             S->cmp_phase = 0;
             if (remap_solution(S, np)) start_window(e, np, frame, compared ? S->cmp_tv_frame : frame - 1);
-            if (S->mv_active && !compared && late && !(S->evidence > p->init_min_evidence)) {
+            if (S->mv_active && !compared && late && p->init_compare && !(S->evidence > p->init_min_evidence)) {
                 /* unsettled: start_compare next frame, on this adjustment
                  * (now in tv, on these pairs) */
                 S->cmp_phase = 1;

@@ -193,6 +193,7 @@ int main(int argc, char **argv)
         jnum("nees_first_rot_mean", "%.6g", r.nees_first_rot_mean);
         printf("\"start_trials\": %d, \"start_settled\": %d, \"start_rotation_only\": %d, ", r.start_trials,
                r.start_settled, r.start_rotation_only);
+        printf("\"start_compares\": %d, \"start_compare_wins\": %d, ", r.start_compares, r.start_compare_wins);
         jnum("start_frame_median", "%.1f", r.start_frame_median);
         jnum("start_evidence_median", "%.4g", r.start_evidence_median);
         jnum("start_nonlinearity_median", "%.4g", r.start_nonlinearity_median);

@@ -1454,6 +1454,8 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
             res->switches += (int)ekf.st.switches;
             res->switch_backs += (int)ekf.st.switch_backs;
             res->inserted += (int)ekf.st.inserted;
+            res->start_compares += (int)ekf.st.start_compares;
+            res->start_compare_wins += (int)ekf.st.start_compare_wins;
         }
     }
     if (c->camera_path) {

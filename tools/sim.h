@@ -110,6 +110,8 @@ typedef struct {
     long nees_n;
     /* the largest of the trials' own position NEES means, and its trial: a
      * mean over trials can hide one that is far off, or be one */
+    /* start_compare's runs and (7)'s wins, over the trials */
+    int start_compares, start_compare_wins;
     double nees_pos_trial_max;
     int nees_pos_trial_max_at;
     /* the same for the attitude sent: e^T C^-1 e with e = log(R_wc R_true^T)

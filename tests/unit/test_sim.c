@@ -29,6 +29,7 @@ static sim_result_t run(sim_motion_t motion, int frames, int trials, const char 
         if (strstr(extra, "jacobian-truth")) c.jacobian_truth = 1;
     }
     if (extra && !strcmp(extra, "ref-lifetime")) { c.params[0] = "ref_lifetime=1"; c.nparams = 1; }
+    if (extra && !strcmp(extra, "no-compare")) { c.params[0] = "init_compare=0"; c.nparams = 1; }
     sim_result_t r;
     char err[256];
     int rc = sim_run(&c, &r, err, sizeof err);
@@ -64,8 +65,10 @@ int main(void)
      * alternate frames, docs/EVAL.md), so this seed is held to twice the
      * band's top, a regression bound, not a consistency claim. */
     const double nees_lo[3] = { 1.68, 1.68, 1.68 }, nees_hi[3] = { 2.0 * 4.70, 4.70, 4.70 };
+    sim_result_t fig1[3];
     for (int i = 0; i < 3; i++) {
         sim_result_t r = run(mo[i], 800, 10, NULL);
+        fig1[i] = r;
         printf("test_sim: %s: structure error median trial %.3f mm, mean %.3f mm, worst trial %.3f mm, "
                "repositioning %.4f m %.4f rad, resets %d, position NEES %.2f\n", sim_motion_name(mo[i]),
                r.structure_error_mm_median_trial, r.structure_error_mm_mean, r.structure_error_mm_worst_trial,
@@ -77,8 +80,8 @@ int main(void)
         CHECK(r.nees_rot_mean >= nees_lo[i] && r.nees_rot_mean <= nees_hi[i], "%s: attitude NEES %.2f outside [%.2f, %.2f]",
               sim_motion_name(mo[i]), r.nees_rot_mean, nees_lo[i], nees_hi[i]);
         /* The start's own consistency: the NEES of each trial's first
-         * published pose, one draw per trial, the same band. Sideways 2.93 /
-         * 3.86 (position / attitude), fixating 3.42 / 4.14. Not asserted on
+         * published pose, one draw per trial, the same band. Sideways 3.50 /
+         * 2.90 (position / attitude), fixating 3.35 / 2.76. Not asserted on
          * forward (2.93 / 3.97 here): there it depends on the seed (12.1 /
          * 4.24 / 5.88 on seeds 2-4, docs/EVAL.md). */
         printf("test_sim: %s: first published pose NEES %.2f position, %.2f attitude\n", sim_motion_name(mo[i]),
@@ -121,6 +124,29 @@ int main(void)
               sim_motion_name(mo[i]), r.structure_error_mm_median_trial, def_bound[i]);
         CHECK(r.nees_pos_mean < 7.0, "%s, deferred gauge: position NEES %.2f",
               sim_motion_name(mo[i]), r.nees_pos_mean);
+    }
+    /* The comparison of an unsettled late start with the paper's (7)
+     * (start.c, start_compare): the late starts of sideways and fixating
+     * leave the relief unsettled, so it runs on most trials and (7)'s
+     * minimum is lower on some; against the same trials without it, the
+     * first pose's attitude NEES 4.18 -> 2.90 and 4.13 -> 2.76 (10 trials,
+     * 2026-12-25). */
+    {
+        double with = 0.0, without = 0.0;
+        int compares = 0, wins = 0;
+        for (int i = 1; i < 3; i++) {
+            sim_result_t r0 = run(mo[i], 800, 10, "no-compare");
+            printf("test_sim: %s: start_compare %d runs, %d won by (7); first pose attitude NEES %.2f (%.2f without)\n",
+                   sim_motion_name(mo[i]), fig1[i].start_compares, fig1[i].start_compare_wins, fig1[i].nees_first_rot_mean,
+                   r0.nees_first_rot_mean);
+            CHECK(r0.start_compares == 0, "%s: init_compare 0 still compared", sim_motion_name(mo[i]));
+            with += fig1[i].nees_first_rot_mean;
+            without += r0.nees_first_rot_mean;
+            compares += fig1[i].start_compares;
+            wins += fig1[i].start_compare_wins;
+        }
+        CHECK(compares >= 10 && wins >= 2, "start_compare: %d runs, %d wins", compares, wins);
+        CHECK(with < without, "first pose attitude NEES %.2f with start_compare, %.2f without", with, without);
     }
     /* A hovering camera starts rotation-only (too little parallax in the
      * window) though it has moved: the rotation fit holds the translation
