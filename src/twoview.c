@@ -986,6 +986,17 @@ static int resection(const sfm_tv_pair_t *pr, int n, const int *use, const doubl
     return m;
 }
 
+/* How far apart two translations' directions are: |a / |a| - b / |b||, 0
+ * when either is zero (no direction to tell apart). */
+static double dir_apart(const double a[3], const double b[3])
+{
+    const double na = sfm_vec3_norm(a), nb = sfm_vec3_norm(b);
+    if (!(na > 0.0) || !(nb > 0.0)) return 0.0;
+    double d = 0.0;
+    for (int q = 0; q < 3; q++) d += (a[q] / na - b[q] / nb) * (a[q] / na - b[q] / nb);
+    return sqrt(d);
+}
+
 /* The plane's other solution. Points on a plane m^T X = 1 (anchor frame)
  * map to camera k by the homography H = R + T m^T, and H has a second
  * physical decomposition (R', t', m') that explains the two views exactly
@@ -1020,17 +1031,14 @@ static int planar_alternative(const sfm_tv_pair_t *pr, int n, const int *act, in
     for (int u = 0; u < 3; u++)
         for (int v = 0; v < 3; v++) H[u * 3 + v] = R[u * 3 + v] + s->T[u] * mpl[v];
     if (!h_decompose(H, Rs, ts)) return 0;
-    const double tn = sfm_vec3_norm(s->T);
-    if (!(tn > 0.0)) return 0;
+    if (!(sfm_vec3_norm(s->T) > 0.0)) return 0;
     /* this solution: the decomposition nearest (R, T / |T|) */
     int self = -1;
     double dself = INFINITY;
     for (int j = 0; j < 8; j++) {
-        double dR[9], w[3], dt = 0.0;
+        double dR[9];
         sfm_mat3_mul_nt(Rs[j], R, dR);
-        sfm_so3_log(dR, w);
-        for (int k = 0; k < 3; k++) dt += (ts[j][k] - s->T[k] / tn) * (ts[j][k] - s->T[k] / tn);
-        const double dist = sfm_vec3_norm(w) + sqrt(dt);
+        const double dist = sfm_so3_angle(dR) + dir_apart(ts[j], s->T);
         if (dist < dself) { dself = dist; self = j; }
     }
     int alt = -1, good_alt = 7;
@@ -1092,12 +1100,7 @@ static double relief_ambiguity(const sfm_tv_pair_t *pr, int n, const int *act, i
          * adjustment's iterations (a second basin needs another pose: on a
          * wall such starts ended 1e-6 rad from the solution and, their cost
          * a little higher, stood in for the plane's real alternative) */
-        {
-            double ta = sfm_vec3_norm(a->T), ts = sfm_vec3_norm(s->T), dt = 0.0;
-            if (ta > 0.0 && ts > 0.0)
-                for (int q = 0; q < 3; q++) dt += (a->T[q] / ta - s->T[q] / ts) * (a->T[q] / ta - s->T[q] / ts);
-            if (sfm_so3_apart(a->Om, s->Om) < 1e-4 && sqrt(dt) < 1e-4) continue;
-        }
+        if (sfm_so3_apart(a->Om, s->Om) < 1e-4 && dir_apart(a->T, s->T) < 1e-4) continue;
         if (c < best_alt) { best_alt = c; memcpy(&tv->alt, a, sizeof tv->alt); }
     }
     tv->has_alt = isfinite(best_alt);
