@@ -86,6 +86,8 @@ def main():
                "start_evidence_median": d.get("start_evidence_median"),
                "start_nonlinearity_median": d.get("start_nonlinearity_median")}
         row["in_band"] = None if pos is None else bool(lo <= pos <= hi)
+        rot = row["nees_rot"]
+        row["rot_in_band"] = None if rot is None else bool(lo <= rot <= hi)
         rows.append(row)
     secs = time.time() - t0
     out = ["# Covariance consistency (issue 11)", "",
@@ -118,12 +120,16 @@ def main():
                                                                       r["nees_pos_trial_max_at"])
         out.append("| %s | %s | %s | %s | %s | %s / %s | %s | %s | %s | %s |" % (
             r["scene"], fmt(r["nees_pos"]), "—" if r["in_band"] is None else ("yes" if r["in_band"] else "**no**"), worst,
-            fmt(r["nees_rot"]), fmt(r["nees_first_pos"]), fmt(r["nees_first_rot"]),
+            fmt(r["nees_rot"]) + ("" if r["rot_in_band"] is None or r["rot_in_band"] else " (**out**)"),
+            fmt(r["nees_first_pos"]), fmt(r["nees_first_rot"]),
             fmt(None if r["translation_error_m"] is None else 1000.0 * r["translation_error_m"], 1),
             fmt(r["rotation_error_rad"], 4), r["resets"], st))
     n_in = sum(1 for r in rows if r["in_band"])
     n_all = sum(1 for r in rows if r["in_band"] is not None)
-    out += ["", "In the band: %d of %d scenes." % (n_in, n_all), ""]
+    r_in = sum(1 for r in rows if r["rot_in_band"])
+    r_all = sum(1 for r in rows if r["rot_in_band"] is not None)
+    out += ["", "In the band: %d of %d scenes (position); the attitude NEES (the same band, 3 dof): %d of %d."
+            % (n_in, n_all, r_in, r_all), ""]
     text = "\n".join(out)
     if a.out:
         with open(a.out, "w") as f:
