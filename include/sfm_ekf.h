@@ -475,8 +475,8 @@ typedef struct {
      * the paper's initial condition (7) adjusted on that same problem into
      * mv_alt, the lower cost the solution (in tv), then its adjustment on
      * the frame after, which starts. cmp_phase: 1 the second job is due,
-     * 2 the third (of the solution of frame cmp_tv_frame). */
-    int cmp_phase, cmp_np, cmp_nv, cmp_ref, cmp_tv_frame;
+     * 2 the third (the jobs run on consecutive frames). */
+    int cmp_phase, cmp_np, cmp_nv, cmp_ref;
     int cmp_act[SFM_MAX_FEATURES];
     sfm_tv_pair_t cmp_pairs[SFM_MAX_FEATURES];
     sfm_tv_params_t cmp_tp;

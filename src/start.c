@@ -135,6 +135,24 @@ static void start_cov_pp(const sfm_ekf_start_t *S, int i, int j, double C[9])
     else sfm_twoview_cov_pp(&S->tv, i, j, C);
 }
 
+/* A window solution's camera k and points into the two-view solution's
+ * place (tv): pair i an inlier where act[i] and its inverse depth is
+ * positive. */
+static void tv_take(sfm_twoview_t *tv, const sfm_startba_sol_t *s, const int *act, int np)
+{
+    memcpy(tv->T, s->T[0], sizeof tv->T);
+    memcpy(tv->Omega, s->Om[0], sizeof tv->Omega);
+    tv->n_inliers = 0;
+    for (int i = 0; i < np; i++) {
+        tv->inlier[i] = act[i] && s->lam[i] > 0.0;
+        if (!tv->inlier[i]) continue;
+        tv->n_inliers++;
+        tv->y0[i][0] = s->y0[i][0];
+        tv->y0[i][1] = s->y0[i][1];
+        tv->lambda[i] = s->lam[i];
+    }
+}
+
 /* The window bundle adjustment (startba.c) of the two-view solution: the
  * anchor's inlier points and the poses of frame k, of frame k-1 (the
  * velocities) and of up to SFM_STARTBA_CAMS - 2 keyframes spread over the
@@ -222,24 +240,14 @@ static void start_window(sfm_ekf_t *e, int np, int frame, int tv_frame)
      * position NEES from 8.5 to 249), but no start is taken on it before
      * the window is over (ekf_start_step) */
     if (!(b->rms_sigma < 2.0)) return;
-    for (int i = 0; i < np; i++)
-        if (act[i] && !(b->s.lam[i] > 0.0)) act[i] = 0;
     double C0[36], L0[36];
     if (!sfm_startba_cam_cov(b, 0, C0)) return;
     memcpy(L0, C0, sizeof L0);
     if (sfm_chol(L0, 6, 6) != SFM_OK) return;   /* the regressions below need it */
-    /* into the two-view solution's place */
-    memcpy(tv->T, b->s.T[0], sizeof tv->T);
-    memcpy(tv->Omega, b->s.Om[0], sizeof tv->Omega);
+    tv_take(tv, &b->s, act, np);
     memcpy(tv->Sinv, C0, sizeof tv->Sinv);
-    tv->n_inliers = 0;
-    for (int i = 0; i < np; i++) {
-        tv->inlier[i] = act[i];
-        if (!act[i]) continue;
-        tv->n_inliers++;
-        tv->y0[i][0] = b->s.y0[i][0]; tv->y0[i][1] = b->s.y0[i][1]; tv->lambda[i] = b->s.lam[i];
-        sfm_startba_regression(b, 0, i, tv->B[i]);
-    }
+    for (int i = 0; i < np; i++)
+        if (tv->inlier[i]) sfm_startba_regression(b, 0, i, tv->B[i]);
     tv->lambda_rel_sigma_q75 = b->lambda_rel_sigma_q75;
     if (prev_view >= 0) {
         memcpy(tv->Tp, b->s.T[prev_view + 1], sizeof tv->Tp);
@@ -290,16 +298,7 @@ static void start_compare(sfm_ekf_t *e)
     if (sfm_so3_apart(ba->s.Om[0], b->s.Om[0]) > 1e-3) S->evidence = fabs(ev);
     if (!(ev < 0.0)) return;
     e->st.start_compare_wins++;
-    memcpy(tv->T, ba->s.T[0], sizeof tv->T);
-    memcpy(tv->Omega, ba->s.Om[0], sizeof tv->Omega);
-    tv->n_inliers = 0;
-    for (int i = 0; i < np; i++) {
-        tv->inlier[i] = S->cmp_act[i] && (i == ref || ba->s.lam[i] > 0.0);
-        tv->n_inliers += tv->inlier[i] != 0;
-        tv->y0[i][0] = ba->s.y0[i][0];
-        tv->y0[i][1] = ba->s.y0[i][1];
-        tv->lambda[i] = ba->s.lam[i];
-    }
+    tv_take(tv, &ba->s, S->cmp_act, np);
 }
 
 /* The last frame's solution (S->tv, on the pairs of S->ba_pair_meas)
@@ -906,22 +905,25 @@ void ekf_start_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
          * 1.8 as they went): the window is over then too. */
         const int late = frame - S->anchor_frame >= p->init_max_frames || 2 * np < n0;
         const int window = p->init_window_systems > 0;
-        if (window && S->ba_turn == frame && frame > 0 && S->ba_anchor == S->anchor_frame && S->cmp_phase == 1) {
+        /* this frame's job is an adjustment (ba_turn) */
+        const int turn = window && S->ba_turn == frame && frame > 0 && S->ba_anchor == S->anchor_frame;
+        if (turn && S->cmp_phase == 1) {
             /* an unsettled late start's second job (start_compare) */
             S->ba_turn = frame + 1;
             S->cmp_phase = 2;
-            S->cmp_tv_frame = frame - 1;
             e->st.start_adjustments++;
             start_compare(e);
             hold = 1;
-        } else if (window && S->ba_turn == frame && frame > 0 && S->ba_anchor == S->anchor_frame) {
+        } else if (turn) {
             S->ba_turn = 0;
             sfm_twoview_t *tv = &S->tv;
             S->mv_active = 0;
             e->st.start_adjustments++;
+            /* after start_compare the solution is the one adjusted two
+             * frames ago (the jobs run on consecutive frames) */
             const int compared = S->cmp_phase == 2;
             S->cmp_phase = 0;
-            if (remap_solution(S, np)) start_window(e, np, frame, compared ? S->cmp_tv_frame : frame - 1);
+            if (remap_solution(S, np)) start_window(e, np, frame, compared ? frame - 2 : frame - 1);
             if (S->mv_active && !compared && late && p->init_compare && !(S->evidence > p->init_min_evidence)) {
                 /* unsettled: start_compare next frame, on this adjustment
                  * (now in tv, on these pairs) */

@@ -64,6 +64,9 @@ def main():
         sys.stderr.write("nees: %s not found (make all)\n" % sim)
         return 2
     lo, hi = band(a.trials)
+
+    def in_band(x):
+        return None if x is None else bool(lo <= x <= hi)
     extra = [x for p in a.param for x in ("--param", p)]
     rows = []
     t0 = time.time()
@@ -85,9 +88,8 @@ def main():
                "start_rotation_only": d.get("start_rotation_only"), "start_frame_median": d.get("start_frame_median"),
                "start_evidence_median": d.get("start_evidence_median"),
                "start_nonlinearity_median": d.get("start_nonlinearity_median")}
-        row["in_band"] = None if pos is None else bool(lo <= pos <= hi)
-        rot = row["nees_rot"]
-        row["rot_in_band"] = None if rot is None else bool(lo <= rot <= hi)
+        row["in_band"] = in_band(pos)
+        row["rot_in_band"] = in_band(row["nees_rot"])
         rows.append(row)
     secs = time.time() - t0
     out = ["# Covariance consistency (issue 11)", "",
