@@ -9,7 +9,9 @@ Asserted:
   - the bound scales with the pixel noise (sigma x 2 -> bound x 2, to 1e-9);
   - bad input (a frame outside the truth) exits 2 with a message;
   - sfm-sim --subfilter-truth runs, changes the subfilters' result (the JSON differs from the
-    default run's) and keeps every output finite.
+    default run's) and keeps every output finite;
+  - tools/crb_compare.py: on the arc the filter's rotation sigma is within a factor of 2 of the
+    bound at frames 60 and 140; bad --at and a frame past the run exit 2 with a message.
 Usage: test_crb.py BUILD_DIR
 """
 import importlib.util
@@ -136,6 +138,28 @@ keys = ("nees_pos_mean", "nees_rot_mean", "translation_error_m", "rotation_error
 check(all(k in b and isinstance(b[k], (int, float)) and np.isfinite(b[k]) for k in keys),
       "--subfilter-truth: every figure finite (" + ", ".join(f"{k} {b.get(k)}" for k in keys) + ")")
 check(any(a.get(k) != b.get(k) for k in keys), "--subfilter-truth changes the result (it reaches the subfilters)")
+
+# tools/crb_compare.py: the filter's sigma against the bound. On the arc (the paper's kind of
+# motion, a filter consistent there: docs/NEES.md) the filter's rotation sigma must be within
+# a factor of 2 of the bound either way (below: a covariance claiming more than the images
+# hold, beyond what the motion model adds; above: the filter wasting the data)
+CMP = os.path.join(HERE, "..", "tools", "crb_compare.py")
+r = subprocess.run([sys.executable, CMP, "--build", B, "--motion", "arc", "--frames", "150", "--seed", "1",
+                    "--at", "60,140", "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+check(r.returncode == 0, "crb_compare.py runs on the arc " + r.stderr.strip()[-200:])
+rows = json.loads(r.stdout) if r.returncode == 0 else []
+check(len(rows) == 2 and all(o["rot_sigma_rad"] and o["rot_crb_rad"] for o in rows),
+      "crb_compare.py: a filter sigma and a bound at both frames")
+for o in rows:
+    q = o["rot_sigma_rad"] / o["rot_crb_rad"] if o["rot_sigma_rad"] and o["rot_crb_rad"] else float("nan")
+    check(0.5 <= q <= 2.0, "arc frame %d: filter rotation sigma %.5f, bound %.5f (ratio %.2f, within 0.5-2)"
+          % (o["frame"], o["rot_sigma_rad"] or 0.0, o["rot_crb_rad"] or 0.0, q))
+r = subprocess.run([sys.executable, CMP, "--build", B, "--at", "x"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                   text=True)
+check(r.returncode == 2 and "comma list" in r.stderr, "crb_compare.py --at x: exit 2, " + r.stderr.strip())
+r = subprocess.run([sys.executable, CMP, "--build", B, "--motion", "arc", "--frames", "50", "--at", "80"],
+                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+check(r.returncode == 2 and "outside" in r.stderr, "crb_compare.py, a frame past the run: exit 2, " + r.stderr.strip())
 
 print("test_crb: %d passed, %d failed" % (passes, fails))
 sys.exit(1 if fails else 0)

@@ -4,6 +4,7 @@ against the non-causal optimum (batch bundle adjustment, tools/ba.py, on the sam
 point scenes from sfm-sim and image scenes from sfm-render.
 
     eval.py --build build --out docs/EVAL.md [--work DIR] [--only "NAME;NAME"] [--json OUT.json]
+            [--no-seeds] [--noise-px SIGMA (the point scenes' noise instead of their own)]
 
 For every scene:
   point scenes  sfm-sim writes the tracks (pixels, with its noise, outliers and lens), the camera,
@@ -465,7 +466,12 @@ def main():
     ap.add_argument("--only", default=None)
     ap.add_argument("--json", default=None)
     ap.add_argument("--no-seeds", action="store_true", help="skip the point scenes' seed sweep")
+    ap.add_argument("--noise-px", type=float, default=None,
+                    help="the point scenes' pixel noise instead of each scene's own (a diagnostic: how the "
+                         "filter and the bundle adjustment scale with the noise; write it with --out elsewhere)")
     a = ap.parse_args()
+    if a.noise_px is not None and not a.noise_px > 0.0:
+        ap.error("--noise-px must be positive")
     B = a.build
     py = sys.executable
     work = a.work or os.path.join(B, "eval")
@@ -476,6 +482,8 @@ def main():
     for name, kind, args, noise in SCENES:
         if only and name not in only:
             continue
+        if kind == SIM and a.noise_px is not None:
+            noise = a.noise_px
         log("eval: %s ..." % name)
         try:
             rows.append(eval_sim(B, name, args, noise, work, py) if kind == SIM else eval_render(B, name, args, work, py))
