@@ -10,6 +10,9 @@ Asserted:
   - bad input (a frame outside the truth) exits 2 with a message;
   - sfm-sim --subfilter-truth runs, changes the subfilters' result (the JSON differs from the
     default run's) and keeps every output finite;
+  - sfm-sim --start-truth starts nearer the truth than the filter's own start, the CSV's
+    per-axis attitude error agrees with rotation_error_rad, the insertion depth statistic is
+    finite;
   - tools/crb_compare.py: on the arc the filter's rotation sigma is within a factor of 2 of the
     bound at frames 60 and 140; bad --at and a frame past the run exit 2 with a message.
 Usage: test_crb.py BUILD_DIR
@@ -138,6 +141,33 @@ keys = ("nees_pos_mean", "nees_rot_mean", "translation_error_m", "rotation_error
 check(all(k in b and isinstance(b[k], (int, float)) and np.isfinite(b[k]) for k in keys),
       "--subfilter-truth: every figure finite (" + ", ".join(f"{k} {b.get(k)}" for k in keys) + ")")
 check(any(a.get(k) != b.get(k) for k in keys), "--subfilter-truth changes the result (it reaches the subfilters)")
+
+# sfm-sim --start-truth and the per-axis attitude error: the start's mean set to the truth
+# leaves a first pose far nearer the truth than the filter's own start (its first-pose NEES
+# below 3 and below the default's); the CSV's rot_err_cam_x/y/z is the attitude error whose
+# angle is rotation_error_rad (to the CSV's 1e-6 rounding); the insertion depth statistic
+# is finite and counts insertions (yaw360t's first 120 frames: the wall whose start is off)
+with tempfile.TemporaryDirectory() as d:
+    out = {}
+    for flag in ([], ["--start-truth"]):
+        csvp = os.path.join(d, "s%d.csv" % len(flag))
+        r = subprocess.run([f"{B}/sfm-sim", "--motion", "yaw360t", "--frames", "120", "--period", "600", "--trials", "3",
+                            "--csv", csvp, "--json"] + flag, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        check(r.returncode == 0, "sfm-sim " + (" ".join(flag) or "(default)") + " with --csv runs")
+        out[bool(flag)] = (json.loads(r.stdout) if r.returncode == 0 else {}, csvp)
+    a, b = out[False][0], out[True][0]
+    check(b.get("nees_first_pos_mean", 99) < 3.0 and b.get("nees_first_pos_mean", 99) < a.get("nees_first_pos_mean", 0),
+          "--start-truth: first-pose NEES %s (default %s)" % (b.get("nees_first_pos_mean"), a.get("nees_first_pos_mean")))
+    import csv
+    rows = [x for x in csv.DictReader(open(out[True][1])) if x["rot_err_cam_x"] not in ("nan", "")]
+    dev = max(abs(float(np.linalg.norm([float(x["rot_err_cam_" + c]) for c in "xyz"])) - float(x["rotation_error_rad"]))
+              for x in rows) if rows else 1.0
+    check(len(rows) > 100 and dev < 5e-6, "rot_err_cam_x/y/z: %d rows, | |err| - rotation_error_rad | <= %.2g"
+          % (len(rows), dev))
+    check(a.get("inserted_depth_n", 0) > 0 and np.isfinite(a.get("inserted_depth_logerr_sd", np.nan)),
+          "inserted_depth_logerr: %s insertions, mean %s, sd %s" % (a.get("inserted_depth_n"),
+                                                                  a.get("inserted_depth_logerr_mean"),
+                                                                  a.get("inserted_depth_logerr_sd")))
 
 # tools/crb_compare.py: the filter's sigma against the bound. On the arc (the paper's kind of
 # motion, a filter consistent there: docs/NEES.md) the filter's rotation sigma must be within

@@ -19,7 +19,7 @@ static void usage(FILE *o)
         "               [--width 640] [--height 480] [--tracks 64] [--lifetime MIN:MAX]\n"
         "               [--outliers F] [--k1 K1] [--k2 K2] [--depth-min 1.5] [--depth-max 4]\n"
         "               [--csv OUT.csv] [--write-tracks T.csv --write-camera C.yaml --write-truth G.tum]\n"
-        "               [--write-points P.csv] [--no-filter] [--subfilter-truth] [--jacobian-truth] [--param NAME=VALUE]... [--json]\n"
+        "               [--write-points P.csv] [--no-filter] [--subfilter-truth] [--jacobian-truth] [--start-truth] [--param NAME=VALUE]... [--json]\n"
         "Runs the filter on simulated projections.\n"
         "  M: the paper's forward|sideways|fixating|general (section 4; scene sphere by default:\n"
         "     40 points in a 0.25 m sphere 1 m ahead, no image bounds; --period P frames, 200), or\n"
@@ -41,6 +41,9 @@ static void usage(FILE *o)
         "  --jacobian-truth  diagnostic (room scenes): the main filter's measurement Jacobians at the\n"
         "                    true translation, the innovation at the estimate (the cost of (11)'s\n"
         "                    linearization point); with --subfilter-truth, both\n"
+        "  --start-truth     diagnostic (room scenes): at the first start the state's mean (pose,\n"
+        "                    velocity, every feature's point) is set to the truth in the filter's\n"
+        "                    world and units, its covariance kept (what the start's error costs)\n"
         "Outputs are trial 0's; the truth is camera-to-world, world = the first camera, metres.\n"
         "Exit status: 0 ok, 2 bad arguments, 1 run failed.\n",
         SFM_SIM_MAX_POINTS, SFM_MAX_FRAME_MEAS);
@@ -84,6 +87,7 @@ int main(int argc, char **argv)
         else if (!strcmp(a, "--subminimal")) c.subminimal = 1;
         else if (!strcmp(a, "--no-filter")) c.no_filter = 1;
         else if (!strcmp(a, "--subfilter-truth")) c.subfilter_truth = 1;
+        else if (!strcmp(a, "--start-truth")) c.start_truth = 1;
         else if (!strcmp(a, "--jacobian-truth")) c.jacobian_truth = 1;
         else if (!strcmp(a, "--estimate-focal")) { c.estimate_focal = 1; if (c.focal_error == 0) c.focal_error = 0.2; }
         else if (!strcmp(a, "--motion")) {
@@ -159,7 +163,7 @@ int main(int argc, char **argv)
     if (csv) {
         c.csv = fopen(csv, "w");
         if (!c.csv) { fprintf(stderr, "sfm-sim: %s: %s\n", csv, strerror(errno)); return 1; }
-        fprintf(c.csv, "trial,frame,structure_error_mm,translation_error_m,rotation_error_rad,features,subfilters,resets,switches,nis,quality,nees_pos,sigma_pos_m,nees_rot,sigma_rot_rad,inserted\n");
+        fprintf(c.csv, "trial,frame,structure_error_mm,translation_error_m,rotation_error_rad,features,subfilters,resets,switches,nis,quality,nees_pos,sigma_pos_m,nees_rot,sigma_rot_rad,inserted,rot_err_cam_x,rot_err_cam_y,rot_err_cam_z\n");
     }
     sim_result_t r;
     char err[512] = "";
@@ -188,6 +192,9 @@ int main(int argc, char **argv)
         jnum("nees_pos_mean", "%.6g", r.nees_pos_mean);
         jnum("nees_pos_trial_max", "%.6g", r.nees_pos_trial_max);
         printf("\"nees_pos_trial_max_at\": %d, ", r.nees_pos_trial_max_at);
+        jnum("inserted_depth_logerr_mean", "%.6g", r.ins_depth_logerr_mean);
+        jnum("inserted_depth_logerr_sd", "%.6g", r.ins_depth_logerr_sd);
+        printf("\"inserted_depth_n\": %d, ", r.ins_depth_n);
         jnum("nees_rot_mean", "%.6g", r.nees_rot_mean);
         jnum("nees_first_pos_mean", "%.6g", r.nees_first_pos_mean);
         jnum("nees_first_rot_mean", "%.6g", r.nees_first_rot_mean);

@@ -873,6 +873,86 @@ static int cam_measure(cam_state_t *s, int t, sfm_meas_t *meas, sim_obs_t *obs, 
     return nm;
 }
 
+/* sim_result_t.ins_depth_*: the features that entered the filter this frame
+ * (age 0 after it) against the truth, in the current camera, relative to
+ * the median of those in the filter for over 30 frames (at least 4). */
+static void ins_depth_frame(const sfm_ekf_t *e, const cam_state_t *cs, const double R[9], const double T[3], long *n,
+                            double *sum, double *sq)
+{
+    double lo[SFM_MAX_FEATURES], ln[SFM_MAX_FEATURES];
+    int no = 0, nn = 0;
+    for (int j = 0; j < e->nf; j++) {
+        const sfm_feature_t *f = &e->f[j];
+        if (f->id >= (uint32_t)cs->ntr || (f->age != 0 && f->age <= 30)) continue;
+        double X[3], Xc[3], y0[2], lam;
+        sfm_ekf_feature_camera(e, j, X);
+        sfm_ekf_feature_y0lambda(e, j, y0, &lam);
+        sfm_mat3_vec(R, cs->tr[f->id].Xw, Xc);
+        const double zt = Xc[2] + T[2];
+        if (!(lam > 0.0) || !(X[2] > 0.0) || !(zt > 0.0)) continue;
+        const double lr = log(X[2] / lam / zt);
+        if (f->age == 0) ln[nn++] = lr;
+        else lo[no++] = lr;
+    }
+    if (!nn || no < 4) return;
+    const double med = median_finite(lo, no);
+    for (int i = 0; i < nn; i++) {
+        *sum += ln[i] - med;
+        *sq += (ln[i] - med) * (ln[i] - med);
+        (*n)++;
+    }
+}
+
+/* --start-truth: the state's mean set to the truth on the filter's first
+ * start, the covariance kept, so that what follows measures the running
+ * filter alone. R, T (this frame) and Rp, Tp (the one before): world ->
+ * camera, metres, world = the sequence's first camera; anc_R, anc_T: world
+ * -> the start's anchor camera, the output's frame; s_m metres per filter
+ * unit. The filter's world W holds the anchor at (R0, T0) (its output copy,
+ * identity without one): a camera (R_rel, T_rel) in the anchor's frame is
+ * (R_rel R0, R_rel T0 + T_rel) in W, a point X_a is R0^T (X_a - T0). V and
+ * omega are the last frame's motion, which the anchor cancels from:
+ * omega = Log(R Rp^T), V = (T - exp(omega^) Tp) / s_m. */
+static void start_at_truth(sfm_ekf_t *e, const cam_state_t *cs, const double anc_R[9], const double anc_T[3],
+                           double s_m, const double R[9], const double T[3], const double Rp[9], const double Tp[3])
+{
+    double R0[9] = { 1, 0, 0, 0, 1, 0, 0, 0, 1 }, T0[3] = { 0, 0, 0 };
+    if (e->i_clone >= 0) {
+        sfm_so3_exp(e->x + e->i_clone + 3, R0);
+        memcpy(T0, e->x + e->i_clone, sizeof T0);
+    }
+    double Rrel[9], Trel[3], RW[9], TW[3];
+    sfm_mat3_mul_nt(R, anc_R, Rrel);
+    sfm_mat3_vec(Rrel, anc_T, Trel);
+    for (int k = 0; k < 3; k++) Trel[k] = (T[k] - Trel[k]) / s_m;
+    sfm_mat3_mul(Rrel, R0, RW);
+    sfm_mat3_vec(Rrel, T0, TW);
+    for (int k = 0; k < 3; k++) e->x[k] = TW[k] + Trel[k];
+    sfm_so3_log(RW, e->x + 3);
+    double Rw[9], RwTp[3];
+    sfm_mat3_mul_nt(R, Rp, Rw);
+    sfm_so3_log(Rw, e->x + 9);
+    sfm_mat3_vec(Rw, Tp, RwTp);
+    for (int k = 0; k < 3; k++) e->x[6 + k] = (T[k] - RwTp[k]) / s_m;
+    for (int j = 0; j < e->nf; j++) {
+        sfm_feature_t *f = &e->f[j];
+        if (f->id >= (uint32_t)cs->ntr) continue;
+        double Xa[3], d[3], XW[3];
+        sfm_mat3_vec(anc_R, cs->tr[f->id].Xw, Xa);
+        for (int k = 0; k < 3; k++) d[k] = (Xa[k] + anc_T[k]) / s_m - T0[k];
+        sfm_mat3_tvec(R0, d, XW);
+        if (!(XW[2] > 1e-9)) continue;
+        const double y0[2] = { XW[0] / XW[2], XW[1] / XW[2] }, lam = 1.0 / XW[2];
+        for (int c = 0; c < 2; c++) {
+            if (f->iy >= 0) e->x[f->iy + c] = y0[c];
+            else f->y0[c] = y0[c];
+        }
+        if (f->il >= 0) e->x[f->il] = lam;
+        else f->lambda = lam;
+    }
+    sfm_ekf_pose(e, e->last_Rwc, e->last_pwc);
+}
+
 static sim_scene_t resolve_scene(const sim_config_t *c)
 {
     if (c->scene != SIM_SCENE_AUTO) return c->scene;
@@ -949,6 +1029,8 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
     memset(res, 0, sizeof *res);
     double nees_sum = 0.0, nees_rot_sum = 0.0, nees_first_sum = 0.0, nees_first_rot_sum = 0.0;
     long nees_n = 0, nees_rot_n = 0, nees_first_n = 0, nees_first_rot_n = 0;
+    long ins_n = 0;
+    double ins_sum = 0.0, ins_sq = 0.0;
     const sim_scene_t scene = resolve_scene(c);
     const int sphere = scene == SIM_SCENE_SPHERE;
     const int npts = c->points > 0 ? c->points : sphere ? 40 : 3000;
@@ -1214,6 +1296,7 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                 goto done;
             }
             if (c->filter_observer) c->filter_observer(c->filter_observer_ctx, trial, t, &ekf);
+            if (!sphere && ekf.st.initialized) ins_depth_frame(&ekf, &cs, R, T, &ins_n, &ins_sum, &ins_sq);
             if (ekf.st.reanchors != ra_before) {   /* X' = R_a X + T_a on the chart */
                 /* the new chart's camera: the estimate's, or where the
                  * re-anchoring is carried (anchor.c) the true camera itself
@@ -1247,6 +1330,9 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                             if (Xa[2] + anc_T[2] > 0.0) s_m = (Xa[2] + anc_T[2]) / p.ref_depth;
                             break;
                         }
+                    if (c->start_truth && t >= 1) start_at_truth(&ekf, &cs, anc_R, anc_T, s_m, R, T,
+                                                                 ring_R[(t - 1) % SIM_POSE_RING],
+                                                                 ring_T[(t - 1) % SIM_POSE_RING]);
                 }
             }
             /* errors */
@@ -1267,6 +1353,14 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
             double dR[9];
             sfm_mat3_mul_tn(Rwc, Rt_wc, dR);
             double te = sfm_vec3_norm(dp), re = sfm_so3_angle(dR);
+            /* the attitude error about the true camera's axes (x right, y
+             * down, z forward): Log(R_true^T R_est), rad */
+            double er_c[3];
+            {
+                double dRc[9];
+                sfm_mat3_mul_tn(Rt_wc, Rwc, dRc);
+                sfm_so3_log(dRc, er_c);
+            }
             /* A frame-to-frame step of the output that the true motion does
              * not explain (by more than 2 % of the scene's depth, or 0.02 rad)
              * must come with a reset_counter step (st.resets or st.starts). */
@@ -1401,9 +1495,10 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
                     fe_sum += fabs(ekf.x[ekf.i_kappa] * f_nom - c->focal_px) / c->focal_px * 100.0;
             }
             if (c->csv)
-                fprintf(c->csv, "%d,%d,%.6f,%.6f,%.6f,%d,%d,%u,%u,%.4f,%d,%.4f,%.6f,%.4f,%.6f,%u\n", trial, t, se_frame,
-                        te, re, ekf.nf, ekf.st.n_subfilters, ekf.st.resets, ekf.st.switches, ekf.st.nis,
-                        ekf.st.quality, nees_frame, sig_frame, nees_rot_csv, sig_rot_csv, ekf.st.inserted);
+                fprintf(c->csv, "%d,%d,%.6f,%.6f,%.6f,%d,%d,%u,%u,%.4f,%d,%.4f,%.6f,%.4f,%.6f,%u,%.6f,%.6f,%.6f\n", trial, t,
+                        se_frame, te, re, ekf.nf, ekf.st.n_subfilters, ekf.st.resets, ekf.st.switches, ekf.st.nis,
+                        ekf.st.quality, nees_frame, sig_frame, nees_rot_csv, sig_rot_csv, ekf.st.inserted, er_c[0], er_c[1],
+                        er_c[2]);
         }
         if (!c->no_filter) {
             if (n_trial_err < 1000) trial_err[n_trial_err++] = tw_n ? tw_sum / (double)tw_n : NAN;
@@ -1499,6 +1594,9 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
     res->features_mean = feat_n ? feat_sum / (double)feat_n : 0;
     res->nees_pos_mean = nees_n ? nees_sum / (double)nees_n : NAN;
     if (!nees_n) res->nees_pos_trial_max = NAN;
+    res->ins_depth_n = (int)ins_n;
+    res->ins_depth_logerr_mean = ins_n ? ins_sum / (double)ins_n : NAN;
+    res->ins_depth_logerr_sd = ins_n > 1 ? sqrt(fmax(0.0, ins_sq / (double)ins_n - res->ins_depth_logerr_mean * res->ins_depth_logerr_mean)) : NAN;
     res->nees_n = nees_n;
     res->nees_first_pos_mean = nees_first_n ? nees_first_sum / (double)nees_first_n : NAN;
     res->nees_first_rot_mean = nees_first_rot_n ? nees_first_rot_sum / (double)nees_first_rot_n : NAN;

@@ -75,6 +75,7 @@ typedef struct {
     int no_filter;         /* 1: generate the scene and outputs only */
     int subfilter_truth;   /* 1: the subfilters condition on the true motion (sfm_ekf_t.sub_truth; room scenes) */
     int jacobian_truth;    /* 1: the main filter's Jacobians at the true translation (sfm_ekf_t.jac_truth_valid; room scenes) */
+    int start_truth;       /* 1: on the first start the state's mean is set to the truth (covariance kept; room scenes) */
     /* filter parameter overrides, "name=value" (see sim_set_param) */
     const char *params[16];
     int nparams;
@@ -114,6 +115,14 @@ typedef struct {
     int start_compares, start_compare_wins;
     double nees_pos_trial_max;
     int nees_pos_trial_max_at;
+    /* Each feature entering the main filter (room scenes, every trial): its
+     * depth in the current camera against the truth, log(z_est / z_true),
+     * less that frame's median over the features in the filter for over 30
+     * frames (the unit's drift, which the switches step, taken out); mean,
+     * standard deviation and count. An inverse depth without bias gives a
+     * mean of about sd^2 / 2 here (Jensen: the log of 1 / lambda) */
+    double ins_depth_logerr_mean, ins_depth_logerr_sd;
+    int ins_depth_n;
     /* the same for the attitude sent: e^T C^-1 e with e = log(R_wc R_true^T)
      * (rad, output-frame axes) and C the rotation block of
      * sfm_ekf_pose_cov; 3 for a consistent filter */
