@@ -585,6 +585,14 @@ typedef struct {
      * dh/dlambda = D T at the estimated T costs the covariance's
      * consistency (README, "Position covariance"). */
     int jac_truth_valid;
+    /* Diagnostic, never set in production: the true inverse depths (filter
+     * units, world chart) of the features with these ids; when jac_lam_n > 0
+     * the main filter's Jacobians (11) take them in place of the estimates
+     * (dX/dT = lambda I and the projection's derivative), h stays at the
+     * estimate. sfm-sim --jacobian-depth-truth sets it. */
+    uint32_t jac_lam_id[SFM_MAX_FEATURES];
+    double jac_lam[SFM_MAX_FEATURES];
+    int jac_lam_n;
     /* sub_clone: state index of each slot's [T; Omega] (-1: free), the frame
      * it was taken at (st.frames), and how many subfilters use it */
     int clone_ix[SFM_SUB_CLONES], clone_frame[SFM_SUB_CLONES], clone_refs[SFM_SUB_CLONES];

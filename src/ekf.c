@@ -380,6 +380,18 @@ int sfm_ekf_measure_frame(const sfm_ekf_t *e, int k, const double *Q, double h[2
     /* Diagnostic (sfm_ekf_t.jac_truth_valid): the Jacobians below at the
      * true translation, h at the estimate */
     const double *T = e->x;
+    for (int j = 0; j < e->jac_lam_n; j++)
+        if (e->jac_lam_id[j] == f->id) {   /* diagnostic: the true inverse depth */
+            lam = e->jac_lam[j];
+            for (int i = 0; i < 3; i++)
+                X[i] = RY[i] + lam * T[i];
+            if (Q) sfm_mat3_vec(Q, X, Xq);
+            if (!(Xm[2] > 1e-6)) return -1;
+            iz = 1.0 / Xm[2];
+            pi0 = Xm[0] * iz;
+            pi1 = Xm[1] * iz;
+            break;
+        }
     if (e->jac_truth_valid) {
         T = e->sub_truth;
         for (int i = 0; i < 3; i++)

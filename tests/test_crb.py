@@ -10,6 +10,7 @@ Asserted:
   - bad input (a frame outside the truth) exits 2 with a message;
   - sfm-sim --subfilter-truth runs, changes the subfilters' result (the JSON differs from the
     default run's) and keeps every output finite;
+  - sfm-sim --jacobian-depth-truth runs, keeps every output finite and changes the result;
   - sfm-sim --start-truth starts nearer the truth than the filter's own start, the CSV's
     per-axis attitude error agrees with rotation_error_rad, the insertion depth statistic is
     finite;
@@ -141,6 +142,11 @@ keys = ("nees_pos_mean", "nees_rot_mean", "translation_error_m", "rotation_error
 check(all(k in b and isinstance(b[k], (int, float)) and np.isfinite(b[k]) for k in keys),
       "--subfilter-truth: every figure finite (" + ", ".join(f"{k} {b.get(k)}" for k in keys) + ")")
 check(any(a.get(k) != b.get(k) for k in keys), "--subfilter-truth changes the result (it reaches the subfilters)")
+r = subprocess.run([f"{B}/sfm-sim", "--motion", "arc", "--frames", "150", "--trials", "1", "--jacobian-depth-truth",
+                    "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+c = json.loads(r.stdout) if r.returncode == 0 else {}
+check(r.returncode == 0 and all(k in c and np.isfinite(c[k]) for k in keys) and any(a.get(k) != c.get(k) for k in keys),
+      "--jacobian-depth-truth runs, every figure finite, the result changed (it reaches the Jacobians)")
 
 # sfm-sim --start-truth and the per-axis attitude error: the start's mean set to the truth
 # leaves a first pose far nearer the truth than the filter's own start (its first-pose NEES

@@ -19,7 +19,7 @@ static void usage(FILE *o)
         "               [--width 640] [--height 480] [--tracks 64] [--lifetime MIN:MAX]\n"
         "               [--outliers F] [--k1 K1] [--k2 K2] [--depth-min 1.5] [--depth-max 4]\n"
         "               [--csv OUT.csv] [--write-tracks T.csv --write-camera C.yaml --write-truth G.tum]\n"
-        "               [--write-points P.csv] [--no-filter] [--subfilter-truth] [--jacobian-truth] [--start-truth] [--param NAME=VALUE]... [--json]\n"
+        "               [--write-points P.csv] [--no-filter] [--subfilter-truth] [--jacobian-truth] [--start-truth] [--jacobian-depth-truth] [--param NAME=VALUE]... [--json]\n"
         "Runs the filter on simulated projections.\n"
         "  M: the paper's forward|sideways|fixating|general (section 4; scene sphere by default:\n"
         "     40 points in a 0.25 m sphere 1 m ahead, no image bounds; --period P frames, 200), or\n"
@@ -44,6 +44,9 @@ static void usage(FILE *o)
         "  --start-truth     diagnostic (room scenes): at the first start the state's mean (pose,\n"
         "                    velocity, every feature's point) is set to the truth in the filter's\n"
         "                    world and units, its covariance kept (what the start's error costs)\n"
+        "  --jacobian-depth-truth diagnostic (room scenes): the main filter's Jacobians at every\n"
+        "                    feature's true inverse depth (in the unit of the filter's own depths:\n"
+        "                    the median ratio taken out), the innovation at the estimate\n"
         "Outputs are trial 0's; the truth is camera-to-world, world = the first camera, metres.\n"
         "Exit status: 0 ok, 2 bad arguments, 1 run failed.\n",
         SFM_SIM_MAX_POINTS, SFM_MAX_FRAME_MEAS);
@@ -88,6 +91,7 @@ int main(int argc, char **argv)
         else if (!strcmp(a, "--no-filter")) c.no_filter = 1;
         else if (!strcmp(a, "--subfilter-truth")) c.subfilter_truth = 1;
         else if (!strcmp(a, "--start-truth")) c.start_truth = 1;
+        else if (!strcmp(a, "--jacobian-depth-truth")) c.jacobian_depth_truth = 1;
         else if (!strcmp(a, "--jacobian-truth")) c.jacobian_truth = 1;
         else if (!strcmp(a, "--estimate-focal")) { c.estimate_focal = 1; if (c.focal_error == 0) c.focal_error = 0.2; }
         else if (!strcmp(a, "--motion")) {

@@ -873,6 +873,39 @@ static int cam_measure(cam_state_t *s, int t, sfm_meas_t *meas, sim_obs_t *obs, 
     return nm;
 }
 
+/* --jacobian-depth-truth: each feature's true inverse depth in the filter's
+ * world chart (the last frame's camera, taken at its true pose: Rp, Tp), in
+ * the filter's unit as its own depths have it now (the median of
+ * lambda_est z_true over the features: the unit's drift left to the filter). */
+static void jac_depth_truth(sfm_ekf_t *e, const cam_state_t *cs, const double Rp[9], const double Tp[3])
+{
+    double z[SFM_MAX_FEATURES], r[SFM_MAX_FEATURES];
+    uint32_t id[SFM_MAX_FEATURES];
+    int n = 0;
+    for (int j = 0; j < e->nf; j++) {
+        const sfm_feature_t *f = &e->f[j];
+        if (f->id >= (uint32_t)cs->ntr) continue;
+        double Xc[3], y0[2], lam;
+        sfm_mat3_vec(Rp, cs->tr[f->id].Xw, Xc);
+        sfm_ekf_feature_y0lambda(e, j, y0, &lam);
+        const double zt = Xc[2] + Tp[2];
+        if (!(zt > 0.0) || !(lam > 0.0)) continue;
+        id[n] = f->id;
+        z[n] = zt;
+        r[n] = lam * zt;
+        n++;
+    }
+    if (n < 3) return;
+    double rs[SFM_MAX_FEATURES];
+    memcpy(rs, r, (size_t)n * sizeof(double));
+    const double u = median_finite(rs, n);
+    for (int i = 0; i < n; i++) {
+        e->jac_lam_id[i] = id[i];
+        e->jac_lam[i] = u / z[i];
+    }
+    e->jac_lam_n = n;
+}
+
 /* sim_result_t.ins_depth_*: the features that entered the filter this frame
  * (age 0 after it) against the truth, in the current camera, relative to
  * the median of those in the filter for over 30 frames (at least 4). */
@@ -1275,6 +1308,9 @@ int sim_run(const sim_config_t *c, sim_result_t *res, char *err, size_t errlen)
              * (X_f = Rc X_a / s_m + Tc), until a restart changes the world */
             ekf.sub_truth_valid = 0;
             ekf.jac_truth_valid = 0;
+            ekf.jac_lam_n = 0;
+            if (c->jacobian_depth_truth && !sphere && ekf.st.initialized && t >= 1)
+                jac_depth_truth(&ekf, &cs, ring_R[(t - 1) % SIM_POSE_RING], ring_T[(t - 1) % SIM_POSE_RING]);
             if ((c->subfilter_truth || c->jacobian_truth) && !sphere && anc_set && ekf.st.starts == 1) {
                 double Rrel[9], Trel[3], Rf[9], RfTc[3];
                 sfm_mat3_mul_nt(R, anc_R, Rrel);

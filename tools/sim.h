@@ -75,6 +75,7 @@ typedef struct {
     int no_filter;         /* 1: generate the scene and outputs only */
     int subfilter_truth;   /* 1: the subfilters condition on the true motion (sfm_ekf_t.sub_truth; room scenes) */
     int jacobian_truth;    /* 1: the main filter's Jacobians at the true translation (sfm_ekf_t.jac_truth_valid; room scenes) */
+    int jacobian_depth_truth; /* 1: the main filter's Jacobians at the true inverse depths (sfm_ekf_t.jac_lam; room scenes) */
     int start_truth;       /* 1: on the first start the state's mean is set to the truth (covariance kept; room scenes) */
     /* filter parameter overrides, "name=value" (see sim_set_param) */
     const char *params[16];
