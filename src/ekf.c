@@ -377,23 +377,17 @@ int sfm_ekf_measure_frame(const sfm_ekf_t *e, int k, const double *Q, double h[2
     h[1] = kap * pi1;
     if (!cols)
         return 0;
-    /* Diagnostic (sfm_ekf_t.jac_truth_valid): the Jacobians below at the
-     * true translation, h at the estimate */
-    const double *T = e->x;
-    for (int j = 0; j < e->jac_lam_n; j++)
-        if (e->jac_lam_id[j] == f->id) {   /* diagnostic: the true inverse depth */
+    /* Diagnostics (sfm_ekf_t.jac_truth_valid, jac_lam): the Jacobians below
+     * at the true translation, at the feature's true inverse depth, or both;
+     * h at the estimate */
+    const double *T = e->jac_truth_valid ? e->sub_truth : e->x;
+    int relin = e->jac_truth_valid;
+    for (int j = 0; j < e->jac_lam_n && !(relin & 2); j++)
+        if (e->jac_lam_id[j] == f->id) {
             lam = e->jac_lam[j];
-            for (int i = 0; i < 3; i++)
-                X[i] = RY[i] + lam * T[i];
-            if (Q) sfm_mat3_vec(Q, X, Xq);
-            if (!(Xm[2] > 1e-6)) return -1;
-            iz = 1.0 / Xm[2];
-            pi0 = Xm[0] * iz;
-            pi1 = Xm[1] * iz;
-            break;
+            relin |= 2;
         }
-    if (e->jac_truth_valid) {
-        T = e->sub_truth;
+    if (relin) {
         for (int i = 0; i < 3; i++)
             X[i] = RY[i] + lam * T[i];
         if (Q) sfm_mat3_vec(Q, X, Xq);
