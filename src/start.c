@@ -444,26 +444,41 @@ static int start_features(sfm_ekf_t *e, const int *order, int no, const double (
         }
         if (t < 3) e->orig_ref[t] = mm->id;
     }
-    if (p->estimate_focal) {
-        /* y0 = z0 / kappa: the initial y0 share kappa's uncertainty, so they
-         * are correlated with it and with each other (first-order, Gauss'
-         * formula); without this the first frame would pin kappa. */
-        int ik = e->i_kappa, idx[SFM_STATE_MAX], ni = 0;
-        double g[SFM_STATE_MAX];
-        for (int k = 0; k < e->nf; k++)
-            if (e->f[k].iy >= 0)
-                for (int c = 0; c < 2; c++) {
-                    idx[ni] = e->f[k].iy + c;
-                    g[ni] = -e->x[e->f[k].iy + c] / p->kappa_init;
-                    ni++;
-                }
-        for (int a = 0; a < ni; a++) {
-            PIX(e, idx[a], ik) = PIX(e, ik, idx[a]) = g[a] * p->p0_kappa;
-            for (int b = 0; b < ni; b++)
-                PIX(e, idx[a], idx[b]) += g[a] * g[b] * p->p0_kappa;
-        }
-    }
     return no;
+}
+
+/* With the focal length in the state (2.2): y0 = z0 / kappa, so the initial
+ * y0 share kappa's uncertainty, correlated with it and with each other
+ * (first-order, Gauss' formula); without this the first frame would pin
+ * kappa. A rank-one term added to the start's covariance once it is
+ * complete (the two-view start writes its joint feature blocks after
+ * start_features: added before, the term was overwritten and its cross
+ * terms with kappa left P indefinite, and every two-view start with the
+ * focal state reset on its first update). So the focal state now starts
+ * like the rest, from the two-view geometry at the nominal focal, kappa's
+ * prior then correcting it; it had been sent to the paper's start (7)
+ * instead, which drove the focal away: `sfm-sim --motion general --frames
+ * 800 --points 40 --trials 10 --estimate-focal --focal-error 0.2`, 36.3 ->
+ * 2.2 % off at the end (fixating 73.7 -> 3.4 %; from the true focal 24.5
+ * -> 0.33 %, structure 40.5 -> 0.87 mm, position NEES 8395 -> 2.0). */
+static void start_focal_coupling(sfm_ekf_t *e)
+{
+    const sfm_ekf_params_t *p = &e->p;
+    if (!p->estimate_focal || e->i_kappa < 0) return;
+    int ik = e->i_kappa, idx[SFM_STATE_MAX], ni = 0;
+    double g[SFM_STATE_MAX];
+    for (int k = 0; k < e->nf; k++)
+        if (e->f[k].iy >= 0)
+            for (int c = 0; c < 2; c++) {
+                idx[ni] = e->f[k].iy + c;
+                g[ni] = -e->x[e->f[k].iy + c] / p->kappa_init;
+                ni++;
+            }
+    for (int a = 0; a < ni; a++) {
+        PIX(e, idx[a], ik) = PIX(e, ik, idx[a]) = g[a] * p->p0_kappa;
+        for (int b = 0; b < ni; b++)
+            PIX(e, idx[a], idx[b]) += g[a] * g[b] * p->p0_kappa;
+    }
 }
 
 /* The spread of log x over n values (1.4826 MAD: robust, as the medians
@@ -632,6 +647,7 @@ static int start_twoview(sfm_ekf_t *e, int np)
                 }
         }
     }
+    start_focal_coupling(e);
     double w_s;
     const double s_c = carried_scale(e, order, added, tv->lambda, 0, &w_s);
     finish_start(e, 1, s_c, w_s);
@@ -754,6 +770,7 @@ static int start_rotation(sfm_ekf_t *e, int np, const double Rk[9])
         (void)kap;
     }
     int added = start_features(e, order, no, y0, lam, y0v, lamv);
+    start_focal_coupling(e);
     double w_s;
     const double s_c = carried_scale(e, order, added, lam, 1, &w_s);
     finish_start(e, 2, s_c, w_s);
@@ -872,11 +889,6 @@ void ekf_start_step(sfm_ekf_t *e, const sfm_meas_t *m, int nm)
         }
         double Rk[9], vs[SFM_MAX_FRAME_MEAS];
         double par = sfm_twoview_parallax(S->pairs, np, Rk);
-        /* With the focal length in the state (2.2) the calibrated two-view
-         * geometry does not apply: the paper's start (7), its priors and
-         * transient, on the next frame. */
-        if (p->estimate_focal && start_rotation(e, np, Rk))
-            return;
         for (int i = 0; i < np; i++) vs[i] = S->pairs[i].var;
         sfm_sort(vs, np);
         /* Triangulating a point over parallax theta with noise sigma at each

@@ -20,6 +20,7 @@ static sim_result_t run(sim_motion_t motion, int frames, int trials, const char 
     if (extra && !strcmp(extra, "subminimal+insert")) { c.subminimal = 1; c.insert_rate = 10; }
     if (extra && !strcmp(extra, "switch")) { c.switch_every = 10; c.switch_start = 60; }
     if (extra && !strcmp(extra, "focal")) { c.estimate_focal = 1; c.focal_error = 0.2; }
+    if (extra && !strcmp(extra, "focal0")) { c.estimate_focal = 1; c.focal_error = 0.0; }
     if (extra && !strcmp(extra, "deferred")) { c.params[0] = "fix_ref_directions=2"; c.nparams = 1; }
     if (extra && !strcmp(extra, "literal")) { c.params[0] = "fix_ref_directions=1"; c.nparams = 1; }
     if (extra && !strcmp(extra, "jacobian-truth")) c.jacobian_truth = 1;
@@ -360,9 +361,24 @@ int main(void)
     sim_result_t ff = run(SIM_FIXATING, 800, 10, "focal");
     printf("test_sim: focal error after 800 frames: general %.2f %%, fixating %.2f %%\n", fg.focal_error_pct,
            ff.focal_error_pct);
-    /* KNOWN REGRESSION (issue 9): with inverse depth and the new start the
-     * focal state diverges in most trials (general: 4 of 10 within 3 %;
-     * before: 0.48 % mean). Reported, not asserted, until it is fixed. */
+    /* The focal state starts from the two-view geometry like the rest
+     * (start.c, start_focal_coupling): at least four fifths of the start's
+     * 20 % error gone after 800 frames on both motions (2.2 % and 3.4 %
+     * measured; 36 % and 74 % while the focal state was sent to the paper's
+     * start (7), 2026-12-25), and started at the true focal it stays there
+     * with the structure the calibrated filter has (0.33 %, 0.87 mm). */
+    CHECK(fg.focal_error_pct < 4.0 && ff.focal_error_pct < 4.0, "focal 20 %% off at the start: %.2f %% / %.2f %% off "
+          "after 800 frames (general / fixating)", fg.focal_error_pct, ff.focal_error_pct);
+    sim_result_t f0 = run(SIM_GENERAL, 800, 10, "focal0");
+    printf("test_sim: focal from the true value: %.2f %% off, structure %.3f mm (median trial), position NEES %.2f\n",
+           f0.focal_error_pct, f0.structure_error_mm_median_trial, f0.nees_pos_mean);
+    CHECK(f0.focal_error_pct < 1.0 && f0.structure_error_mm_median_trial < 2.0 && f0.nees_pos_mean < 4.70,
+          "focal state from the true focal: %.2f %% off, structure %.3f mm, NEES %.2f", f0.focal_error_pct,
+          f0.structure_error_mm_median_trial, f0.nees_pos_mean);
+    /* KNOWN REGRESSION (issue 9): the paper's 0.48 % / 1.9 % from 20 % off
+     * are not reached: the start's geometry is solved at the nominal focal
+     * and its covariance holds kappa only through y0 = z0 / kappa.
+     * Reported, not asserted. */
     if (!(fg.focal_error_pct < 1.0) || !(ff.focal_error_pct < 3.0))
         printf("test_sim: KNOWN REGRESSION: focal estimation %.2f %% / %.2f %% off (was 0.48 %% / 1.9 %%)\n",
                fg.focal_error_pct, ff.focal_error_pct);
