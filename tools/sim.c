@@ -873,6 +873,15 @@ static int cam_measure(cam_state_t *s, int t, sfm_meas_t *meas, sim_obs_t *obs, 
     return nm;
 }
 
+/* Depth of track id's true point in the camera (R, T): world -> camera,
+ * metres (world = the sequence's first camera). */
+static double true_depth(const cam_state_t *cs, uint32_t id, const double R[9], const double T[3])
+{
+    double Xc[3];
+    sfm_mat3_vec(R, cs->tr[id].Xw, Xc);
+    return Xc[2] + T[2];
+}
+
 /* --jacobian-depth-truth: each feature's true inverse depth in the filter's
  * world chart (the last frame's camera, taken at its true pose: Rp, Tp), in
  * the filter's unit as its own depths have it now (the median of
@@ -885,10 +894,9 @@ static void jac_depth_truth(sfm_ekf_t *e, const cam_state_t *cs, const double Rp
     for (int j = 0; j < e->nf; j++) {
         const sfm_feature_t *f = &e->f[j];
         if (f->id >= (uint32_t)cs->ntr) continue;
-        double Xc[3], y0[2], lam;
-        sfm_mat3_vec(Rp, cs->tr[f->id].Xw, Xc);
+        double y0[2], lam;
         sfm_ekf_feature_y0lambda(e, j, y0, &lam);
-        const double zt = Xc[2] + Tp[2];
+        const double zt = true_depth(cs, f->id, Rp, Tp);
         if (!(zt > 0.0) || !(lam > 0.0)) continue;
         id[n] = f->id;
         z[n] = zt;
@@ -896,9 +904,7 @@ static void jac_depth_truth(sfm_ekf_t *e, const cam_state_t *cs, const double Rp
         n++;
     }
     if (n < 3) return;
-    double rs[SFM_MAX_FEATURES];
-    memcpy(rs, r, (size_t)n * sizeof(double));
-    const double u = median_finite(rs, n);
+    const double u = median_finite(r, n);   /* r is not needed after */
     for (int i = 0; i < n; i++) {
         e->jac_lam_id[i] = id[i];
         e->jac_lam[i] = u / z[i];
@@ -917,11 +923,10 @@ static void ins_depth_frame(const sfm_ekf_t *e, const cam_state_t *cs, const dou
     for (int j = 0; j < e->nf; j++) {
         const sfm_feature_t *f = &e->f[j];
         if (f->id >= (uint32_t)cs->ntr || (f->age != 0 && f->age <= 30)) continue;
-        double X[3], Xc[3], y0[2], lam;
+        double X[3], y0[2], lam;
         sfm_ekf_feature_camera(e, j, X);
         sfm_ekf_feature_y0lambda(e, j, y0, &lam);
-        sfm_mat3_vec(R, cs->tr[f->id].Xw, Xc);
-        const double zt = Xc[2] + T[2];
+        const double zt = true_depth(cs, f->id, R, T);
         if (!(lam > 0.0) || !(X[2] > 0.0) || !(zt > 0.0)) continue;
         const double lr = log(X[2] / lam / zt);
         if (f->age == 0) ln[nn++] = lr;

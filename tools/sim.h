@@ -110,10 +110,10 @@ typedef struct {
      * over trials of e^T C^-1 e (3 dof: 3 when consistent), and how many */
     double nees_pos_mean;
     long nees_n;
-    /* the largest of the trials' own position NEES means, and its trial: a
-     * mean over trials can hide one that is far off, or be one */
     /* start_compare's runs and (7)'s wins, over the trials */
     int start_compares, start_compare_wins;
+    /* the largest of the trials' own position NEES means, and its trial: a
+     * mean over trials can hide one that is far off, or be one */
     double nees_pos_trial_max;
     int nees_pos_trial_max_at;
     /* Each feature entering the main filter (room scenes, every trial): its
